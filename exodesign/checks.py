@@ -1,0 +1,101 @@
+"""Error types and argument checks shared by every exodesign module.
+
+Every bad input raises :class:`InputError` (a ``ValueError``) or
+:class:`InputTypeError` (a ``TypeError``) whose message names the argument,
+the value and the valid range, so the CLI can print it as one line.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+__all__ = [
+    "InputError",
+    "InputTypeError",
+    "InfeasibleDesignError",
+    "ConvergenceWarning",
+    "check_real",
+    "check_range",
+    "check_positive",
+    "check_array_range",
+]
+
+
+class InputError(ValueError):
+    """An argument has a bad value: the message names it, its value and the valid range."""
+
+
+class InputTypeError(TypeError):
+    """An argument has the wrong type."""
+
+
+class InfeasibleDesignError(RuntimeError):
+    """An optimization found no design that meets a named constraint."""
+
+    def __init__(self, message: str, constraint: str = ""):
+        super().__init__(message)
+        self.constraint = constraint
+
+
+class ConvergenceWarning(RuntimeWarning):
+    """A numerical solver stopped without meeting its convergence test."""
+
+
+def check_real(name: str, value) -> float:
+    """Return ``value`` as a finite float or raise naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise InputTypeError(f"{name} must be a real number, got {value!r}") from None
+    value = float(value)
+    if not math.isfinite(value):
+        raise InputError(f"{name} must be finite, got {value}")
+    return value
+
+
+def check_range(name: str, value, lo: float, hi: float, unit: str = "") -> float:
+    """Return ``value`` as a float in ``[lo, hi]`` or raise naming the range."""
+    value = check_real(name, value)
+    if not lo <= value <= hi:
+        u = f" {unit}" if unit else ""
+        raise InputError(f"{name} = {value:g}{u} is outside the valid range [{lo:g}, {hi:g}]{u}")
+    return value
+
+
+def check_positive(name: str, value, unit: str = "") -> float:
+    """Return ``value`` as a float > 0 or raise."""
+    value = check_real(name, value)
+    if value <= 0.0:
+        u = f" {unit}" if unit else ""
+        raise InputError(f"{name} = {value:g}{u} must be > 0")
+    return value
+
+
+def check_array_range(name: str, value, lo: float, hi: float, unit: str = "", scale: float = 1.0):
+    """Return ``value`` as a float ndarray with every entry finite and in ``[lo, hi]``.
+
+    ``scale`` converts the value for the message only (e.g. rad -> deg with
+    ``scale=180/pi`` and the bounds given in the scaled unit).
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputTypeError(f"{name} must be real numbers, got {value!r}") from None
+    bad = ~((arr * scale >= lo) & (arr * scale <= hi))  # also catches NaN
+    if np.any(bad):
+        first = arr[bad].flat[0] if arr.ndim else float(arr)
+        u = f" {unit}" if unit else ""
+        raise InputError(
+            f"{name} = {first * scale:g}{u} is outside the valid range [{lo:g}, {hi:g}]{u}"
+            + (f" ({int(bad.sum())} bad entries)" if arr.ndim and bad.sum() > 1 else "")
+        )
+    return arr
+
+
+def warn_convergence(message: str) -> None:
+    """Emit a :class:`ConvergenceWarning` pointing at the caller's caller."""
+    warnings.warn(message, ConvergenceWarning, stacklevel=3)

@@ -1,0 +1,196 @@
+"""The design record ``designs/<name>.json`` and its I/O.
+
+One JSON file per design, schema ``exodesign.design/1``. Every field name
+carries its unit (``_m``, ``_deg``, ``_N``, ``_Nm``, ``_s``) or sits in a group
+whose unit the ``units`` entry of the file states (``profile`` and
+``attachment`` are in metres). :func:`save_design` and :func:`load_design`
+round-trip exactly (floats are written with ``repr`` precision). Files are
+written atomically and never overwritten without ``force=True``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from .checks import InputError
+from .profile import ChainProfile
+from .routing import Attachment
+
+__all__ = ["Design", "load_design", "save_design", "atomic_write", "SCHEMA", "UNITS"]
+
+SCHEMA = "exodesign.design/1"
+
+#: Units of every group and field of the record, written into each file.
+UNITS = {
+    "subject": {"height_m": "m", "mass_kg": "kg", "sex": "M or F"},
+    "profile": "m (eq. 1 constants, profile frame)",
+    "attachment": "m (eqs. 2-3 constants, knee frame)",
+    "moment_arm_table": {"theta_deg": "deg knee flexion", "moment_arm_m": "m"},
+    "moment_arm_poly_deg": "eq. 6 form: m, argument in deg, highest power first",
+    "elastic": {"l0_m": "m", "max_elongation": "fraction of l0 (2.0 = 200 %)",
+                "elongation_poly_N": "eq. 8 form: elongation fraction, argument in N, highest power first"},
+    "max_required_force_N": "N at 100 % assistance",
+    "worst_pose_deg": "deg (ankle dorsiflexion, knee flexion, hip flexion)",
+    "max_assist_fraction": "fraction of the knee torque demand (1.0 = 100 %)",
+    "min_clearance_m": "m",
+    "max_assist_torque_Nm": "N m",
+    "optimizer": {"seconds": "s"},
+}
+
+
+@dataclass(frozen=True)
+class Design:
+    """A complete Exo-Muscle design for one subject.
+
+    Attributes
+    ----------
+    name : str
+    profile : ChainProfile, eq. 1 constants [m]
+    attachment : Attachment, eqs. 2-3 constants [m]
+    theta_deg : (n,) float, knee flexion of the moment-arm table [deg]
+    moment_arm_m : (n,) float, exact moment arm at ``theta_deg`` [m]
+    subject : dict or None, ``{height_m, mass_kg, sex}``
+    moment_arm_poly_deg : (6,) float or None, eq. 6 coefficients, highest power first
+    elastic : dict or None, ``{name, l0_m, max_elongation, elongation_poly_N}``
+    n_elements : int, number of chain elements
+    metrics : dict, the scalar results (``max_required_force_N``, ``worst_pose_deg``,
+        ``max_assist_fraction``, ``min_clearance_m``, ``max_assist_torque_Nm``, ...)
+    optimizer : dict or None, ``{status, iterations, seconds}``
+    notes : dict, free-form provenance (e.g. the calibration error)
+    """
+
+    name: str
+    profile: ChainProfile
+    attachment: Attachment
+    theta_deg: np.ndarray
+    moment_arm_m: np.ndarray
+    subject: dict | None = None
+    moment_arm_poly_deg: np.ndarray | None = None
+    elastic: dict | None = None
+    n_elements: int = 5
+    metrics: dict = field(default_factory=dict)
+    optimizer: dict | None = None
+    notes: dict = field(default_factory=dict)
+
+    def replace(self, **changes) -> "Design":
+        """A copy with some fields changed."""
+        return replace(self, **changes)
+
+    def to_json_dict(self) -> dict:
+        """The record as JSON-ready plain types."""
+        d = {
+            "schema": SCHEMA,
+            "name": self.name,
+            "units": UNITS,
+            "subject": self.subject,
+            "profile": self.profile.to_dict(),
+            "attachment": self.attachment.to_dict(),
+            "moment_arm_table": {
+                "theta_deg": [float(v) for v in self.theta_deg],
+                "moment_arm_m": [float(v) for v in self.moment_arm_m],
+            },
+            "moment_arm_poly_deg": None if self.moment_arm_poly_deg is None else [float(v) for v in self.moment_arm_poly_deg],
+            "elastic": self.elastic,
+            "chain": {"n_elements": int(self.n_elements)},
+            "optimizer": self.optimizer,
+            "notes": self.notes,
+        }
+        d.update(self.metrics)
+        return d
+
+    @classmethod
+    def from_json_dict(cls, d: dict) -> "Design":
+        """Inverse of :meth:`to_json_dict`; raises :class:`InputError` on a bad record."""
+        if d.get("schema") != SCHEMA:
+            raise InputError(f"design schema = {d.get('schema')!r}, expected {SCHEMA!r}")
+        try:
+            tab = d["moment_arm_table"]
+            known = {"schema", "name", "units", "subject", "profile", "attachment", "moment_arm_table",
+                     "moment_arm_poly_deg", "elastic", "chain", "optimizer", "notes"}
+            poly = d.get("moment_arm_poly_deg")
+            return cls(
+                name=str(d["name"]),
+                profile=ChainProfile.from_dict(d["profile"]),
+                attachment=Attachment.from_dict(d["attachment"]),
+                theta_deg=np.asarray(tab["theta_deg"], dtype=float),
+                moment_arm_m=np.asarray(tab["moment_arm_m"], dtype=float),
+                subject=d.get("subject"),
+                moment_arm_poly_deg=None if poly is None else np.asarray(poly, dtype=float),
+                elastic=d.get("elastic"),
+                n_elements=int(d.get("chain", {}).get("n_elements", 5)),
+                metrics={k: v for k, v in d.items() if k not in known},
+                optimizer=d.get("optimizer"),
+                notes=d.get("notes") or {},
+            )
+        except KeyError as exc:
+            raise InputError(f"design record is missing the field {exc.args[0]!r}") from None
+
+
+def _finite_json(obj):
+    """Refuse NaN/inf before writing: JSON has no NaN and a silent one must not leak."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        raise InputError(f"design value {obj!r} is not finite; refusing to write it")
+    if isinstance(obj, dict):
+        for v in obj.values():
+            _finite_json(v)
+    elif isinstance(obj, (list, tuple)):
+        for v in obj:
+            _finite_json(v)
+
+
+def atomic_write(path, data: bytes | str, *, force: bool = False) -> Path:
+    """Write ``data`` to ``path`` via a temporary file and rename.
+
+    Raises
+    ------
+    FileExistsError
+        If ``path`` exists and ``force`` is False.
+    """
+    path = Path(path)
+    if path.exists() and not force:
+        raise FileExistsError(f"{path} exists; pass force=True (CLI: --force) to overwrite it")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if isinstance(data, str):
+        data = data.encode("utf-8")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def save_design(design: Design, path, *, force: bool = False) -> Path:
+    """Write ``design`` as JSON to ``path`` atomically; refuses to overwrite without ``force``."""
+    d = design.to_json_dict()
+    _finite_json(d)
+    return atomic_write(path, json.dumps(d, indent=1) + "\n", force=force)
+
+
+def load_design(path) -> Design:
+    """Read a design record written by :func:`save_design`.
+
+    Raises
+    ------
+    InputError
+        If the file is not a valid design record.
+    """
+    path = Path(path)
+    try:
+        d = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"design file {str(path)!r} does not exist") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"design file {str(path)!r} is not valid JSON: {exc}") from None
+    return Design.from_json_dict(d)
