@@ -21,6 +21,7 @@ __all__ = [
     "check_range",
     "check_positive",
     "check_array_range",
+    "warn_convergence",
 ]
 
 

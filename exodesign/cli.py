@@ -50,6 +50,17 @@ def cmd_table(args) -> int:
     return 0
 
 
+def cmd_reference(args) -> int:
+    """Recompute the reference design (Table I, attachment calibrated to eq. 6) and write it."""
+    from .design import paper_reference_design, save_design
+
+    design = paper_reference_design()
+    path = save_design(design, args.out, force=args.force)
+    cal = design.notes["calibration"]
+    print(f"wrote {path}: RMS {cal['rms_error_m'] * 1e3:.3f} mm, max {cal['max_error_m'] * 1e3:.3f} mm against eq. 6")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every sub-command."""
     p = _Parser(prog="exodesign", description="Exo-Muscle design toolkit (SI inside; degrees at this CLI).")
@@ -59,6 +70,11 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("design", nargs="?", help="design JSON (default: designs/exo-muscle-paper.json)")
     t.add_argument("--step", type=int, default=5, help="print every STEP degrees [deg] (default 5)")
     t.set_defaults(func=cmd_table)
+
+    r = sub.add_parser("reference", help="recalibrate the paper's reference design and write its JSON")
+    r.add_argument("--out", default=str(REFERENCE_DESIGN), help="output JSON path")
+    r.add_argument("--force", action="store_true", help="overwrite an existing file")
+    r.set_defaults(func=cmd_reference)
     return p
 
 

@@ -21,9 +21,9 @@ import numpy as np
 
 from .checks import InputError
 from .profile import ChainProfile
-from .routing import Attachment
+from .routing import Attachment, moment_arm
 
-__all__ = ["Design", "load_design", "save_design", "atomic_write", "SCHEMA", "UNITS"]
+__all__ = ["Design", "load_design", "save_design", "atomic_write", "paper_reference_design", "SCHEMA", "UNITS"]
 
 SCHEMA = "exodesign.design/1"
 
@@ -194,3 +194,37 @@ def load_design(path) -> Design:
     except json.JSONDecodeError as exc:
         raise InputError(f"design file {str(path)!r} is not valid JSON: {exc}") from None
     return Design.from_json_dict(d)
+
+
+def paper_reference_design(name: str = "exo-muscle-paper") -> Design:
+    """The paper's design: Table I with an attachment calibrated to eq. 6 over 0-145 deg.
+
+    The moment-arm table is the exact routing every 1 deg; the record's notes
+    hold the calibration error against eq. 6.
+    """
+    from .calibration import PAPER_EQ6_DEG, calibrate_attachment, paper_eq6
+
+    profile = ChainProfile.paper()
+    theta_deg = np.arange(0.0, 145.0 + 0.5, 1.0)
+    cal = calibrate_attachment(profile, np.radians(theta_deg), paper_eq6(theta_deg))
+    la = moment_arm(profile, cal.attachment, np.radians(theta_deg))
+    return Design(
+        name=name,
+        profile=profile,
+        attachment=cal.attachment,
+        theta_deg=theta_deg,
+        moment_arm_m=la,
+        n_elements=5,
+        notes={
+            "source": "Zhang, Ajoudani, Tsagarakis, Exo-Muscle, IEEE RA-L 2021 (DOI 10.1109/LRA.2021.3100609): "
+            "Table I with x_b = -0.034 m, x_c = -0.171 m; c1..c4 are not published and were calibrated "
+            "by exodesign.calibration.calibrate_attachment against eq. 6 over 0-145 deg",
+            "calibration": {
+                "target": "eq. 6",
+                "target_poly_deg": list(PAPER_EQ6_DEG),
+                "rms_error_m": cal.rms_error_m,
+                "max_error_m": cal.max_error_m,
+                "n_starts": cal.n_starts,
+            },
+        },
+    )

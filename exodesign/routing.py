@@ -133,6 +133,8 @@ class TautHull:
     vertex_states : (m,) int, contact state code of each vertex
     vertex_length : (m,) float, hull length from A to each vertex [m]
     bridge : (2, 2) float or None, the straight bridge at B (start, end) [m]
+    centre, radius : (2,) float and float, a circle enclosing the hull [m] (a fast
+        pre-test for :meth:`contains`)
     """
 
     arcs: tuple
@@ -142,6 +144,8 @@ class TautHull:
     vertex_states: np.ndarray
     vertex_length: np.ndarray
     bridge: np.ndarray | None
+    centre: np.ndarray
+    radius: float
 
     @property
     def length(self) -> float:
@@ -242,6 +246,13 @@ def taut_hull(profile: ChainProfile) -> TautHull:
     else:
         vertices = np.array([e.start, bridge[0], bridge[1], c.end])
         vlen = np.array([0.0, le, le + lbridge, le + lbridge + lc])
+    for arc in (e, c):
+        if not 0.0 <= arc.t0 <= arc.t1 <= math.pi:
+            raise InputError(f"profile arc parameter range [{arc.t0:g}, {arc.t1:g}] rad is not within an upper half")
+    dense = np.concatenate([e.point(np.linspace(e.t0, e.t1, 64)), c.point(np.linspace(c.t0, c.t1, 64))])
+    centre = 0.5 * (dense.min(axis=0) + dense.max(axis=0))
+    # chord sagitta of a 64-point sampling is far below 1 mm; pad by 5 mm to be safe
+    radius = float(np.max(np.hypot(*(dense - centre).T))) + 5e-3
     hull = TautHull(
         arcs=(e, c),
         arc_states=(ST_ELL, ST_CIRC),
@@ -250,6 +261,8 @@ def taut_hull(profile: ChainProfile) -> TautHull:
         vertex_states=np.array(vstates),
         vertex_length=vlen,
         bridge=bridge,
+        centre=centre,
+        radius=radius,
     )
     profile.__dict__["_taut_hull"] = hull  # frozen dataclass: cache outside the fields
     return hull
@@ -320,13 +333,17 @@ def route(profile: ChainProfile, attachment: Attachment, theta, *, with_length: 
     c, s = np.cos(th), np.sin(th)
     dx = c * attachment.c4 - s * attachment.c3 - ox  # D in the profile frame
     dy = s * attachment.c4 + c * attachment.c3 - oy
-    inside = hull.contains(np.stack([dx, dy], axis=-1))
-    if np.any(inside):
-        bad = np.degrees(th[inside]) if th.ndim else np.degrees(th)[None]
-        raise InputError(
-            f"Bowden termination D lies inside the chain profile at theta = {float(bad.flat[0]):.3f} deg "
-            f"({int(np.sum(inside))} angle(s)); no supporting tendon line exists"
-        )
+    # Cheap bounding-circle test first; the exact test only for angles near the hull.
+    near = (dx - hull.centre[0]) ** 2 + (dy - hull.centre[1]) ** 2 <= hull.radius**2
+    if np.any(near):
+        inside = np.zeros(th.shape, dtype=bool)
+        inside[near] = hull.contains(np.stack([dx[near], dy[near]], axis=-1))
+        if np.any(inside):
+            bad = np.degrees(th[inside]) if th.ndim else np.degrees(th)[None]
+            raise InputError(
+                f"Bowden termination D lies inside the chain profile at theta = {float(bad.flat[0]):.3f} deg "
+                f"({int(np.sum(inside))} angle(s)); no supporting tendon line exists"
+            )
     v = hull.vertices
     ex = np.full(th.shape, v[0, 0])
     ey = np.full(th.shape, v[0, 1])
@@ -335,24 +352,31 @@ def route(profile: ChainProfile, attachment: Attachment, theta, *, with_length: 
     # Tournament: keep the candidate most counter-clockwise as seen from D. D is outside
     # the convex hull, so all candidates lie in an open half-plane and the order is total.
     for j in range(1, len(v)):
-        better = _cross(ex - dx, ey - dy, v[j, 0] - dx, v[j, 1] - dy) > 0.0
-        ex = np.where(better, v[j, 0], ex)
-        ey = np.where(better, v[j, 1], ey)
-        state = np.where(better, hull.vertex_states[j], state)
+        better = (ex - dx) * (v[j, 1] - dy) - (ey - dy) * (v[j, 0] - dx) > 0.0
+        np.copyto(ex, v[j, 0], where=better)
+        np.copyto(ey, v[j, 1], where=better)
+        np.copyto(state, hull.vertex_states[j], where=better)
         if with_length:
-            lh = np.where(better, hull.vertex_length[j], lh)
+            np.copyto(lh, hull.vertex_length[j], where=better)
     for k, arc in enumerate(hull.arcs):
-        t, outside = tangent_from_point(arc.cx, arc.cy, arc.ax, arc.ay, dx, dy)
-        tx = arc.cx + arc.ax * np.cos(t)
-        ty = arc.cy + arc.ay * np.sin(t)
-        better = outside & (t >= arc.t0) & (t <= arc.t1)
-        better &= _cross(ex - dx, ey - dy, tx - dx, ty - dy) > 0.0
-        ex = np.where(better, tx, ex)
-        ey = np.where(better, ty, ey)
-        state = np.where(better, hull.arc_states[k], state)
-        if with_length:
-            lk = hull.arc_start_length[k] + ellipse_arc_length(arc.ax, arc.ay, arc.t0, np.where(better, t, arc.t0))
-            lh = np.where(better, lk, lh)
+        # tangent point on the unit circle after the affine map, q = (u - s J u)/|u|^2
+        ux = (dx - arc.cx) / arc.ax
+        uy = (dy - arc.cy) / arc.ay
+        n2 = ux * ux + uy * uy
+        s = np.sqrt(np.maximum(n2 - 1.0, 0.0))
+        qx = (ux + s * uy) / n2
+        qy = (uy - s * ux) / n2
+        # arcs are upper halves (0 <= t0 <= t1 <= pi), where cos t decreases: no atan2 needed
+        better = (n2 > 1.0) & (qy >= 0.0) & (qx <= math.cos(arc.t0)) & (qx >= math.cos(arc.t1))
+        tx = arc.cx + arc.ax * qx
+        ty = arc.cy + arc.ay * qy
+        better &= (ex - dx) * (ty - dy) - (ey - dy) * (tx - dx) > 0.0
+        np.copyto(ex, tx, where=better)
+        np.copyto(ey, ty, where=better)
+        np.copyto(state, hull.arc_states[k], where=better)
+        if with_length and np.any(better):
+            t = np.arctan2(qy[better], qx[better])
+            lh[better] = hull.arc_start_length[k] + ellipse_arc_length(arc.ax, arc.ay, arc.t0, t)
     # knee frame
     Ex, Ey = ex + ox, ey + oy
     Dx, Dy = dx + ox, dy + oy
@@ -439,15 +463,16 @@ class Route:
     1 kHz control loop. Array input falls back to :func:`route`.
     """
 
-    __slots__ = ("profile", "attachment", "_c1", "_c2", "_c3", "_c4", "_verts", "_arcs", "_hull")
+    __slots__ = ("profile", "attachment", "_c1", "_c2", "_c3", "_c4", "_verts", "_arcs", "_bound")
 
     def __init__(self, profile: ChainProfile, attachment: Attachment):
         self.profile = profile
         self.attachment = attachment
-        self._hull = hull = taut_hull(profile)
+        hull = taut_hull(profile)
         self._c1, self._c2, self._c3, self._c4 = attachment.c1, attachment.c2, attachment.c3, attachment.c4
         self._verts = tuple((float(p[0]), float(p[1])) for p in hull.vertices)
-        self._arcs = tuple((a.cx, a.cy, a.ax, a.ay, a.t0, a.t1) for a in hull.arcs)
+        self._arcs = tuple((a.cx, a.cy, a.ax, a.ay, math.cos(a.t0), math.cos(a.t1)) for a in hull.arcs)
+        self._bound = (float(hull.centre[0]), float(hull.centre[1]), hull.radius**2)
 
     def moment_arm(self, theta):
         """Signed moment arm [m] at ``theta`` [rad]; float in, float out."""
@@ -459,36 +484,36 @@ class Route:
         ox, oy = self._c2, -self._c1
         dx = c * self._c4 - s * self._c3 - ox
         dy = s * self._c4 + c * self._c3 - oy
+        hx, hy, hr2 = self._bound
+        if (dx - hx) ** 2 + (dy - hy) ** 2 <= hr2:
+            # near the chain: the exact inside test (raises if D is inside the profile)
+            return float(route(self.profile, self.attachment, np.asarray(theta)).moment_arm)
         verts = self._verts
         ex, ey = verts[0]
         for vx, vy in verts[1:]:
             if (ex - dx) * (vy - dy) - (ey - dy) * (vx - dx) > 0.0:
                 ex, ey = vx, vy
-        for cx, cy, ax, ay, t0, t1 in self._arcs:
+        for cx, cy, ax, ay, cos_t0, cos_t1 in self._arcs:
             ux, uy = (dx - cx) / ax, (dy - cy) / ay
             n2 = ux * ux + uy * uy
             if n2 <= 1.0:
                 continue
             r = math.sqrt(n2 - 1.0)
-            t = math.atan2(uy - r * ux, ux + r * uy)
-            if t0 <= t <= t1:
-                tx, ty = cx + ax * math.cos(t), cy + ay * math.sin(t)
+            qx, qy = (ux + r * uy) / n2, (uy - r * ux) / n2
+            if qy >= 0.0 and cos_t1 <= qx <= cos_t0:
+                tx, ty = cx + ax * qx, cy + ay * qy
                 if (ex - dx) * (ty - dy) - (ey - dy) * (tx - dx) > 0.0:
                     ex, ey = tx, ty
-        # D outside the hull is checked by the vectorised path; here a cheap guard: E != D
         ddx, ddy = dx - ex, dy - ey
-        dist = math.sqrt(ddx * ddx + ddy * ddy)
-        if dist < 1e-9:
-            route(self.profile, self.attachment, np.asarray(theta))  # raises with the angle
         ex, ey, dx, dy = ex + ox, ey + oy, dx + ox, dy + oy
-        return (ex * dy - ey * dx) / dist
+        return (ex * dy - ey * dx) / math.sqrt(ddx * ddx + ddy * ddy)
 
 
 def _scalar_route(profile: ChainProfile, attachment: Attachment) -> Route:
-    key = "_route_" + repr(tuple(attachment.to_dict().values()))
-    r = profile.__dict__.get(key)
+    cache = profile.__dict__.setdefault("_routes", {})
+    r = cache.get(attachment)
     if r is None:
         r = Route(profile, attachment)
-        if len(profile.__dict__) < 64:  # bound the per-profile cache
-            profile.__dict__[key] = r
+        if len(cache) < 64:  # bound the per-profile cache
+            cache[attachment] = r
     return r
