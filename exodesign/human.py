@@ -1,0 +1,777 @@
+"""Human body model: de Leva scaling, sagittal statics with payload, URDF (section II-B, Fig. 7).
+
+Subject and segments
+--------------------
+:class:`Subject` scales de Leva (1996, Table 4; ``data/de_leva_1996.csv``):
+every segment length is ``length_mm / reference stature x height`` (male
+reference 1741 mm, female 1735 mm), every mass ``mass_pct / 100 x body
+mass``. The link model uses these de Leva definitions (all joint-centre to
+joint-centre where de Leva offers it, since the links run between joints):
+
+=========  ===========  ==========================================================
+link       de Leva row  landmarks (origin..other); CoM measured from the origin
+=========  ===========  ==========================================================
+foot       foot         HEEL..TTIP (heel to toe tip), lies on the ground
+shank      shank_alt    KJC..AJC (knee to ankle joint centre), *not* KJC..LMAL
+thigh      thigh        HJC..KJC
+trunk      trunk_alt2   MIDS..MIDH (mid shoulder to mid hip joint centres)
+head       head_neck    VERT..MIDG, on the trunk axis, vertex at stature standing
+upper arm  upper_arm    SJC..EJC
+forearm    forearm      EJC..WJC
+hand       hand         WJC..MET3
+=========  ===========  ==========================================================
+
+Two quantities are not in de Leva: the ankle joint height, ``0.039 H``
+(Drillis & Contini, ``data/anthropometry_height_fractions.csv``), and the
+position of the ankle over the foot, ``Subject.heel_to_ankle_fraction`` of the
+foot length in front of the heel (0.25 by default, an assumption). The heel
+is the rear end of the support, the toe tip its front end.
+
+Posture and frames (the figure of the conventions)
+--------------------------------------------------
+The plane is sagittal: ``x`` anterior, ``z`` up, the origin on the ground
+below the ankle joint centre. Link directions are measured from the vertical,
+positive tilting forward (clockwise seen from the person's right):
+
+* shank (ankle -> knee):      ``phi_s  = -ADA``       (ADA 0 to -40 deg; -30 deg = knee 30 deg ahead)
+* thigh (knee -> hip):        ``phi_t  = phi_s - KFA`` (KFA 0-145 deg)
+* trunk (hip -> shoulder):    ``phi_tr = phi_t + HFA`` (HFA -15 to 125 deg; flexion leans the trunk forward)
+
+All zero is upright standing. A link with direction ``phi`` has the axis
+``u = (sin phi, cos phi)`` and the anterior normal ``n = (cos phi, -sin phi)``.
+The upper body (head, trunk, both arms, payload) is one rigid posture: the
+upper arms hang along the trunk axis, the elbows are flexed 90 deg, so the
+forearms and hands point along ``n``; the payload is a point mass at the hand
+CoM, in front of the body. Both legs are lumped into one chain (the joints lie
+in the frontal plane, as in the paper); :func:`segment_points` gives every
+joint, end point and CoM for a drawing.
+
+Statics
+-------
+The foot is flat; all forces are vertical, so the centre of pressure (CoP) is
+the ground projection of the whole-body CoM (payload included), and it is
+inside the support when ``x_heel <= x_cop <= x_toe``. The knee torque of one
+leg follows from the shank-and-foot free body of that leg:
+
+.. math::
+
+    \\tau_k = w\\,W\\,(x_K - x_{cop}) + m_s g\\,(x_{cs} - x_K) + m_f g\\,(x_f - x_K)
+
+with ``W`` the total weight, ``w`` the fraction of it on this leg (1/2 when
+standing symmetrically, eq. 14 otherwise, see :func:`foot_load_fraction`),
+``m_s, m_f`` the mass of one shank and one foot. Positive means the knee
+extensors must act (the body above the knee is behind it). With ``w = 1/2``
+this equals half the weight moment of everything above the knee, which is
+what the URDF chain of :func:`to_urdf` gives at its knee joint. The device's
+own mass is not in this model (it enters only the online estimator, eq. 10).
+
+Required tendon force
+---------------------
+:func:`scan_workspace` reproduces the paper's workspace study: ADA x KFA on a
+grid, HFA swept from 125 to -15 deg, only postures whose CoP lies in the
+support kept, ``F = tau_k / L_a(KFA)``. See :func:`scan_workspace` for the
+comparison with the paper's 323.9 N.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+from importlib import resources
+
+import numpy as np
+
+from .checks import InputError, check_array_range, check_range, check_real
+
+__all__ = [
+    "Subject",
+    "Segment",
+    "Statics",
+    "WorkspaceScan",
+    "GRAVITY",
+    "ADA_RANGE_DEG",
+    "KFA_RANGE_DEG",
+    "HFA_RANGE_DEG",
+    "REFERENCE_STATURE_MM",
+    "DEFAULT_PAYLOAD_KG",
+    "de_leva_table",
+    "check_posture",
+    "posture_to_q",
+    "segment_points",
+    "statics",
+    "knee_torque",
+    "foot_load_fraction",
+    "to_urdf",
+    "scan_workspace",
+]
+
+GRAVITY = 9.81  # [m/s^2], also Pinocchio's default
+DEFAULT_PAYLOAD_KG = 20.0
+ADA_RANGE_DEG = (-40.0, 0.0)
+KFA_RANGE_DEG = (0.0, 145.0)
+HFA_RANGE_DEG = (-15.0, 125.0)
+HEIGHT_RANGE_M = (1.2, 2.3)
+MASS_RANGE_KG = (30.0, 250.0)
+#: de Leva's reference statures [mm]
+REFERENCE_STATURE_MM = {"M": 1741.0, "F": 1735.0}
+_ANGLE_TOL_DEG = 1e-9  # slack for radians converted from whole degrees
+
+#: de Leva rows used by the link model: model name -> csv segment name
+SEGMENT_ROWS = {
+    "foot": "foot",
+    "shank": "shank_alt",
+    "thigh": "thigh",
+    "trunk": "trunk_alt2",
+    "head": "head_neck",
+    "upper_arm": "upper_arm",
+    "forearm": "forearm",
+    "hand": "hand",
+}
+_PAIRED = {"foot", "shank", "thigh", "upper_arm", "forearm", "hand"}
+
+
+def _read_csv(name: str) -> list[dict]:
+    text = resources.files("exodesign").joinpath("data", name).read_text(encoding="utf-8")
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    return list(csv.DictReader(io.StringIO("\n".join(lines))))
+
+
+@lru_cache(maxsize=None)
+def de_leva_table() -> dict:
+    """The de Leva (1996) table as ``{(sex, segment): row}`` with float fields.
+
+    Returns
+    -------
+    dict, keys ``("M" | "F", segment)``, values dicts with ``origin, other`` (str),
+    ``length_mm, length_over_stature, mass_pct, cm_pct_from_origin, r_sag_pct,
+    r_trans_pct, r_long_pct`` (float)
+    """
+    out = {}
+    for row in _read_csv("de_leva_1996.csv"):
+        rec = {k: (v if k in ("sex", "segment", "origin", "other") else float(v)) for k, v in row.items()}
+        out[(rec["sex"], rec["segment"])] = rec
+    return out
+
+
+@lru_cache(maxsize=None)
+def _height_fraction(quantity: str) -> float:
+    for row in _read_csv("anthropometry_height_fractions.csv"):
+        if row["quantity"] == quantity:
+            return float(row["fraction_of_H"])
+    raise KeyError(quantity)  # pragma: no cover - packaged data
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One scaled body segment (a single side).
+
+    Attributes
+    ----------
+    name : str, model name (``"shank"``, ...)
+    origin, other : str, de Leva landmarks at the two ends
+    length_m : float, origin-to-other length [m]
+    mass_kg : float [kg]
+    com_m : float, CoM distance from the origin landmark along the segment [m]
+    r_gyr_m : (3,) float, radii of gyration about the sagittal, transverse and long axes [m]
+    """
+
+    name: str
+    origin: str
+    other: str
+    length_m: float
+    mass_kg: float
+    com_m: float
+    r_gyr_m: tuple
+
+
+@dataclass(frozen=True)
+class Subject:
+    """A person scaled from de Leva (1996).
+
+    Parameters
+    ----------
+    height_m : float, stature [m], 1.2-2.3
+    mass_kg : float, body mass [kg], 30-250
+    sex : str, ``"M"`` or ``"F"`` (selects de Leva's table)
+    heel_to_ankle_fraction : float, horizontal heel-to-ankle distance over foot length, 0.05-0.5
+        (not in de Leva; an assumption, 0.25 by default)
+
+    Raises
+    ------
+    InputError
+        If a value is outside its range.
+    """
+
+    height_m: float
+    mass_kg: float
+    sex: str
+    heel_to_ankle_fraction: float = 0.25
+
+    def __post_init__(self):
+        object.__setattr__(self, "height_m", check_range("height_m", self.height_m, *HEIGHT_RANGE_M, "m"))
+        object.__setattr__(self, "mass_kg", check_range("mass_kg", self.mass_kg, *MASS_RANGE_KG, "kg"))
+        if self.sex not in ("M", "F"):
+            raise InputError(f"sex = {self.sex!r} is not valid; expected 'M' or 'F'")
+        object.__setattr__(
+            self, "heel_to_ankle_fraction", check_range("heel_to_ankle_fraction", self.heel_to_ankle_fraction, 0.05, 0.5)
+        )
+
+    def segment(self, name: str) -> Segment:
+        """The scaled segment ``name`` (a key of ``SEGMENT_ROWS``), one side.
+
+        Raises
+        ------
+        InputError
+            For an unknown name.
+        """
+        if name not in SEGMENT_ROWS:
+            raise InputError(f"segment = {name!r} is not one of {sorted(SEGMENT_ROWS)}")
+        row = de_leva_table()[(self.sex, SEGMENT_ROWS[name])]
+        length = row["length_mm"] / REFERENCE_STATURE_MM[self.sex] * self.height_m
+        return Segment(
+            name=name,
+            origin=row["origin"],
+            other=row["other"],
+            length_m=length,
+            mass_kg=row["mass_pct"] / 100.0 * self.mass_kg,
+            com_m=row["cm_pct_from_origin"] / 100.0 * length,
+            r_gyr_m=tuple(row[k] / 100.0 * length for k in ("r_sag_pct", "r_trans_pct", "r_long_pct")),
+        )
+
+    @property
+    def ankle_height_m(self) -> float:
+        """Ankle joint centre above the ground [m] (Drillis & Contini, 0.039 H)."""
+        return _height_fraction("ankle_height") * self.height_m
+
+    @property
+    def heel_x_m(self) -> float:
+        """Heel (rear support limit) ahead of the ankle joint centre [m] (negative)."""
+        return -self.heel_to_ankle_fraction * self.segment("foot").length_m
+
+    @property
+    def toe_x_m(self) -> float:
+        """Toe tip (front support limit) ahead of the ankle joint centre [m]."""
+        return self.heel_x_m + self.segment("foot").length_m
+
+    @property
+    def foot_com_x_m(self) -> float:
+        """Foot CoM ahead of the ankle joint centre [m] (de Leva, from the heel)."""
+        return self.heel_x_m + self.segment("foot").com_m
+
+    @property
+    def model_mass_kg(self) -> float:
+        """Sum of the modelled segment masses, both sides [kg]; de Leva's fractions add to 100 % +- 0.01 %."""
+        return sum(self.segment(n).mass_kg * (2 if n in _PAIRED else 1) for n in SEGMENT_ROWS)
+
+
+# ---------------------------------------------------------------------------- link model
+@dataclass(frozen=True)
+class _Body:
+    """A point of the link model: ``link`` -1 is the foot (world), 0 shank, 1 thigh, 2 upper body.
+
+    ``a`` runs along the link axis from its proximal joint, ``b`` along its
+    anterior normal (for the foot: ``a`` is z, ``b`` is x).
+    """
+
+    name: str
+    link: int
+    a: float
+    b: float
+    mass: float = 0.0
+    inertia: tuple = (0.0, 0.0, 0.0)
+    segment: str = ""
+
+
+@dataclass(frozen=True)
+class _Model:
+    ankle_height: float
+    lengths: tuple  # shank, thigh, trunk [m]
+    x_heel: float
+    x_toe: float
+    bodies: tuple  # of _Body (both sides lumped, payload included)
+    points: tuple  # massless points for drawing
+    payload_kg: float
+
+    @property
+    def total_mass(self) -> float:
+        return sum(b.mass for b in self.bodies)
+
+
+def _check_payload(payload_kg) -> float:
+    p = check_real("payload_kg", payload_kg)
+    if p < 0.0:
+        raise InputError(f"payload_kg = {p:g} kg is outside the valid range [0, inf) kg")
+    return p
+
+
+@lru_cache(maxsize=256)
+def _model(subject: Subject, payload_kg: float) -> _Model:
+    s = {n: subject.segment(n) for n in SEGMENT_ROWS}
+    h_a = subject.ankle_height_m
+    ls, lt, ltr = s["shank"].length_m, s["thigh"].length_m, s["trunk"].length_m
+    lua, lfa, lha = s["upper_arm"].length_m, s["forearm"].length_m, s["hand"].length_m
+    x_heel = subject.heel_x_m
+    a_vertex = subject.height_m - h_a - ls - lt  # vertex above the hip when standing
+    if a_vertex - s["head"].length_m < ltr:  # pragma: no cover - de Leva proportions
+        raise InputError("head and trunk overlap: de Leva table inconsistent with the stature")
+
+    def body(name, link, a, b, seg=None, extra=1.0):
+        sg = s[seg or name]
+        k = (2.0 if (seg or name) in _PAIRED else 1.0) * extra
+        m = k * sg.mass_kg
+        return _Body(name, link, a, b, m, tuple(m * r * r for r in sg.r_gyr_m), sg.name)
+
+    bodies = (
+        body("foot", -1, 0.5 * h_a, subject.foot_com_x_m),
+        body("shank", 0, ls - s["shank"].com_m, 0.0),  # com_m from KJC
+        body("thigh", 1, lt - s["thigh"].com_m, 0.0),  # com_m from HJC
+        body("trunk", 2, ltr - s["trunk"].com_m, 0.0),  # com_m from MIDS
+        body("head", 2, a_vertex - s["head"].com_m, 0.0),  # com_m from VERT
+        body("upper_arm", 2, ltr - s["upper_arm"].com_m, 0.0),
+        body("forearm", 2, ltr - lua, s["forearm"].com_m),
+        body("hand", 2, ltr - lua, lfa + s["hand"].com_m),
+        _Body("payload", 2, ltr - lua, lfa + s["hand"].com_m, payload_kg, (0.0, 0.0, 0.0), "payload"),
+    )
+    points = (
+        _Body("heel", -1, 0.0, x_heel),
+        _Body("toe", -1, 0.0, subject.toe_x_m),
+        _Body("ankle", 0, 0.0, 0.0),
+        _Body("knee", 1, 0.0, 0.0),
+        _Body("hip", 2, 0.0, 0.0),
+        _Body("shoulder", 2, ltr, 0.0),
+        _Body("vertex", 2, a_vertex, 0.0),
+        _Body("elbow", 2, ltr - lua, 0.0),
+        _Body("wrist", 2, ltr - lua, lfa),
+        _Body("fingers", 2, ltr - lua, lfa + lha),
+    )
+    return _Model(h_a, (ls, lt, ltr), x_heel, subject.toe_x_m, bodies, points, payload_kg)
+
+
+def check_posture(ada, kfa, hfa):
+    """Validate and broadcast posture angles.
+
+    Parameters
+    ----------
+    ada : (...) float, ankle dorsiflexion [rad], -40 to 0 deg
+    kfa : (...) float, knee flexion [rad], 0 to 145 deg
+    hfa : (...) float, hip flexion [rad], -15 to 125 deg
+
+    Returns
+    -------
+    tuple of three broadcast float ndarrays [rad]
+
+    Raises
+    ------
+    InputError
+        Naming the angle, its value in degrees and the valid range.
+    """
+    out = []
+    for name, val, (lo, hi) in (("ada", ada, ADA_RANGE_DEG), ("kfa", kfa, KFA_RANGE_DEG), ("hfa", hfa, HFA_RANGE_DEG)):
+        arr = check_array_range(name, val, lo - _ANGLE_TOL_DEG, hi + _ANGLE_TOL_DEG, "deg", scale=180.0 / math.pi)
+        out.append(arr)
+    try:
+        return tuple(np.broadcast_arrays(*out))
+    except ValueError:
+        raise InputError(f"ada, kfa, hfa shapes {[a.shape for a in out]} do not broadcast") from None
+
+
+def _link_angles(ada, kfa, hfa):
+    phi_s = -ada
+    phi_t = phi_s - kfa
+    return phi_s, phi_t, phi_t + hfa
+
+
+def posture_to_q(ada, kfa, hfa) -> np.ndarray:
+    """The URDF joint vector ``q = (ankle, knee, hip)`` of :func:`to_urdf` for a posture.
+
+    All three joint axes are +y (the person's left), so a positive joint angle
+    tilts the distal links forward: ``q = (-ADA, -KFA, HFA)``. A positive knee
+    torque in this convention is an extension torque.
+
+    Parameters
+    ----------
+    ada, kfa, hfa : (...) float, posture angles [rad] (see :func:`check_posture`)
+
+    Returns
+    -------
+    (..., 3) float, joint positions [rad]
+    """
+    ada, kfa, hfa = check_posture(ada, kfa, hfa)
+    return np.stack([-ada, -kfa, hfa], axis=-1)
+
+
+def _joints(model: _Model, phis):
+    """World (x, z) of the ankle, knee, hip for link angles ``phis``."""
+    ls, lt, _ = model.lengths
+    zero = np.zeros_like(phis[0])
+    ax, az = zero, zero + model.ankle_height
+    kx, kz = ax + ls * np.sin(phis[0]), az + ls * np.cos(phis[0])
+    hx, hz = kx + lt * np.sin(phis[1]), kz + lt * np.cos(phis[1])
+    return ((ax, az), (kx, kz), (hx, hz))
+
+
+def _place(model, bodies, phis):
+    joints = _joints(model, phis)
+    trig = [(np.sin(p), np.cos(p)) for p in phis]
+    out = {}
+    for b in bodies:
+        if b.link < 0:
+            out[b.name] = np.stack(np.broadcast_arrays(b.b, b.a + 0.0 * phis[0]), axis=-1)
+            continue
+        (jx, jz), (sn, cs) = joints[b.link], trig[b.link]
+        out[b.name] = np.stack([jx + b.a * sn + b.b * cs, jz + b.a * cs - b.b * sn], axis=-1)
+    return out
+
+
+def segment_points(subject: Subject, ada, kfa, hfa, payload_kg: float = DEFAULT_PAYLOAD_KG) -> dict:
+    """2D joint, end and CoM positions of a posture, for drawing the conventions.
+
+    Parameters
+    ----------
+    subject : Subject
+    ada, kfa, hfa : (...) float, posture angles [rad]
+    payload_kg : float, payload in the hands [kg] (moves the whole-body CoM only)
+
+    Returns
+    -------
+    dict of (..., 2) float arrays, (x anterior, z up) [m], origin on the ground below the ankle:
+    ``heel, toe, ankle, knee, hip, shoulder, vertex, elbow, wrist, fingers`` (joints and ends),
+    ``com_<segment>`` for ``foot, shank, thigh, trunk, head, upper_arm, forearm, hand, payload``
+    and ``com`` (whole body with payload).
+    """
+    model = _model(subject, _check_payload(payload_kg))
+    phis = _link_angles(*check_posture(ada, kfa, hfa))
+    pts = _place(model, model.points, phis)
+    coms = _place(model, model.bodies, phis)
+    pts.update({f"com_{k}": v for k, v in coms.items()})
+    m = np.array([b.mass for b in model.bodies])
+    pts["com"] = sum(mi * coms[b.name] for mi, b in zip(m, model.bodies)) / m.sum()
+    return pts
+
+
+# ---------------------------------------------------------------------------- statics
+@dataclass(frozen=True)
+class Statics:
+    """Static equilibrium of a set of postures (shape ``(...)`` of the broadcast angles).
+
+    Attributes
+    ----------
+    com : (..., 2) float, whole-body CoM with payload (x anterior, z up) [m]
+    cop_x : (...) float, centre of pressure, anterior of the ankle [m]
+    cop_inside : (...) bool, ``x_heel <= cop_x <= x_toe``
+    knee_torque : (...) float, knee torque of one leg, + = extension needed [N m]
+    ground_reaction_N : float, total vertical ground reaction, both feet [N]
+    x_heel, x_toe : float, support limits [m]
+    """
+
+    com: np.ndarray
+    cop_x: np.ndarray
+    cop_inside: np.ndarray
+    knee_torque: np.ndarray
+    ground_reaction_N: float
+    x_heel: float
+    x_toe: float
+
+
+def _link_moments(model: _Model):
+    """Per link: mass, sum m a, sum m b (for the CoM)."""
+    out = []
+    for link in range(-1, 3):
+        bs = [b for b in model.bodies if b.link == link]
+        out.append((sum(b.mass for b in bs), sum(b.mass * b.a for b in bs), sum(b.mass * b.b for b in bs)))
+    return out
+
+
+def _statics_x(model: _Model, phis, load_fraction):
+    """CoP x and per-leg knee torque, vectorised; returns (cop_x, tau)."""
+    (ax, _), (kx, _), (hx, _) = _joints(model, phis)
+    mom = _link_moments(model)
+    first = mom[0][2]  # foot: b is x
+    for link, jx in zip(range(3), (ax, kx, hx)):
+        m, ma, mb = mom[link + 1]
+        first = first + m * jx + ma * np.sin(phis[link]) + mb * np.cos(phis[link])
+    mtot = model.total_mass
+    cop = first / mtot
+    foot = model.bodies[0]
+    shank = model.bodies[1]
+    xs = ax + shank.a * np.sin(phis[0])
+    tau = GRAVITY * (
+        load_fraction * mtot * (kx - cop) + 0.5 * shank.mass * (xs - kx) + 0.5 * foot.mass * (foot.b - kx)
+    )
+    return cop, tau
+
+
+def foot_load_fraction(x_cop, l_fs):
+    """Share of the ground reaction on the right foot, eq. 14: ``(2 x_cop + l_fs) / (2 l_fs)``.
+
+    Parameters
+    ----------
+    x_cop : (...) float, lateral CoP from the midpoint between the ankles, + towards the right foot [m],
+        within ``[-l_fs/2, l_fs/2]``
+    l_fs : float, distance between the ankle joints [m], > 0
+
+    Returns
+    -------
+    (...) float, fraction in [0, 1]
+    """
+    l_fs = check_range("l_fs", l_fs, 1e-3, 2.0, "m")
+    x = check_array_range("x_cop", x_cop, -l_fs / 2, l_fs / 2, "m")
+    return (2.0 * x + l_fs) / (2.0 * l_fs)
+
+
+def statics(subject: Subject, ada, kfa, hfa, payload_kg: float = DEFAULT_PAYLOAD_KG, *, load_fraction=0.5) -> Statics:
+    """Whole-body CoM, static CoP, support test and per-leg knee torque.
+
+    Parameters
+    ----------
+    subject : Subject
+    ada, kfa, hfa : (...) float, posture angles [rad] (broadcast together)
+    payload_kg : float, payload in the hands [kg], >= 0
+    load_fraction : (...) float, share of the ground reaction on the leg whose knee torque is
+        returned, 0-1 (0.5 symmetric stance; :func:`foot_load_fraction` gives eq. 14)
+
+    Returns
+    -------
+    Statics
+    """
+    model = _model(subject, _check_payload(payload_kg))
+    angles = check_posture(ada, kfa, hfa)
+    w = check_array_range("load_fraction", load_fraction, 0.0, 1.0)
+    phis = _link_angles(*angles)
+    cop, tau = _statics_x(model, phis, w)
+    com = segment_points(subject, *angles, payload_kg=payload_kg)["com"]
+    inside = (cop >= model.x_heel) & (cop <= model.x_toe)
+    return Statics(com, cop, inside, tau, GRAVITY * model.total_mass, model.x_heel, model.x_toe)
+
+
+def knee_torque(subject: Subject, ada, kfa, hfa, payload_kg: float = DEFAULT_PAYLOAD_KG, *, load_fraction=0.5):
+    """Per-leg knee torque of the static model [N m], + = extension needed.
+
+    Covers the body and the payload (not the device). With the default even
+    split it is half the knee gravity torque of :func:`to_urdf`'s chain.
+
+    Parameters
+    ----------
+    subject : Subject
+    ada, kfa, hfa : (...) float, posture angles [rad]
+    payload_kg : float, payload in the hands [kg], >= 0
+    load_fraction : (...) float, share of the ground reaction on this leg (eq. 14), default 0.5
+
+    Returns
+    -------
+    (...) float, knee torque [N m]
+    """
+    model = _model(subject, _check_payload(payload_kg))
+    angles = check_posture(ada, kfa, hfa)
+    w = check_array_range("load_fraction", load_fraction, 0.0, 1.0)
+    return _statics_x(model, _link_angles(*angles), w)[1]
+
+
+# ---------------------------------------------------------------------------- URDF
+def _f(v: float) -> str:
+    return repr(float(v))
+
+
+def to_urdf(subject: Subject, payload_kg: float = DEFAULT_PAYLOAD_KG) -> str:
+    """The link model as a URDF string (both legs lumped, one chain).
+
+    Root link ``foot`` (fixed to the world: load it without a free-flyer),
+    revolute joints ``ankle``, ``knee``, ``hip`` about +y (x anterior, z up, y to
+    the person's left), joint vector :func:`posture_to_q`. The upper body is
+    the link ``upper_body`` (trunk) with ``head``, ``upper_arm``, ``forearm``,
+    ``hand`` and ``payload`` on fixed joints. Masses are those of both sides;
+    inertias use de Leva's radii of gyration about the link frame's x, y, z
+    (gravity does not depend on them). For a symmetric stance the per-leg knee
+    torque of :func:`knee_torque` is half the knee's generalised gravity.
+
+    Parameters
+    ----------
+    subject : Subject
+    payload_kg : float, payload in the hands [kg], >= 0
+
+    Returns
+    -------
+    str, URDF XML
+    """
+    model = _model(subject, _check_payload(payload_kg))
+    ls, lt, _ = model.lengths
+
+    def inertial(b: _Body, xyz):
+        ixx, iyy, izz = (max(i, 1e-9) for i in b.inertia)
+        return (
+            f'    <inertial><origin xyz="{_f(xyz[0])} 0 {_f(xyz[1])}" rpy="0 0 0"/><mass value="{_f(max(b.mass, 1e-12))}"/>'
+            f'<inertia ixx="{_f(ixx)}" ixy="0" ixz="0" iyy="{_f(iyy)}" iyz="0" izz="{_f(izz)}"/></inertial>\n'
+        )
+
+    def link(name, body=None, xyz=(0.0, 0.0)):
+        inner = inertial(body, xyz) if body is not None else ""
+        return f'  <link name="{name}">\n{inner}  </link>\n'
+
+    def joint(name, kind, parent, child, x, z, limits=None):
+        s = f'  <joint name="{name}" type="{kind}">\n    <parent link="{parent}"/><child link="{child}"/>\n'
+        s += f'    <origin xyz="{_f(x)} 0 {_f(z)}" rpy="0 0 0"/>\n'
+        if kind == "revolute":
+            lo, hi = limits
+            s += f'    <axis xyz="0 1 0"/>\n    <limit lower="{_f(lo)}" upper="{_f(hi)}" effort="10000" velocity="10"/>\n'
+        return s + "  </joint>\n"
+
+    by = {b.name: b for b in model.bodies}
+    rad = math.radians
+    parts = [f'<?xml version="1.0"?>\n<robot name="exodesign_human_{subject.sex}_{subject.height_m:g}m_{subject.mass_kg:g}kg">\n']
+    parts.append(link("foot", by["foot"], (by["foot"].b, by["foot"].a)))
+    parts.append(joint("ankle", "revolute", "foot", "shank", 0.0, model.ankle_height, (rad(0), rad(40))))
+    parts.append(link("shank", by["shank"], (0.0, by["shank"].a)))
+    parts.append(joint("knee", "revolute", "shank", "thigh", 0.0, ls, (-rad(145), 0.0)))
+    parts.append(link("thigh", by["thigh"], (0.0, by["thigh"].a)))
+    parts.append(joint("hip", "revolute", "thigh", "upper_body", 0.0, lt, (rad(-15), rad(125))))
+    parts.append(link("upper_body", by["trunk"], (0.0, by["trunk"].a)))
+    for name in ("head", "upper_arm", "forearm", "hand", "payload"):
+        b = by[name]
+        if b.mass <= 0.0:
+            continue
+        parts.append(joint(f"{name}_fixed", "fixed", "upper_body", name, b.b, b.a))
+        parts.append(link(name, b))
+    parts.append("</robot>\n")
+    return "".join(parts)
+
+
+# ---------------------------------------------------------------------------- workspace scan
+@dataclass(frozen=True)
+class WorkspaceScan:
+    """Result of :func:`scan_workspace`.
+
+    Attributes
+    ----------
+    ada, kfa, hfa : (na,), (nk,), (nh,) float, the grids [rad]
+    moment_arm_m : (nk,) float, L_a at the KFA grid [m]
+    tau_max_Nm : (nk,) float, largest per-leg knee torque over ADA and HFA with the CoP in
+        the support [N m] (NaN where no posture of that KFA is balanced, see ``feasible``)
+    force_N : (nk,) float, ``tau_max_Nm / moment_arm_m`` [N]
+    argmax_pose_rad : (nk, 3) float, (ADA, KFA, HFA) of ``tau_max_Nm`` per KFA [rad]
+    feasible : (nk,) bool, some balanced posture exists at that KFA
+    max_force_N : float, largest required tendon force [N]
+    worst_pose_rad : (3,) float, (ADA, KFA, HFA) where it occurs [rad]
+    n_balanced : int, number of postures with the CoP in the support
+    payload_kg : float [kg]
+    """
+
+    ada: np.ndarray
+    kfa: np.ndarray
+    hfa: np.ndarray
+    moment_arm_m: np.ndarray
+    tau_max_Nm: np.ndarray
+    force_N: np.ndarray
+    argmax_pose_rad: np.ndarray
+    feasible: np.ndarray
+    max_force_N: float
+    worst_pose_rad: tuple
+    n_balanced: int
+    payload_kg: float = field(default=DEFAULT_PAYLOAD_KG)
+
+    @property
+    def worst_pose_deg(self) -> tuple:
+        """(ADA, KFA, HFA) of the maximum force [deg]."""
+        return tuple(math.degrees(v) for v in self.worst_pose_rad)
+
+
+def default_grids():
+    """The paper's scan grids [rad]: ADA -40..0 (41), KFA 0..145 (146), HFA 125..-15 (141), 1 deg steps."""
+    return (np.deg2rad(np.linspace(-40.0, 0.0, 41)), np.deg2rad(np.linspace(0.0, 145.0, 146)),
+            np.deg2rad(np.linspace(125.0, -15.0, 141)))
+
+
+def scan_workspace(subject: Subject, moment_arm, payload_kg: float = DEFAULT_PAYLOAD_KG, *,
+                   ada=None, kfa=None, hfa=None) -> WorkspaceScan:
+    """Required tendon force over the squat workspace (section II-B).
+
+    For every (ADA, KFA) of the grid, HFA is swept (125 to -15 deg by default)
+    so that the CoP moves between the toe and the heel; only postures whose
+    CoP lies in the support count. The per-leg knee torque is maximised per
+    KFA and divided by the device moment arm: ``F = tau_k / L_a(KFA)``.
+
+    Comparison with the paper (323.9 N at ADA -30, KFA 50, HFA 14 deg; 20 kg
+    payload; subject not described). With the reference design
+    ``designs/exo-muscle-paper.json`` this model gives about 480 N at ADA -40,
+    KFA 36, HFA ~-14 deg for a 1.741 m, 73 kg male (de Leva's reference man) and about
+    720 N at the same KFA for the 1.89 m, 100 kg subject of the experiments
+    (the numbers are printed by ``bench/bench_human.py``). The maximum always
+    sits where the CoP is at the heel limit, the knee as far forward as the
+    ankle range allows (ADA -40) and the moment arm near its minimum
+    (KFA 30-40 deg). The differences from the paper are modelling choices it
+    does not state, and the result is sensitive to each of them:
+
+    * the heel position under the ankle (our ``heel_to_ankle_fraction``
+      0.25 of the foot length): the torque at the heel limit is
+      ``~W/2 (x_K - x_heel)``, so 1 cm of heel is ~5 N m per leg;
+    * whether the torque is divided by two for one leg (we report one leg;
+      a lumped-chain Pinocchio model gives both legs' torque);
+    * the HFA convention: the paper's Fig. 10 quotes HFA -40 and -70 deg,
+      outside its own -15..125 deg range, so its hip angle is not the
+      thigh-trunk angle used here, and its worst pose (HFA 14 deg) need not
+      be at the heel limit;
+    * the fixed upper-body posture and where the payload is held.
+
+    The model is not tuned to 323.9 N.
+
+    Parameters
+    ----------
+    subject : Subject
+    moment_arm : (nk,) float or callable
+        L_a at the KFA grid [m], or a function ``kfa [rad] (nk,) -> (nk,) [m]``; must be > 0.
+    payload_kg : float, payload in the hands [kg], >= 0
+    ada, kfa, hfa : (na,), (nk,), (nh,) float or None, grids [rad]; default :func:`default_grids`
+
+    Returns
+    -------
+    WorkspaceScan
+
+    Raises
+    ------
+    InputError
+        For a grid angle outside its range, a moment arm of the wrong shape or not > 0.
+    """
+    d_ada, d_kfa, d_hfa = default_grids()
+    grids = []
+    for name, g, d in (("ada", ada, d_ada), ("kfa", kfa, d_kfa), ("hfa", hfa, d_hfa)):
+        g = d if g is None else np.asarray(g, dtype=float)
+        if g.ndim != 1 or g.size == 0:
+            raise InputError(f"{name} grid must be a non-empty 1-D array, got shape {g.shape}")
+        grids.append(g)
+    ada_g, kfa_g, hfa_g = grids
+    check_posture(ada_g, 0.0, 0.0)
+    check_posture(0.0, kfa_g, 0.0)
+    check_posture(0.0, 0.0, hfa_g)
+    la = moment_arm(kfa_g) if callable(moment_arm) else moment_arm
+    la = np.asarray(la, dtype=float)
+    if la.shape != kfa_g.shape:
+        raise InputError(f"moment_arm has shape {la.shape}, expected {kfa_g.shape} (one value per KFA)")
+    bad = ~(la > 0.0)
+    if np.any(bad):
+        i = int(np.argmax(bad))
+        raise InputError(
+            f"moment_arm = {la[i]:g} m at KFA {math.degrees(kfa_g[i]):g} deg is outside the valid range (0, inf) m"
+        )
+    model = _model(subject, _check_payload(payload_kg))
+    phis = _link_angles(ada_g[:, None, None], kfa_g[None, :, None], hfa_g[None, None, :])
+    cop, tau = _statics_x(model, phis, 0.5)
+    ok = (cop >= model.x_heel) & (cop <= model.x_toe)
+    tau_m = np.where(ok, tau, -np.inf)
+    flat = tau_m.transpose(1, 0, 2).reshape(kfa_g.size, -1)  # (nk, na*nh)
+    arg = np.argmax(flat, axis=1)
+    best = flat[np.arange(kfa_g.size), arg]
+    feasible = np.isfinite(best)
+    if not np.any(feasible):
+        raise InputError("no posture of the grid has its centre of pressure inside the support")
+    tau_max = np.where(feasible, best, np.nan)
+    force = tau_max / la
+    ia, ih = np.unravel_index(arg, (ada_g.size, hfa_g.size))
+    poses = np.stack([ada_g[ia], kfa_g, hfa_g[ih]], axis=-1)
+    k = int(np.nanargmax(force))
+    return WorkspaceScan(
+        ada=ada_g, kfa=kfa_g, hfa=hfa_g, moment_arm_m=la, tau_max_Nm=tau_max, force_N=force,
+        argmax_pose_rad=poses, feasible=feasible, max_force_N=float(force[k]),
+        worst_pose_rad=tuple(float(v) for v in poses[k]), n_balanced=int(ok.sum()), payload_kg=model.payload_kg,
+    )
