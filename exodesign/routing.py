@@ -308,6 +308,69 @@ def _check_theta(theta) -> np.ndarray:
     return th
 
 
+def _solve(hull: TautHull, attachment: Attachment, th: np.ndarray, full: bool, with_length: bool):
+    """Core of :func:`route`: returns (Dk_x, Dk_y, rx, ry, state, hull_length), r = E - D.
+
+    The tournament keeps the candidate most counter-clockwise as seen from D. D is
+    outside the convex hull, so all candidates lie in an open half-plane seen from D
+    and "counter-clockwise of" is a total order. Works on E - D to save operations:
+    this is the 1 kHz / 14,501-angle hot path.
+    """
+    c, s = np.cos(th), np.sin(th)
+    Dkx = c * attachment.c4 - s * attachment.c3  # D in the knee frame
+    Dky = s * attachment.c4 + c * attachment.c3
+    dx = Dkx - attachment.c2  # D in the profile frame
+    dy = Dky + attachment.c1
+    # cheap bounding-circle test first; the exact test only for angles near the hull
+    near = (dx - hull.centre[0]) ** 2 + (dy - hull.centre[1]) ** 2 <= hull.radius**2
+    if np.any(near):
+        inside = np.zeros(th.shape, dtype=bool)
+        inside[near] = hull.contains(np.stack([dx[near], dy[near]], axis=-1))
+        if np.any(inside):
+            bad = np.degrees(th[inside]) if th.ndim else np.degrees(th)[None]
+            raise InputError(
+                f"Bowden termination D lies inside the chain profile at theta = {float(bad.flat[0]):.3f} deg "
+                f"({int(np.sum(inside))} angle(s)); no supporting tendon line exists"
+            )
+    v = hull.vertices
+    rx = v[0, 0] - dx
+    ry = v[0, 1] - dy
+    state = np.full(th.shape, hull.vertex_states[0]) if full else None
+    lh = np.zeros(th.shape) if with_length else None
+    for j in range(1, len(v)):
+        wx = v[j, 0] - dx
+        wy = v[j, 1] - dy
+        better = rx * wy - ry * wx > 0.0
+        rx = np.where(better, wx, rx)
+        ry = np.where(better, wy, ry)
+        if full:
+            state[better] = hull.vertex_states[j]
+        if with_length:
+            lh[better] = hull.vertex_length[j]
+    for k, arc in enumerate(hull.arcs):
+        # tangent point on the unit circle after the affine map, q = (u - s J u)/|u|^2
+        ux = (dx - arc.cx) * (1.0 / arc.ax)
+        uy = (dy - arc.cy) * (1.0 / arc.ay)
+        n2 = ux * ux + uy * uy
+        root = np.sqrt(np.maximum(n2 - 1.0, 0.0))
+        inv = 1.0 / n2
+        qx = (ux + root * uy) * inv
+        qy = (uy - root * ux) * inv
+        # arcs are upper halves (0 <= t0 <= t1 <= pi), where cos t decreases: no atan2 needed
+        better = (n2 > 1.0) & (qy >= 0.0) & (qx <= math.cos(arc.t0)) & (qx >= math.cos(arc.t1))
+        wx = (arc.cx + arc.ax * qx) - dx
+        wy = (arc.cy + arc.ay * qy) - dy
+        better &= rx * wy - ry * wx > 0.0
+        rx = np.where(better, wx, rx)
+        ry = np.where(better, wy, ry)
+        if full:
+            state[better] = hull.arc_states[k]
+        if with_length and np.any(better):
+            t = np.arctan2(qy[better], qx[better])
+            lh[better] = hull.arc_start_length[k] + ellipse_arc_length(arc.ax, arc.ay, arc.t0, t)
+    return Dkx, Dky, rx, ry, state, lh
+
+
 def route(profile: ChainProfile, attachment: Attachment, theta, *, with_length: bool = False) -> RouteResult:
     """Solve the taut-string routing at every angle in ``theta``.
 
@@ -328,67 +391,14 @@ def route(profile: ChainProfile, attachment: Attachment, theta, *, with_length: 
         If theta is NaN or out of range, or D lies inside the profile at some angle.
     """
     th = _check_theta(theta)
-    hull = taut_hull(profile)
-    ox, oy = attachment.c2, -attachment.c1  # knee frame = profile frame + (ox, oy)
-    c, s = np.cos(th), np.sin(th)
-    dx = c * attachment.c4 - s * attachment.c3 - ox  # D in the profile frame
-    dy = s * attachment.c4 + c * attachment.c3 - oy
-    # Cheap bounding-circle test first; the exact test only for angles near the hull.
-    near = (dx - hull.centre[0]) ** 2 + (dy - hull.centre[1]) ** 2 <= hull.radius**2
-    if np.any(near):
-        inside = np.zeros(th.shape, dtype=bool)
-        inside[near] = hull.contains(np.stack([dx[near], dy[near]], axis=-1))
-        if np.any(inside):
-            bad = np.degrees(th[inside]) if th.ndim else np.degrees(th)[None]
-            raise InputError(
-                f"Bowden termination D lies inside the chain profile at theta = {float(bad.flat[0]):.3f} deg "
-                f"({int(np.sum(inside))} angle(s)); no supporting tendon line exists"
-            )
-    v = hull.vertices
-    ex = np.full(th.shape, v[0, 0])
-    ey = np.full(th.shape, v[0, 1])
-    state = np.full(th.shape, hull.vertex_states[0])
-    lh = np.zeros(th.shape) if with_length else None
-    # Tournament: keep the candidate most counter-clockwise as seen from D. D is outside
-    # the convex hull, so all candidates lie in an open half-plane and the order is total.
-    for j in range(1, len(v)):
-        better = (ex - dx) * (v[j, 1] - dy) - (ey - dy) * (v[j, 0] - dx) > 0.0
-        np.copyto(ex, v[j, 0], where=better)
-        np.copyto(ey, v[j, 1], where=better)
-        np.copyto(state, hull.vertex_states[j], where=better)
-        if with_length:
-            np.copyto(lh, hull.vertex_length[j], where=better)
-    for k, arc in enumerate(hull.arcs):
-        # tangent point on the unit circle after the affine map, q = (u - s J u)/|u|^2
-        ux = (dx - arc.cx) / arc.ax
-        uy = (dy - arc.cy) / arc.ay
-        n2 = ux * ux + uy * uy
-        s = np.sqrt(np.maximum(n2 - 1.0, 0.0))
-        qx = (ux + s * uy) / n2
-        qy = (uy - s * ux) / n2
-        # arcs are upper halves (0 <= t0 <= t1 <= pi), where cos t decreases: no atan2 needed
-        better = (n2 > 1.0) & (qy >= 0.0) & (qx <= math.cos(arc.t0)) & (qx >= math.cos(arc.t1))
-        tx = arc.cx + arc.ax * qx
-        ty = arc.cy + arc.ay * qy
-        better &= (ex - dx) * (ty - dy) - (ey - dy) * (tx - dx) > 0.0
-        np.copyto(ex, tx, where=better)
-        np.copyto(ey, ty, where=better)
-        np.copyto(state, hull.arc_states[k], where=better)
-        if with_length and np.any(better):
-            t = np.arctan2(qy[better], qx[better])
-            lh[better] = hull.arc_start_length[k] + ellipse_arc_length(arc.ax, arc.ay, arc.t0, t)
-    # knee frame
-    Ex, Ey = ex + ox, ey + oy
-    Dx, Dy = dx + ox, dy + oy
-    dist = np.hypot(Dx - Ex, Dy - Ey)
-    la = (Ex * Dy - Ey * Dx) / dist
-    L = dist + lh if with_length else None
+    Dx, Dy, rx, ry, state, lh = _solve(taut_hull(profile), attachment, th, True, with_length)
+    dist = np.hypot(rx, ry)
     return RouteResult(
         theta=th,
         D=np.stack([Dx, Dy], axis=-1),
-        E=np.stack([Ex, Ey], axis=-1),
-        moment_arm=la,
-        path_length=L,
+        E=np.stack([Dx + rx, Dy + ry], axis=-1),
+        moment_arm=(rx * Dy - ry * Dx) / dist,
+        path_length=dist + lh if with_length else None,
         state=state,
     )
 
@@ -424,7 +434,9 @@ def moment_arm(profile: ChainProfile, attachment: Attachment, theta):
     """
     if type(theta) is float:
         return _scalar_route(profile, attachment).moment_arm(theta)
-    return route(profile, attachment, theta).moment_arm
+    th = _check_theta(theta)
+    Dx, Dy, rx, ry, _, _ = _solve(taut_hull(profile), attachment, th, False, False)
+    return (rx * Dy - ry * Dx) / np.sqrt(rx * rx + ry * ry)
 
 
 def path_length(profile: ChainProfile, attachment: Attachment, theta) -> np.ndarray:

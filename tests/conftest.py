@@ -1,0 +1,50 @@
+"""Shared fixtures: the paper's profile, the reference design, random generators."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import exodesign as ex
+from exodesign.design import load_design
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = Path(__file__).resolve().parent / "data"
+
+
+@pytest.fixture(scope="session")
+def paper_profile():
+    return ex.ChainProfile.paper()
+
+
+@pytest.fixture(scope="session")
+def reference_design():
+    return load_design(ROOT / "designs" / "exo-muscle-paper.json")
+
+
+@pytest.fixture(scope="session")
+def reference_attachment(reference_design):
+    return reference_design.attachment
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261212)
+
+
+def junction_profile(a, b, xe, ye, t_b, R, x_c_frac, normal_turn=0.0):
+    """A profile whose circle meets the ellipse at B (C0); C1 when ``normal_turn`` is 0.
+
+    The ellipse has centre (-xe, -ye) and axes a, b; B is at ellipse parameter
+    ``t_b`` [rad]; the circle of radius R has its centre at B - R n, with n the
+    ellipse normal at B turned by ``normal_turn`` [rad] (a concave kink when < 0).
+    C is ``x_c_frac`` of the way from B to the circle's leftmost point.
+    """
+    bx, by = -xe + a * np.cos(t_b), -ye + b * np.sin(t_b)
+    n = np.array([np.cos(t_b) / a, np.sin(t_b) / b])
+    n /= np.linalg.norm(n)
+    c, s = np.cos(normal_turn), np.sin(normal_turn)
+    n = np.array([c * n[0] - s * n[1], s * n[0] + c * n[1]])
+    ccx, ccy = bx - R * n[0], by - R * n[1]
+    x_c = bx + x_c_frac * ((ccx - R) - bx)
+    return ex.ChainProfile(xc=-ccx, yc=-ccy, R=R, xe=xe, ye=ye, a=a, b=b, x_b=bx, x_c=x_c)
