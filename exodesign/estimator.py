@@ -49,13 +49,12 @@ estimate equals :func:`exodesign.human.knee_torque` exactly, for any posture.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .checks import check_array_range, check_range
-from .human import ADA_RANGE_DEG, GRAVITY, KFA_RANGE_DEG, Subject, foot_load_fraction
+from .human import ADA_RANGE_DEG, GRAVITY, KFA_RANGE_DEG, Subject, check_angle, foot_load_fraction
 
 __all__ = [
     "KneeTorqueEstimate",
@@ -69,7 +68,6 @@ __all__ = [
 AIA_RANGE_DEG = (-45.0, 45.0)
 #: Mass of the calf module of the prototype (section IV) [kg].
 PAPER_CALF_MODULE_KG = 0.85
-_TOL_DEG = 1e-9
 
 
 @dataclass(frozen=True)
@@ -97,10 +95,9 @@ class KneeTorqueEstimate:
 def _terms(subject, theta_ad, theta_ai, theta_kf, F_gr, x_cop, y_cop, l_fs, device_mass_kg, l_dcom_m, y_sign):
     if not isinstance(subject, Subject):
         raise TypeError(f"subject must be a Subject, got {type(subject).__name__}")
-    deg = 180.0 / math.pi
-    ad = check_array_range("theta_ad", theta_ad, ADA_RANGE_DEG[0] - _TOL_DEG, ADA_RANGE_DEG[1] + _TOL_DEG, "deg", deg)
-    ai = check_array_range("theta_ai", theta_ai, AIA_RANGE_DEG[0] - _TOL_DEG, AIA_RANGE_DEG[1] + _TOL_DEG, "deg", deg)
-    kf = check_array_range("theta_kf", theta_kf, KFA_RANGE_DEG[0] - _TOL_DEG, KFA_RANGE_DEG[1] + _TOL_DEG, "deg", deg)
+    ad = check_angle("theta_ad", theta_ad, *ADA_RANGE_DEG)
+    ai = check_angle("theta_ai", theta_ai, *AIA_RANGE_DEG)
+    kf = check_angle("theta_kf", theta_kf, *KFA_RANGE_DEG)
     fgr = check_array_range("F_gr", F_gr, 0.0, np.inf, "N")
     ycop = check_array_range("y_cop", y_cop, -1.0, 1.0, "m")
     w = foot_load_fraction(x_cop, l_fs)

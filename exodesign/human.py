@@ -98,6 +98,7 @@ __all__ = [
     "REFERENCE_STATURE_MM",
     "DEFAULT_PAYLOAD_KG",
     "de_leva_table",
+    "check_angle",
     "check_posture",
     "posture_to_q",
     "segment_points",
@@ -350,6 +351,21 @@ def _model(subject: Subject, payload_kg: float) -> _Model:
     return _Model(h_a, (ls, lt, ltr), x_heel, subject.toe_x_m, bodies, points, payload_kg)
 
 
+def check_angle(name: str, value, lo_deg: float, hi_deg: float) -> np.ndarray:
+    """``value`` [rad] as a float ndarray in ``[lo_deg, hi_deg]`` (1e-9 deg of slack for converted degrees).
+
+    Raises
+    ------
+    InputError
+        Naming ``name``, the first bad value in degrees and the range.
+    """
+    try:
+        return check_array_range(name, value, lo_deg - _ANGLE_TOL_DEG, hi_deg + _ANGLE_TOL_DEG, scale=180.0 / math.pi)
+    except InputError:  # repeat with the nominal range in the message
+        check_array_range(name, value, lo_deg, hi_deg, "deg", scale=180.0 / math.pi)
+        raise  # pragma: no cover - the nominal range is narrower
+
+
 def check_posture(ada, kfa, hfa):
     """Validate and broadcast posture angles.
 
@@ -370,8 +386,7 @@ def check_posture(ada, kfa, hfa):
     """
     out = []
     for name, val, (lo, hi) in (("ada", ada, ADA_RANGE_DEG), ("kfa", kfa, KFA_RANGE_DEG), ("hfa", hfa, HFA_RANGE_DEG)):
-        arr = check_array_range(name, val, lo - _ANGLE_TOL_DEG, hi + _ANGLE_TOL_DEG, "deg", scale=180.0 / math.pi)
-        out.append(arr)
+        out.append(check_angle(name, val, lo, hi))
     try:
         return tuple(np.broadcast_arrays(*out))
     except ValueError:
