@@ -107,6 +107,8 @@ __all__ = [
     "foot_load_fraction",
     "to_urdf",
     "scan_workspace",
+    "default_grids",
+    "SEGMENT_ROWS",
 ]
 
 GRAVITY = 9.81  # [m/s^2], also Pinocchio's default
@@ -709,25 +711,36 @@ def scan_workspace(subject: Subject, moment_arm, payload_kg: float = DEFAULT_PAY
 
     Comparison with the paper (323.9 N at ADA -30, KFA 50, HFA 14 deg; 20 kg
     payload; subject not described). With the reference design
-    ``designs/exo-muscle-paper.json`` this model gives about 480 N at ADA -40,
-    KFA 36, HFA ~-14 deg for a 1.741 m, 73 kg male (de Leva's reference man) and about
-    720 N at the same KFA for the 1.89 m, 100 kg subject of the experiments
-    (the numbers are printed by ``bench/bench_human.py``). The maximum always
-    sits where the CoP is at the heel limit, the knee as far forward as the
-    ankle range allows (ADA -40) and the moment arm near its minimum
-    (KFA 30-40 deg). The differences from the paper are modelling choices it
-    does not state, and the result is sensitive to each of them:
+    ``designs/exo-muscle-paper.json`` (L_a 62-118 mm) this model needs
+    about 1740 N at ADA -40, KFA 78, HFA -14 deg for de Leva's reference man
+    (1.741 m, 73 kg) and about 2460 N at ADA -40, KFA 77, HFA -15 deg for
+    the 1.89 m, 100 kg subject of the experiments, 5-8 times the paper
+    (``bench/bench_human.py`` prints the figures). At the paper's own worst
+    pose it needs 28 N m per leg, 400 N (reference man) and 49 N m, 690 N
+    (1.89 m, 100 kg), close to the 323.9 N x 70.8 mm = 23 N m the paper
+    implies. So the two models agree where the paper looked; they differ in
+    where the maximum is:
 
-    * the heel position under the ankle (our ``heel_to_ankle_fraction``
-      0.25 of the foot length): the torque at the heel limit is
-      ``~W/2 (x_K - x_heel)``, so 1 cm of heel is ~5 N m per leg;
-    * whether the torque is divided by two for one leg (we report one leg;
-      a lumped-chain Pinocchio model gives both legs' torque);
-    * the HFA convention: the paper's Fig. 10 quotes HFA -40 and -70 deg,
-      outside its own -15..125 deg range, so its hip angle is not the
-      thigh-trunk angle used here, and its worst pose (HFA 14 deg) need not
-      be at the heel limit;
-    * the fixed upper-body posture and where the payload is held.
+    * here the maximum is always at the heel limit of the CoP with the knee
+      as far forward as the ankle range allows (ADA -40 deg) and the trunk
+      leaning back (HFA near -15 deg, i.e. the trunk extended 15 deg past the
+      thigh line): the torque is then ``~W/2 (x_K - x_heel)`` = 150-210 N m
+      per leg, a value in line with measured loaded-squat knee moments.
+      The paper's maximum at HFA 14 deg puts the CoP near the toes in this
+      model, so the paper's search cannot have reached the heel-limit
+      postures at KFA 60-90 deg: its hip angle convention or its set of
+      postures differs. Its Fig. 10 quotes HFA -40 and -70 deg, outside its
+      own -15..125 deg range, which suggests a trunk inclination rather
+      than the thigh-trunk angle used here; reading HFA as the trunk
+      inclination does not lower the maximum (the trunk can then lean back
+      even further).
+    * the heel position under the ankle (``heel_to_ankle_fraction``, 0.25 of
+      the foot length, an assumption): 0.15-0.30 changes the maximum by
+      -5 % to +2 %;
+    * whether the torque is halved for one leg (we report one leg; a lumped
+      Pinocchio chain gives both legs' torque, which would double ours);
+    * the fixed upper-body posture and where the payload is held (0 kg
+      payload still needs 2070 N for the 1.89 m subject).
 
     The model is not tuned to 323.9 N.
 
