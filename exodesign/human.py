@@ -321,10 +321,9 @@ def _model(subject: Subject, payload_kg: float) -> _Model:
     if a_vertex - s["head"].length_m < ltr:  # pragma: no cover - de Leva proportions
         raise InputError("head and trunk overlap: de Leva table inconsistent with the stature")
 
-    def body(name, link, a, b, seg=None, extra=1.0):
-        sg = s[seg or name]
-        k = (2.0 if (seg or name) in _PAIRED else 1.0) * extra
-        m = k * sg.mass_kg
+    def body(name, link, a, b):
+        sg = s[name]
+        m = (2.0 if name in _PAIRED else 1.0) * sg.mass_kg
         return _Body(name, link, a, b, m, tuple(m * r * r for r in sg.r_gyr_m), sg.name)
 
     bodies = (
