@@ -1,57 +1,125 @@
-"""Figures. matplotlib is imported inside each function only."""
+"""Figures. Every function imports matplotlib inside itself and returns PNG bytes or draws on given axes."""
 
 from __future__ import annotations
 
-import math
+import io
 
-__all__ = ["plot_posture"]
+import numpy as np
+
+__all__ = ["chain_preview"]
 
 
-def plot_posture(subject, ada, kfa, hfa, ax=None, *, payload_kg: float = 20.0, annotate: bool = True):
-    """Draw the sagittal link model of :mod:`exodesign.human` for one posture, with its angle conventions.
+def _section_loops(mesh, z=0.0):
+    """Closed (k, 2) loops of a trimesh section at height ``z`` (empty list if it misses)."""
+    sec = mesh.section(plane_origin=[0.0, 0.0, z], plane_normal=[0.0, 0.0, 1.0])
+    if sec is None:
+        return []
+    return [np.asarray(d)[:, :2] for d in sec.discrete]
+
+
+def chain_preview(meshes: dict, profile=None, *, dpi: int = 110) -> bytes:
+    """PNG preview of exported chain meshes: the elements in a row and the locked assembly.
 
     Parameters
     ----------
-    subject : exodesign.human.Subject
-    ada, kfa, hfa : float, ankle dorsiflexion, knee flexion, hip flexion [rad]
-    ax : matplotlib Axes or None (a new figure)
-    payload_kg : float, payload in the hands [kg]
-    annotate : bool, write the angles and mark the CoM, CoP and support
+    meshes : dict, name -> trimesh.Trimesh [mm]; ``element_*`` in their chord frames and
+        ``chain_assembly_locked`` in the profile frame
+    profile : ChainProfile or None, eq. 1 drawn over the assembly (converted to mm)
+    dpi : int
+
+    Returns
+    -------
+    bytes, the PNG file
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    elems = sorted((k for k in meshes if k.startswith("element_")), key=lambda k: int(k.split("_")[1]))
+    asm = meshes.get("chain_assembly_locked")
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4.6), gridspec_kw={"width_ratios": [1.5, 1]})
+    x_off = 0.0
+    for k in elems:
+        m = meshes[k]
+        lo, hi = m.bounds
+        shift = np.array([x_off - lo[0], 0.0])
+        w2 = 0.5 * (hi[2] - lo[2])
+        for z, style in ((0.0, dict(color="C0", lw=1.2)), (0.9 * w2, dict(color="C1", lw=0.8, ls="--"))):
+            for loop in _section_loops(m, z):
+                ax0.plot(*(loop + shift).T, **style)
+        ax0.text(x_off + 0.5 * (hi[0] - lo[0]), lo[1] - 4.0, k.replace("element_", "#"), ha="center", fontsize=8)
+        x_off += hi[0] - lo[0] + 6.0
+    ax0.set_aspect("equal")
+    ax0.set_title("elements (chord frames; solid: z = 0, dashed: outer knuckle)", fontsize=9)
+    ax0.set_xlabel("x [mm]")
+    ax0.set_ylabel("y [mm]")
+    if asm is not None:
+        for loop in _section_loops(asm, 0.0):
+            ax1.fill(*loop.T, color="0.8", ec="0.3", lw=0.6)
+    if profile is not None:
+        p = profile.points(300) * 1e3
+        ax1.plot(p[:, 0], p[:, 1], "r-", lw=0.8, label="eq. 1")
+        ax1.legend(fontsize=8, loc="lower left")
+    ax1.set_aspect("equal")
+    ax1.set_title("locked assembly, section z = 0 (profile frame)", fontsize=9)
+    ax1.set_xlabel("x [mm]")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+__all__ += ["plot_tissue"]
+
+
+def plot_tissue(tissue, theta, ax=None, *, profile=None, attachment=None, quad_segs: int = 32):
+    """Draw the knee tissue model (:mod:`exodesign.tissue`) at one or more knee angles.
+
+    Parameters
+    ----------
+    tissue : exodesign.tissue.KneeTissue
+    theta : float or (n,) float, knee flexion [rad]; several angles are overlaid
+    ax : matplotlib Axes or None
+    profile, attachment : ChainProfile, Attachment or None; if both are given, the formed
+        chain A..E and the free tendon D-E are drawn at each angle
+    quad_segs : int, outline resolution (segments per quarter circle)
 
     Returns
     -------
     matplotlib Axes
     """
+    import math
+
     import matplotlib.pyplot as plt
 
-    from .human import segment_points, statics
+    from .tissue import formed_chain, primitive_positions, tissue_polygon
 
-    p = {k: v.reshape(2) for k, v in segment_points(subject, ada, kfa, hfa, payload_kg).items()}
+    ths = np.atleast_1d(np.asarray(theta, dtype=float))
     if ax is None:
-        _, ax = plt.subplots(figsize=(4, 6))
-    chain = ["ankle", "knee", "hip", "shoulder", "vertex"]
-    ax.plot([p["heel"][0], p["toe"][0]], [0, 0], "k-", lw=4, solid_capstyle="butt", label="support (heel-toe)")
-    ax.plot([p["heel"][0], p["ankle"][0], p["toe"][0]], [0, p["ankle"][1], 0], "k-", lw=1)
-    ax.plot([p[k][0] for k in chain], [p[k][1] for k in chain], "o-", color="C0", lw=2, label="links")
-    arm = ["shoulder", "elbow", "wrist", "fingers"]
-    ax.plot([p[k][0] for k in arm], [p[k][1] for k in arm], "o-", color="C1", lw=1.5, label="arm")
-    ax.plot(*p["com_payload"], "s", color="C3", ms=10 if payload_kg > 0 else 0, label=f"payload {payload_kg:g} kg")
-    for k, v in p.items():
-        if k.startswith("com_") and k != "com_payload":
-            ax.plot(*v, "+", color="0.4")
-    if annotate:
-        st = statics(subject, ada, kfa, hfa, payload_kg)
-        ax.plot(*p["com"], "x", color="C2", ms=10, mew=2, label="whole-body CoM")
-        ax.plot(float(st.cop_x), 0.0, "^", color="C2", ms=10, label="CoP" + ("" if bool(st.cop_inside) else " (outside)"))
-        ax.plot([float(st.cop_x)] * 2, [0.0, p["com"][1]], ":", color="C2")
-        deg = math.degrees
-        txt = {"ankle": f"ADA {deg(float(ada)):.0f}\N{DEGREE SIGN}", "knee": f"KFA {deg(float(kfa)):.0f}\N{DEGREE SIGN}",
-               "hip": f"HFA {deg(float(hfa)):.0f}\N{DEGREE SIGN}"}
-        for k, t in txt.items():
-            ax.annotate(t, p[k], xytext=(8, 0), textcoords="offset points", va="center")
-        ax.set_title(f"knee {float(st.knee_torque):.1f} N m/leg (+ ext.)", fontsize="medium")
+        _, ax = plt.subplots(figsize=(5, 5))
+    for i, th in enumerate(ths):
+        col = f"C{i % 10}"
+        poly = tissue_polygon(tissue, float(th), quad_segs=quad_segs)
+        for k, g in enumerate(getattr(poly, "geoms", [poly])):
+            x, y = g.exterior.xy
+            ax.fill(x, y, color=col, alpha=0.15, lw=0)
+            ax.plot(x, y, color=col, lw=1, label=None if k else f"tissue {math.degrees(th):.0f}\N{DEGREE SIGN}")
+        P0, P1, _ = primitive_positions(tissue, float(th))
+        ax.plot(np.c_[P0[:, 0], P1[:, 0]].T, np.c_[P0[:, 1], P1[:, 1]].T, "+:", color=col, lw=0.6)
+        if profile is not None and attachment is not None:
+            from .routing import route
+
+            r = route(profile, attachment, np.array([th]))
+            ch = formed_chain(profile, attachment, r.E)[0]
+            ax.plot(ch[:, 0], ch[:, 1], "-", color=col, lw=3, solid_capstyle="round")
+            ax.plot([r.D[0, 0], r.E[0, 0]], [r.D[0, 1], r.E[0, 1]], "--", color=col, lw=1)
+            ax.plot(*r.D[0], "o", color=col, ms=4)
+    ax.plot(0, 0, "k+", ms=10)
     ax.set_aspect("equal")
     ax.set_xlabel("x anterior [m]")
-    ax.set_ylabel("z up [m]")
+    ax.set_ylabel("y along the calf [m]")
+    ax.set_title(f"knee tissue, {tissue.sex} {tissue.height_m:.2f} m", fontsize="medium")
     ax.legend(loc="upper right", fontsize="small")
     return ax

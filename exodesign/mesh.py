@@ -1,0 +1,772 @@
+"""3D-printable chain elements and the locked assembly (Sec. II-A).
+
+The guiding route of eq. 1 from A to C is split into ``N`` elements of equal
+arc length. Each element is a solid block whose groove bottom is its own
+segment of eq. 1; neighbours are joined by a pin hinge and lock against each
+other where the groove segments line up into the profile.
+
+Geometry (profile frame, Fig. 2; ``n`` the outward normal of the profile,
+on the tendon side, ``N = -n`` the inward one):
+
+* **Block.** Between the groove bottom (the curve, offset 0) and the inner
+  face (offset ``-(block_height - groove_depth)``) over the full width; the
+  flanges rise ``groove_depth`` above the curve outside the groove slot
+  ``|z| <= w/2`` with ``w = tendon_diameter + groove_clearance``. The groove
+  lips are rounded by a stepped fillet. Every 2D section is opened by
+  ``edge_radius`` (convex edges rounded).
+* **Joints.** Element ends lie on the normal lines of the profile at the joint
+  points ``Q_j`` (equal arc-length split), and the hinge axis passes through
+  ``Q_j`` itself, on the groove bottom. The pin does not cross the groove
+  slot: each joint has two coaxial pin holes, one in each flange
+  (``w/2 <= |z| <= W/2``), open towards the groove wall. Three knuckles per
+  flange side: in the middle knuckle (``|z| <= knuckle_width/2``) the element
+  towards C carries a boss disc of radius ``rho = hole radius + boss_wall``
+  around the axis and the element towards A a socket of radius
+  ``rho + joint_clearance``; in the outer knuckles the roles swap; an axial gap
+  of ``joint_clearance`` separates them. In the groove slot the element ends
+  are plain: the two groove segments meet at ``Q_j`` with only the edge
+  rounding between them, so the groove bottom is continuous across the joint.
+* **Locking.** Below the axis both end faces lie on the same normal line: in
+  the locked pose they touch (over the whole core height in the groove slot),
+  so further bending towards the profile's curvature is blocked exactly where
+  the segments form eq. 1 (mechanical limit). Unbending opens the faces like
+  a hinge; above the axis the flanges are relieved by a V of total angle
+  ``fold_relief`` so the joint folds freely by ``fold_relief`` from the
+  locked pose, which must exceed the locking angle (the chain has to
+  straighten on the free tendon).
+* **End fitting at A.** Element 1 continues straight along the tangent at A by
+  ``fitting_length`` (the tendon leaves tangentially towards the calf
+  attachment) with a mounting hole through the width.
+* **Step at B.** Table I has a 0.52 mm C0 step at B (circle above ellipse).
+  The groove bottom follows each branch of eq. 1 and closes the step with a
+  straight riser at ``x = x_b`` inside whichever element contains B (or at the
+  joint if B is one). The riser is the only part of the groove bottom that is
+  not on eq. 1; a section check must allow the riser's window at ``x_b``.
+
+The solids are built with manifold3d (``CrossSection`` extrusions and
+booleans) directly in millimetres, the unit of the files; all inputs are SI.
+The locked assembly is the union of the elements in the profile frame (mm, x
+and y as in the paper, groove mid-plane at ``z = 0``); element files are in
+the element's chord frame (origin at the element's start point on the curve,
+x along the chord to its end point, y towards the profile's inner side, same
+z). Locking angle at joint ``j`` = turning angle between the chords of
+elements ``j`` and ``j + 1`` (what an element must rotate relative to its
+neighbour between the straight chain and the locked profile).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .checks import InputError, check_positive, check_range, check_real
+from .profile import ChainProfile
+
+__all__ = [
+    "ChainGeometry",
+    "ChainSolids",
+    "ExportReport",
+    "joint_arc_lengths",
+    "curve_frame",
+    "locking_angles",
+    "build_chain",
+    "to_trimesh",
+    "wall_thickness",
+    "export_chain",
+    "ASSEMBLY_NAME",
+]
+
+MM = 1e3  # m -> mm, applied when the solids are built
+ASSEMBLY_NAME = "chain_assembly_locked"
+_SEGS = 48  # circular segments of pin holes and boss discs
+_MAX_DT = math.radians(0.75)  # parameter step of the curve sampling (sag < 3 um for Table I)
+
+
+# ---------------------------------------------------------------------------- parameters
+@dataclass(frozen=True)
+class ChainGeometry:
+    """Chain element parameters, SI units.
+
+    Parameters
+    ----------
+    n_elements : int, number of elements from A to C, 1..40 (paper: 5)
+    pin_diameter_m : float, hinge pin diameter [m]
+    pin_clearance_m : float, pin hole diameter minus pin diameter [m]
+    boss_wall_m : float, wall around the pin hole in the boss [m], >= min_wall_m
+    joint_clearance_m : float, radial boss/socket gap and axial knuckle gap [m]
+    tendon_diameter_m : float, Bowden tendon (inner cable) diameter [m]
+    groove_clearance_m : float, groove width minus tendon diameter [m]
+    groove_depth_m : float, flange height above the groove bottom [m]
+    groove_fillet_m : float, radius of the rounded groove lips [m]
+    block_width_m : float, element width along z [m]
+    block_height_m : float, flange top to inner face [m], > groove_depth_m
+    knuckle_width_m : float, width of the middle knuckle (holds the groove) [m]
+    fold_relief_rad : float, total V relief of the flanges at a joint [rad]
+    edge_radius_m : float, rounding of convex edges in every section [m]
+    fitting_length_m : float, straight end fitting beyond A [m]
+    mount_hole_diameter_m : float, mounting hole in the end fitting [m]
+    min_wall_m : float, printable minimum wall [m] (1.2 mm)
+    fillet_steps : int, z steps approximating the lip fillet, 1..8
+    """
+
+    n_elements: int = 5
+    pin_diameter_m: float = 2.0e-3
+    pin_clearance_m: float = 0.15e-3
+    boss_wall_m: float = 1.5e-3
+    joint_clearance_m: float = 0.3e-3
+    tendon_diameter_m: float = 2.0e-3
+    groove_clearance_m: float = 0.5e-3
+    groove_depth_m: float = 4.5e-3
+    groove_fillet_m: float = 0.8e-3
+    block_width_m: float = 14.0e-3
+    block_height_m: float = 14.0e-3
+    knuckle_width_m: float = 7.0e-3
+    fold_relief_rad: float = math.radians(60.0)
+    edge_radius_m: float = 0.3e-3
+    fitting_length_m: float = 14.0e-3
+    mount_hole_diameter_m: float = 4.0e-3
+    min_wall_m: float = 1.2e-3
+    fillet_steps: int = 3
+
+    def __post_init__(self):
+        for name in ("n_elements", "fillet_steps"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+                raise InputError(f"geometry.{name} must be an integer, got {v!r}")
+            object.__setattr__(self, name, int(v))
+        if not 1 <= self.n_elements <= 40:
+            raise InputError(f"geometry.n_elements = {self.n_elements} is outside the valid range [1, 40]")
+        if not 1 <= self.fillet_steps <= 8:
+            raise InputError(f"geometry.fillet_steps = {self.fillet_steps} is outside the valid range [1, 8]")
+        for f in fields(self):
+            if f.name in ("n_elements", "fillet_steps"):
+                continue
+            v = check_real(f"geometry.{f.name}", getattr(self, f.name))
+            object.__setattr__(self, f.name, v)
+        for name in ("pin_diameter_m", "boss_wall_m", "joint_clearance_m", "tendon_diameter_m",
+                     "groove_depth_m", "block_width_m", "block_height_m", "knuckle_width_m",
+                     "fitting_length_m", "mount_hole_diameter_m", "min_wall_m"):
+            check_positive(f"geometry.{name}", getattr(self, name), "m")
+        for name in ("pin_clearance_m", "groove_clearance_m", "groove_fillet_m", "edge_radius_m"):
+            check_range(f"geometry.{name}", getattr(self, name), 0.0, 0.05, "m")
+        check_range("geometry.fold_relief_rad", self.fold_relief_rad, 1e-3, math.pi / 2, "rad")
+        self._check_self()
+
+    # derived sizes [m]
+    @property
+    def hole_radius_m(self) -> float:
+        """Pin hole radius [m]."""
+        return 0.5 * (self.pin_diameter_m + self.pin_clearance_m)
+
+    @property
+    def boss_radius_m(self) -> float:
+        """Outer radius of the pin boss, ``hole radius + boss_wall`` [m]."""
+        return self.hole_radius_m + self.boss_wall_m
+
+    @property
+    def groove_width_m(self) -> float:
+        """Groove width = tendon diameter + clearance [m]."""
+        return self.tendon_diameter_m + self.groove_clearance_m
+
+    @property
+    def core_height_m(self) -> float:
+        """Groove bottom to inner face [m]."""
+        return self.block_height_m - self.groove_depth_m
+
+    @property
+    def free_fold_rad(self) -> float:
+        """Free unbending of a joint from the locked pose [rad] (the flange V relief)."""
+        return self.fold_relief_rad
+
+    def _check_self(self):
+        """Profile-independent feasibility: every designed wall >= min_wall_m."""
+        mw = self.min_wall_m
+        mm = lambda v: f"{v * 1e3:.3f} mm"  # noqa: E731
+        rho, g = self.boss_radius_m, self.joint_clearance_m
+        if self.boss_wall_m < mw:
+            raise InputError(f"geometry.boss_wall_m = {mm(self.boss_wall_m)} is thinner than min_wall_m = {mm(mw)}")
+        if self.core_height_m <= 0:
+            raise InputError(
+                f"geometry.groove_depth_m = {mm(self.groove_depth_m)} is deeper than the block "
+                f"(block_height_m = {mm(self.block_height_m)}); need groove_depth_m < block_height_m")
+        contact = self.core_height_m - (rho + g)
+        if contact < mw:
+            raise InputError(
+                f"geometry.block_height_m = {mm(self.block_height_m)} leaves a contact face of {mm(contact)} "
+                f"below the pin boss; need block_height_m >= {mm(self.groove_depth_m + rho + g + mw)}")
+        h_low = min(h for _, _, h, _ in _layers(self) if h > 0)
+        if h_low - (rho + g) < mw:
+            raise InputError(
+                f"geometry.groove_depth_m = {mm(self.groove_depth_m)} is too shallow for the pin boss: the flange "
+                f"over a {mm(rho + g)} socket would be {mm(h_low - rho - g)} thick; need groove_depth_m >= "
+                f"{mm(self.groove_depth_m - h_low + rho + g + mw)}")
+        w = self.groove_width_m
+        if self.groove_fillet_m > 0.5 * self.groove_depth_m:
+            raise InputError(f"geometry.groove_fillet_m = {mm(self.groove_fillet_m)} exceeds groove_depth_m = "
+                             f"{mm(self.groove_depth_m)} / 2")
+        flange = 0.5 * (self.block_width_m - w) - self.groove_fillet_m
+        if flange < mw:
+            raise InputError(
+                f"geometry.block_width_m = {mm(self.block_width_m)} leaves a flange wall of {mm(flange)} beside a "
+                f"{mm(w)} groove; need block_width_m >= {mm(w + 2 * (self.groove_fillet_m + mw))}")
+        k = self.knuckle_width_m
+        if k < w + 2 * self.groove_fillet_m + 2 * mw:
+            raise InputError(
+                f"geometry.knuckle_width_m = {mm(k)} must hold the groove, its fillets and two walls: "
+                f"need >= {mm(w + 2 * self.groove_fillet_m + 2 * mw)}")
+        outer = 0.5 * (self.block_width_m - k) - g
+        if outer < mw:
+            raise InputError(
+                f"geometry.knuckle_width_m = {mm(k)} leaves outer knuckles of {mm(outer)}; need "
+                f"knuckle_width_m <= {mm(self.block_width_m - 2 * (g + mw))}")
+        r_m = 0.5 * self.mount_hole_diameter_m
+        if self.core_height_m - 2 * r_m < 2 * mw:
+            raise InputError(
+                f"geometry.mount_hole_diameter_m = {mm(self.mount_hole_diameter_m)} leaves walls under "
+                f"{mm(mw)} in a {mm(self.core_height_m)} core")
+        if self.fitting_length_m - 2 * r_m < 2 * mw:
+            raise InputError(
+                f"geometry.fitting_length_m = {mm(self.fitting_length_m)} is too short for the "
+                f"{mm(self.mount_hole_diameter_m)} mounting hole; need >= {mm(2 * r_m + 2 * mw)}")
+        if self.edge_radius_m > 0.5 * mw:
+            raise InputError(f"geometry.edge_radius_m = {mm(self.edge_radius_m)} must be <= min_wall_m / 2 = "
+                             f"{mm(0.5 * mw)}")
+
+    def replace(self, **changes) -> "ChainGeometry":
+        """A validated copy with some fields changed."""
+        d = {f.name: getattr(self, f.name) for f in fields(self)}
+        d.update(changes)
+        return ChainGeometry(**d)
+
+
+# ---------------------------------------------------------------------------- the curve
+def _branch_lengths(profile: ChainProfile) -> tuple[float, float]:
+    return profile.ellipse_arc.length, profile.circle_arc.length
+
+
+def _branch_t(profile: ChainProfile, s: float):
+    """(arc, t) of the point at arc length ``s`` from A (the ellipse owns s = L_ellipse)."""
+    le, lc = _branch_lengths(profile)
+    arc, s_loc = (profile.ellipse_arc, s) if s <= le else (profile.circle_arc, s - le)
+    if s_loc <= 0.0:
+        return arc, arc.t0
+    if s_loc >= arc.length:
+        return arc, arc.t1
+    t = brentq(lambda t: float(arc.length_from_start(t)) - s_loc, arc.t0, arc.t1, xtol=1e-14)
+    return arc, t
+
+
+def joint_arc_lengths(profile: ChainProfile, n_elements: int) -> np.ndarray:
+    """Arc lengths of the element ends from A [m].
+
+    Returns
+    -------
+    (n_elements + 1,) float, ``0, L/N, ..., L`` with ``L`` the curve length A..C
+    (the C0 step at B is not counted as length).
+    """
+    return np.linspace(0.0, profile.length, int(n_elements) + 1)
+
+
+def curve_frame(profile: ChainProfile, s) -> tuple[np.ndarray, np.ndarray]:
+    """Point and unit tangent (towards C) of eq. 1 at arc lengths ``s`` from A.
+
+    Parameters
+    ----------
+    s : (k,) float, arc length from A in ``[0, L]`` [m]
+
+    Returns
+    -------
+    points : (k, 2) float [m]
+    tangents : (k, 2) float, unit; the outward (tendon side) normal is ``(t_y, -t_x)``
+    """
+    s = np.atleast_1d(np.asarray(s, dtype=float))
+    L = profile.length
+    if np.any((s < -1e-12) | (s > L + 1e-12)):
+        raise InputError(f"s must lie in [0, {L:g}] m (the curve length A..C)")
+    pts, tan = [], []
+    for si in s:
+        arc, t = _branch_t(profile, float(si))
+        pts.append(arc.point(t))
+        tan.append(arc.tangent(t))
+    return np.array(pts), np.array(tan)
+
+
+def locking_angles(profile: ChainProfile, n_elements: int) -> np.ndarray:
+    """Locking angle of every joint [rad]: turning of the chord of element j+1 against that of element j.
+
+    Returns
+    -------
+    (n_elements - 1,) float, positive = counter-clockwise (towards the profile's curvature) [rad]
+    """
+    q, _ = curve_frame(profile, joint_arc_lengths(profile, n_elements))
+    d = np.diff(q, axis=0)
+    ang = np.arctan2(d[:, 1], d[:, 0])
+    return (np.diff(ang) + np.pi) % (2 * np.pi) - np.pi
+
+
+def _sample_segment(profile: ChainProfile, s0: float, s1: float):
+    """(k, 2) points and (k, 2) outward normals of eq. 1 on [s0, s1] [m]; both ends of the step at B included."""
+    le, _ = _branch_lengths(profile)
+    pts, nrm = [], []
+    pieces = []
+    if s0 <= le:
+        _, ta = _branch_t(profile, s0)
+        _, tb = _branch_t(profile, min(s1, le))
+        pieces.append((profile.ellipse_arc, ta, tb))
+    if s1 > le:
+        arc = profile.circle_arc
+        ta = arc.t0 if s0 <= le else _branch_t(profile, s0)[1]
+        pieces.append((arc, ta, _branch_t(profile, s1)[1]))
+    for arc, ta, tb in pieces:
+        k = max(2, int(math.ceil((tb - ta) / _MAX_DT)) + 1)
+        t = np.linspace(ta, tb, k)
+        p, tg = arc.point(t), arc.tangent(t)
+        if pts and np.allclose(p[0], pts[-1][-1], atol=1e-12):
+            p, tg = p[1:], tg[1:]
+        pts.append(p)
+        nrm.append(np.stack([tg[:, 1], -tg[:, 0]], axis=-1))
+    return np.concatenate(pts), np.concatenate(nrm)
+
+
+def _min_curvature_radius(profile: ChainProfile) -> float:
+    """Smallest radius of curvature of eq. 1 on A..C [m]."""
+    e = profile.ellipse_arc
+    t = np.linspace(e.t0, e.t1, 721)
+    a, b = e.ax, e.ay
+    rho = (a * a * np.sin(t) ** 2 + b * b * np.cos(t) ** 2) ** 1.5 / (a * b)
+    return float(min(rho.min(), profile.R))
+
+
+# ---------------------------------------------------------------------------- layout
+@dataclass(frozen=True)
+class _Layout:
+    """Everything the solids are built from, in millimetres (profile frame)."""
+
+    s: np.ndarray          # (N+1,) arc length of the element ends [mm]
+    q: np.ndarray          # (N+1, 2) element end points on the curve [mm]
+    n_out: np.ndarray      # (N+1, 2) outward normals at the ends
+    pins: np.ndarray       # (N-1, 2) hinge axes (= interior joint points) [mm]
+    seg_pts: tuple         # N x (k, 2) curve samples [mm]
+    seg_nrm: tuple         # N x (k, 2) outward normals
+    a_tan: np.ndarray      # (2,) tangent at A (towards C)
+
+
+def _layout(profile: ChainProfile, geo: ChainGeometry) -> _Layout:
+    n = geo.n_elements
+    s = joint_arc_lengths(profile, n)
+    q, tg = curve_frame(profile, s)
+    n_out = np.stack([tg[:, 1], -tg[:, 0]], axis=-1)
+    pins = q[1:-1]
+    segs = [_sample_segment(profile, s[i], s[i + 1]) for i in range(n)]
+    return _Layout(s * MM, q * MM, n_out, pins * MM, tuple(p * MM for p, _ in segs),
+                   tuple(nn for _, nn in segs), tg[0])
+
+
+def _check_fit(profile: ChainProfile, geo: ChainGeometry, lay: _Layout) -> None:
+    """Profile-dependent feasibility (element length vs. pin bosses, curvature, folding)."""
+    mw = geo.min_wall_m * MM
+    rho = _min_curvature_radius(profile)
+    if rho <= geo.block_height_m:
+        raise InputError(
+            f"geometry.block_height_m = {geo.block_height_m * 1e3:.3f} mm exceeds the profile's smallest radius of "
+            f"curvature {rho * 1e3:.3f} mm (the inner face would fold)")
+    n = geo.n_elements
+    seg_len = np.diff(lay.s)
+    relief = geo.groove_depth_m * MM * math.tan(0.5 * geo.fold_relief_rad)
+    if n > 1:
+        rho, g = geo.boss_radius_m * MM, geo.joint_clearance_m * MM
+        # element i needs room for the bosses/sockets at its ends, the flange relief and a wall between them
+        need = np.full(n, 2 * max(rho + g, relief) + mw)
+        need[0] = need[-1] = max(rho + g, relief) + mw
+        have = np.linalg.norm(np.diff(lay.q, axis=0), axis=1)
+        have[0] += geo.fitting_length_m * MM
+        bad = np.nonzero(have < need)[0]
+        if bad.size:
+            i = int(bad[0])
+            raise InputError(
+                f"geometry.n_elements = {n}: element {i + 1} is shorter than its pin bosses ({have[i]:.3f} mm "
+                f"available, {need[i]:.3f} mm needed for bosses, sockets, flange relief and the {mw:.2f} mm wall); "
+                f"use fewer elements or a smaller pin")
+        lock = locking_angles(profile, n)
+        if np.any(np.abs(lock) > geo.free_fold_rad):
+            j = int(np.argmax(np.abs(lock)))
+            raise InputError(
+                f"geometry.n_elements = {n}: joint {j + 1} locks at {math.degrees(lock[j]):.2f} deg but folds freely "
+                f"by only {math.degrees(geo.free_fold_rad):.2f} deg, so the chain cannot straighten on the free "
+                f"tendon; use more elements or a larger fold_relief_rad")
+
+
+# ---------------------------------------------------------------------------- 2D sections
+def _cs_polygon(points):
+    from manifold3d import CrossSection
+
+    p = np.asarray(points, dtype=float)
+    if _signed_area(p) < 0:
+        p = p[::-1]
+    return CrossSection([p])
+
+
+def _signed_area(p):
+    x, y = p[:, 0], p[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def _disc(centre, r):
+    from manifold3d import CrossSection
+
+    return CrossSection.circle(float(r), _SEGS).translate((float(centre[0]), float(centre[1])))
+
+
+def _band(lay: _Layout, geo: ChainGeometry, i: int, h: float):
+    """Element ``i``'s block section between outward offset ``h`` and the inner face [mm]."""
+    p, nrm = lay.seg_pts[i], lay.seg_nrm[i]
+    core = geo.core_height_m * MM
+    outer = p + h * nrm
+    inner = p - core * nrm
+    if i == 0:  # straight end fitting along the tangent at A
+        a_back = p[0] - geo.fitting_length_m * MM * lay.a_tan
+        outer = np.vstack([a_back + h * nrm[0], outer])
+        inner = np.vstack([a_back - core * nrm[0], inner])
+    return _cs_polygon(np.vstack([outer, inner[::-1]]))
+
+
+def _relief(lay: _Layout, geo: ChainGeometry, j: int, side: int, h: float):
+    """V relief of the flanges at joint ``j`` on the element behind (side -1) or ahead (+1) of it."""
+    beta = 0.5 * geo.fold_relief_rad
+    pin = lay.pins[j - 1]
+    up = lay.n_out[j]                      # towards the tendon
+    tg = np.array([-up[1], up[0]])         # tangent towards C
+    reach = 3.0 * (h + 1.0) / math.cos(beta)
+    d1 = math.cos(beta) * up + side * math.sin(beta) * tg
+    d2 = math.cos(beta) * up - side * 0.05 * tg  # a hair over the normal so the cut is clean at the face
+    tri = np.array([pin, pin + reach * d1, pin + reach * d2])
+    return _cs_polygon(tri)
+
+
+def _section(lay: _Layout, geo: ChainGeometry, i: int, h: float, knuckle: str):
+    """2D section of element ``i`` in a layer of outward height ``h`` [mm] and knuckle role.
+
+    ``knuckle``: ``"middle"`` (the element towards C has the boss), ``"outer"`` (the element towards A
+    has it) or ``"gap"`` (sockets on both).
+    """
+    from manifold3d import CrossSection, OpType
+
+    n = geo.n_elements
+    rho, g = geo.boss_radius_m * MM, geo.joint_clearance_m * MM
+    sec = _band(lay, geo, i, h)
+    cuts, bosses = [], []
+    ends = []
+    if h <= 1e-9:
+        pass  # groove slot: plain ends on the normal lines
+    elif i > 0:
+        ends.append((i, +1))      # proximal joint, this element is ahead of it
+    if h > 1e-9 and i < n - 1:
+        ends.append((i + 1, -1))  # distal joint, this element is behind it
+    for j, side in ends:
+        boss = (knuckle == "middle" and side > 0) or (knuckle == "outer" and side < 0)
+        cuts.append(_relief(lay, geo, j, side, h))
+        if boss:
+            bosses.append(_disc(lay.pins[j - 1], rho))
+        else:
+            cuts.append(_disc(lay.pins[j - 1], rho + g))
+    if cuts:
+        sec = CrossSection.batch_boolean([sec] + cuts, OpType.Subtract)
+    if bosses:
+        sec = CrossSection.batch_boolean([sec] + bosses, OpType.Add)
+    r = geo.edge_radius_m * MM
+    if r > 0:
+        sec = sec.offset(-r, circular_segments=16).offset(r, circular_segments=16)
+    return sec
+
+
+def _layers(geo: ChainGeometry):
+    """Layers ``(z0, z1, h, knuckle)`` [mm] covering ``0 <= z <= W/2``; the first one is mirrored into one slab."""
+    w2 = 0.5 * geo.groove_width_m * MM
+    rf = geo.groove_fillet_m * MM
+    d = geo.groove_depth_m * MM
+    k2 = 0.5 * geo.knuckle_width_m * MM
+    c = geo.joint_clearance_m * MM
+    W2 = 0.5 * geo.block_width_m * MM
+    zs = {0.0, w2, k2, k2 + c, W2}
+    zs |= {w2 + rf * (m + 1) / geo.fillet_steps for m in range(geo.fillet_steps)}
+    zs = sorted(z for z in zs if z <= W2 + 1e-12)
+    out = []
+    for z0, z1 in zip(zs[:-1], zs[1:]):
+        if z1 - z0 < 1e-9:
+            continue
+        zm = 0.5 * (z0 + z1)
+        if zm < w2:
+            h = 0.0
+        elif zm < w2 + rf:  # quarter-round lip: height of the fillet arc at the layer's middle
+            u = zm - w2
+            h = d - rf + math.sqrt(max(rf * rf - (rf - u) ** 2, 0.0))
+        else:
+            h = d
+        knuckle = "middle" if zm < k2 else ("gap" if zm < k2 + c else "outer")
+        out.append((z0, z1, h, knuckle))
+    return out
+
+
+# ---------------------------------------------------------------------------- solids
+@dataclass(frozen=True)
+class ChainSolids:
+    """The chain as manifold3d solids, millimetres, profile frame, locked pose.
+
+    Attributes
+    ----------
+    elements : tuple of manifold3d.Manifold, element 1 (at A) .. N (at C) [mm]
+    assembly : manifold3d.Manifold, union of the elements [mm]
+    frames : (N, 3) float, chord frame of each element: origin x, y [mm] and angle [rad]
+    pins : (N-1, 2) float, pin axes [mm]
+    joints : (N+1, 2) float, element end points on the curve [mm]
+    locking_angles_rad : (N-1,) float
+    geometry : ChainGeometry
+    """
+
+    elements: tuple
+    assembly: object
+    frames: np.ndarray
+    pins: np.ndarray
+    joints: np.ndarray
+    locking_angles_rad: np.ndarray
+    geometry: ChainGeometry
+
+
+def build_chain(profile: ChainProfile, geometry: ChainGeometry | None = None) -> ChainSolids:
+    """Build every element and the locked assembly.
+
+    Parameters
+    ----------
+    profile : ChainProfile, eq. 1 [m]
+    geometry : ChainGeometry or None (defaults)
+
+    Raises
+    ------
+    InputError
+        If the geometry does not fit the profile (element shorter than its pin bosses,
+        block thicker than the curvature radius, joints that cannot unfold to straight).
+    """
+    from manifold3d import Manifold, OpType
+
+    if not isinstance(profile, ChainProfile):
+        raise InputError(f"profile must be a ChainProfile, got {type(profile).__name__}")
+    geo = ChainGeometry() if geometry is None else geometry
+    if not isinstance(geo, ChainGeometry):
+        raise InputError(f"geometry must be a ChainGeometry, got {type(geo).__name__}")
+    lay = _layout(profile, geo)
+    _check_fit(profile, geo, lay)
+    n = geo.n_elements
+    W = geo.block_width_m * MM
+    layers = _layers(geo)
+    w2 = 0.5 * geo.groove_width_m * MM
+    stub = Manifold.cylinder(0.5 * W - w2 + 1.0, geo.hole_radius_m * MM, circular_segments=_SEGS)
+    holes = [Manifold.batch_boolean([stub.translate((float(p[0]), float(p[1]), w2)),
+                                     stub.translate((float(p[0]), float(p[1]), -0.5 * W - 1.0))], OpType.Add)
+             for p in lay.pins]
+    core = geo.core_height_m * MM
+    a_mount = lay.q[0] - 0.5 * geo.fitting_length_m * MM * lay.a_tan + 0.5 * core * lay.n_out[0]
+    mount = Manifold.cylinder(W + 2.0, 0.5 * geo.mount_hole_diameter_m * MM, circular_segments=_SEGS,
+                              center=True).translate((float(a_mount[0]), float(a_mount[1]), 0.0))
+    elements = []
+    for i in range(n):
+        slabs = []
+        for z0, z1, h, knuckle in layers:
+            sec = _section(lay, geo, i, h, knuckle)
+            if z0 == 0.0:  # the groove slab spans -z1..z1 in one piece (no seam at the mid-plane)
+                slabs.append(sec.extrude(2.0 * z1).translate((0.0, 0.0, -z1)))
+            else:
+                ex = sec.extrude(z1 - z0)
+                slabs.append(ex.translate((0.0, 0.0, z0)))
+                slabs.append(ex.translate((0.0, 0.0, -z1)))
+        solid = Manifold.batch_boolean(slabs, OpType.Add)
+        cut = [holes[j - 1] for j in (i, i + 1) if 1 <= j <= n - 1]
+        if i == 0:
+            cut.append(mount)
+        if cut:
+            solid = Manifold.batch_boolean([solid] + cut, OpType.Subtract)
+        elements.append(solid)
+    assembly = Manifold.batch_boolean(elements, OpType.Add)
+    d = np.diff(lay.q, axis=0)
+    frames = np.column_stack([lay.q[:-1], np.arctan2(d[:, 1], d[:, 0])])
+    lock = (np.diff(frames[:, 2]) + np.pi) % (2 * np.pi) - np.pi
+    return ChainSolids(tuple(elements), assembly, frames, lay.pins.copy(), lay.q.copy(), lock, geo)
+
+
+def to_trimesh(solid):
+    """A manifold3d solid as a ``trimesh.Trimesh`` (same units, no vertex merging)."""
+    import trimesh
+
+    m = solid.to_mesh()
+    return trimesh.Trimesh(vertices=np.asarray(m.vert_properties)[:, :3].astype(np.float64),
+                           faces=np.asarray(m.tri_verts, dtype=np.int64), process=False)
+
+
+def _to_frame(solid, frame):
+    """Move a profile-frame solid into its element chord frame (origin, angle)."""
+    x0, y0, ang = frame
+    c, s = math.cos(-ang), math.sin(-ang)
+    # x' = R(-ang) (x - x0)
+    return solid.translate((-x0, -y0, 0.0)).transform(
+        np.array([[c, -s, 0.0, 0.0], [s, c, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]]))
+
+
+def wall_thickness(solid, *, max_rays: int = 6000, reach: float = 100.0, min_width: float = 1e-3) -> float:
+    """Smallest wall thickness of a solid, by inward rays from its faces [solid units].
+
+    From the centroid of each triangle (all of them, or every k-th if there are more than
+    ``max_rays``; slivers narrower than ``min_width`` skipped) a ray is cast against the solid along the inward face normal; the
+    distance to the first surface it meets is the local thickness. Rays are perpendicular to the
+    faces they start from, so convex edges and thin layers of a stack do not count as thin; a
+    wall that really is thin gives a short ray.
+
+    Returns
+    -------
+    float, minimum over the rays (same unit as the solid, mm for the chain)
+    """
+    m = solid.to_mesh()
+    v = np.asarray(m.vert_properties)[:, :3].astype(float)
+    f = np.asarray(m.tri_verts, dtype=np.int64)
+    tri = v[f]
+    nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area2 = np.linalg.norm(nrm, axis=1)
+    longest = np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2), axis=1)
+    # skip slivers (width = 2 area / longest edge below 1e-3 units): they are seams of
+    # boolean ops along a straight face, and a ray from one measures the seam, not a wall
+    keep = area2 > min_width * np.maximum(longest, 1e-12)
+    tri, nrm, area2 = tri[keep], nrm[keep], area2[keep]
+    nrm = nrm / area2[:, None]
+    step = max(1, int(math.ceil(len(tri) / max_rays)))
+    cen = tri.mean(axis=1)[::step]
+    nrm = nrm[::step]
+    eps = 1e-4
+    best = math.inf
+    for c, nv in zip(cen, nrm):
+        o = c - eps * nv
+        hits = solid.ray_cast(tuple(o), tuple(o - reach * nv))
+        if hits:
+            best = min(best, hits[0].distance * reach + eps)
+    return best
+
+
+# ---------------------------------------------------------------------------- export
+@dataclass(frozen=True)
+class ExportReport:
+    """What :func:`export_chain` wrote.
+
+    Attributes
+    ----------
+    files : dict, name (``element_1`` .. ``element_N``, ``chain_assembly_locked``, ``preview``) -> Path
+    volumes_mm3 : dict, name -> mesh volume [mm^3]
+    watertight : dict, name -> bool (watertight, consistently wound, positive volume)
+    min_wall_mm : dict, element name -> smallest wall measured on the mesh [mm]
+    min_wall_limit_mm : float, the printable minimum [mm]
+    locking_angles_deg : tuple, per joint [deg]
+    free_fold_deg : float, free unbending from the locked pose [deg]
+    bbox_mm : dict, name -> ((3,), (3,)) bounding box [mm]
+    seconds : float, time to build and mesh (files excluded) [s]
+    """
+
+    files: dict
+    volumes_mm3: dict
+    watertight: dict
+    min_wall_mm: dict
+    min_wall_limit_mm: float
+    locking_angles_deg: tuple
+    free_fold_deg: float
+    bbox_mm: dict
+    seconds: float
+    frames: np.ndarray = field(repr=False, default=None)
+
+    @property
+    def min_wall_ok(self) -> bool:
+        """True if every element's measured wall >= the printable minimum (1 um slack for faceting)."""
+        return min(self.min_wall_mm.values()) >= self.min_wall_limit_mm - 1e-3
+
+    def summary(self) -> str:
+        """A short text table of the export."""
+        lines = [f"{'part':24s} {'volume [mm^3]':>14s} {'watertight':>10s} {'min wall [mm]':>13s}"]
+        for name, vol in self.volumes_mm3.items():
+            mw = self.min_wall_mm.get(name)
+            lines.append(f"{name:24s} {vol:14.1f} {str(self.watertight[name]):>10s} "
+                         f"{'' if mw is None else f'{mw:13.3f}'}")
+        lines.append("locking angles [deg]: " + ", ".join(f"{a:.3f}" for a in self.locking_angles_deg))
+        lines.append(f"free fold [deg]: {self.free_fold_deg:.2f}   min wall limit [mm]: {self.min_wall_limit_mm:.2f}"
+                     f"   ({'ok' if self.min_wall_ok else 'TOO THIN'})")
+        return "\n".join(lines)
+
+
+def _mesh_ok(tm) -> bool:
+    return bool(tm.is_watertight and tm.is_winding_consistent and tm.volume > 0)
+
+
+def export_chain(profile: ChainProfile, out_dir, geometry: ChainGeometry | None = None, *, fmt: str = "stl",
+                 force: bool = False, preview: bool = True, check_walls: bool = True) -> ExportReport:
+    """Build the chain and write ``element_1..N`` and ``chain_assembly_locked`` (mm) plus a preview PNG.
+
+    Parameters
+    ----------
+    profile : ChainProfile, eq. 1 [m]
+    out_dir : path, output directory (created)
+    geometry : ChainGeometry or None
+    fmt : ``"stl"`` (binary STL, mm) or ``"3mf"`` (unit millimetre)
+    force : bool, overwrite existing files
+    preview : bool, also write ``preview.png`` (elements and assembly)
+    check_walls : bool, measure the minimum wall of every element
+
+    Returns
+    -------
+    ExportReport
+
+    Raises
+    ------
+    InputError
+        Bad format or a geometry that does not fit the profile.
+    FileExistsError
+        If an output file exists and ``force`` is False (nothing is written then).
+    """
+    from .design import atomic_write
+
+    if fmt not in ("stl", "3mf"):
+        raise InputError(f"fmt = {fmt!r} must be 'stl' or '3mf'")
+    out_dir = Path(out_dir)
+    geo = ChainGeometry() if geometry is None else geometry
+    n = geo.n_elements
+    names = [f"element_{i + 1}" for i in range(n)] + [ASSEMBLY_NAME]
+    paths = {nm: out_dir / f"{nm}.{fmt}" for nm in names}
+    if preview:
+        paths["preview"] = out_dir / "preview.png"
+    if not force:
+        existing = [str(p) for p in paths.values() if p.exists()]
+        if existing:
+            raise FileExistsError(f"{existing[0]} exists; pass force=True (CLI: --force) to overwrite it")
+    t0 = time.perf_counter()
+    chain = build_chain(profile, geo)
+    solids = {f"element_{i + 1}": _to_frame(el, chain.frames[i]) for i, el in enumerate(chain.elements)}
+    solids[ASSEMBLY_NAME] = chain.assembly
+    meshes = {nm: to_trimesh(s) for nm, s in solids.items()}
+    walls = {nm: wall_thickness(solids[nm]) for nm in names[:-1]} if check_walls else {}
+    seconds = time.perf_counter() - t0
+    for nm, tm in meshes.items():
+        atomic_write(paths[nm], tm.export(file_type=fmt), force=force)
+    if preview:
+        from .plots import chain_preview
+
+        png = chain_preview(meshes, profile=profile)
+        atomic_write(paths["preview"], png, force=force)
+    return ExportReport(
+        files=paths,
+        volumes_mm3={nm: float(tm.volume) for nm, tm in meshes.items()},
+        watertight={nm: _mesh_ok(tm) for nm, tm in meshes.items()},
+        min_wall_mm=walls,
+        min_wall_limit_mm=geo.min_wall_m * MM,
+        locking_angles_deg=tuple(float(v) for v in np.degrees(chain.locking_angles_rad)),
+        free_fold_deg=math.degrees(geo.free_fold_rad),
+        bbox_mm={nm: tuple(np.asarray(tm.bounds)) for nm, tm in meshes.items()},
+        seconds=seconds,
+        frames=chain.frames,
+    )
