@@ -61,6 +61,23 @@ def cmd_reference(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    """Write a design's chain elements and locked assembly (STL or 3MF, mm) and a preview PNG."""
+    from .design import load_design
+    from .mesh import ChainGeometry, export_chain
+
+    design = load_design(args.design)
+    n = design.n_elements if args.elements is None else args.elements
+    out = Path(args.out) if args.out else Path("cad_out") / design.name
+    report = export_chain(design.profile, out, ChainGeometry(n_elements=n), fmt=args.format, force=args.force)
+    print(f"design: {design.name}   elements: {n}   out: {out}")
+    print(report.summary())
+    if not (all(report.watertight.values()) and report.min_wall_ok):
+        print("exodesign: error: a mesh failed the watertight or wall check", file=sys.stderr)
+        return 1
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every sub-command."""
     p = _Parser(prog="exodesign", description="Exo-Muscle design toolkit (SI inside; degrees at this CLI).")
@@ -70,6 +87,14 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("design", nargs="?", help="design JSON (default: designs/exo-muscle-paper.json)")
     t.add_argument("--step", type=int, default=5, help="print every STEP degrees [deg] (default 5)")
     t.set_defaults(func=cmd_table)
+
+    x = sub.add_parser("export", help="write the chain elements and locked assembly as STL/3MF (mm)")
+    x.add_argument("design", help="design JSON")
+    x.add_argument("--out", help="output directory (default: cad_out/NAME)")
+    x.add_argument("--elements", type=int, help="number of chain elements (default: the design's)")
+    x.add_argument("--format", choices=("stl", "3mf"), default="stl", help="file format (default stl)")
+    x.add_argument("--force", action="store_true", help="overwrite existing files")
+    x.set_defaults(func=cmd_export)
 
     r = sub.add_parser("reference", help="recalibrate the paper's reference design and write its JSON")
     r.add_argument("--out", default=str(REFERENCE_DESIGN), help="output JSON path")

@@ -422,12 +422,23 @@ def _disc(centre, r):
     return CrossSection.circle(float(r), _SEGS).translate((float(centre[0]), float(centre[1])))
 
 
-def _band(lay: _Layout, geo: ChainGeometry, i: int, h: float):
-    """Element ``i``'s block section between outward offset ``h`` and the inner face [mm]."""
+def _band(lay: _Layout, geo: ChainGeometry, i: int, h: float, extend: float = 0.0):
+    """Element ``i``'s block section between outward offset ``h`` and the inner face [mm].
+
+    ``extend`` [mm] pushes the end faces at joints that far past the joint line (tangentially).
+    """
     p, nrm = lay.seg_pts[i], lay.seg_nrm[i]
     core = geo.core_height_m * MM
     outer = p + h * nrm
     inner = p - core * nrm
+    if extend > 0.0:
+        tg = lambda k: np.array([-nrm[k, 1], nrm[k, 0]])  # noqa: E731  tangent towards C
+        if i > 0:
+            outer[0] -= extend * tg(0)
+            inner[0] -= extend * tg(0)
+        if i < geo.n_elements - 1:
+            outer[-1] += extend * tg(-1)
+            inner[-1] += extend * tg(-1)
     if i == 0:  # straight end fitting along the tangent at A
         a_back = p[0] - geo.fitting_length_m * MM * lay.a_tan
         outer = np.vstack([a_back + h * nrm[0], outer])
@@ -448,7 +459,7 @@ def _relief(lay: _Layout, geo: ChainGeometry, j: int, side: int, h: float):
     return _cs_polygon(tri)
 
 
-def _section(lay: _Layout, geo: ChainGeometry, i: int, h: float, knuckle: str):
+def _section(lay: _Layout, geo: ChainGeometry, i: int, h: float, knuckle: str, extend: float = 0.0):
     """2D section of element ``i`` in a layer of outward height ``h`` [mm] and knuckle role.
 
     ``knuckle``: ``"middle"`` (the element towards C has the boss), ``"outer"`` (the element towards A
@@ -458,7 +469,7 @@ def _section(lay: _Layout, geo: ChainGeometry, i: int, h: float, knuckle: str):
 
     n = geo.n_elements
     rho, g = geo.boss_radius_m * MM, geo.joint_clearance_m * MM
-    sec = _band(lay, geo, i, h)
+    sec = _band(lay, geo, i, h, extend)
     cuts, bosses = [], []
     ends = []
     if h <= 1e-9:
@@ -513,6 +524,43 @@ def _layers(geo: ChainGeometry):
 
 
 # ---------------------------------------------------------------------------- solids
+def _element_solids(lay: _Layout, geo: ChainGeometry, extend: float = 0.0) -> list:
+    """Every element as a manifold3d solid in the profile frame [mm]."""
+    from manifold3d import Manifold, OpType
+
+    n = geo.n_elements
+    W = geo.block_width_m * MM
+    layers = _layers(geo)
+    w2 = 0.5 * geo.groove_width_m * MM
+    stub = Manifold.cylinder(0.5 * W - w2 + 1.0, geo.hole_radius_m * MM, circular_segments=_SEGS)
+    holes = [Manifold.batch_boolean([stub.translate((float(p[0]), float(p[1]), w2)),
+                                     stub.translate((float(p[0]), float(p[1]), -0.5 * W - 1.0))], OpType.Add)
+             for p in lay.pins]
+    core = geo.core_height_m * MM
+    a_mount = lay.q[0] - 0.5 * geo.fitting_length_m * MM * lay.a_tan + 0.5 * core * lay.n_out[0]
+    mount = Manifold.cylinder(W + 2.0, 0.5 * geo.mount_hole_diameter_m * MM, circular_segments=_SEGS,
+                              center=True).translate((float(a_mount[0]), float(a_mount[1]), 0.0))
+    elements = []
+    for i in range(n):
+        slabs = []
+        for z0, z1, h, knuckle in layers:
+            sec = _section(lay, geo, i, h, knuckle, extend)
+            if z0 == 0.0:  # the groove slab spans -z1..z1 in one piece (no seam at the mid-plane)
+                slabs.append(sec.extrude(2.0 * z1).translate((0.0, 0.0, -z1)))
+            else:
+                ex = sec.extrude(z1 - z0)
+                slabs.append(ex.translate((0.0, 0.0, z0)))
+                slabs.append(ex.translate((0.0, 0.0, -z1)))
+        solid = Manifold.batch_boolean(slabs, OpType.Add)
+        cut = [holes[j - 1] for j in (i, i + 1) if 1 <= j <= n - 1]
+        if i == 0:
+            cut.append(mount)
+        if cut:
+            solid = Manifold.batch_boolean([solid] + cut, OpType.Subtract)
+        elements.append(solid)
+    return elements
+
+
 @dataclass(frozen=True)
 class ChainSolids:
     """The chain as manifold3d solids, millimetres, profile frame, locked pose.
@@ -560,37 +608,9 @@ def build_chain(profile: ChainProfile, geometry: ChainGeometry | None = None) ->
         raise InputError(f"geometry must be a ChainGeometry, got {type(geo).__name__}")
     lay = _layout(profile, geo)
     _check_fit(profile, geo, lay)
-    n = geo.n_elements
-    W = geo.block_width_m * MM
-    layers = _layers(geo)
-    w2 = 0.5 * geo.groove_width_m * MM
-    stub = Manifold.cylinder(0.5 * W - w2 + 1.0, geo.hole_radius_m * MM, circular_segments=_SEGS)
-    holes = [Manifold.batch_boolean([stub.translate((float(p[0]), float(p[1]), w2)),
-                                     stub.translate((float(p[0]), float(p[1]), -0.5 * W - 1.0))], OpType.Add)
-             for p in lay.pins]
-    core = geo.core_height_m * MM
-    a_mount = lay.q[0] - 0.5 * geo.fitting_length_m * MM * lay.a_tan + 0.5 * core * lay.n_out[0]
-    mount = Manifold.cylinder(W + 2.0, 0.5 * geo.mount_hole_diameter_m * MM, circular_segments=_SEGS,
-                              center=True).translate((float(a_mount[0]), float(a_mount[1]), 0.0))
-    elements = []
-    for i in range(n):
-        slabs = []
-        for z0, z1, h, knuckle in layers:
-            sec = _section(lay, geo, i, h, knuckle)
-            if z0 == 0.0:  # the groove slab spans -z1..z1 in one piece (no seam at the mid-plane)
-                slabs.append(sec.extrude(2.0 * z1).translate((0.0, 0.0, -z1)))
-            else:
-                ex = sec.extrude(z1 - z0)
-                slabs.append(ex.translate((0.0, 0.0, z0)))
-                slabs.append(ex.translate((0.0, 0.0, -z1)))
-        solid = Manifold.batch_boolean(slabs, OpType.Add)
-        cut = [holes[j - 1] for j in (i, i + 1) if 1 <= j <= n - 1]
-        if i == 0:
-            cut.append(mount)
-        if cut:
-            solid = Manifold.batch_boolean([solid] + cut, OpType.Subtract)
-        elements.append(solid)
-    assembly = Manifold.batch_boolean(elements, OpType.Add)
+    elements = _element_solids(lay, geo)
+    # union of copies overlapping by 1 um at the contact faces: one clean solid, no coincident faces
+    assembly = Manifold.batch_boolean(_element_solids(lay, geo, extend=1e-3), OpType.Add)
     d = np.diff(lay.q, axis=0)
     frames = np.column_stack([lay.q[:-1], np.arctan2(d[:, 1], d[:, 0])])
     lock = (np.diff(frames[:, 2]) + np.pi) % (2 * np.pi) - np.pi

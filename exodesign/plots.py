@@ -9,12 +9,32 @@ import numpy as np
 __all__ = ["chain_preview"]
 
 
-def _section_loops(mesh, z=0.0):
-    """Closed (k, 2) loops of a trimesh section at height ``z`` (empty list if it misses)."""
+def _section_polygons(mesh, z=0.0):
+    """Shapely polygons of a trimesh section at height ``z`` (x, y of the mesh; empty list if it misses).
+
+    Closed section loops are combined even-odd (symmetric difference), so holes come out as holes.
+    """
+    from functools import reduce
+
     sec = mesh.section(plane_origin=[0.0, 0.0, z], plane_normal=[0.0, 0.0, 1.0])
     if sec is None:
         return []
-    return [np.asarray(d)[:, :2] for d in sec.discrete]
+    planar, _ = sec.to_2D(to_2D=np.eye(4))
+    loops = [p for p in planar.polygons_closed if p is not None and p.area > 0]
+    if not loops:
+        return []
+    area = reduce(lambda a, b: a.symmetric_difference(b), loops)
+    return list(getattr(area, "geoms", [area]))
+
+
+def _draw_polygons(ax, polys, shift=(0.0, 0.0), flip=1.0, fill=None, **style):
+    for poly in polys:
+        for ring in [poly.exterior, *poly.interiors]:
+            xy = np.asarray(ring.coords)
+            x, y = xy[:, 0] + shift[0], flip * xy[:, 1] + shift[1]
+            if fill is not None and ring is poly.exterior:
+                ax.fill(x, y, color=fill, lw=0)
+            ax.plot(x, y, **style)
 
 
 def chain_preview(meshes: dict, profile=None, *, dpi: int = 110) -> bytes:
@@ -43,20 +63,19 @@ def chain_preview(meshes: dict, profile=None, *, dpi: int = 110) -> bytes:
     for k in elems:
         m = meshes[k]
         lo, hi = m.bounds
-        shift = np.array([x_off - lo[0], 0.0])
         w2 = 0.5 * (hi[2] - lo[2])
-        for z, style in ((0.0, dict(color="C0", lw=1.2)), (0.9 * w2, dict(color="C1", lw=0.8, ls="--"))):
-            for loop in _section_loops(m, z):
-                ax0.plot(*(loop + shift).T, **style)
-        ax0.text(x_off + 0.5 * (hi[0] - lo[0]), lo[1] - 4.0, k.replace("element_", "#"), ha="center", fontsize=8)
+        shift = (x_off - lo[0], 0.0)
+        # chord frames have y towards the inner face: draw -y so the groove opens upwards
+        _draw_polygons(ax0, _section_polygons(m, 0.0), shift, -1.0, fill="0.85", color="C0", lw=1.0)
+        _draw_polygons(ax0, _section_polygons(m, 0.9 * w2), shift, -1.0, color="C1", lw=0.7, ls="--")
+        ax0.text(x_off + 0.5 * (hi[0] - lo[0]), -hi[1] - 5.0, k.replace("element_", "#"), ha="center", fontsize=8)
         x_off += hi[0] - lo[0] + 6.0
     ax0.set_aspect("equal")
-    ax0.set_title("elements (chord frames; solid: z = 0, dashed: outer knuckle)", fontsize=9)
+    ax0.set_title("elements in chord frames, groove up (filled: z = 0, dashed: outer knuckle)", fontsize=9)
     ax0.set_xlabel("x [mm]")
-    ax0.set_ylabel("y [mm]")
+    ax0.set_ylabel("-y [mm]")
     if asm is not None:
-        for loop in _section_loops(asm, 0.0):
-            ax1.fill(*loop.T, color="0.8", ec="0.3", lw=0.6)
+        _draw_polygons(ax1, _section_polygons(asm, 0.0), fill="0.8", color="0.3", lw=0.6)
     if profile is not None:
         p = profile.points(300) * 1e3
         ax1.plot(p[:, 0], p[:, 1], "r-", lw=0.8, label="eq. 1")
