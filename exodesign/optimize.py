@@ -1,0 +1,529 @@
+"""Per-subject optimization of the chain profile and attachment (CasADi Opti + IPOPT).
+
+Parametrisation (C0 and C1 at B hold by construction)
+-----------------------------------------------------
+``z = (a, b, t_B, R, dt_C, c1, c2, c3, c4)`` [m, rad]:
+
+* the ellipse has semi-axes ``a`` (x) and ``b`` (y) and its vertex at A, so
+  ``xe = a`` and the tendon leaves A straight down the shank;
+* B is the ellipse point at parameter ``t_B``; the circle of radius ``R`` has
+  its centre at ``B - R n_B`` (``n_B`` the ellipse's unit normal at B), so the
+  two pieces share B and its tangent;
+* C is the circle point ``dt_C`` further on (parameter ``t_Bc + dt_C <= pi``);
+* ``ye`` is fixed (it enters only through ``ye + c1``, as ``yc`` does through
+  the construction); ``c1..c4`` place A and D (eqs. 2-3).
+
+Problem
+-------
+On a knee-flexion grid (0-145 deg, 5 deg steps by default) with the demand
+``tau(KFA)`` = the largest per-leg knee torque of the workspace scan
+(:func:`exodesign.human.scan_workspace`) times the assistance level P::
+
+    minimise   F_peak + w_mean * mean_i F_i,   F_i = P tau_i / L_a(KFA_i)
+    subject to F_i <= F_peak,  L_a >= 20 mm,
+               clearance of the free tendon D-E and of the formed chain A..E
+               to every tissue primitive >= margin      (all KFA),
+               distance of the formed chain from the skin <= protrusion limit,
+               A below the knee centre, the chain fully formed (E at C) at 145 deg,
+               optionally F_i <= F_capacity (``require_assist``).
+
+The peak alone is degenerate (it is set by the protrusion limit), hence the
+mean term. "Formed" is decided by comparing the hull's tangent direction at
+each chain sample with the direction of D - E; unformed samples are relaxed
+(they lie on the free tendon, whose clearance is a separate constraint).
+Multistart from the subject-scaled Table I with seeded perturbations; the
+best feasible optimum is checked densely (1 deg) with the NumPy routing and
+shapely (:func:`exodesign.tissue.check_design_clearance`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .checks import ConvergenceWarning, InfeasibleDesignError, InputError, check_range
+from .elastic import ElasticElement, type1_belt
+from .human import Subject, scan_workspace
+from .profile import ChainProfile
+from .routing import Attachment, moment_arm, route
+from .routing_casadi import SymArc, SymHull, route_on_hull
+from .tissue import KneeTissue, check_design_clearance, knee_tissue
+
+__all__ = [
+    "DesignSpace",
+    "OptimizationResult",
+    "StartResult",
+    "DEFAULTS",
+    "demand_curve",
+    "design_vector_to_profile",
+    "scaled_baseline",
+    "evaluate_design",
+    "DesignEvaluation",
+    "optimize_design",
+    "ACTUATOR_FORCE_N",
+]
+
+#: Continuous tendon force of the TREE Lime actuator with the 45 mm pulley (section IV) [N].
+ACTUATOR_FORCE_N = 400.0
+_YE = -0.015  # fixed ellipse offset [m] (Table I); only ye + c1 matters
+_NAMES = ("a", "b", "t_B", "R", "dt_C", "c1", "c2", "c3", "c4")
+
+
+@dataclass(frozen=True)
+class DesignSpace:
+    """Bounds of the design vector ``z`` (see the module docstring) [m, rad]."""
+
+    lower: tuple = (0.04, 0.05, 0.15, 0.04, 0.10, 0.0, 0.0, 0.05, 0.0)
+    upper: tuple = (0.30, 0.35, 1.45, 0.20, 2.60, 0.20, 0.15, 0.45, 0.20)
+
+
+#: Default options of :func:`optimize_design`.
+DEFAULTS = dict(margin_m=0.010, protrusion_max_m=0.050, assist=1.0, payload_kg=20.0, n_starts=8,
+                kfa_step_deg=5.0, mean_weight=0.5, seed=0)
+
+
+# ---------------------------------------------------------------------------- parametrisation
+def _construct(z, lib):
+    """Profile constants from the design vector, with ``lib`` = numpy-like (math or casadi)."""
+    a, b, tB, R, dtC = z[0], z[1], z[2], z[3], z[4]
+    bx = a * lib.cos(tB) - a
+    by = -_YE + b * lib.sin(tB)
+    nx, ny = lib.cos(tB) / a, lib.sin(tB) / b
+    nn = lib.sqrt(nx * nx + ny * ny)
+    nx, ny = nx / nn, ny / nn
+    ccx, ccy = bx - R * nx, by - R * ny
+    tBc = lib.atan2(ny, nx)
+    tC = tBc + dtC
+    return dict(a=a, b=b, tB=tB, R=R, bx=bx, by=by, ccx=ccx, ccy=ccy, tBc=tBc, tC=tC,
+                x_c=ccx + R * lib.cos(tC), y_c=ccy + R * lib.sin(tC))
+
+
+def design_vector_to_profile(z) -> tuple[ChainProfile, Attachment]:
+    """The eq. 1 profile and the attachment of a design vector ``z`` (9,) [m, rad]."""
+    z = [float(v) for v in z]
+    g = _construct(z, math)
+    prof = ChainProfile(xc=-g["ccx"], yc=-g["ccy"], R=g["R"], xe=g["a"], ye=_YE, a=g["a"], b=g["b"],
+                        x_b=g["bx"], x_c=g["x_c"])
+    return prof, Attachment(*z[5:9])
+
+
+def _profile_to_vector(profile: ChainProfile, attachment: Attachment) -> np.ndarray:
+    """Approximate inverse of :func:`design_vector_to_profile` (for the Table I start)."""
+    a, b = profile.a, profile.b
+    tB = math.acos(max(-1.0, min(1.0, (profile.x_b + profile.xe) / a)))
+    g = _construct([a, b, tB, profile.R, 0.0], math)
+    tC = math.acos(max(-1.0, min(1.0, (profile.x_c - g["ccx"]) / profile.R)))
+    c1 = attachment.c1 + (profile.ye - _YE)  # keep A where it is
+    c2 = attachment.c2 + (profile.xe - a)
+    return np.array([a, b, tB, profile.R, max(tC - g["tBc"], 0.1), c1, c2, attachment.c3, attachment.c4])
+
+
+def _sym_hull(z) -> tuple[SymHull, dict]:
+    g = _construct(z, ca)
+    ell = SymArc(-g["a"], -_YE, g["a"], g["b"], 0.0, g["tB"])
+    cir = SymArc(g["ccx"], g["ccy"], g["R"], g["R"], g["tBc"], g["tC"])
+    A = (0.0, -_YE)
+    B = (g["bx"], g["by"])
+    C = (g["x_c"], g["y_c"])
+    hull = SymHull(arcs=(ell, cir), arc_states=(1, 3), arc_start_length=(0, 0), vertices=(A, B, B, C),
+                   vertex_states=(0, 2, 2, 4), vertex_length=(0, 0, 0, 0))
+    return hull, g
+
+
+def scaled_baseline(subject: Subject) -> tuple[ChainProfile, Attachment]:
+    """Table I and the reference attachment scaled by stature / 1.75 m (the starting guess).
+
+    The reference attachment is the one calibrated to eq. 6
+    (``designs/exo-muscle-paper.json``), reproduced here by value so that the
+    optimizer does not depend on the file.
+    """
+    k = subject.height_m / 1.75
+    att = Attachment(0.0727917, 0.0739747, 0.45, 0.0779438)
+    return ChainProfile.paper().scaled(k), Attachment(att.c1 * k, att.c2 * k, min(att.c3 * k, 0.45), att.c4 * k)
+
+
+# ---------------------------------------------------------------------------- demand
+def demand_curve(subject: Subject, kfa, payload_kg: float = 20.0):
+    """Largest per-leg knee torque over ADA and HFA at each KFA (the workspace scan) [N m].
+
+    Parameters
+    ----------
+    kfa : (n,) float, knee flexion [rad]
+
+    Returns
+    -------
+    tau : (n,) float [N m] (0 where no balanced posture or no extension torque is needed)
+    poses : (n, 3) float, (ADA, KFA, HFA) of the maximum [rad]
+    """
+    scan = scan_workspace(subject, np.ones(np.size(kfa)), payload_kg, kfa=np.asarray(kfa, dtype=float))
+    tau = np.where(scan.feasible, scan.tau_max_Nm, 0.0)
+    return np.maximum(np.nan_to_num(tau, nan=0.0), 0.0), scan.argmax_pose_rad
+
+
+# ---------------------------------------------------------------------------- evaluation
+@dataclass(frozen=True)
+class DesignEvaluation:
+    """Dense NumPy/shapely check of one design (1 deg steps over 0-145 deg).
+
+    Attributes
+    ----------
+    theta_deg : (n,) float [deg]
+    moment_arm_m : (n,) float [m]
+    demand_Nm : (n,) float, assisted torque demand P tau_max [N m]
+    force_N : (n,) float, required tendon force [N]
+    peak_force_N, mean_force_N : float [N]
+    min_clearance_m : float, analytic clearance [m]; ``shapely_clearance_m`` the same by shapely
+    clearance_at_deg : float [deg], part_at_min : str
+    max_protrusion_m : float, largest distance of the formed chain from the skin [m]
+    capacity_Nm : (n,) float, torque the drive can give, F_cap L_a [N m]
+    max_assist_fraction : float, largest P with P tau <= capacity at every KFA
+    """
+
+    theta_deg: np.ndarray
+    moment_arm_m: np.ndarray
+    demand_Nm: np.ndarray
+    force_N: np.ndarray
+    peak_force_N: float
+    mean_force_N: float
+    min_clearance_m: float
+    shapely_clearance_m: float
+    clearance_at_deg: float
+    part_at_min: str
+    max_protrusion_m: float
+    capacity_Nm: np.ndarray
+    max_assist_fraction: float
+    max_shapely_diff_m: float
+
+
+def _protrusion(tissue: KneeTissue, profile, attachment, theta):
+    from .tissue import formed_chain, signed_distance
+
+    r = route(profile, attachment, theta)
+    chain = formed_chain(profile, attachment, r.E, n_hull=120)
+    th = np.broadcast_to(theta[:, None], chain.shape[:2])
+    return float(np.max(signed_distance(tissue, chain, th)))
+
+
+def force_capacity_N(elastic: ElasticElement | None = None) -> float:
+    """Largest tendon force the drive can give: min(actuator, belt at its max elongation) [N]."""
+    el = elastic or type1_belt()
+    return float(min(ACTUATOR_FORCE_N, el.force(el.max_elongation)))
+
+
+def evaluate_design(profile: ChainProfile, attachment: Attachment, subject: Subject, *, tissue=None,
+                    assist: float = 1.0, payload_kg: float = 20.0, elastic=None, use_shapely: bool = True):
+    """Check a design densely with the NumPy geometry and shapely.
+
+    Returns
+    -------
+    DesignEvaluation
+    """
+    tissue = tissue or knee_tissue(subject.height_m, subject.sex)
+    thd = np.arange(0.0, 146.0, 1.0)
+    th = np.radians(thd)
+    la = moment_arm(profile, attachment, th)
+    tau, _ = demand_curve(subject, th, payload_kg)
+    demand = assist * tau
+    force = demand / la
+    rep = check_design_clearance(tissue, profile, attachment, th, use_shapely=use_shapely)
+    cap = force_capacity_N(elastic) * la
+    with np.errstate(divide="ignore"):
+        ratio = np.where(tau > 0, cap / np.where(tau > 0, tau, 1.0), np.inf)
+    return DesignEvaluation(
+        theta_deg=thd, moment_arm_m=la, demand_Nm=demand, force_N=force,
+        peak_force_N=float(force.max()), mean_force_N=float(force[tau > 0].mean()),
+        min_clearance_m=rep.min_clearance_m,
+        shapely_clearance_m=float(rep.shapely_m.min()) if use_shapely else rep.min_clearance_m,
+        clearance_at_deg=rep.theta_at_min_deg, part_at_min=rep.part_at_min,
+        max_protrusion_m=_protrusion(tissue, profile, attachment, th),
+        capacity_Nm=cap, max_assist_fraction=float(min(ratio.min(), 10.0)),
+        max_shapely_diff_m=rep.max_shapely_diff_m,
+    )
+
+
+# ---------------------------------------------------------------------------- the NLP
+def _pt_seg(px, py, ax, ay, bx, by):
+    dx, dy = bx - ax, by - ay
+    den = dx * dx + dy * dy
+    if isinstance(den, (int, float)) and den == 0.0:  # a circle primitive
+        return ca.sqrt((px - ax) ** 2 + (py - ay) ** 2)
+    t = ca.fmin(ca.fmax(((px - ax) * dx + (py - ay) * dy) / den, 0.0), 1.0)
+    return ca.sqrt((px - ax - t * dx) ** 2 + (py - ay - t * dy) ** 2)
+
+
+def _rot(theta, p, moving):
+    if not moving:
+        return p
+    c, s = math.cos(theta), math.sin(theta)
+    return (c * p[0] - s * p[1], s * p[0] + c * p[1])
+
+
+def _seg_prim(p, q, a, b):
+    """Distance between segment p-q (symbolic) and primitive axis a-b (numeric), no crossing test.
+
+    The tendon never crosses a tissue axis in a feasible design (the margin keeps
+    it 10 mm outside the surface); endpoint projections are exact there.
+    """
+    d = ca.fmin(_pt_seg(p[0], p[1], a[0], a[1], b[0], b[1]), _pt_seg(q[0], q[1], a[0], a[1], b[0], b[1]))
+    if a != b:
+        d = ca.fmin(d, ca.fmin(_pt_seg(a[0], a[1], p[0], p[1], q[0], q[1]),
+                               _pt_seg(b[0], b[1], p[0], p[1], q[0], q[1])))
+    return d
+
+
+@dataclass(frozen=True)
+class StartResult:
+    """One IPOPT run of the multistart."""
+
+    status: str
+    success: bool
+    cost: float
+    peak_force_N: float
+    iterations: int
+    seconds: float
+    z: np.ndarray
+
+
+@dataclass(frozen=True)
+class OptimizationResult:
+    """Result of :func:`optimize_design` (NumPy at the boundary).
+
+    Attributes
+    ----------
+    success : bool, the best start converged and passed the dense check
+    status : str, IPOPT's return status of the best start
+    cost : float, objective value [N]
+    profile, attachment : the optimized design
+    z : (9,) float, design vector [m, rad]
+    evaluation : DesignEvaluation, dense check of the optimum
+    baseline : DesignEvaluation, dense check of the scaled Table I
+    starts : tuple of StartResult, every start (the spread)
+    iterations : int, IPOPT iterations of the best start
+    seconds : float, total wall time [s]
+    options : dict, the options used
+    """
+
+    success: bool
+    status: str
+    cost: float
+    profile: ChainProfile
+    attachment: Attachment
+    z: np.ndarray
+    evaluation: DesignEvaluation
+    baseline: DesignEvaluation
+    baseline_profile: ChainProfile
+    baseline_attachment: Attachment
+    starts: tuple
+    iterations: int
+    seconds: float
+    options: dict = field(default_factory=dict)
+
+    @property
+    def spread_peak_force_N(self) -> tuple:
+        """(min, max) peak force over the converged starts [N]."""
+        v = [s.peak_force_N for s in self.starts if s.success]
+        return (min(v), max(v)) if v else (float("nan"), float("nan"))
+
+
+def _soft_min(values, width=0.002):
+    """Smooth lower bound of ``min(values)`` (log-sum-exp over ``width`` [m])."""
+    v = ca.vertcat(*values)
+    m0 = ca.mmin(v)
+    return m0 - width * ca.log(ca.sum1(ca.exp(-(v - m0) / width)))
+
+
+def _constraints(tissue: KneeTissue, kfa, tau, opts):
+    """Symbolic (SX) objective and constraints ``g >= 0`` of the design vector ``z`` and ``peak``.
+
+    Built in SX and wrapped in one Function so that Opti's MX graph is a single
+    call: IPOPT then gets exact first and second derivatives at SX speed.
+    """
+    z = ca.SX.sym("z", 9)
+    peak = ca.SX.sym("peak")
+    hull, g = _sym_hull(z)
+    att = dict(c1=z[5], c2=z[6], c3=z[7], c4=z[8])
+    ox, oy = z[6], -z[5]
+    cons = [math.pi - 1e-3 - g["tC"], -0.01 - (-_YE - z[5])]  # C within the circle's upper half; A below O
+    # D sits on the thigh cuff: its standoff from the thigh surface at theta = 0 is bounded
+    thigh = [p for p in tissue.primitives if p.body == "thigh" and p.p0 != p.p1]
+    d_thigh = None
+    for pr in thigh:
+        d = _pt_seg(z[8], z[7], *pr.p0, *pr.p1) - pr.radius
+        d_thigh = d if d_thigh is None else ca.fmin(d_thigh, d)
+    cons += [d_thigh - opts["margin_m"], opts["standoff_max_m"] - d_thigh]
+    ns = opts["n_chain_samples"]
+    samples = []
+    for arc, n in ((hull.arcs[0], ns // 2), (hull.arcs[1], ns - ns // 2)):
+        for u in np.linspace(0.0, 1.0, n + 1)[1:]:
+            px, py = arc.point(arc.t0 + u * (arc.t1 - arc.t0))
+            samples.append((px + ox, py + oy))
+    tCx, tCy = hull.arcs[1].tangent(hull.arcs[1].t1)
+    margin, protr = opts["margin_m"], opts["protrusion_max_m"]
+    fs = opts["force_scale_N"]
+    forces = []
+    for th, tq in zip(kfa, tau):
+        r = route_on_hull(hull, att, float(th), with_length=False)
+        E, D, la = r["E"], r["D"], r["moment_arm"]
+        cons.append(la - 0.02)
+        if tq > 0:
+            F = opts["assist"] * tq / la
+            forces.append(F)
+            cons.append(peak - F / fs)  # peak is the scaled force F / force_scale_N
+            if opts["require_force_cap_N"] is not None:
+                cons.append((opts["require_force_cap_N"] - F) / fs)
+        pos = [(_rot(th, pr.p0, pr.body == "thigh"), _rot(th, pr.p1, pr.body == "thigh"), pr.radius)
+               for pr in tissue.primitives]
+        # the free tendon D-E, sampled (point-capsule distances are smooth almost everywhere);
+        # its end E is also where the formed chain comes nearest to the turning thigh
+        for u in np.linspace(0.0, 1.0, opts["n_tendon_samples"]):
+            px, py = E[0] + u * (D[0] - E[0]), E[1] + u * (D[1] - E[1])
+            for a, b, rad in pos:
+                cons.append(_pt_seg(px, py, a[0], a[1], b[0], b[1]) - rad - margin)
+        # protrusion: the chain's leading point E stays within the limit of the skin
+        cons.append(protr - _soft_min([_pt_seg(E[0], E[1], a[0], a[1], b[0], b[1]) - rad for a, b, rad in pos]))
+        if th == kfa[-1]:
+            # fully formed at the last angle: D on the inner side of C's tangent line
+            Cx, Cy = hull.vertices[3]
+            cons.append(tCx * (D[1] - (Cy + oy)) - tCy * (D[0] - (Cx + ox)))
+            # the whole chain, now formed, clears the tissue and stays within the limit of the skin
+            for p in samples:
+                ds = [_pt_seg(p[0], p[1], a[0], a[1], b[0], b[1]) - rad for a, b, rad in pos]
+                cons += [d - margin for d in ds]
+                cons.append(protr - _soft_min(ds))
+    fvec = ca.vertcat(*forces)
+    obj = peak + opts["mean_weight"] * ca.sum1(fvec) / fvec.numel() / fs
+    return ca.Function("design_nlp", [z, peak], [obj, ca.vertcat(*cons), fvec], ["z", "peak"], ["f", "g", "force"])
+
+
+def _build_nlp(tissue: KneeTissue, kfa, tau, opts):
+    """The Opti problem over the SX functions of :func:`_constraints`."""
+    fun = _constraints(tissue, kfa, tau, opts)
+    opti = ca.Opti()
+    z = opti.variable(9)
+    peak = opti.variable()
+    f, g, fvec = fun(z, peak)
+    lo, hi = DesignSpace().lower, DesignSpace().upper
+    opti.subject_to(opti.bounded(np.array(lo), z, np.array(hi)))
+    opti.subject_to(opti.bounded(0.0, peak, 100.0))
+    opti.subject_to(g >= 0)
+    opti.minimize(f)
+    opti.solver("ipopt", {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                          "ipopt.max_iter": opts["max_iter"], "ipopt.tol": 1e-4,
+                          "ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 5, "expand": True})
+    return opti, z, peak, fvec
+
+
+def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margin_m: float = 0.010,
+                    protrusion_max_m: float = 0.050, assist: float = 1.0, require_assist: float | None = None,
+                    payload_kg: float = 20.0, n_starts: int = 8, seed: int = 0, kfa_step_deg: float = 5.0,
+                    mean_weight: float = 0.5, elastic: ElasticElement | None = None, max_iter: int = 300,
+                    n_chain_samples: int = 14, standoff_max_m: float = 0.03, progress=None) -> OptimizationResult:
+    """Choose the profile and attachment for one subject (see the module docstring).
+
+    Parameters
+    ----------
+    subject : Subject
+    tissue : KneeTissue or None, default :func:`exodesign.tissue.knee_tissue` of the subject
+    margin_m : float, clearance margin [m], in [0, 0.05]
+    protrusion_max_m : float, largest distance of the formed chain from the skin [m], in [0.01, 0.15]
+    standoff_max_m : float, largest distance of D from the thigh surface (the cuff) [m]
+    assist : float, assistance level P as a fraction of the knee torque, in (0, 1]
+    require_assist : float or None, make ``P tau <= capacity`` a constraint at this fraction
+    payload_kg : float, payload in the hands [kg]
+    n_starts : int, multistart count (>= 1; 8 by default)
+    seed : int, seed of the start perturbations
+    kfa_step_deg : float, knee-flexion grid step of the NLP [deg]
+    mean_weight : float, weight of the mean force beside the peak
+    elastic : ElasticElement or None, the belt (default Type 1) for the capacity
+    progress : callable(str) or None, called with a line per start
+
+    Returns
+    -------
+    OptimizationResult
+
+    Raises
+    ------
+    InputError
+        For an option out of range.
+    InfeasibleDesignError
+        If no start meets the constraints; the message names the constraint that failed.
+    """
+    margin_m = check_range("margin_m", margin_m, 0.0, 0.05, "m")
+    protrusion_max_m = check_range("protrusion_max_m", protrusion_max_m, 0.01, 0.15, "m")
+    assist = check_range("assist", assist, 1e-3, 1.0)
+    if require_assist is not None:
+        require_assist = check_range("require_assist", require_assist, 1e-3, 1.0)
+    n_starts = int(check_range("n_starts", n_starts, 1, 64))
+    kfa_step_deg = check_range("kfa_step_deg", kfa_step_deg, 1.0, 15.0, "deg")
+    t_start = time.perf_counter()
+    tissue = tissue or knee_tissue(subject.height_m, subject.sex)
+    kfa = np.radians(np.arange(0.0, 145.0 + 1e-9, kfa_step_deg))
+    if kfa[-1] < math.radians(145.0) - 1e-9:
+        kfa = np.append(kfa, math.radians(145.0))
+    tau, _ = demand_curve(subject, kfa, payload_kg)
+    cap = force_capacity_N(elastic)
+    base_prof, base_att = scaled_baseline(subject)
+    baseline = evaluate_design(base_prof, base_att, subject, tissue=tissue, assist=assist,
+                               payload_kg=payload_kg, elastic=elastic, use_shapely=False)
+    opts = dict(margin_m=margin_m, protrusion_max_m=protrusion_max_m, assist=assist,
+                require_force_cap_N=None if require_assist is None else cap * assist / require_assist,
+                mean_weight=mean_weight, force_scale_N=max(baseline.peak_force_N, 100.0),
+                max_iter=max_iter, n_chain_samples=n_chain_samples, standoff_max_m=standoff_max_m,
+                n_tendon_samples=6)
+    opti, z, peak, fvec = _build_nlp(tissue, kfa, tau, opts)
+    z0 = _profile_to_vector(base_prof, base_att)
+    lo, hi = np.array(DesignSpace().lower), np.array(DesignSpace().upper)
+    rng = np.random.default_rng(seed)
+    starts = []
+    for k in range(n_starts):
+        zk = z0 if k == 0 else np.clip(z0 * (1 + 0.15 * rng.standard_normal(9)), lo, hi)
+        opti.set_initial(z, zk)
+        opti.set_initial(peak, baseline.peak_force_N / opts["force_scale_N"])
+        t0 = time.perf_counter()
+        try:
+            sol = opti.solve()
+            ok, zv, st = True, sol.value(z), opti.stats()
+        except RuntimeError:
+            ok, zv, st = False, opti.debug.value(z), opti.stats()
+        status = st.get("return_status", "unknown")
+        ok = ok and status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+        try:
+            pk = float(np.max(opti.debug.value(fvec))) if ok else float("inf")
+        except RuntimeError:
+            pk = float("inf")
+        starts.append(StartResult(status=status, success=ok, cost=float(opti.debug.value(opti.f)) * opts["force_scale_N"],
+                                  peak_force_N=pk, iterations=int(st.get("iter_count", 0)),
+                                  seconds=time.perf_counter() - t0, z=np.asarray(zv, dtype=float).ravel()))
+        if progress is not None:
+            progress(f"start {k + 1}/{n_starts}: {status}, peak force {pk:.1f} N, "
+                     f"{starts[-1].iterations} iterations, {starts[-1].seconds:.2f} s")
+    good = [s for s in starts if s.success]
+    if not good:
+        worst = starts[0]
+        raise InfeasibleDesignError(
+            f"no start met the constraints (IPOPT: {worst.status}); the clearance margin {margin_m * 1e3:.0f} mm "
+            f"with protrusion limit {protrusion_max_m * 1e3:.0f} mm"
+            + ("" if require_assist is None else f" and the required assistance {require_assist * 100:.0f} %")
+            + " cannot be met for this subject",
+            constraint="clearance/protrusion" if require_assist is None else "require_assist",
+        )
+    best = min(good, key=lambda s: s.peak_force_N + 1e-9 * s.iterations)
+    prof, att = design_vector_to_profile(best.z)
+    ev = evaluate_design(prof, att, subject, tissue=tissue, assist=assist, payload_kg=payload_kg, elastic=elastic)
+    dense_ok = ev.min_clearance_m >= margin_m - 5e-4
+    if not dense_ok:
+        warnings.warn(f"optimum clearance on the dense check is {ev.min_clearance_m * 1e3:.2f} mm at "
+                      f"{ev.clearance_at_deg:.0f} deg, below the {margin_m * 1e3:.0f} mm margin", ConvergenceWarning,
+                      stacklevel=2)
+    return OptimizationResult(
+        success=bool(dense_ok), status=best.status, cost=best.cost, profile=prof, attachment=att, z=best.z,
+        evaluation=ev, baseline=baseline, baseline_profile=base_prof, baseline_attachment=base_att,
+        starts=tuple(starts), iterations=best.iterations, seconds=time.perf_counter() - t_start,
+        options=dict(opts, n_starts=n_starts, seed=seed, kfa_step_deg=kfa_step_deg, payload_kg=payload_kg,
+                     require_assist=require_assist),
+    )
