@@ -23,7 +23,18 @@ from .checks import InputError
 from .profile import ChainProfile
 from .routing import Attachment, moment_arm
 
-__all__ = ["Design", "load_design", "save_design", "atomic_write", "paper_reference_design", "SCHEMA", "UNITS"]
+__all__ = [
+    "Design",
+    "load_design",
+    "save_design",
+    "atomic_write",
+    "paper_reference_design",
+    "design_from_optimization",
+    "default_mass_kg",
+    "DEFAULT_BMI",
+    "SCHEMA",
+    "UNITS",
+]
 
 SCHEMA = "exodesign.design/1"
 
@@ -225,6 +236,78 @@ def paper_reference_design(name: str = "exo-muscle-paper") -> Design:
                 "rms_error_m": cal.rms_error_m,
                 "max_error_m": cal.max_error_m,
                 "n_starts": cal.n_starts,
+            },
+        },
+    )
+
+
+#: Body-mass index used when no mass is given [kg/m^2] (WHO boundary of the normal range).
+DEFAULT_BMI = 25.0
+
+
+def default_mass_kg(height_m: float) -> float:
+    """Body mass from :data:`DEFAULT_BMI` and the stature [kg]."""
+    return DEFAULT_BMI * float(height_m) ** 2
+
+
+def design_from_optimization(result, subject, *, name: str, payload_kg: float = 20.0, elastic=None,
+                             n_elements: int = 5) -> Design:
+    """The design record of an :class:`exodesign.optimize.OptimizationResult`.
+
+    Computes the exact moment-arm table (0-145 deg every 1 deg), its eq. 6 fit,
+    the workspace scan at 100 % assistance (the maximum required force and its
+    pose), the belt's torque capacity and the tendon travel.
+    """
+    from .elastic import max_assist_torque, tendon_travel, type1_belt
+    from .fitting import fit_moment_arm_poly
+    from .human import scan_workspace
+    from .routing import path_length
+
+    el = elastic or type1_belt()
+    prof, att = result.profile, result.attachment
+    theta_deg = np.arange(0.0, 145.0 + 0.5, 1.0)
+    th = np.radians(theta_deg)
+    la = moment_arm(prof, att, th)
+    fit = fit_moment_arm_poly(theta_deg, la, degree=5)
+    scan = scan_workspace(subject, la, payload_kg, kfa=th)
+    travel = tendon_travel(path_length(prof, att, th), el)
+    ev, base = result.evaluation, result.baseline
+    ada, kfa, hfa = scan.worst_pose_deg
+    metrics = {
+        "max_required_force_N": float(scan.max_force_N),
+        "worst_pose_deg": {"ada": ada, "kfa": kfa, "hfa": hfa},
+        "max_assist_fraction": float(ev.max_assist_fraction),
+        "min_clearance_m": float(ev.min_clearance_m),
+        "max_assist_torque_Nm": float(np.max(max_assist_torque(el, la))),
+        "max_protrusion_m": float(ev.max_protrusion_m),
+        "tendon_travel_m": float(travel.total_m),
+        "pulley_rotation_deg": float(travel.pulley_rotation_deg),
+    }
+    return Design(
+        name=name,
+        profile=prof,
+        attachment=att,
+        theta_deg=theta_deg,
+        moment_arm_m=la,
+        subject={"height_m": subject.height_m, "mass_kg": subject.mass_kg, "sex": subject.sex},
+        moment_arm_poly_deg=np.asarray(fit.coefficients, dtype=float),
+        elastic=el.to_dict(),
+        n_elements=n_elements,
+        metrics=metrics,
+        optimizer={"status": result.status, "iterations": int(result.iterations), "seconds": float(result.seconds),
+                   "n_starts": len(result.starts),
+                   "spread_peak_force_N": [float(v) for v in result.spread_peak_force_N]},
+        notes={
+            "payload_kg": float(payload_kg),
+            "options": {k: v for k, v in result.options.items() if isinstance(v, (int, float, str, type(None)))},
+            "moment_arm_fit": {"rms_error_m": float(fit.rms_error_m), "max_error_m": float(fit.max_error_m)},
+            "baseline_scaled_table_i": {
+                "profile": result.baseline_profile.to_dict(),
+                "attachment": result.baseline_attachment.to_dict(),
+                "peak_force_N": float(base.peak_force_N),
+                "min_clearance_m": float(base.min_clearance_m),
+                "max_protrusion_m": float(base.max_protrusion_m),
+                "max_assist_fraction": float(base.max_assist_fraction),
             },
         },
     )

@@ -87,6 +87,7 @@ import numpy as np
 from .checks import InputError, check_array_range, check_range, check_real
 
 __all__ = [
+    "torque_map",
     "Subject",
     "Segment",
     "Statics",
@@ -802,3 +803,31 @@ def scan_workspace(subject: Subject, moment_arm, payload_kg: float = DEFAULT_PAY
         argmax_pose_rad=poses, feasible=feasible, max_force_N=float(force[k]),
         worst_pose_rad=tuple(float(v) for v in poses[k]), n_balanced=int(ok.sum()), payload_kg=model.payload_kg,
     )
+
+
+def torque_map(subject: Subject, ada, kfa, hfa=None, payload_kg: float = DEFAULT_PAYLOAD_KG):
+    """Largest balanced per-leg knee torque over HFA for every (ADA, KFA) [N m].
+
+    Parameters
+    ----------
+    ada : (na,) float, ankle dorsiflexion [rad]
+    kfa : (nk,) float, knee flexion [rad]
+    hfa : (nh,) float or None, hip flexion swept for the CoP [rad]; default 125..-15 deg, 1 deg steps
+
+    Returns
+    -------
+    tau : (na, nk) float [N m], 0 where no posture of the pair is balanced
+    balanced : (na, nk) bool, some HFA puts the CoP inside the support
+    """
+    hfa = default_grids()[2] if hfa is None else np.asarray(hfa, dtype=float)
+    ada, kfa = np.asarray(ada, dtype=float), np.asarray(kfa, dtype=float)
+    check_posture(ada, 0.0, 0.0)
+    check_posture(0.0, kfa, 0.0)
+    check_posture(0.0, 0.0, hfa)
+    model = _model(subject, _check_payload(payload_kg))
+    phis = _link_angles(ada[:, None, None], kfa[None, :, None], hfa[None, None, :])
+    cop, tau = _statics_x(model, phis, 0.5)
+    ok = (cop >= model.x_heel) & (cop <= model.x_toe)
+    best = np.max(np.where(ok, tau, -np.inf), axis=2)
+    balanced = np.isfinite(best)
+    return np.where(balanced, best, 0.0), balanced

@@ -66,6 +66,10 @@ __all__ = [
     "DesignEvaluation",
     "optimize_design",
     "ACTUATOR_FORCE_N",
+    "required_force_map",
+    "pareto_protrusion",
+    "ParetoResult",
+    "force_capacity_N",
 ]
 
 #: Continuous tendon force of the TREE Lime actuator with the 45 mm pulley (section IV) [N].
@@ -345,6 +349,7 @@ def _constraints(tissue: KneeTissue, kfa, tau, opts):
     """
     z = ca.SX.sym("z", 9)
     peak = ca.SX.sym("peak")
+    lim = ca.SX.sym("lim", 2)  # (clearance margin, protrusion limit) [m]: parameters, for cheap re-solves
     hull, g = _sym_hull(z)
     att = dict(c1=z[5], c2=z[6], c3=z[7], c4=z[8])
     ox, oy = z[6], -z[5]
@@ -355,7 +360,7 @@ def _constraints(tissue: KneeTissue, kfa, tau, opts):
     for pr in thigh:
         d = _pt_seg(z[8], z[7], *pr.p0, *pr.p1) - pr.radius
         d_thigh = d if d_thigh is None else ca.fmin(d_thigh, d)
-    cons += [d_thigh - opts["margin_m"], opts["standoff_max_m"] - d_thigh]
+    cons += [d_thigh - lim[0], opts["standoff_max_m"] - d_thigh]
     ns = opts["n_chain_samples"]
     samples = []
     for arc, n in ((hull.arcs[0], ns // 2), (hull.arcs[1], ns - ns // 2)):
@@ -363,7 +368,7 @@ def _constraints(tissue: KneeTissue, kfa, tau, opts):
             px, py = arc.point(arc.t0 + u * (arc.t1 - arc.t0))
             samples.append((px + ox, py + oy))
     tCx, tCy = hull.arcs[1].tangent(hull.arcs[1].t1)
-    margin, protr = opts["margin_m"], opts["protrusion_max_m"]
+    margin, protr = lim[0], lim[1]
     fs = opts["force_scale_N"]
     forces = []
     for th, tq in zip(kfa, tau):
@@ -397,7 +402,8 @@ def _constraints(tissue: KneeTissue, kfa, tau, opts):
                 cons.append(protr - _soft_min(ds))
     fvec = ca.vertcat(*forces)
     obj = peak + opts["mean_weight"] * ca.sum1(fvec) / fvec.numel() / fs
-    return ca.Function("design_nlp", [z, peak], [obj, ca.vertcat(*cons), fvec], ["z", "peak"], ["f", "g", "force"])
+    return ca.Function("design_nlp", [z, peak, lim], [obj, ca.vertcat(*cons), fvec], ["z", "peak", "lim"],
+                       ["f", "g", "force"])
 
 
 def _build_nlp(tissue: KneeTissue, kfa, tau, opts):
@@ -406,7 +412,9 @@ def _build_nlp(tissue: KneeTissue, kfa, tau, opts):
     opti = ca.Opti()
     z = opti.variable(9)
     peak = opti.variable()
-    f, g, fvec = fun(z, peak)
+    lim = opti.parameter(2)
+    opti.set_value(lim, [opts["margin_m"], opts["protrusion_max_m"]])
+    f, g, fvec = fun(z, peak, lim)
     lo, hi = DesignSpace().lower, DesignSpace().upper
     opti.subject_to(opti.bounded(np.array(lo), z, np.array(hi)))
     opti.subject_to(opti.bounded(0.0, peak, 100.0))
@@ -415,7 +423,7 @@ def _build_nlp(tissue: KneeTissue, kfa, tau, opts):
     opti.solver("ipopt", {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
                           "ipopt.max_iter": opts["max_iter"], "ipopt.tol": 1e-4,
                           "ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 5, "expand": True})
-    return opti, z, peak, fvec
+    return opti, z, peak, lim, fvec
 
 
 def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margin_m: float = 0.010,
@@ -475,33 +483,35 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
                 mean_weight=mean_weight, force_scale_N=max(baseline.peak_force_N, 100.0),
                 max_iter=max_iter, n_chain_samples=n_chain_samples, standoff_max_m=standoff_max_m,
                 n_tendon_samples=6)
-    opti, z, peak, fvec = _build_nlp(tissue, kfa, tau, opts)
+    opti, z, peak, lim, fvec = _build_nlp(tissue, kfa, tau, opts)
     z0 = _profile_to_vector(base_prof, base_att)
     lo, hi = np.array(DesignSpace().lower), np.array(DesignSpace().upper)
     rng = np.random.default_rng(seed)
-    starts = []
-    for k in range(n_starts):
-        zk = z0 if k == 0 else np.clip(z0 * (1 + 0.15 * rng.standard_normal(9)), lo, hi)
+    def solve(zk, label):
         opti.set_initial(z, zk)
         opti.set_initial(peak, baseline.peak_force_N / opts["force_scale_N"])
         t0 = time.perf_counter()
         try:
-            sol = opti.solve()
-            ok, zv, st = True, sol.value(z), opti.stats()
+            opti.solve()
+            ok = True
         except RuntimeError:
-            ok, zv, st = False, opti.debug.value(z), opti.stats()
+            ok = False
+        st = opti.stats()
         status = st.get("return_status", "unknown")
         ok = ok and status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-        try:
-            pk = float(np.max(opti.debug.value(fvec))) if ok else float("inf")
-        except RuntimeError:
-            pk = float("inf")
-        starts.append(StartResult(status=status, success=ok, cost=float(opti.debug.value(opti.f)) * opts["force_scale_N"],
-                                  peak_force_N=pk, iterations=int(st.get("iter_count", 0)),
-                                  seconds=time.perf_counter() - t0, z=np.asarray(zv, dtype=float).ravel()))
+        zv = np.asarray(opti.debug.value(z), dtype=float).ravel()
+        pk = float(np.max(opti.debug.value(fvec))) if ok else float("inf")
+        res = StartResult(status=status, success=ok, cost=float(opti.debug.value(opti.f)) * opts["force_scale_N"],
+                          peak_force_N=pk, iterations=int(st.get("iter_count", 0)),
+                          seconds=time.perf_counter() - t0, z=zv)
         if progress is not None:
-            progress(f"start {k + 1}/{n_starts}: {status}, peak force {pk:.1f} N, "
-                     f"{starts[-1].iterations} iterations, {starts[-1].seconds:.2f} s")
+            progress(f"{label}: {status}, peak force {pk:.1f} N, {res.iterations} iterations, {res.seconds:.2f} s")
+        return res
+
+    starts = []
+    for k in range(n_starts):
+        zk = z0 if k == 0 else np.clip(z0 * (1 + 0.15 * rng.standard_normal(9)), lo, hi)
+        starts.append(solve(zk, f"start {k + 1}/{n_starts}"))
     good = [s for s in starts if s.success]
     if not good:
         worst = starts[0]
@@ -515,11 +525,30 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     best = min(good, key=lambda s: s.peak_force_N + 1e-9 * s.iterations)
     prof, att = design_vector_to_profile(best.z)
     ev = evaluate_design(prof, att, subject, tissue=tissue, assist=assist, payload_kg=payload_kg, elastic=elastic)
-    dense_ok = ev.min_clearance_m >= margin_m - 5e-4
+    # The NLP sees a 5 deg grid and the chain's leading point; the dense check sees all of it.
+    # Where the two disagree, tighten the limits by the excess and re-solve from the optimum.
+    m_in, p_in = margin_m, protrusion_max_m
+    for k in range(3):
+        over_p = ev.max_protrusion_m - protrusion_max_m
+        under_c = margin_m - ev.min_clearance_m
+        if over_p <= 2e-4 and under_c <= 2e-4:
+            break
+        m_in += max(under_c, 0.0) + (1e-4 if under_c > 2e-4 else 0.0)
+        p_in -= max(over_p, 0.0) + (1e-4 if over_p > 2e-4 else 0.0)
+        opti.set_value(lim, [m_in, max(p_in, 0.005)])
+        ref = solve(best.z, f"refine {k + 1} (margin {m_in * 1e3:.1f} mm, protrusion {p_in * 1e3:.1f} mm)")
+        if not ref.success:
+            break
+        best = ref
+        starts.append(ref)
+        prof, att = design_vector_to_profile(best.z)
+        ev = evaluate_design(prof, att, subject, tissue=tissue, assist=assist, payload_kg=payload_kg,
+                             elastic=elastic)
+    dense_ok = ev.min_clearance_m >= margin_m - 5e-4 and ev.max_protrusion_m <= protrusion_max_m + 5e-4
     if not dense_ok:
-        warnings.warn(f"optimum clearance on the dense check is {ev.min_clearance_m * 1e3:.2f} mm at "
-                      f"{ev.clearance_at_deg:.0f} deg, below the {margin_m * 1e3:.0f} mm margin", ConvergenceWarning,
-                      stacklevel=2)
+        warnings.warn(f"dense check of the optimum: clearance {ev.min_clearance_m * 1e3:.2f} mm (margin "
+                      f"{margin_m * 1e3:.1f} mm), protrusion {ev.max_protrusion_m * 1e3:.2f} mm (limit "
+                      f"{protrusion_max_m * 1e3:.1f} mm)", ConvergenceWarning, stacklevel=2)
     return OptimizationResult(
         success=bool(dense_ok), status=best.status, cost=best.cost, profile=prof, attachment=att, z=best.z,
         evaluation=ev, baseline=baseline, baseline_profile=base_prof, baseline_attachment=base_att,
@@ -527,3 +556,64 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         options=dict(opts, n_starts=n_starts, seed=seed, kfa_step_deg=kfa_step_deg, payload_kg=payload_kg,
                      require_assist=require_assist),
     )
+
+
+def required_force_map(subject: Subject, profile: ChainProfile, attachment: Attachment, payload_kg: float = 20.0,
+                       *, ada=None, kfa=None):
+    """Required tendon force at 100 % assistance over ADA x KFA (max over the balanced HFA) [N].
+
+    Returns
+    -------
+    ada : (na,) float [rad], kfa : (nk,) float [rad], force : (na, nk) float [N] (0 where unbalanced)
+    """
+    from .human import torque_map
+
+    ada = np.radians(np.arange(-40.0, 0.0 + 1e-9, 1.0)) if ada is None else np.asarray(ada, dtype=float)
+    kfa = np.radians(np.arange(0.0, 145.0 + 1e-9, 1.0)) if kfa is None else np.asarray(kfa, dtype=float)
+    tau, _ = torque_map(subject, ada, kfa, payload_kg=payload_kg)
+    la = moment_arm(profile, attachment, kfa)
+    return ada, kfa, np.maximum(tau, 0.0) / la[None, :]
+
+
+@dataclass(frozen=True)
+class ParetoResult:
+    """Protrusion limit against peak force (:func:`pareto_protrusion`).
+
+    Attributes
+    ----------
+    protrusion_max_m : (n,) float, the limits [m]
+    peak_force_N : (n,) float, peak required force of the optimum, dense check [N] (inf where it failed)
+    max_protrusion_m : (n,) float, protrusion of the optimum, dense check [m]
+    min_clearance_m : (n,) float [m]
+    success : (n,) bool
+    """
+
+    protrusion_max_m: np.ndarray
+    peak_force_N: np.ndarray
+    max_protrusion_m: np.ndarray
+    min_clearance_m: np.ndarray
+    success: np.ndarray
+
+
+def pareto_protrusion(subject: Subject, limits_m, *, n_starts: int = 2, progress=None, **options) -> ParetoResult:
+    """Sweep the protrusion limit and record the optimal peak force: the designer's trade-off.
+
+    Parameters
+    ----------
+    limits_m : (n,) float, protrusion limits [m]
+    n_starts : int, multistart per point
+    options : passed to :func:`optimize_design`
+    """
+    lim = np.asarray(limits_m, dtype=float)
+    rows = []
+    for i, p in enumerate(lim):
+        try:
+            r = optimize_design(subject, protrusion_max_m=float(p), n_starts=n_starts, **options)
+            ev = r.evaluation
+            rows.append((ev.peak_force_N, ev.max_protrusion_m, ev.min_clearance_m, r.success))
+        except InfeasibleDesignError:
+            rows.append((np.inf, np.nan, np.nan, False))
+        if progress is not None:
+            progress(f"pareto {i + 1}/{lim.size}: protrusion {p * 1e3:.0f} mm -> peak force {rows[-1][0]:.0f} N")
+    a = np.array(rows, dtype=float)
+    return ParetoResult(lim, a[:, 0], a[:, 1], a[:, 2], a[:, 3].astype(bool))

@@ -3,10 +3,20 @@
 from __future__ import annotations
 
 import io
+import math
 
 import numpy as np
 
-__all__ = ["chain_preview"]
+__all__ = [
+    "chain_preview",
+    "plot_tissue",
+    "plot_posture",
+    "plot_moment_arm",
+    "plot_force_map",
+    "plot_capacity",
+    "plot_pareto",
+    "report_png",
+]
 
 
 def _section_polygons(mesh, z=0.0):
@@ -90,9 +100,6 @@ def chain_preview(meshes: dict, profile=None, *, dpi: int = 110) -> bytes:
     return buf.getvalue()
 
 
-__all__ += ["plot_tissue"]
-
-
 def plot_tissue(tissue, theta, ax=None, *, profile=None, attachment=None, quad_segs: int = 32):
     """Draw the knee tissue model (:mod:`exodesign.tissue`) at one or more knee angles.
 
@@ -142,3 +149,198 @@ def plot_tissue(tissue, theta, ax=None, *, profile=None, attachment=None, quad_s
     ax.set_title(f"knee tissue, {tissue.sex} {tissue.height_m:.2f} m", fontsize="medium")
     ax.legend(loc="upper right", fontsize="small")
     return ax
+
+
+def plot_posture(subject, ada, kfa, hfa, ax=None, *, payload_kg: float = 20.0, annotate: bool = True):
+    """Draw the sagittal link model of :mod:`exodesign.human` for one posture, with its angle conventions.
+
+    Parameters
+    ----------
+    subject : exodesign.human.Subject
+    ada, kfa, hfa : float, ankle dorsiflexion, knee flexion, hip flexion [rad]
+    ax : matplotlib Axes or None (a new figure)
+    payload_kg : float, payload in the hands [kg]
+    annotate : bool, write the angles and mark the CoM, CoP and support
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    import matplotlib.pyplot as plt
+
+    from .human import segment_points, statics
+
+    p = {k: v.reshape(2) for k, v in segment_points(subject, ada, kfa, hfa, payload_kg).items()}
+    if ax is None:
+        _, ax = plt.subplots(figsize=(4, 6))
+    chain = ["ankle", "knee", "hip", "shoulder", "vertex"]
+    ax.plot([p["heel"][0], p["toe"][0]], [0, 0], "k-", lw=4, solid_capstyle="butt", label="support (heel-toe)")
+    ax.plot([p["heel"][0], p["ankle"][0], p["toe"][0]], [0, p["ankle"][1], 0], "k-", lw=1)
+    ax.plot([p[k][0] for k in chain], [p[k][1] for k in chain], "o-", color="C0", lw=2, label="links")
+    arm = ["shoulder", "elbow", "wrist", "fingers"]
+    ax.plot([p[k][0] for k in arm], [p[k][1] for k in arm], "o-", color="C1", lw=1.5, label="arm")
+    ax.plot(*p["com_payload"], "s", color="C3", ms=10 if payload_kg > 0 else 0, label=f"payload {payload_kg:g} kg")
+    for k, v in p.items():
+        if k.startswith("com_") and k != "com_payload":
+            ax.plot(*v, "+", color="0.4")
+    if annotate:
+        st = statics(subject, ada, kfa, hfa, payload_kg)
+        ax.plot(*p["com"], "x", color="C2", ms=10, mew=2, label="whole-body CoM")
+        ax.plot(float(st.cop_x), 0.0, "^", color="C2", ms=10, label="CoP" + ("" if bool(st.cop_inside) else " (outside)"))
+        ax.plot([float(st.cop_x)] * 2, [0.0, p["com"][1]], ":", color="C2")
+        deg = math.degrees
+        txt = {"ankle": f"ADA {deg(float(ada)):.0f}\N{DEGREE SIGN}", "knee": f"KFA {deg(float(kfa)):.0f}\N{DEGREE SIGN}",
+               "hip": f"HFA {deg(float(hfa)):.0f}\N{DEGREE SIGN}"}
+        for k, t in txt.items():
+            ax.annotate(t, p[k], xytext=(8, 0), textcoords="offset points", va="center")
+        ax.set_title(f"knee {float(st.knee_torque):.1f} N m/leg (+ ext.)", fontsize="medium")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x anterior [m]")
+    ax.set_ylabel("z up [m]")
+    ax.legend(loc="upper right", fontsize="small")
+    return ax
+
+
+def plot_moment_arm(theta_deg, moment_arm_m, ax=None, *, label="exact", reference=None, poly_deg=None):
+    """Moment arm against knee flexion, beside the paper's eq. 6 and other curves.
+
+    Parameters
+    ----------
+    theta_deg : (n,) float [deg]
+    moment_arm_m : (n,) float [m]
+    reference : dict of label -> (n,) float [m] or None, extra curves on the same grid
+    poly_deg : (k,) float or None, an eq. 6 form fit (argument in deg) to draw dashed
+    """
+    import matplotlib.pyplot as plt
+
+    from .calibration import paper_eq6
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5, 3.5))
+    th = np.asarray(theta_deg, dtype=float)
+    ax.plot(th, np.asarray(moment_arm_m) * 1e3, lw=2, label=label)
+    if poly_deg is not None:
+        ax.plot(th, np.polyval(poly_deg, th) * 1e3, "--", lw=1, label="fit (eq. 6 form)")
+    for name, v in (reference or {}).items():
+        ax.plot(th, np.asarray(v) * 1e3, lw=1, label=name)
+    ax.plot(th, paper_eq6(th) * 1e3, ":", color="k", label="paper eq. 6")
+    ax.set_xlabel("knee flexion [deg]")
+    ax.set_ylabel("moment arm [mm]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize="small")
+    return ax
+
+
+def plot_force_map(ada, kfa, force_N, ax=None, *, worst=None, limit_N=None):
+    """Required tendon force over ankle dorsiflexion x knee flexion (max over hip flexion).
+
+    Parameters
+    ----------
+    ada : (na,) float [rad], kfa : (nk,) float [rad], force_N : (na, nk) float [N]
+    worst : (ada, kfa) [deg] or None, marks the maximum
+    limit_N : float or None, draws the contour of this force (e.g. the actuator's 400 N)
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5, 3.5))
+    A, K = np.degrees(ada), np.degrees(kfa)
+    im = ax.pcolormesh(K, A, np.asarray(force_N), shading="auto", cmap="magma")
+    plt.colorbar(im, ax=ax, label="required tendon force [N]")
+    if limit_N is not None and np.nanmax(force_N) > limit_N:
+        cs = ax.contour(K, A, np.asarray(force_N), levels=[limit_N], colors="c", linewidths=1)
+        ax.clabel(cs, fmt=f"{limit_N:.0f} N", fontsize="small")
+    if worst is not None:
+        ax.plot(worst[1], worst[0], "c*", ms=12)
+    ax.set_xlabel("knee flexion KFA [deg]")
+    ax.set_ylabel("ankle dorsiflexion ADA [deg]")
+    return ax
+
+
+def plot_capacity(theta_deg, capacity_Nm, demand_Nm, ax=None, *, assist=1.0):
+    """The drive's torque capacity against the knee-torque demand over knee flexion.
+
+    Parameters
+    ----------
+    theta_deg : (n,) float [deg]; capacity_Nm, demand_Nm : (n,) float [N m] (demand at 100 %)
+    assist : float, also draw the demand at this assistance level
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5, 3.5))
+    ax.plot(theta_deg, capacity_Nm, lw=2, label="capacity F_max L_a")
+    ax.plot(theta_deg, demand_Nm, "k-", lw=1, label="demand (100 %)")
+    if assist != 1.0:
+        ax.plot(theta_deg, np.asarray(demand_Nm) * assist, "k--", lw=1, label=f"demand ({assist * 100:.0f} %)")
+    ax.set_xlabel("knee flexion [deg]")
+    ax.set_ylabel("knee torque [N m]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize="small")
+    return ax
+
+
+def plot_pareto(protrusion_max_m, peak_force_N, ax=None, *, success=None):
+    """Protrusion limit against the optimal peak force (the designer's trade-off)."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5, 3.5))
+    p = np.asarray(protrusion_max_m) * 1e3
+    f = np.asarray(peak_force_N)
+    ok = np.isfinite(f) if success is None else np.asarray(success) & np.isfinite(f)
+    ax.plot(p[ok], f[ok], "o-")
+    if np.any(~ok):
+        ax.plot(p[~ok], np.full((~ok).sum(), np.nanmax(f[ok]) if ok.any() else 0.0), "rx", label="infeasible")
+        ax.legend(fontsize="small")
+    ax.set_xlabel("protrusion limit [mm]")
+    ax.set_ylabel("peak required tendon force [N]")
+    ax.grid(alpha=0.3)
+    return ax
+
+
+def report_png(design, tissue, *, force_map, capacity, baseline=None, angles_deg=(0, 45, 90, 145),
+               dpi: int = 90) -> bytes:
+    """The report figure of ``exodesign fit`` as PNG bytes.
+
+    Parameters
+    ----------
+    design : exodesign.design.Design
+    tissue : exodesign.tissue.KneeTissue
+    force_map : (ada [rad], kfa [rad], force (na, nk) [N]) from :func:`exodesign.optimize.required_force_map`
+    capacity : (theta_deg, capacity_Nm, demand_Nm) over knee flexion
+    baseline : (theta_deg, moment_arm_m) of the scaled Table I, or None
+    """
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(15, 8.5))
+    gs = fig.add_gridspec(2, 4)
+    for i, a in enumerate(angles_deg):
+        ax = fig.add_subplot(gs[0, i])
+        plot_tissue(tissue, math.radians(a), ax, profile=design.profile, attachment=design.attachment, quad_segs=16)
+        ax.set_title(f"KFA {a}\N{DEGREE SIGN}", fontsize="medium")
+        ax.legend().remove()
+        ax.set_xlim(-0.25, 0.25)
+        ax.set_ylim(-0.2, 0.3)
+    ref = {"scaled Table I": baseline[1]} if baseline is not None else None
+    plot_moment_arm(design.theta_deg, design.moment_arm_m, fig.add_subplot(gs[1, 0]), label=design.name,
+                    reference=ref, poly_deg=design.moment_arm_poly_deg)
+    wp = design.metrics.get("worst_pose_deg")
+    plot_force_map(*force_map, fig.add_subplot(gs[1, 1:3]), worst=None if wp is None else (wp["ada"], wp["kfa"]),
+                   limit_N=400.0)
+    plot_capacity(*capacity, fig.add_subplot(gs[1, 3]))
+    m = design.metrics
+    fig.suptitle(
+        f"{design.name}: peak force {m.get('max_required_force_N', float('nan')):.0f} N at 100 % assistance, "
+        f"deliverable assistance {m.get('max_assist_fraction', float('nan')) * 100:.0f} %, "
+        f"min clearance {m.get('min_clearance_m', float('nan')) * 1e3:.1f} mm", fontsize="large")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    plt.close(fig)
+    return buf.getvalue()
