@@ -12,6 +12,8 @@ import sys
 from importlib import resources
 from pathlib import Path
 
+import numpy as np
+
 from .checks import InfeasibleDesignError
 
 __all__ = ["main", "build_parser", "REFERENCE_DESIGN"]
@@ -78,6 +80,104 @@ def cmd_export(args) -> int:
     return 0
 
 
+def _fit_paths(args, name):
+    design = Path(args.out) / f"{name}.json"
+    report = Path(args.out) / f"{name}_report.png"
+    cad = None if args.no_cad else Path(args.cad) / name
+    return design, report, cad
+
+
+def cmd_fit(args) -> int:
+    """Size a design for one person: optimize, record, report figure, chain meshes."""
+    from .checks import check_range
+    from .design import atomic_write, default_mass_kg, design_from_optimization, save_design, DEFAULT_BMI
+    from .human import Subject
+    from .optimize import force_capacity_N, optimize_design, required_force_map
+
+    height = check_range("--height", args.height, 1.50, 2.00, "m")
+    if args.mass is None:
+        mass = default_mass_kg(height)
+        mass_note = f"(no --mass: BMI {DEFAULT_BMI:g} kg/m^2 default)"
+    else:
+        mass = check_range("--mass", args.mass, 30.0, 250.0, "kg")
+        mass_note = ""
+    payload = check_range("--payload", args.payload, 0.0, 60.0, "kg")
+    margin = check_range("--margin", args.margin, 0.0, 0.05, "m")
+    protrusion = check_range("--protrusion", args.protrusion, 0.01, 0.15, "m")
+    assist = check_range("--assist", args.assist, 0.1, 100.0, "%") / 100.0
+    require = None if args.require_assist is None else check_range("--require-assist", args.require_assist, 0.1, 100.0, "%") / 100.0
+    starts = int(check_range("--starts", args.starts, 1, 64))
+    subject = Subject(height, mass, args.sex)
+    name = args.name or f"exo-{round(height * 100):d}cm-{args.sex}"
+    design_path, report_path, cad_dir = _fit_paths(args, name)
+    if not args.force:  # refuse before any work, so nothing is half-written
+        for p in (design_path, report_path):
+            if p.exists():
+                raise FileExistsError(f"{p} exists; pass --force to overwrite it")
+        if cad_dir is not None and cad_dir.exists() and any(cad_dir.iterdir()):
+            raise FileExistsError(f"{cad_dir} is not empty; pass --force to overwrite its files")
+    print(f"subject: {height:.2f} m, {mass:.1f} kg {mass_note}, sex {args.sex}; payload {payload:g} kg; "
+          f"assistance {assist * 100:.0f} %", flush=True)
+
+    def progress(line):
+        print("  " + line, file=sys.stderr, flush=True)
+
+    res = optimize_design(subject, margin_m=margin, protrusion_max_m=protrusion, assist=assist,
+                          require_assist=require, payload_kg=payload, n_starts=starts, progress=progress)
+    design = design_from_optimization(res, subject, name=name, payload_kg=payload)
+    ev, base = res.evaluation, res.baseline
+    print(design.profile.summary())
+    a = design.attachment
+    print(f"attachment [m]: c1={a.c1:.4f} c2={a.c2:.4f} c3={a.c3:.4f} c4={a.c4:.4f}")
+    m = design.metrics
+    print(f"{'':28s}{'optimized':>12s}{'scaled Table I':>16s}")
+    rows = [
+        ("peak force @ assist [N]", ev.peak_force_N, base.peak_force_N, "{:.0f}"),
+        ("min clearance [mm]", ev.min_clearance_m * 1e3, base.min_clearance_m * 1e3, "{:.1f}"),
+        ("max protrusion [mm]", ev.max_protrusion_m * 1e3, base.max_protrusion_m * 1e3, "{:.1f}"),
+        ("deliverable assistance [%]", ev.max_assist_fraction * 100, base.max_assist_fraction * 100, "{:.1f}"),
+    ]
+    for label, v1, v2, f in rows:
+        print(f"{label:28s}{f.format(v1):>12s}{f.format(v2):>16s}")
+    wp = m["worst_pose_deg"]
+    print(f"max required force at 100 % assistance: {m['max_required_force_N']:.0f} N at ADA {wp['ada']:.0f}, "
+          f"KFA {wp['kfa']:.0f}, HFA {wp['hfa']:.0f} deg (paper: 323.9 N at -30, 50, 14 deg)")
+    print(f"max assistive torque (belt at 200 %): {m['max_assist_torque_Nm']:.1f} N m; tendon travel "
+          f"{m['tendon_travel_m'] * 1e3:.0f} mm = {m['pulley_rotation_deg']:.0f} deg of pulley")
+    lo, hi = res.spread_peak_force_N
+    print(f"optimizer: {res.status}, {len(res.starts)} solves, peak-force spread {lo:.1f}-{hi:.1f} N, "
+          f"{res.seconds:.1f} s")
+    if not res.success:
+        raise InfeasibleDesignError(
+            f"the optimum fails the dense check (clearance {ev.min_clearance_m * 1e3:.1f} mm, protrusion "
+            f"{ev.max_protrusion_m * 1e3:.1f} mm)", constraint="clearance")
+    save_design(design, design_path, force=args.force)
+    print(f"wrote {design_path}")
+    from .plots import report_png
+
+    fmap = required_force_map(subject, design.profile, design.attachment, payload)
+    demand = np.interp(design.theta_deg, ev.theta_deg, ev.demand_Nm / assist)
+    cap = force_capacity_N() * design.moment_arm_m
+    png = report_png(design, res_tissue(res, subject), force_map=fmap, capacity=(design.theta_deg, cap, demand),
+                     baseline=(base.theta_deg, base.moment_arm_m))
+    atomic_write(report_path, png, force=args.force)
+    print(f"wrote {report_path}")
+    if cad_dir is not None:
+        from .mesh import ChainGeometry, export_chain
+
+        rep = export_chain(design.profile, cad_dir, ChainGeometry(n_elements=design.n_elements), force=args.force)
+        print(f"wrote {design.n_elements} elements, the locked assembly and a preview to {cad_dir}")
+        print(rep.summary())
+    return 0
+
+
+def res_tissue(res, subject):
+    """The tissue model the optimization used (rebuilt from the subject)."""
+    from .tissue import knee_tissue
+
+    return knee_tissue(subject.height_m, subject.sex)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every sub-command."""
     p = _Parser(prog="exodesign", description="Exo-Muscle design toolkit (SI inside; degrees at this CLI).")
@@ -95,6 +195,24 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--format", choices=("stl", "3mf"), default="stl", help="file format (default stl)")
     x.add_argument("--force", action="store_true", help="overwrite existing files")
     x.set_defaults(func=cmd_export)
+
+    f = sub.add_parser("fit", help="size a design for a person: optimize, write JSON, report and meshes")
+    f.add_argument("--height", type=float, required=True, help="stature [m], 1.50-2.00")
+    f.add_argument("--mass", type=float, help="body mass [kg], 30-250 (default: BMI 25 for the height)")
+    f.add_argument("--sex", choices=("M", "F"), default="M", help="sex for the anthropometry (default M)")
+    f.add_argument("--payload", type=float, default=20.0, help="payload in the hands [kg] (default 20)")
+    f.add_argument("--margin", type=float, default=0.010, help="tissue clearance margin [m] (default 0.010)")
+    f.add_argument("--protrusion", type=float, default=0.050,
+                   help="largest distance of the chain from the skin [m] (default 0.050)")
+    f.add_argument("--assist", type=float, default=100.0, help="assistance level P [%%] (default 100)")
+    f.add_argument("--require-assist", type=float, help="require the drive to deliver this assistance [%%]")
+    f.add_argument("--starts", type=int, default=8, help="optimizer multistart count (default 8)")
+    f.add_argument("--name", help="design name (default exo-<height cm>cm-<sex>)")
+    f.add_argument("--out", default="designs", help="directory for the design JSON and report (default designs)")
+    f.add_argument("--cad", default="cad_out", help="directory for the meshes (default cad_out)")
+    f.add_argument("--no-cad", action="store_true", help="do not write meshes")
+    f.add_argument("--force", action="store_true", help="overwrite existing files")
+    f.set_defaults(func=cmd_fit)
 
     r = sub.add_parser("reference", help="recalibrate the paper's reference design and write its JSON")
     r.add_argument("--out", default=str(REFERENCE_DESIGN), help="output JSON path")

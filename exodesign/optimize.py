@@ -426,11 +426,36 @@ def _build_nlp(tissue: KneeTissue, kfa, tau, opts):
     return opti, z, peak, lim, fvec
 
 
+_WORK = {}
+
+
+def _work(k):
+    fn, z0, label = _WORK["solve"], _WORK["inits"][k], _WORK["labels"][k]
+    return fn(z0, label)
+
+
+def _run_parallel(solve, inits, *, first, total, workers):
+    """Run ``solve`` on each start, in forked worker processes where available."""
+    import multiprocessing as mp
+
+    labels = [f"start {first + i}/{total}" for i in range(len(inits))]
+    if workers <= 1 or len(inits) < 2 or "fork" not in mp.get_all_start_methods():
+        return [solve(z, lb) for z, lb in zip(inits, labels)]
+    from concurrent.futures import ProcessPoolExecutor
+
+    _WORK.update(solve=solve, inits=inits, labels=labels)
+    try:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as ex:
+            return list(ex.map(_work, range(len(inits))))
+    finally:
+        _WORK.clear()
+
+
 def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margin_m: float = 0.010,
                     protrusion_max_m: float = 0.050, assist: float = 1.0, require_assist: float | None = None,
                     payload_kg: float = 20.0, n_starts: int = 8, seed: int = 0, kfa_step_deg: float = 5.0,
                     mean_weight: float = 0.5, elastic: ElasticElement | None = None, max_iter: int = 300,
-                    n_chain_samples: int = 14, standoff_max_m: float = 0.03, progress=None) -> OptimizationResult:
+                    n_chain_samples: int = 14, standoff_max_m: float = 0.03, workers: int = 2, progress=None) -> OptimizationResult:
     """Choose the profile and attachment for one subject (see the module docstring).
 
     Parameters
@@ -448,6 +473,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     kfa_step_deg : float, knee-flexion grid step of the NLP [deg]
     mean_weight : float, weight of the mean force beside the peak
     elastic : ElasticElement or None, the belt (default Type 1) for the capacity
+    workers : int, processes for the multistart (forked; 1 runs serially)
     progress : callable(str) or None, called with a line per start
 
     Returns
@@ -508,10 +534,10 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
             progress(f"{label}: {status}, peak force {pk:.1f} N, {res.iterations} iterations, {res.seconds:.2f} s")
         return res
 
-    starts = []
-    for k in range(n_starts):
-        zk = z0 if k == 0 else np.clip(z0 * (1 + 0.15 * rng.standard_normal(9)), lo, hi)
-        starts.append(solve(zk, f"start {k + 1}/{n_starts}"))
+    inits = [z0] + [np.clip(z0 * (1 + 0.15 * rng.standard_normal(9)), lo, hi) for _ in range(n_starts - 1)]
+    # The first solve expands the NLP to SX; forked workers then inherit the expanded solver.
+    starts = [solve(inits[0], f"start 1/{n_starts}")]
+    starts += _run_parallel(solve, inits[1:], first=2, total=n_starts, workers=workers)
     good = [s for s in starts if s.success]
     if not good:
         worst = starts[0]
@@ -524,7 +550,8 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         )
     best = min(good, key=lambda s: s.peak_force_N + 1e-9 * s.iterations)
     prof, att = design_vector_to_profile(best.z)
-    ev = evaluate_design(prof, att, subject, tissue=tissue, assist=assist, payload_kg=payload_kg, elastic=elastic)
+    ev = evaluate_design(prof, att, subject, tissue=tissue, assist=assist, payload_kg=payload_kg, elastic=elastic,
+                         use_shapely=False)
     # The NLP sees a 5 deg grid and the chain's leading point; the dense check sees all of it.
     # Where the two disagree, tighten the limits by the excess and re-solve from the optimum.
     m_in, p_in = margin_m, protrusion_max_m
@@ -543,7 +570,8 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         starts.append(ref)
         prof, att = design_vector_to_profile(best.z)
         ev = evaluate_design(prof, att, subject, tissue=tissue, assist=assist, payload_kg=payload_kg,
-                             elastic=elastic)
+                             elastic=elastic, use_shapely=False)
+    ev = evaluate_design(prof, att, subject, tissue=tissue, assist=assist, payload_kg=payload_kg, elastic=elastic)
     dense_ok = ev.min_clearance_m >= margin_m - 5e-4 and ev.max_protrusion_m <= protrusion_max_m + 5e-4
     if not dense_ok:
         warnings.warn(f"dense check of the optimum: clearance {ev.min_clearance_m * 1e3:.2f} mm (margin "
