@@ -282,8 +282,9 @@ def _seg_prim(p, q, a, b):
 
 @dataclass(frozen=True)
 class StartResult:
-    """One IPOPT run of the multistart."""
+    """One IPOPT run of the multistart (``label`` "start k/n" or "refine k")."""
 
+    label: str
     status: str
     success: bool
     cost: float
@@ -527,7 +528,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         ok = ok and status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
         zv = np.asarray(opti.debug.value(z), dtype=float).ravel()
         pk = float(np.max(opti.debug.value(fvec))) if ok else float("inf")
-        res = StartResult(status=status, success=ok, cost=float(opti.debug.value(opti.f)) * opts["force_scale_N"],
+        res = StartResult(label=label, status=status, success=ok, cost=float(opti.debug.value(opti.f)) * opts["force_scale_N"],
                           peak_force_N=pk, iterations=int(st.get("iter_count", 0)),
                           seconds=time.perf_counter() - t0, z=zv)
         if progress is not None:

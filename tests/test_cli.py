@@ -3,6 +3,7 @@
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from exodesign.cli import main
@@ -40,3 +41,70 @@ def test_table_of_bad_file_exit_2(tmp_path):
     bad.write_text("{")
     r = run("table", str(bad))
     assert r.returncode == 2 and "not valid JSON" in r.stderr and "Traceback" not in r.stderr
+
+
+# ------------------------------------------------------------------ exodesign fit
+@pytest.fixture(scope="module")
+def fitted(tmp_path_factory):
+    d = tmp_path_factory.mktemp("fit")
+    r = run("fit", "--height", "1.89", "--mass", "100", "--starts", "2", "--out", str(d / "designs"),
+            "--cad", str(d / "cad"))
+    return d, r
+
+
+def test_fit_writes_design_report_and_meshes(fitted):
+    from exodesign.design import load_design
+
+    d, r = fitted
+    assert r.returncode == 0, r.stderr
+    design = load_design(d / "designs" / "exo-189cm-M.json")
+    assert design.subject == {"height_m": 1.89, "mass_kg": 100.0, "sex": "M"}
+    m = design.metrics
+    for key in ("max_required_force_N", "worst_pose_deg", "max_assist_fraction", "min_clearance_m",
+                "max_assist_torque_Nm"):
+        assert key in m
+    assert m["min_clearance_m"] >= 0.0095
+    assert 0.0 < m["max_assist_fraction"] < 1.0
+    assert design.moment_arm_poly_deg.shape == (6,)
+    assert design.optimizer["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    # the eq. 6 fit of the optimized table meets the accuracy
+    err = np.polyval(design.moment_arm_poly_deg, design.theta_deg) - design.moment_arm_m
+    assert np.sqrt(np.mean(err**2)) <= 0.5e-3 and np.max(np.abs(err)) <= 1.5e-3
+    png = (d / "designs" / "exo-189cm-M_report.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 50_000
+    stls = sorted(p.name for p in (d / "cad" / "exo-189cm-M").glob("*.stl"))
+    assert stls == ["chain_assembly_locked.stl"] + [f"element_{i}.stl" for i in range(1, 6)]
+    assert "Table I" in r.stdout and "323.9 N" in r.stdout
+    assert "start 2/2" in r.stderr  # progress on the long run
+
+
+def test_fit_never_overwrites_without_force(fitted):
+    d, _ = fitted
+    path = d / "designs" / "exo-189cm-M.json"
+    before = path.read_bytes()
+    r = run("fit", "--height", "1.89", "--mass", "100", "--starts", "1", "--out", str(d / "designs"),
+            "--cad", str(d / "cad"))
+    assert r.returncode == 2 and "exists; pass --force" in r.stderr and r.stderr.count("\n") == 1
+    assert path.read_bytes() == before
+
+
+@pytest.mark.parametrize("args, match", [
+    (["--height", "abc"], "invalid float value: 'abc'"),
+    (["--height", "nan"], "--height must be finite"),
+    (["--height", "2.5"], r"--height = 2.5 m is outside the valid range [1.5, 2] m"),
+    (["--height", "1.8", "--mass", "20"], r"--mass = 20 kg is outside the valid range [30, 250] kg"),
+    (["--height", "1.8", "--mass", "inf"], "--mass must be finite"),
+])
+def test_fit_bad_input_exit_2_nothing_written(tmp_path, args, match):
+    r = run("fit", *args, "--out", str(tmp_path / "o"), "--cad", str(tmp_path / "c"))
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and match in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "o").exists() and not (tmp_path / "c").exists()
+
+
+def test_fit_infeasible_exit_1_names_constraint(tmp_path):
+    r = run("fit", "--height", "1.75", "--starts", "1", "--require-assist", "100", "--no-cad",
+            "--out", str(tmp_path / "o"))
+    assert r.returncode == 1
+    assert "infeasible" in r.stderr and "required assistance 100 %" in r.stderr
+    assert not (tmp_path / "o").exists()
