@@ -84,6 +84,9 @@ __all__ = [
 MM = 1e3  # m -> mm, applied when the solids are built
 ASSEMBLY_NAME = "chain_assembly_locked"
 _SEGS = 48  # circular segments of pin holes and boss discs
+_SIMPLIFY_MM = 1e-4  # edge collapse tolerance after the booleans [mm]
+_ASM_OVERLAP_MM = 0.01  # contact faces of the assembly copies overlap by this [mm]
+_LAYER_SHRINK_MM = 1e-3  # per-layer inset of the stacked slabs [mm]
 _MAX_DT = math.radians(0.75)  # parameter step of the curve sampling (sag < 3 um for Table I)
 
 
@@ -199,7 +202,7 @@ class ChainGeometry:
             raise InputError(
                 f"geometry.block_height_m = {mm(self.block_height_m)} leaves a contact face of {mm(contact)} "
                 f"below the pin boss; need block_height_m >= {mm(self.groove_depth_m + rho + g + mw)}")
-        h_low = min(h for _, _, h, _ in _layers(self) if h > 0)
+        h_low = min(h for _, _, h, _ in _layers(self) if h > 0) / MM  # lowest flange layer [m]
         if h_low - (rho + g) < mw:
             raise InputError(
                 f"geometry.groove_depth_m = {mm(self.groove_depth_m)} is too shallow for the pin boss: the flange "
@@ -416,10 +419,15 @@ def _signed_area(p):
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
-def _disc(centre, r):
-    from manifold3d import CrossSection
+def _disc(centre, r, up):
+    """Regular ``_SEGS``-gon of radius ``r`` around ``centre``, vertices half a step off the ``up`` direction.
 
-    return CrossSection.circle(float(r), _SEGS).translate((float(centre[0]), float(centre[1])))
+    The offset keeps polygon vertices off the relief rays of the joint (which start at the centre),
+    so sections of neighbouring layers never touch at a single point.
+    """
+    a0 = math.atan2(up[1], up[0])
+    a = a0 + (np.arange(_SEGS) + 0.5) * (2 * math.pi / _SEGS)
+    return _cs_polygon(np.column_stack([centre[0] + r * np.cos(a), centre[1] + r * np.sin(a)]))
 
 
 def _band(lay: _Layout, geo: ChainGeometry, i: int, h: float, extend: float = 0.0):
@@ -482,9 +490,9 @@ def _section(lay: _Layout, geo: ChainGeometry, i: int, h: float, knuckle: str, e
         boss = (knuckle == "middle" and side > 0) or (knuckle == "outer" and side < 0)
         cuts.append(_relief(lay, geo, j, side, h))
         if boss:
-            bosses.append(_disc(lay.pins[j - 1], rho))
+            bosses.append(_disc(lay.pins[j - 1], rho, lay.n_out[j]))
         else:
-            cuts.append(_disc(lay.pins[j - 1], rho + g))
+            cuts.append(_disc(lay.pins[j - 1], rho + g, lay.n_out[j]))
     if cuts:
         sec = CrossSection.batch_boolean([sec] + cuts, OpType.Subtract)
     if bosses:
@@ -524,9 +532,13 @@ def _layers(geo: ChainGeometry):
 
 
 # ---------------------------------------------------------------------------- solids
-def _element_solids(lay: _Layout, geo: ChainGeometry, extend: float = 0.0) -> list:
-    """Every element as a manifold3d solid in the profile frame [mm]."""
-    from manifold3d import Manifold, OpType
+def _element_solids(lay: _Layout, geo: ChainGeometry, extend: float = 0.0, merged: bool = False) -> list:
+    """Every element as a manifold3d solid in the profile frame [mm].
+
+    With ``merged`` the elements' layer sections are united in 2D first and one solid (the locked
+    assembly) is returned in a one-item list.
+    """
+    from manifold3d import CrossSection, JoinType, Manifold, OpType
 
     n = geo.n_elements
     W = geo.block_width_m * MM
@@ -540,11 +552,15 @@ def _element_solids(lay: _Layout, geo: ChainGeometry, extend: float = 0.0) -> li
     a_mount = lay.q[0] - 0.5 * geo.fitting_length_m * MM * lay.a_tan + 0.5 * core * lay.n_out[0]
     mount = Manifold.cylinder(W + 2.0, 0.5 * geo.mount_hole_diameter_m * MM, circular_segments=_SEGS,
                               center=True).translate((float(a_mount[0]), float(a_mount[1]), 0.0))
+    groups = [[i] for i in range(n)] if not merged else [list(range(n))]
     elements = []
-    for i in range(n):
+    for grp in groups:
         slabs = []
-        for z0, z1, h, knuckle in layers:
-            sec = _section(lay, geo, i, h, knuckle, extend)
+        for k, (z0, z1, h, knuckle) in enumerate(layers):
+            secs = [_section(lay, geo, i, h, knuckle, extend) for i in grp]
+            sec = secs[0] if len(secs) == 1 else CrossSection.batch_boolean(secs, OpType.Add)
+            if k:  # shrink outer layers by k * 1 um: neighbouring layers never touch at a lone edge or vertex
+                sec = sec.offset(-_LAYER_SHRINK_MM * k, JoinType.Miter, 4.0)
             if z0 == 0.0:  # the groove slab spans -z1..z1 in one piece (no seam at the mid-plane)
                 slabs.append(sec.extrude(2.0 * z1).translate((0.0, 0.0, -z1)))
             else:
@@ -552,12 +568,12 @@ def _element_solids(lay: _Layout, geo: ChainGeometry, extend: float = 0.0) -> li
                 slabs.append(ex.translate((0.0, 0.0, z0)))
                 slabs.append(ex.translate((0.0, 0.0, -z1)))
         solid = Manifold.batch_boolean(slabs, OpType.Add)
-        cut = [holes[j - 1] for j in (i, i + 1) if 1 <= j <= n - 1]
-        if i == 0:
-            cut.append(mount)
+        cut = sorted({j for i in grp for j in (i, i + 1) if 1 <= j <= n - 1})
+        cut = [holes[j - 1] for j in cut] + ([mount] if 0 in grp else [])
         if cut:
             solid = Manifold.batch_boolean([solid] + cut, OpType.Subtract)
-        elements.append(solid)
+        # collapse sub-micron boolean seams so the float32 STL stays watertight
+        elements.append(solid.simplify(_SIMPLIFY_MM))
     return elements
 
 
@@ -609,8 +625,8 @@ def build_chain(profile: ChainProfile, geometry: ChainGeometry | None = None) ->
     lay = _layout(profile, geo)
     _check_fit(profile, geo, lay)
     elements = _element_solids(lay, geo)
-    # union of copies overlapping by 1 um at the contact faces: one clean solid, no coincident faces
-    assembly = Manifold.batch_boolean(_element_solids(lay, geo, extend=1e-3), OpType.Add)
+    # sections of copies overlapping by 10 um at the contact faces, united per layer: one clean solid
+    assembly = _element_solids(lay, geo, extend=_ASM_OVERLAP_MM, merged=True)[0]
     d = np.diff(lay.q, axis=0)
     frames = np.column_stack([lay.q[:-1], np.arctan2(d[:, 1], d[:, 0])])
     lock = (np.diff(frames[:, 2]) + np.pi) % (2 * np.pi) - np.pi
