@@ -1,0 +1,62 @@
+"""The package's imports point one way: nothing low imports anything high."""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PKG = Path(__file__).resolve().parent.parent / "exodesign"
+LAYERS = {
+    "checks": 0, "conic": 0, "profile": 0, "routing": 0, "routing_casadi": 0,
+    "human": 1, "estimator": 1, "tissue": 1, "elastic": 1,
+    "fitting": 2, "calibration": 2, "optimize": 2,
+    "design": 3,
+    "mesh": 4,
+    "plots": 5, "cli": 5,
+}
+MATH = ("checks", "conic", "profile", "routing", "human", "estimator", "tissue", "elastic")
+
+
+def imports(module):
+    tree = ast.parse((PKG / f"{module}.py").read_text())
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.level == 1:
+            out.add((node.module or "").split(".")[0])
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            out.add("ext:" + node.module.split(".")[0])
+        elif isinstance(node, ast.Import):
+            out.update("ext:" + a.name.split(".")[0] for a in node.names)
+    return out
+
+
+def test_every_module_has_a_layer():
+    mods = {p.stem for p in PKG.glob("*.py") if p.stem != "__init__"}
+    assert mods == set(LAYERS)
+
+
+@pytest.mark.parametrize("module", sorted(LAYERS))
+def test_imports_point_down(module):
+    for dep in imports(module):
+        if not dep.startswith("ext:"):
+            assert LAYERS[dep] <= LAYERS[module], f"{module} (layer {LAYERS[module]}) imports {dep} (layer {LAYERS[dep]})"
+
+
+@pytest.mark.parametrize("module", sorted(set(LAYERS) - {"plots"}))
+def test_matplotlib_only_in_plots(module):
+    assert "ext:matplotlib" not in imports(module)
+
+
+@pytest.mark.parametrize("module", MATH)
+def test_math_modules_have_no_casadi_at_top_level(module):
+    tree = ast.parse((PKG / f"{module}.py").read_text())
+    top = [n for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom))]
+    names = {a.name for n in top for a in n.names} | {getattr(n, "module", None) for n in top}
+    assert "casadi" not in names
+
+
+@pytest.mark.parametrize("module", sorted(LAYERS))
+def test_module_has_all(module):
+    tree = ast.parse((PKG / f"{module}.py").read_text())
+    assert any(isinstance(n, ast.Assign) and any(getattr(t, "id", None) == "__all__" for t in n.targets)
+               for n in tree.body), f"{module} has no __all__"
