@@ -76,6 +76,7 @@ __all__ = [
 ACTUATOR_FORCE_N = 400.0
 _YE = -0.015  # fixed ellipse offset [m] (Table I); only ye + c1 matters
 _NAMES = ("a", "b", "t_B", "R", "dt_C", "c1", "c2", "c3", "c4")
+_NO_CAP = 1e9  # [N] force cap when no assistance level is required
 
 
 @dataclass(frozen=True)
@@ -350,7 +351,8 @@ def _constraints(tissue: KneeTissue, kfa, tau, opts):
     """
     z = ca.SX.sym("z", 9)
     peak = ca.SX.sym("peak")
-    lim = ca.SX.sym("lim", 2)  # (clearance margin, protrusion limit) [m]: parameters, for cheap re-solves
+    # (clearance margin [m], protrusion limit [m], force cap [N]): parameters, for cheap re-solves
+    lim = ca.SX.sym("lim", 3)
     hull, g = _sym_hull(z)
     att = dict(c1=z[5], c2=z[6], c3=z[7], c4=z[8])
     ox, oy = z[6], -z[5]
@@ -380,8 +382,7 @@ def _constraints(tissue: KneeTissue, kfa, tau, opts):
             F = opts["assist"] * tq / la
             forces.append(F)
             cons.append(peak - F / fs)  # peak is the scaled force F / force_scale_N
-            if opts["require_force_cap_N"] is not None:
-                cons.append((opts["require_force_cap_N"] - F) / fs)
+            cons.append((lim[2] - F) / fs)  # --require-assist (a huge cap when not required)
         pos = [(_rot(th, pr.p0, pr.body == "thigh"), _rot(th, pr.p1, pr.body == "thigh"), pr.radius)
                for pr in tissue.primitives]
         # the free tendon D-E, sampled (point-capsule distances are smooth almost everywhere);
@@ -413,8 +414,8 @@ def _build_nlp(tissue: KneeTissue, kfa, tau, opts):
     opti = ca.Opti()
     z = opti.variable(9)
     peak = opti.variable()
-    lim = opti.parameter(2)
-    opti.set_value(lim, [opts["margin_m"], opts["protrusion_max_m"]])
+    lim = opti.parameter(3)
+    opti.set_value(lim, [opts["margin_m"], opts["protrusion_max_m"], _NO_CAP])
     f, g, fvec = fun(z, peak, lim)
     lo, hi = DesignSpace().lower, DesignSpace().upper
     opti.subject_to(opti.bounded(np.array(lo), z, np.array(hi)))
@@ -538,6 +539,17 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     inits = [z0] + [np.clip(z0 * (1 + 0.15 * rng.standard_normal(9)), lo, hi) for _ in range(n_starts - 1)]
     # The first solve expands the NLP to SX; forked workers then inherit the expanded solver.
     starts = [solve(inits[0], f"start 1/{n_starts}")]
+    if require_assist is not None:
+        # Minimising the peak force maximises the deliverable assistance F_cap / max(tau / L_a):
+        # if the unconstrained optimum cannot deliver the level, no design of this space can.
+        best_p = cap / starts[0].peak_force_N * assist if starts[0].success else 0.0
+        if best_p < require_assist - 1e-3:
+            raise InfeasibleDesignError(
+                f"the required assistance {require_assist * 100:.0f} % cannot be delivered: the best design "
+                f"reaches {best_p * 100:.1f} % (drive capacity {cap:.0f} N, margin {margin_m * 1e3:.0f} mm, "
+                f"protrusion limit {protrusion_max_m * 1e3:.0f} mm)", constraint="require_assist")
+        opti.set_value(lim, [margin_m, protrusion_max_m, opts["require_force_cap_N"]])
+        starts = [solve(inits[0], f"start 1/{n_starts}")]
     starts += _run_parallel(solve, inits[1:], first=2, total=n_starts, workers=workers)
     good = [s for s in starts if s.success]
     if not good:
@@ -563,7 +575,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
             break
         m_in += max(under_c, 0.0) + (1e-4 if under_c > 2e-4 else 0.0)
         p_in -= max(over_p, 0.0) + (1e-4 if over_p > 2e-4 else 0.0)
-        opti.set_value(lim, [m_in, max(p_in, 0.005)])
+        opti.set_value(lim, [m_in, max(p_in, 0.005), opts["require_force_cap_N"] or _NO_CAP])
         ref = solve(best.z, f"refine {k + 1} (margin {m_in * 1e3:.1f} mm, protrusion {p_in * 1e3:.1f} mm)")
         if not ref.success:
             break
