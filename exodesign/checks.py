@@ -22,6 +22,8 @@ __all__ = [
     "check_positive",
     "check_array_range",
     "warn_convergence",
+    "check_real_fields",
+    "require_keys",
 ]
 
 
@@ -100,3 +102,19 @@ def check_array_range(name: str, value, lo: float, hi: float, unit: str = "", sc
 def warn_convergence(message: str) -> None:
     """Emit a :class:`ConvergenceWarning` pointing at the caller's caller."""
     warnings.warn(message, ConvergenceWarning, stacklevel=3)
+
+
+def check_real_fields(obj, prefix: str) -> None:
+    """Coerce every dataclass field of the frozen ``obj`` to a finite float, naming ``prefix.field``."""
+    from dataclasses import fields
+
+    for f in fields(obj):
+        object.__setattr__(obj, f.name, check_real(f"{prefix}.{f.name}", getattr(obj, f.name)))
+
+
+def require_keys(d: dict, names, what: str) -> dict:
+    """``{name: d[name]}`` for ``names``, or an :class:`InputError` listing the missing ones."""
+    missing = [n for n in names if n not in d]
+    if missing:
+        raise InputError(f"{what} is missing fields {missing}")
+    return {n: d[n] for n in names}

@@ -24,7 +24,7 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from .checks import InputError, check_positive, check_real
+from .checks import InputError, check_positive, check_real_fields, require_keys
 from .conic import ConicArc
 
 __all__ = ["ChainProfile", "PAPER_TABLE_I"]
@@ -64,8 +64,7 @@ class ChainProfile:
     x_c: float
 
     def __post_init__(self):
-        for f in fields(self):
-            object.__setattr__(self, f.name, check_real(f"profile.{f.name}", getattr(self, f.name)))
+        check_real_fields(self, "profile")
         for name in ("R", "a", "b"):
             check_positive(f"profile.{name}", getattr(self, name), "m")
         if not self.x_b < 0.0:
@@ -96,10 +95,7 @@ class ChainProfile:
     @classmethod
     def from_dict(cls, d: dict) -> "ChainProfile":
         """Build from a mapping with the nine field names (values in metres)."""
-        missing = [f.name for f in fields(cls) if f.name not in d]
-        if missing:
-            raise InputError(f"profile is missing fields {missing}")
-        return cls(**{f.name: d[f.name] for f in fields(cls)})
+        return cls(**require_keys(d, [f.name for f in fields(cls)], "profile"))
 
     def to_dict(self) -> dict:
         """The nine constants as a plain dict [m]."""

@@ -35,7 +35,7 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from .checks import InputError, check_real
+from .checks import InputError, check_real_fields, require_keys
 from .conic import ConicArc, ellipse_arc_length, tangent_from_point
 from .profile import ChainProfile
 
@@ -84,8 +84,7 @@ class Attachment:
     c4: float
 
     def __post_init__(self):
-        for f in fields(self):
-            object.__setattr__(self, f.name, check_real(f"attachment.{f.name}", getattr(self, f.name)))
+        check_real_fields(self, "attachment")
 
     def D(self, theta):
         """Bowden termination D in the knee frame (eq. 3).
@@ -112,10 +111,7 @@ class Attachment:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Attachment":
-        missing = [f.name for f in fields(cls) if f.name not in d]
-        if missing:
-            raise InputError(f"attachment is missing fields {missing}")
-        return cls(**{f.name: d[f.name] for f in fields(cls)})
+        return cls(**require_keys(d, [f.name for f in fields(cls)], "attachment"))
 
 
 # ---------------------------------------------------------------------------- taut hull
