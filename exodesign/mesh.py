@@ -84,6 +84,7 @@ __all__ = [
 MM = 1e3  # m -> mm, applied when the solids are built
 ASSEMBLY_NAME = "chain_assembly_locked"
 _SEGS = 48  # circular segments of pin holes and boss discs
+_ROUND_SEGS = 16  # segments per full circle of the edge rounding
 _SIMPLIFY_MM = 1e-4  # edge collapse tolerance after the booleans [mm]
 _ASM_OVERLAP_MM = 0.01  # contact faces of the assembly copies overlap by this [mm]
 _LAYER_SHRINK_MM = 1e-3  # per-layer inset of the stacked slabs [mm]
@@ -473,7 +474,7 @@ def _section(lay: _Layout, geo: ChainGeometry, i: int, h: float, knuckle: str, e
     ``knuckle``: ``"middle"`` (the element towards C has the boss), ``"outer"`` (the element towards A
     has it) or ``"gap"`` (sockets on both).
     """
-    from manifold3d import CrossSection, OpType
+    from manifold3d import CrossSection, JoinType, OpType
 
     n = geo.n_elements
     rho, g = geo.boss_radius_m * MM, geo.joint_clearance_m * MM
@@ -499,7 +500,9 @@ def _section(lay: _Layout, geo: ChainGeometry, i: int, h: float, knuckle: str, e
         sec = CrossSection.batch_boolean([sec] + bosses, OpType.Add)
     r = geo.edge_radius_m * MM
     if r > 0:
-        sec = sec.offset(-r, circular_segments=16).offset(r, circular_segments=16)
+        # opening, then inset by the sag of its polygonal arcs so they cannot bulge past the section
+        sag = r * (1.0 - math.cos(math.pi / _ROUND_SEGS))
+        sec = sec.offset(-r - sag, JoinType.Round, 2.0, _ROUND_SEGS).offset(r, JoinType.Round, 2.0, _ROUND_SEGS)
     return sec
 
 
@@ -651,7 +654,7 @@ def _to_frame(solid, frame):
         np.array([[c, -s, 0.0, 0.0], [s, c, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]]))
 
 
-def wall_thickness(solid, *, max_rays: int = 6000, reach: float = 100.0, min_width: float = 1e-3) -> float:
+def wall_thickness(solid, *, max_rays: int = 6000, reach: float = 100.0, min_width: float = 5e-3) -> float:
     """Smallest wall thickness of a solid, by inward rays from its faces [solid units].
 
     From the centroid of each triangle (all of them, or every k-th if there are more than
@@ -671,7 +674,7 @@ def wall_thickness(solid, *, max_rays: int = 6000, reach: float = 100.0, min_wid
     nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     area2 = np.linalg.norm(nrm, axis=1)
     longest = np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2), axis=1)
-    # skip slivers (width = 2 area / longest edge below 1e-3 units): they are seams of
+    # skip slivers (width = 2 area / longest edge below min_width): they are seams of
     # boolean ops along a straight face, and a ray from one measures the seam, not a wall
     keep = area2 > min_width * np.maximum(longest, 1e-12)
     tri, nrm, area2 = tri[keep], nrm[keep], area2[keep]
