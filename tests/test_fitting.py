@@ -146,3 +146,14 @@ def test_fit_elastic_errors():
         fit_elastic(np.r_[-1.0, F[1:]], np.linspace(0, 2.5, 30))
     with pytest.raises(InputError, match="elongation is not monotone"):
         fit_elastic(F, np.r_[np.linspace(0, 2.5, 29), 2.4])
+
+
+def test_moment_arm_fit_on_reference_design(reference_design):
+    """The eq. 6 form fit of the exact reference table meets RMS <= 0.5 mm, max <= 1.5 mm."""
+    d = reference_design
+    fit = fit_moment_arm_poly(d.theta_deg, d.moment_arm_m, degree=5)
+    err = np.polyval(fit.coefficients, d.theta_deg) - d.moment_arm_m
+    assert fit.rms_error_m == pytest.approx(np.sqrt(np.mean(err**2)), rel=1e-9)
+    assert fit.max_error_m == pytest.approx(np.max(np.abs(err)), rel=1e-9)
+    assert fit.rms_error_m <= 0.5e-3 and fit.max_error_m <= 1.5e-3
+    np.testing.assert_allclose(fit.coefficients, np.polyfit(d.theta_deg, d.moment_arm_m, 5), rtol=1e-6, atol=1e-15)
