@@ -214,19 +214,27 @@ def paper_reference_design(name: str = "exo-muscle-paper") -> Design:
     hold the calibration error against eq. 6.
     """
     from .calibration import PAPER_EQ6_DEG, calibrate_attachment, paper_eq6
+    from .elastic import max_assist_torque, type1_belt
+    from .fitting import fit_moment_arm_poly
 
     profile = ChainProfile.paper()
     theta_deg = np.arange(0.0, 145.0 + 0.5, 1.0)
     cal = calibrate_attachment(profile, np.radians(theta_deg), paper_eq6(theta_deg))
     la = moment_arm(profile, cal.attachment, np.radians(theta_deg))
+    fit = fit_moment_arm_poly(theta_deg, la, degree=5)
+    belt = type1_belt()
     return Design(
         name=name,
         profile=profile,
         attachment=cal.attachment,
         theta_deg=theta_deg,
         moment_arm_m=la,
+        moment_arm_poly_deg=np.asarray(fit.coefficients, dtype=float),
+        elastic=belt.to_dict(),
         n_elements=5,
+        metrics={"max_assist_torque_Nm": float(np.max(max_assist_torque(belt, la)))},
         notes={
+            "moment_arm_fit": {"rms_error_m": float(fit.rms_error_m), "max_error_m": float(fit.max_error_m)},
             "source": "Zhang, Ajoudani, Tsagarakis, Exo-Muscle, IEEE RA-L 2021 (DOI 10.1109/LRA.2021.3100609): "
             "Table I with x_b = -0.034 m, x_c = -0.171 m; c1..c4 are not published and were calibrated "
             "by exodesign.calibration.calibrate_attachment against eq. 6 over 0-145 deg",
