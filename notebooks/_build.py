@@ -356,7 +356,8 @@ moment of the ground reaction about the knee and remove the weight moments of th
 and the device. Fed with the static model's own ground reaction and CoP, the estimate must return
 the static model's knee torque. The printed form of eqs. 9, 12 and 13 has sign slips (documented in
 `exodesign.estimator`); the equilibrium form is what the controller uses, the printed one is shown
-for comparison.
+for comparison. The "+0.85 kg device" column feeds the same ground reaction with the calf module's
+mass switched on, so it shows the size of the device term (eq. 10) alone.
 """),
     code('''
 from exodesign.estimator import estimate_knee_torque, estimate_knee_torque_paper
@@ -477,13 +478,16 @@ plt.tight_layout()'''),
     md(r"""
 **Why Table I fails here.** The calibration that reproduces eq. 6 puts the Bowden termination D at
 c3 = 0.45 m above the knee (the upper bound of the plausible range), c4 ≈ 78 mm in front of the knee
-axis. On this thigh that point is only about 4 mm off the skin of the *upper* thigh, which is
-thicker than the lower thigh near the knee. In early flexion (around 20–30°) the straight tendon
-from D down to the chain then cuts through the upper thigh's front surface: the minimum "clearance"
-is about −4 mm, the tendon pressing into the tissue, against a 10 mm margin. Nothing in the
-chain's shape is wrong — Table I was tuned by hand on the paper's own lower-limb model and a D
-placement it does not publish. The tissue model is not adjusted to make it pass; instead, the
-optimizer below chooses the profile and D for this person.
+axis. On this thigh that point is only a few millimetres (printed above) off the skin of the
+*upper* thigh, which is thicker than the lower thigh near the knee. The free tendon starts at D
+practically on the skin, and in early flexion (from a few degrees to about 50°, worst near 26°) the
+straight line from D down to the chain cuts into the upper thigh's front surface: the minimum
+clearance is about −4 mm, the tendon pressing into the tissue, against a 10 mm margin. The formed
+chain itself also comes within about 6 mm of the knee near 28°. Nothing is wrong with eq. 1 as a
+curve: Table I was tuned by hand on the paper's own lower-limb model and with a D placement the paper
+does not publish, and eq. 6 (which the calibration matches) asks for a tendon coming from high up a
+slim thigh. The tissue model is not adjusted to make it pass; the optimizer below chooses the
+profile and D for this person instead.
 """),
     md(r"""
 ## Optimizing the design for the 1.89 m subject
@@ -503,9 +507,13 @@ print(f"optimize_design: {time.perf_counter() - t0:.1f} s, success {res.success}
 print(f"{'start':>6s} {'status':26s} {'peak force [N]':>14s} {'iter':>5s} {'time [s]':>9s}")
 for i, s in enumerate(res.starts, 1):
     print(f"{i:6d} {s.status:26s} {s.peak_force_N:14.1f} {s.iterations:5d} {s.seconds:9.2f}")
-lo, hi = res.spread_peak_force_N
-print(f"multistart spread of the peak force: {lo:.1f} .. {hi:.1f} N ({(hi - lo) / lo * 100:.1f} %)")
-print("(the last rows are refinements: the dense 1-deg check tightens the limits the 5-deg NLP grid missed)")'''),
+n0 = res.options["n_starts"]
+pk = np.array([s.peak_force_N for s in res.starts[:n0] if s.success])
+print(f"multistart spread of the peak force over {pk.size}/{n0} converged starts: {pk.min():.1f} .. {pk.max():.1f} N "
+      f"({(pk.max() - pk.min()) / pk.min() * 100:.2f} %)")
+if len(res.starts) > n0:
+    print(f"rows {n0 + 1}..{len(res.starts)} are refinements: the dense 1-deg check found the 5-deg NLP grid slightly "
+          f"over a limit, so the limits were tightened and the optimum re-solved -> {res.starts[-1].peak_force_N:.1f} N")'''),
     code('''
 ev, base = res.evaluation, res.baseline
 rows = [("peak required force at 100 %", "N", ev.peak_force_N, base.peak_force_N, 1),
@@ -527,7 +535,8 @@ for ax, a in zip(axs, (0, 60, 145)):
 plt.tight_layout()'''),
     md(r"""
 The optimized design clears the tissue by at least the 10 mm margin everywhere, where the scaled
-Table I comes within about a millimetre of the thigh. Its peak force is a little lower as well.
+Table I comes within 1–2 mm of the thigh and stands about 70 mm off the leg. The optimized chain
+keeps within the 50 mm protrusion limit and still needs a little less peak force.
 Both need far more than the 400 N the actuator gives at 100 % assistance (notebook 02 explains the
 demand), so the figure that matters for a user is the **deliverable assistance**: the largest
 fraction P of the knee-torque demand that the drive (min of the 400 N actuator and the belt at 200 %
@@ -681,6 +690,8 @@ at z = 0 with trimesh gives its cross-section; the eq. 1 curve must lie on the s
 groove closes Table I's 0.52 mm step with a short riser, the only place the bottom is not on eq. 1.
 """),
     code('''
+# export_chain's preview switches matplotlib to the Agg backend; switch the notebook back to inline
+%matplotlib inline
 asm = trimesh.load(report.files[ASSEMBLY_NAME], force="mesh")
 sec = asm.section(plane_origin=[0, 0, 0], plane_normal=[0, 0, 1])
 planar, _ = sec.to_2D(to_2D=np.eye(4))
