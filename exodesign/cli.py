@@ -67,11 +67,13 @@ def cmd_export(args) -> int:
     """Write a design's chain elements and locked assembly (STL or 3MF, mm) and a preview PNG."""
     from .design import load_design
     from .mesh import ChainGeometry, export_chain
+    from .plots import chain_preview
 
     design = load_design(args.design)
     n = design.n_elements if args.elements is None else args.elements
     out = Path(args.out) if args.out else Path("cad_out") / design.name
-    report = export_chain(design.profile, out, ChainGeometry(n_elements=n), fmt=args.format, force=args.force)
+    report = export_chain(design.profile, out, ChainGeometry(n_elements=n), fmt=args.format, force=args.force,
+                          preview=chain_preview)
     print(f"design: {design.name}   elements: {n}   out: {out}")
     print(report.summary())
     if not (all(report.watertight.values()) and report.min_wall_ok):
@@ -164,8 +166,10 @@ def cmd_fit(args) -> int:
     print(f"wrote {report_path}")
     if cad_dir is not None:
         from .mesh import ChainGeometry, export_chain
+        from .plots import chain_preview
 
-        rep = export_chain(design.profile, cad_dir, ChainGeometry(n_elements=design.n_elements), force=args.force)
+        rep = export_chain(design.profile, cad_dir, ChainGeometry(n_elements=design.n_elements), force=args.force,
+                           preview=chain_preview)
         print(f"wrote {design.n_elements} elements, the locked assembly and a preview to {cad_dir}")
         print(rep.summary())
     return 0

@@ -744,7 +744,7 @@ def _mesh_ok(tm) -> bool:
 
 
 def export_chain(profile: ChainProfile, out_dir, geometry: ChainGeometry | None = None, *, fmt: str = "stl",
-                 force: bool = False, preview: bool = True, check_walls: bool = True) -> ExportReport:
+                 force: bool = False, preview=None, check_walls: bool = True) -> ExportReport:
     """Build the chain and write ``element_1..N`` and ``chain_assembly_locked`` (mm) plus a preview PNG.
 
     Parameters
@@ -754,7 +754,9 @@ def export_chain(profile: ChainProfile, out_dir, geometry: ChainGeometry | None 
     geometry : ChainGeometry or None
     fmt : ``"stl"`` (binary STL, mm) or ``"3mf"`` (unit millimetre)
     force : bool, overwrite existing files
-    preview : bool, also write ``preview.png`` (elements and assembly)
+    preview : callable or None, ``preview(meshes, profile) -> PNG bytes`` (e.g.
+        :func:`exodesign.plots.chain_preview`); when given, ``preview.png`` is written too.
+        Passed in because drawing belongs to the plotting layer above this one.
     check_walls : bool, measure the minimum wall of every element
 
     Returns
@@ -793,10 +795,7 @@ def export_chain(profile: ChainProfile, out_dir, geometry: ChainGeometry | None 
     for nm, tm in meshes.items():
         atomic_write(paths[nm], tm.export(file_type=fmt), force=force)
     if preview:
-        from .plots import chain_preview
-
-        png = chain_preview(meshes, profile=profile)
-        atomic_write(paths["preview"], png, force=force)
+        atomic_write(paths["preview"], preview(meshes, profile=profile), force=force)
     return ExportReport(
         files=paths,
         volumes_mm3={nm: float(tm.volume) for nm, tm in meshes.items()},

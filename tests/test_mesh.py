@@ -25,6 +25,7 @@ from exodesign.mesh import (
     locking_angles,
     wall_thickness,
 )
+from exodesign.plots import chain_preview
 from exodesign.profile import ChainProfile
 
 PAPER = ChainProfile.paper()
@@ -89,7 +90,7 @@ def rotate_about(solid, centre, deg):
 @pytest.fixture(scope="module")
 def paper_export(tmp_path_factory):
     out = tmp_path_factory.mktemp("cad") / "paper"
-    return export_chain(PAPER, out, GEO)
+    return export_chain(PAPER, out, GEO, preview=chain_preview)
 
 
 @pytest.fixture(scope="module")
@@ -160,7 +161,7 @@ def test_section_matches_profile(which, paper_export, tmp_path):
         profile, path = PAPER, paper_export.files[ASSEMBLY_NAME]
     else:
         profile = SCALED
-        rep = export_chain(SCALED, tmp_path / "s", GEO, preview=False, check_walls=False)
+        rep = export_chain(SCALED, tmp_path / "s", GEO, preview=None, check_walls=False)
         assert all(rep.watertight.values())
         path = rep.files[ASSEMBLY_NAME]
     sec = section_z(load_stl(path), 0.0)
@@ -302,7 +303,7 @@ def test_element_files_in_chord_frames(paper_export, paper_chain):
 
 # ---------------------------------------------------------------------------- 3MF and the CLI
 def test_3mf_export(tmp_path, paper_export):
-    rep = export_chain(PAPER, tmp_path / "m", GEO, fmt="3mf", preview=False, check_walls=False)
+    rep = export_chain(PAPER, tmp_path / "m", GEO, fmt="3mf", preview=None, check_walls=False)
     p = rep.files["element_2"]
     assert p.suffix == ".3mf"
     model = zipfile.ZipFile(io.BytesIO(p.read_bytes())).read("3D/3dmodel.model")
