@@ -12,8 +12,6 @@ import sys
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
-
 from .checks import InfeasibleDesignError
 
 __all__ = ["main", "build_parser", "REFERENCE_DESIGN"]
@@ -94,7 +92,7 @@ def cmd_fit(args) -> int:
     from .checks import check_range
     from .design import atomic_write, default_mass_kg, design_from_optimization, save_design, DEFAULT_BMI
     from .human import Subject
-    from .optimize import force_capacity_N, optimize_design, required_force_map
+    from .optimize import optimize_design, required_force_map
 
     height = check_range("--height", args.height, 1.50, 2.00, "m")
     if args.mass is None:
@@ -158,9 +156,7 @@ def cmd_fit(args) -> int:
     from .plots import report_png
 
     fmap = required_force_map(subject, design.profile, design.attachment, payload)
-    demand = np.interp(design.theta_deg, ev.theta_deg, ev.demand_Nm / assist)
-    cap = force_capacity_N() * design.moment_arm_m
-    png = report_png(design, res_tissue(res, subject), force_map=fmap, capacity=(design.theta_deg, cap, demand),
+    png = report_png(design, res.tissue, force_map=fmap, capacity=(ev.theta_deg, ev.capacity_Nm, ev.demand_Nm / assist),
                      baseline=(base.theta_deg, base.moment_arm_m))
     atomic_write(report_path, png, force=args.force)
     print(f"wrote {report_path}")
@@ -173,13 +169,6 @@ def cmd_fit(args) -> int:
         print(f"wrote {design.n_elements} elements, the locked assembly and a preview to {cad_dir}")
         print(rep.summary())
     return 0
-
-
-def res_tissue(res, subject):
-    """The tissue model the optimization used (rebuilt from the subject)."""
-    from .tissue import knee_tissue
-
-    return knee_tissue(subject.height_m, subject.sex)
 
 
 def build_parser() -> argparse.ArgumentParser:

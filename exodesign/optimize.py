@@ -311,6 +311,7 @@ class OptimizationResult:
     starts : tuple of StartResult, every start (the spread)
     iterations : int, IPOPT iterations of the best start
     seconds : float, total wall time [s]
+    tissue : KneeTissue, the tissue model the design was checked against
     options : dict, the options used
     """
 
@@ -327,6 +328,7 @@ class OptimizationResult:
     starts: tuple
     iterations: int
     seconds: float
+    tissue: KneeTissue | None = None
     options: dict = field(default_factory=dict)
 
     @property
@@ -593,7 +595,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     return OptimizationResult(
         success=bool(dense_ok), status=best.status, cost=best.cost, profile=prof, attachment=att, z=best.z,
         evaluation=ev, baseline=baseline, baseline_profile=base_prof, baseline_attachment=base_att,
-        starts=tuple(starts), iterations=best.iterations, seconds=time.perf_counter() - t_start,
+        starts=tuple(starts), iterations=best.iterations, seconds=time.perf_counter() - t_start, tissue=tissue,
         options=dict(opts, n_starts=n_starts, seed=seed, kfa_step_deg=kfa_step_deg, payload_kg=payload_kg,
                      require_assist=require_assist),
     )
