@@ -257,8 +257,11 @@ fig, axs = plt.subplots(1, 3, figsize=(13, 5.5))
 for ax, (name, a, k, hh) in zip(axs, poses):
     plot_posture(big, rad(a), rad(k), rad(hh), ax)
     ax.set_title(f"{name}\\n" + ax.get_title(), fontsize="medium")
-    ax.legend(fontsize=7, loc="upper right")
-plt.tight_layout()'''),
+    ax.get_legend().remove()
+    ax.set_xlim(-0.45, 0.65)
+handles, labels = axs[0].get_legend_handles_labels()
+fig.legend(handles, labels, loc="lower center", ncol=6, fontsize="small")
+plt.tight_layout(rect=(0, 0.07, 1, 1))'''),
     md(r"""
 ## Knee torque over the workspace
 
@@ -540,7 +543,10 @@ keeps within the 50 mm protrusion limit and still needs a little less peak force
 Both need far more than the 400 N the actuator gives at 100 % assistance (notebook 02 explains the
 demand), so the figure that matters for a user is the **deliverable assistance**: the largest
 fraction P of the knee-torque demand that the drive (min of the 400 N actuator and the belt at 200 %
-elongation) can cover at every knee angle.
+elongation) can cover at every knee angle. In the force map, the dark upper-right corner has no
+balanced posture (deep knee flexion with the shank nearly upright cannot keep the CoP over the
+feet), so no force is needed there; the cyan contour is the actuator's 400 N and the star the
+worst pose.
 """),
     code('''
 fig, (a0, a1) = plt.subplots(1, 2, figsize=(13, 4.2))
@@ -650,12 +656,13 @@ import trimesh, shapely
 from IPython.display import Image, display
 from exodesign.design import load_design
 from exodesign.mesh import export_chain, ASSEMBLY_NAME
+from exodesign.plots import chain_preview
 
 design = load_design(ROOT / "designs" / "exo-muscle-paper.json")
 prof = design.profile
 tmp = tempfile.TemporaryDirectory(prefix="exodesign_cad_")
 t0 = time.perf_counter()
-report = export_chain(prof, tmp.name)
+report = export_chain(prof, tmp.name, preview=chain_preview)   # the preview renderer comes from exodesign.plots
 print(f"export_chain: {time.perf_counter() - t0:.1f} s (build and mesh {report.seconds:.1f} s) into a temporary directory")
 print("files:", ", ".join(p.name for p in report.files.values()))'''),
     md(r"""
