@@ -6,10 +6,11 @@ in the paper's eq. 6 polynomial; millimetres in STL/3MF files.
 The modules, bottom to top: ``profile``, ``conic``, ``routing``,
 ``routing_casadi`` (geometry); ``human``, ``estimator``, ``tissue``,
 ``elastic``; ``fitting``, ``calibration``, ``optimize``; ``design`` (the
-record); ``mesh``; ``plots``, ``cli``.
+record); ``mesh``, ``control``; ``plots``, ``cli``.
 """
 
 from .calibration import calibrate_attachment
+from .control import TendonForceController
 from .checks import ConvergenceWarning, InfeasibleDesignError, InputError, InputTypeError
 from .design import Design, load_design, save_design
 from .elastic import ElasticElement, load_tensile_csv, max_assist_torque, tendon_travel, type1_belt
@@ -65,6 +66,8 @@ __all__ = [
     "fit_elastic",
     "optimize_design",
     "pareto_protrusion",
+    # controller (eqs. 15-19)
+    "TendonForceController",
     # design record
     "Design",
     "load_design",

@@ -174,6 +174,9 @@ def atomic_write(path, data: bytes | str, *, force: bool = False) -> Path:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a normal file is what users expect
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -333,8 +333,8 @@ class OptimizationResult:
 
     @property
     def spread_peak_force_N(self) -> tuple:
-        """(min, max) peak force over the converged starts [N]."""
-        v = [s.peak_force_N for s in self.starts if s.success]
+        """(min, max) peak force over the converged multistart runs (refinements excluded) [N]."""
+        v = [s.peak_force_N for s in self.starts if s.success and s.label.startswith("start")]
         return (min(v), max(v)) if v else (float("nan"), float("nan"))
 
 

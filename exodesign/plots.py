@@ -19,6 +19,23 @@ __all__ = [
 ]
 
 
+def _figure(figsize):
+    """A matplotlib Figure on its own Agg canvas: no pyplot state, no backend switch (safe in notebooks)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _png(fig, dpi) -> bytes:
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    return buf.getvalue()
+
+
 def _section_polygons(mesh, z=0.0):
     """Shapely polygons of a trimesh section at height ``z`` (x, y of the mesh; empty list if it misses).
 
@@ -61,14 +78,11 @@ def chain_preview(meshes: dict, profile=None, *, dpi: int = 110) -> bytes:
     -------
     bytes, the PNG file
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     elems = sorted((k for k in meshes if k.startswith("element_")), key=lambda k: int(k.split("_")[1]))
     asm = meshes.get("chain_assembly_locked")
-    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4.6), gridspec_kw={"width_ratios": [1.5, 1]})
+    fig = _figure(figsize=(11, 4.6))
+    ax0, ax1 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.5, 1]})
     x_off = 0.0
     for k in elems:
         m = meshes[k]
@@ -93,11 +107,7 @@ def chain_preview(meshes: dict, profile=None, *, dpi: int = 110) -> bytes:
     ax1.set_aspect("equal")
     ax1.set_title("locked assembly, section z = 0 (profile frame)", fontsize=9)
     ax1.set_xlabel("x [mm]")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    plt.close(fig)
-    return buf.getvalue()
+    return _png(fig, dpi)
 
 
 def plot_tissue(tissue, theta, ax=None, *, profile=None, attachment=None, quad_segs: int = 32):
@@ -246,7 +256,7 @@ def plot_force_map(ada, kfa, force_N, ax=None, *, worst=None, limit_N=None):
         _, ax = plt.subplots(figsize=(5, 3.5))
     A, K = np.degrees(ada), np.degrees(kfa)
     im = ax.pcolormesh(K, A, np.asarray(force_N), shading="auto", cmap="magma")
-    plt.colorbar(im, ax=ax, label="required tendon force [N]")
+    ax.figure.colorbar(im, ax=ax, label="required tendon force [N]")
     if limit_N is not None and np.nanmax(force_N) > limit_N:
         cs = ax.contour(K, A, np.asarray(force_N), levels=[limit_N], colors="c", linewidths=1)
         ax.clabel(cs, fmt=f"{limit_N:.0f} N", fontsize="small")
@@ -311,14 +321,7 @@ def report_png(design, tissue, *, force_map, capacity, baseline=None, angles_deg
     capacity : (theta_deg, capacity_Nm, demand_Nm) over knee flexion
     baseline : (theta_deg, moment_arm_m) of the scaled Table I, or None
     """
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    fig = plt.figure(figsize=(15, 8.5))
+    fig = _figure(figsize=(15, 8.5))
     gs = fig.add_gridspec(2, 4)
     for i, a in enumerate(angles_deg):
         ax = fig.add_subplot(gs[0, i])
@@ -339,8 +342,4 @@ def report_png(design, tissue, *, force_map, capacity, baseline=None, angles_deg
         f"{design.name}: peak force {m.get('max_required_force_N', float('nan')):.0f} N at 100 % assistance, "
         f"deliverable assistance {m.get('max_assist_fraction', float('nan')) * 100:.0f} %, "
         f"min clearance {m.get('min_clearance_m', float('nan')) * 1e3:.1f} mm", fontsize="large")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    plt.close(fig)
-    return buf.getvalue()
+    return _png(fig, dpi)

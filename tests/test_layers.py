@@ -11,7 +11,7 @@ LAYERS = {
     "human": 1, "estimator": 1, "tissue": 1, "elastic": 1,
     "fitting": 2, "calibration": 2, "optimize": 2,
     "design": 3,
-    "mesh": 4,
+    "mesh": 4, "control": 4,
     "plots": 5, "cli": 5,
 }
 MATH = ("checks", "conic", "profile", "routing", "human", "estimator", "tissue", "elastic")
