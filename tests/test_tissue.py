@@ -171,8 +171,12 @@ def test_formed_chain_runs_from_A_to_E_on_the_hull(reference):
     assert np.all(np.diff(length) >= -1e-12)  # the formed part grows with flexion
     assert length[0] == pytest.approx(0.0, abs=1e-12) or r.state_names[0] != "A"
     # every vertex lies on the profile of eq. 1 (or on the straight bridge at B)
+    # (at x_b either branch: the circle's end B_c is a hull vertex 0.52 mm above the ellipse)
     pts = ch.reshape(-1, 2) - att.offset
-    on = np.abs(prof.y(np.clip(pts[:, 0], prof.x_c, 0.0)) - pts[:, 1])
+    x = np.clip(pts[:, 0], prof.x_c, 0.0)
+    on = np.abs(prof.y(x) - pts[:, 1])
+    at_b = np.isclose(pts[:, 0], prof.x_b, rtol=0, atol=1e-12)
+    on[at_b] = np.minimum(on[at_b], np.abs(prof.circle_y(x[at_b]) - pts[at_b, 1]))
     assert np.quantile(on, 0.99) < 1e-6 and on.max() < 1e-3
 
 
