@@ -21,19 +21,33 @@ On a knee-flexion grid (0-145 deg, 5 deg steps by default) with the demand
 
     minimise   F_peak + w_mean * mean_i F_i,   F_i = P tau_i / L_a(KFA_i)
     subject to F_i <= F_peak,  L_a >= 20 mm,
-               clearance of the free tendon D-E and of the formed chain A..E
-               to every tissue primitive >= margin      (all KFA),
-               distance of the formed chain from the skin <= protrusion limit,
-               A below the knee centre, the chain fully formed (E at C) at 145 deg,
+               the free tendon D-E (6 points along it, E included) >= margin from every
+                   tissue primitive, at every KFA;
+               E, the formed chain's leading point, <= protrusion limit from the skin;
+               D on the thigh cuff: margin <= its distance from the thigh <= standoff_max;
+               A below the knee centre; the chain fully formed (E at C) at 145 deg, where
+                   every chain sample clears the tissue and keeps within the protrusion limit;
                optionally F_i <= F_capacity (``require_assist``).
 
-The peak alone is degenerate (it is set by the protrusion limit), hence the
-mean term. "Formed" is decided by comparing the hull's tangent direction at
-each chain sample with the direction of D - E; unformed samples are relaxed
-(they lie on the free tendon, whose clearance is a separate constraint).
-Multistart from the subject-scaled Table I with seeded perturbations; the
-best feasible optimum is checked densely (1 deg) with the NumPy routing and
-shapely (:func:`exodesign.tissue.check_design_clearance`).
+Why this form. The peak alone is degenerate (it is set by the protrusion
+limit), hence the mean term. A first version also constrained every formed
+chain sample at every angle, switching each on when E passed it; the switches
+made IPOPT stall (300 iterations, no convergence). The formed chain comes
+nearest to the turning thigh where it meets the tendon, at E, which the tendon
+constraint covers; with point-to-capsule distances (smooth almost everywhere)
+and a log-sum-exp soft minimum for the skin distance, each solve converges in
+about 30 iterations. The 5-deg grid and the E-only protrusion are then checked
+densely (1 deg, every formed chain point, NumPy routing and shapely,
+:func:`evaluate_design`); where the dense check exceeds a limit by more than
+0.2 mm, the limit is tightened by the excess and the problem re-solved from the
+optimum (the margin and limits are Opti parameters, so a re-solve is cheap).
+
+Clearance is measured from the groove bottom (the profile curve): with the
+default :class:`exodesign.mesh.ChainGeometry` the element body reaches 9.5 mm
+below it, so the default 10 mm margin leaves 0.5 mm between body and skin.
+
+Multistart from the subject-scaled Table I with seeded perturbations (the
+first solve expands the NLP to SX; the other starts run in forked workers).
 """
 
 from __future__ import annotations
@@ -58,7 +72,6 @@ __all__ = [
     "DesignSpace",
     "OptimizationResult",
     "StartResult",
-    "DEFAULTS",
     "demand_curve",
     "design_vector_to_profile",
     "scaled_baseline",
@@ -75,7 +88,6 @@ __all__ = [
 #: Continuous tendon force of the TREE Lime actuator with the 45 mm pulley (section IV) [N].
 ACTUATOR_FORCE_N = 400.0
 _YE = -0.015  # fixed ellipse offset [m] (Table I); only ye + c1 matters
-_NAMES = ("a", "b", "t_B", "R", "dt_C", "c1", "c2", "c3", "c4")
 _NO_CAP = 1e9  # [N] force cap when no assistance level is required
 
 
@@ -85,11 +97,6 @@ class DesignSpace:
 
     lower: tuple = (0.04, 0.05, 0.15, 0.04, 0.10, 0.0, 0.0, 0.05, 0.0)
     upper: tuple = (0.30, 0.35, 1.45, 0.20, 2.60, 0.20, 0.15, 0.45, 0.20)
-
-
-#: Default options of :func:`optimize_design`.
-DEFAULTS = dict(margin_m=0.010, protrusion_max_m=0.050, assist=1.0, payload_kg=20.0, n_starts=8,
-                kfa_step_deg=5.0, mean_weight=0.5, seed=0)
 
 
 # ---------------------------------------------------------------------------- parametrisation
