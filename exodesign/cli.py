@@ -90,24 +90,17 @@ def _fit_paths(args, name):
 def cmd_fit(args) -> int:
     """Size a design for one person: optimize, record, report figure, chain meshes."""
     from .checks import check_range
-    from .design import atomic_write, default_mass_kg, design_from_optimization, save_design, DEFAULT_BMI
-    from .human import Subject
+    from .design import atomic_write, design_from_optimization, save_design
     from .optimize import optimize_design, required_force_map
 
-    height = check_range("--height", args.height, 1.50, 2.00, "m")
-    if args.mass is None:
-        mass = default_mass_kg(height)
-        mass_note = f"(no --mass: BMI {DEFAULT_BMI:g} kg/m^2 default)"
-    else:
-        mass = check_range("--mass", args.mass, 30.0, 250.0, "kg")
-        mass_note = ""
+    subject, mass_note = _subject_from_args(args)
+    height, mass = subject.height_m, subject.mass_kg
     payload = check_range("--payload", args.payload, 0.0, 60.0, "kg")
     margin = check_range("--margin", args.margin, 0.0, 0.05, "m")
     protrusion = check_range("--protrusion", args.protrusion, 0.01, 0.15, "m")
     assist = check_range("--assist", args.assist, 0.1, 100.0, "%") / 100.0
     require = None if args.require_assist is None else check_range("--require-assist", args.require_assist, 0.1, 100.0, "%") / 100.0
     starts = int(check_range("--starts", args.starts, 1, 64))
-    subject = Subject(height, mass, args.sex)
     name = args.name or f"exo-{round(height * 100):d}cm-{args.sex}"
     design_path, report_path, cad_dir = _fit_paths(args, name)
     if not args.force:  # refuse before any work, so nothing is half-written
@@ -116,7 +109,7 @@ def cmd_fit(args) -> int:
                 raise FileExistsError(f"{p} exists; pass --force to overwrite it")
         if cad_dir is not None and cad_dir.exists() and any(cad_dir.iterdir()):
             raise FileExistsError(f"{cad_dir} is not empty; pass --force to overwrite its files")
-    print(f"subject: {height:.2f} m, {mass:.1f} kg {mass_note}, sex {args.sex}; payload {payload:g} kg; "
+    print(f"subject: {height:.2f} m, {mass:.1f} kg{mass_note}, sex {args.sex}; payload {payload:g} kg; "
           f"assistance {assist * 100:.0f} %", flush=True)
 
     def progress(line):
@@ -171,6 +164,44 @@ def cmd_fit(args) -> int:
     return 0
 
 
+def _subject_from_args(args):
+    from .checks import check_range
+    from .design import DEFAULT_BMI, default_mass_kg
+    from .human import Subject
+
+    height = check_range("--height", args.height, 1.50, 2.00, "m")
+    if args.mass is None:
+        return Subject(height, default_mass_kg(height), args.sex), f" (no --mass: BMI {DEFAULT_BMI:g} kg/m^2 default)"
+    return Subject(height, check_range("--mass", args.mass, 30.0, 250.0, "kg"), args.sex), ""
+
+
+def cmd_check(args) -> int:
+    """Check an existing design for a person: clearance, protrusion, force, deliverable assistance."""
+    from .checks import check_range
+    from .design import load_design
+    from .optimize import evaluate_design
+
+    design = load_design(args.design)
+    subject, note = _subject_from_args(args)
+    payload = check_range("--payload", args.payload, 0.0, 60.0, "kg")
+    margin = check_range("--margin", args.margin, 0.0, 0.05, "m")
+    protrusion = check_range("--protrusion", args.protrusion, 0.01, 0.15, "m")
+    ev = evaluate_design(design.profile, design.attachment, subject, payload_kg=payload)
+    print(f"design {design.name} on {subject.height_m:.2f} m, {subject.mass_kg:.1f} kg{note}, sex {subject.sex}; "
+          f"payload {payload:g} kg (checked every 1 deg, NumPy and shapely)")
+    print(f"  min clearance      {ev.min_clearance_m * 1e3:7.1f} mm at {ev.clearance_at_deg:.0f} deg ({ev.part_at_min}); "
+          f"shapely {ev.shapely_clearance_m * 1e3:.1f} mm; margin {margin * 1e3:.0f} mm")
+    print(f"  max protrusion     {ev.max_protrusion_m * 1e3:7.1f} mm; limit {protrusion * 1e3:.0f} mm")
+    print(f"  peak force (100 %) {ev.peak_force_N:7.0f} N; deliverable assistance {ev.max_assist_fraction * 100:.1f} %")
+    failed = [name for name, bad in (("clearance", ev.min_clearance_m < margin),
+                                     ("protrusion", ev.max_protrusion_m > protrusion)) if bad]
+    if failed:
+        raise InfeasibleDesignError(f"design {design.name} fails the {' and '.join(failed)} check for this subject",
+                                    constraint=failed[0])
+    print("  passes")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every sub-command."""
     p = _Parser(prog="exodesign", description="Exo-Muscle design toolkit (SI inside; degrees at this CLI).")
@@ -206,6 +237,16 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--no-cad", action="store_true", help="do not write meshes")
     f.add_argument("--force", action="store_true", help="overwrite existing files")
     f.set_defaults(func=cmd_fit)
+
+    k = sub.add_parser("check", help="check a design for a person (clearance, protrusion, force)")
+    k.add_argument("design", help="design JSON")
+    k.add_argument("--height", type=float, required=True, help="stature [m], 1.50-2.00")
+    k.add_argument("--mass", type=float, help="body mass [kg], 30-250 (default: BMI 25 for the height)")
+    k.add_argument("--sex", choices=("M", "F"), default="M", help="sex for the anthropometry (default M)")
+    k.add_argument("--payload", type=float, default=20.0, help="payload in the hands [kg] (default 20)")
+    k.add_argument("--margin", type=float, default=0.010, help="tissue clearance margin [m] (default 0.010)")
+    k.add_argument("--protrusion", type=float, default=0.050, help="protrusion limit [m] (default 0.050)")
+    k.set_defaults(func=cmd_check)
 
     r = sub.add_parser("reference", help="recalibrate the paper's reference design and write its JSON")
     r.add_argument("--out", default=str(REFERENCE_DESIGN), help="output JSON path")

@@ -108,3 +108,21 @@ def test_fit_infeasible_exit_1_names_constraint(tmp_path):
     assert r.returncode == 1
     assert "infeasible" in r.stderr and "required assistance 100 %" in r.stderr
     assert not (tmp_path / "o").exists()
+
+
+# ------------------------------------------------------------------ exodesign check
+def test_check_reference_design_fails_for_tall_subject():
+    from conftest import ROOT
+
+    r = run("check", str(ROOT / "designs" / "exo-muscle-paper.json"), "--height", "1.89", "--mass", "100")
+    assert r.returncode == 1
+    assert "fails the clearance and protrusion check" in r.stderr and r.stderr.count("\n") == 1
+    lines = {ln.split()[0] + " " + ln.split()[1]: ln for ln in r.stdout.splitlines()[1:] if ln.strip()}
+    clearance_mm = float(lines["min clearance"].split()[2])
+    assert -6.0 < clearance_mm < -2.0  # the tendon cuts the upper thigh near D
+
+
+def test_check_fitted_design_passes(fitted):
+    d, _ = fitted
+    r = run("check", str(d / "designs" / "exo-189cm-M.json"), "--height", "1.89", "--mass", "100")
+    assert r.returncode == 0 and "passes" in r.stdout
