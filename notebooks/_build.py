@@ -727,11 +727,89 @@ plt.tight_layout()'''),
     code('''tmp.cleanup()  # nothing is left behind'''),
 ]
 
+# ---------------------------------------------------------------------------- 05 control
+NB5 = [
+    md(r"""
+# 05 · Tuning the tendon-force controller (eqs. 15-19)
+
+The controller of section III-C turns the estimated knee torque into a tendon force reference
+(eq. 15, $F_{ref} = \tau_k P / L_a(\theta_{kf})$), converts it into a pulley angle through the
+belt model (eq. 17, feedforward $\theta_{ff} = Y(F_{ref})\, l_0 / R_p$) and closes a PI loop on
+the belt elongation (eqs. 18-19). `exodesign.control.TendonForceController` implements it on a
+design's tables; `exodesign.control.simulate` closes the loop on a simple plant (a first-order
+actuator position loop; the belt stretches by the pulley travel minus the tendon path change).
+Here: a squat with a 10 kg payload, the reference design, and the paper's 15 % assistance.
+"""),
+    code(SETUP + """
+from exodesign.control import TendonForceController, simulate
+from exodesign.design import load_design
+from exodesign.human import Subject, knee_torque
+
+design = load_design(ROOT / "designs" / "exo-muscle-paper.json")
+subject = Subject(1.89, 100.0, "M")
+dt = 1e-3
+t = np.arange(0.0, 4.0, dt)
+kfa = rad(45.0) * (1 - np.cos(np.pi * t / 2.0))            # 0 -> 90 -> 0 deg in 4 s
+ada, hfa = -kfa / 3.0, 0.8 * kfa                          # a plausible squat posture
+tau = knee_torque(subject, ada, kfa, hfa, payload_kg=10.0)  # per leg [N m]
+print(f"squat: KFA up to {deg(kfa.max()):.0f} deg, knee torque up to {tau.max():.1f} N m per leg")"""),
+    md(r"""
+## Feedforward alone, and with the PI loop
+
+The feedforward assumes the tendon path does not change; as the knee flexes the path lengthens
+and stretches the belt further, which only the feedback can correct.
+"""),
+    code("""
+pi = simulate(TendonForceController(design, assist=0.15, kp=0.5, ki=20.0, dt=dt), t, tau, kfa)
+ff = simulate(TendonForceController(design, assist=0.15, kp=0.0, ki=0.0, dt=dt), t, tau, kfa)
+print(f"RMS force error, feedforward + PI: {pi.rms_error_N:.2f} N; feedforward only: {ff.rms_error_N:.2f} N")
+fig, ax = plt.subplots(figsize=(9, 3.5))
+ax.plot(t, pi.force_ref_N, "k-", lw=1, label="F_ref (eq. 15)")
+ax.plot(t, pi.force_N, label="belt force, feedforward + PI")
+ax.plot(t, ff.force_N, "--", label="belt force, feedforward only")
+ax.set_xlabel("time [s]"); ax.set_ylabel("tendon force [N]"); ax.legend()"""),
+    md(r"""
+## Gains
+
+A small sweep of the PI gains on the same squat: the integral term removes the path-change
+offset; too little of it leaves a lag, the proportional term mostly speeds up the transient.
+"""),
+    code("""
+print(f"{'kp':>5} {'ki [1/s]':>9} {'RMS error [N]':>14}")
+grid = [(0.0, 0.0), (0.5, 0.0), (0.0, 5.0), (0.5, 5.0), (0.5, 20.0), (1.0, 50.0)]
+errs = []
+for kp, ki in grid:
+    r = simulate(TendonForceController(design, assist=0.15, kp=kp, ki=ki, dt=dt), t, tau, kfa)
+    errs.append(r.rms_error_N)
+    print(f"{kp:5.1f} {ki:9.1f} {r.rms_error_N:14.2f}")
+kp, ki = grid[int(np.argmin(errs))]
+print(f"best gains of the sweep: kp = {kp}, ki = {ki} 1/s")"""),
+    md(r"""
+## Which moment arm in the loop?
+
+The paper used the eq. 6 polynomial in the controller because solving eq. 4 online could add
+latency. The exact geometry costs about 11 µs per step here (`Route`'s scalar fast path), so the
+choice is free; the lines below show what the eq. 6-form fit costs in force accuracy.
+"""),
+    code("""
+import timeit
+ref = {}
+for src in ("exact", "table", "poly"):
+    c = TendonForceController(design, assist=0.15, moment_arm=src, dt=dt)
+    ref[src] = np.array([c.step(float(a), float(b), 0.0).force_ref_N for a, b in zip(tau, kfa)])
+    us = min(timeit.repeat(lambda: c.step(100.0, 1.0, 150.0), number=2000, repeat=3)) / 2000 * 1e6
+    print(f"L_a from {src:5s}: {us:5.1f} us per step")
+print(f"max |F_ref(table) - F_ref(exact)| = {np.max(np.abs(ref['table'] - ref['exact'])):.3f} N")
+print(f"max |F_ref(eq. 6 fit) - F_ref(exact)| = {np.max(np.abs(ref['poly'] - ref['exact'])):.3f} N")"""),
+]
+
+
 NOTEBOOKS = {
     "01_geometry.ipynb": NB1,
     "02_human_model.ipynb": NB2,
     "03_sizing.ipynb": NB3,
     "04_fabrication.ipynb": NB4,
+    "05_control.ipynb": NB5,
 }
 
 

@@ -23,7 +23,8 @@ from nbclient import NotebookClient
 
 ROOT = Path(__file__).resolve().parent.parent
 NB_DIR = ROOT / "notebooks"
-NOTEBOOKS = ["01_geometry.ipynb", "02_human_model.ipynb", "03_sizing.ipynb", "04_fabrication.ipynb"]
+NOTEBOOKS = ["01_geometry.ipynb", "02_human_model.ipynb", "03_sizing.ipynb", "04_fabrication.ipynb",
+             "05_control.ipynb"]
 _IGNORED = {".git", "__pycache__", ".pytest_cache", ".hypothesis", ".ipynb_checkpoints"}
 
 
@@ -176,11 +177,25 @@ def check_fabrication(text: str):
     assert number(text, rf"chain_assembly_locked\s+bbox\s+{FLOAT} x") == pytest.approx(178.6, abs=5.0)
 
 
+def check_control(text: str):
+    pi = number(text, rf"RMS force error, feedforward \+ PI: {FLOAT} N")
+    ff = number(text, rf"feedforward only: {FLOAT} N")
+    assert pi < 2.0 and ff > 3 * pi  # the PI loop removes the path-change offset
+    rows = re.findall(r"^\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)$", text, flags=re.M)
+    assert len(rows) == 6
+    errs = {(float(a), float(b)): float(c) for a, b, c in rows}
+    assert errs[(0.0, 0.0)] == pytest.approx(ff, abs=0.01)  # no gains: the feedforward alone
+    assert errs[(0.5, 20.0)] == pytest.approx(pi, abs=0.01)
+    assert number(text, rf"max \|F_ref\(table\) - F_ref\(exact\)\| = {FLOAT} N") < 0.1
+    assert number(text, rf"max \|F_ref\(eq\. 6 fit\) - F_ref\(exact\)\| = {FLOAT} N") < 5.0
+
+
 CHECKS = {
     "01_geometry.ipynb": (check_geometry, 5),
     "02_human_model.ipynb": (check_human, 3),
     "03_sizing.ipynb": (check_sizing, 7),
     "04_fabrication.ipynb": (check_fabrication, 2),
+    "05_control.ipynb": (check_control, 1),
 }
 
 
