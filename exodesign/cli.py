@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from importlib import resources
 from pathlib import Path
 
 from .checks import InfeasibleDesignError
@@ -26,9 +25,10 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _reference_path() -> Path:
-    if REFERENCE_DESIGN.exists():
-        return REFERENCE_DESIGN
-    return Path(str(resources.files("exodesign") / "data" / "exo-muscle-paper.json"))
+    if not REFERENCE_DESIGN.exists():  # e.g. a non-editable install away from the repository
+        raise FileNotFoundError(f"reference design {REFERENCE_DESIGN} not found; give a design file, or write one "
+                                "with `exodesign reference --out PATH`")
+    return REFERENCE_DESIGN
 
 
 def cmd_table(args) -> int:

@@ -120,3 +120,12 @@ def test_reference_design_infeasible_for_tall_subject(reference_design):
 def test_bad_options(kwargs, match):
     with pytest.raises(InputError, match=match):
         optimize_design(Subject(1.75, 75.0, "M"), **kwargs)
+
+
+def test_scaled_baseline_uses_the_reference_calibration(reference_design):
+    """The starting guess carries the calibrated attachment by value: it must match the record."""
+    prof, att = scaled_baseline(Subject(1.75, 75.0, "M"))
+    ref = reference_design.attachment
+    np.testing.assert_allclose([att.c1, att.c2, att.c4], [ref.c1, ref.c2, ref.c4], atol=1e-6)
+    assert att.c3 == pytest.approx(min(ref.c3, 0.45), abs=1e-6)
+    assert prof == ex.ChainProfile.paper().scaled(1.0)
