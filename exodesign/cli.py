@@ -35,6 +35,9 @@ def cmd_table(args) -> int:
     """Print a design's Table I and moment-arm table."""
     from .design import load_design
 
+    from .checks import check_range
+
+    step = int(check_range("--step", args.step, 1, 145, "deg"))
     design = load_design(args.design or _reference_path())
     print(f"design: {design.name}")
     print(design.profile.summary())
@@ -45,7 +48,7 @@ def cmd_table(args) -> int:
         print(f"calibrated against eq. 6: RMS {cal['rms_error_m'] * 1e3:.3f} mm, max {cal['max_error_m'] * 1e3:.3f} mm")
     print(" KFA [deg]  moment arm [mm]")
     for th, la in zip(design.theta_deg, design.moment_arm_m):
-        if th % args.step == 0:
+        if th % step == 0:
             print(f"{th:9.0f}  {la * 1e3:10.2f}")
     return 0
 
@@ -264,7 +267,7 @@ def main(argv=None) -> int:
     except InfeasibleDesignError as exc:
         print(f"exodesign: infeasible: {exc}", file=sys.stderr)
         return 1
-    except (ValueError, TypeError, FileExistsError, FileNotFoundError) as exc:
+    except (ValueError, TypeError, OSError) as exc:  # OSError: exists, not found, permission, a directory
         print(f"exodesign: error: {exc}".splitlines()[0], file=sys.stderr)
         return 2
 

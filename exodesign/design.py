@@ -205,8 +205,12 @@ def load_design(path) -> Design:
         d = json.loads(path.read_text())
     except FileNotFoundError:
         raise InputError(f"design file {str(path)!r} does not exist") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"design file {str(path)!r} cannot be read: {exc}") from None
     except json.JSONDecodeError as exc:
         raise InputError(f"design file {str(path)!r} is not valid JSON: {exc}") from None
+    if not isinstance(d, dict):
+        raise InputError(f"design file {str(path)!r} holds a JSON {type(d).__name__}, not a design record object")
     return Design.from_json_dict(d)
 
 

@@ -722,8 +722,12 @@ class ExportReport:
     frames: np.ndarray = field(repr=False, default=None)
 
     @property
-    def min_wall_ok(self) -> bool:
-        """True if every element's measured wall >= the printable minimum (1 um slack for faceting)."""
+    def min_wall_ok(self) -> bool | None:
+        """True if every element's measured wall >= the printable minimum (1 um slack for faceting).
+
+        ``None`` where the walls were not measured (``check_walls=False``)."""
+        if not self.min_wall_mm:
+            return None
         return min(self.min_wall_mm.values()) >= self.min_wall_limit_mm - 1e-3
 
     def summary(self) -> str:
@@ -735,7 +739,7 @@ class ExportReport:
                          f"{'' if mw is None else f'{mw:13.3f}'}")
         lines.append("locking angles [deg]: " + ", ".join(f"{a:.3f}" for a in self.locking_angles_deg))
         lines.append(f"free fold [deg]: {self.free_fold_deg:.2f}   min wall limit [mm]: {self.min_wall_limit_mm:.2f}"
-                     f"   ({'ok' if self.min_wall_ok else 'TOO THIN'})")
+                     f"   ({ {True: 'ok', False: 'TOO THIN', None: 'not measured'}[self.min_wall_ok] })")
         return "\n".join(lines)
 
 

@@ -36,6 +36,18 @@ def test_reference_refuses_overwrite(tmp_path):
     assert out.read_text() == "user data"
 
 
+@pytest.mark.parametrize("args, match", [
+    (["--step", "0"], r"--step = 0 deg is outside the valid range \[1, 145\] deg"),
+    (["DIR"], "cannot be read"),
+])
+def test_table_bad_input_exit_2(tmp_path, args, match):
+    import re
+
+    r = run("table", *[str(tmp_path) if a == "DIR" else a for a in args])
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and re.search(match, r.stderr)
+    assert "Traceback" not in r.stderr
+
+
 def test_table_of_bad_file_exit_2(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text("{")

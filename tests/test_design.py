@@ -59,6 +59,7 @@ def test_atomic_write_leaves_no_temp_on_error(tmp_path):
     ("{not json", r"is not valid JSON"),
     (json.dumps({"schema": "other/9"}), r"design schema = 'other/9', expected 'exodesign.design/1'"),
     (json.dumps({"schema": SCHEMA, "name": "x"}), r"missing the field 'moment_arm_table'"),
+    ("[]", r"holds a JSON list, not a design record object"),
 ])
 def test_bad_design_files(tmp_path, content, match):
     p = tmp_path / "bad.json"
@@ -70,3 +71,8 @@ def test_bad_design_files(tmp_path, content, match):
 def test_missing_design_file(tmp_path):
     with pytest.raises(ex.InputError, match=r"does not exist"):
         load_design(tmp_path / "nope.json")
+
+
+def test_directory_is_not_a_design(tmp_path):
+    with pytest.raises(ex.InputError, match=r"cannot be read"):
+        load_design(tmp_path)

@@ -376,3 +376,9 @@ def test_fold_and_other_errors(tmp_path):
         build_chain(PAPER.to_dict(), GEO)
     with pytest.raises(InputError, match="exceeds the profile's smallest radius of curvature"):
         build_chain(PAPER.scaled(0.1), ChainGeometry(n_elements=1))
+
+
+def test_report_without_wall_check(tmp_path):
+    rep = export_chain(PAPER, tmp_path / "nw", GEO, check_walls=False)
+    assert rep.min_wall_ok is None and rep.min_wall_mm == {}
+    assert "not measured" in rep.summary()
