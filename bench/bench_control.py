@@ -22,7 +22,12 @@ if __name__ == "__main__":
     t = np.arange(0.0, 2.0, 1e-3)
     th = np.radians(60 + 30 * np.sin(math.pi * t))
     tau = 120 + 40 * np.sin(math.pi * t)
-    pi = simulate(TendonForceController(design, assist=0.15), t, tau, th)
-    ff = simulate(TendonForceController(design, assist=0.15, kp=0.0, ki=0.0), t, tau, th)
-    print(f"closed loop, 15 % of a 120 +- 40 N m torque while the knee swings 30-90 deg at 0.5 Hz:")
-    print(f"  RMS force error, feedforward + PI: {pi.rms_error_N:.2f} N; feedforward only: {ff.rms_error_N:.2f} N")
+    runs = {
+        "feedforward only (eq. 17)": TendonForceController(design, assist=0.15, kp=0.0, ki=0.0),
+        "feedforward + PI (eqs. 16-19, kp 1, ki 100/s)": TendonForceController(design, assist=0.15),
+        "+ path-change feedforward (exact geometry)": TendonForceController(design, assist=0.15, path_feedforward=True),
+    }
+    print("closed loop, 15 % of a 120 +- 40 N m torque while the knee swings 30-90 deg at 0.5 Hz,")
+    print("belt slack at full extension, 20 ms actuator position loop; RMS force error over the last second:")
+    for label, c in runs.items():
+        print(f"  {label:48s} {simulate(c, t, tau, th).rms_error_N:8.2f} N")

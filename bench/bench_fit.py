@@ -32,3 +32,11 @@ if __name__ == "__main__":
     print(f"  optimize_design (8 starts + refinement): {t_opt:.1f} s; per IPOPT solve median "
           f"{np.median(per_start):.2f} s, max {per_start.max():.2f} s over {per_start.size} solves")
     print(f"  peak force spread over the starts: {res.spread_peak_force_N[0]:.1f}-{res.spread_peak_force_N[1]:.1f} N")
+    e, b = res.evaluation, res.baseline
+    print(f"{'1.89 m, BMI 25, dense check':28s}{'optimized':>12s}{'scaled Table I':>16s}")
+    for label, v1, v2, f in (("peak force @ 100 % [N]", e.peak_force_N, b.peak_force_N, "{:.0f}"),
+                             ("min clearance [mm]", e.min_clearance_m * 1e3, b.min_clearance_m * 1e3, "{:.1f}"),
+                             ("max protrusion [mm]", e.max_protrusion_m * 1e3, b.max_protrusion_m * 1e3, "{:.1f}"),
+                             ("deliverable assistance [%]", e.max_assist_fraction * 100, b.max_assist_fraction * 100,
+                              "{:.1f}")):
+        print(f"{label:28s}{f.format(v1):>12s}{f.format(v2):>16s}")

@@ -4,7 +4,7 @@ SI units inside (m, rad, N, N·m, kg); degrees only at the CLI, in plots and
 in the paper's eq. 6 polynomial; millimetres in STL/3MF files.
 
 The modules, bottom to top: ``profile``, ``conic``, ``routing``,
-``routing_casadi`` (geometry); ``human``, ``estimator``, ``tissue``,
+``routing_casadi`` (geometry, with ``paper`` the published constants); ``human``, ``estimator``, ``tissue``,
 ``elastic``; ``fitting``, ``calibration``, ``optimize``; ``design`` (the
 record); ``mesh``, ``control``; ``plots``, ``cli``.
 """

@@ -16,13 +16,12 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .checks import InputError, check_array_range, warn_convergence
+from .paper import PAPER_EQ6_DEG
 from .profile import ChainProfile
 from .routing import THETA_MAX_DEG, THETA_MIN_DEG, Attachment, moment_arm
 
 __all__ = ["CalibrationResult", "calibrate_attachment", "DEFAULT_BOUNDS", "PAPER_EQ6_DEG", "paper_eq6"]
 
-#: Eq. 6 of the paper: moment arm [m] as a polynomial of KFA in degrees, highest power first.
-PAPER_EQ6_DEG = (-2.271e-12, 1.096e-9, -2.462e-7, 2.87e-5, -1.012e-3, 0.074)
 
 #: Bounds on (c1, c2, c3, c4) [m]: A below the knee centre and in front of it, D on the
 #: front of the thigh 0.05-0.45 m above the knee.

@@ -33,12 +33,11 @@ import numpy as np
 from .checks import InputError, check_positive, check_range
 from .design import Design
 from .elastic import PULLEY_RADIUS_M, ElasticElement, type1_belt
+from .paper import ACTUATOR_FORCE_N
 from .routing import Route, path_length
 
 __all__ = ["ControlOutput", "TendonForceController", "SimulationResult", "simulate", "ACTUATOR_FORCE_N"]
 
-#: Continuous tendon force of the actuator (section IV) [N].
-ACTUATOR_FORCE_N = 400.0
 _SOURCES = ("table", "poly", "exact")
 
 
@@ -56,6 +55,7 @@ class ControlOutput:
     Attributes
     ----------
     theta_ref, theta_ff, theta_fb : float, actuator position reference and its parts [rad]
+        (``theta_ff`` includes the path term when ``path_feedforward`` is on)
     force_ref_N : float, tendon force reference after clamping [N]
     moment_arm_m : float, L_a used [m]
     saturated : bool, the force reference was clamped
@@ -84,17 +84,23 @@ class TendonForceController:
     pulley_radius_m : float, actuator output pulley radius R_p [m]
     force_limit_N : float or None, upper clamp of F_ref [N] (default min(400 N, belt capacity))
     moment_arm : str, ``"table"``, ``"poly"`` (eq. 6 form) or ``"exact"``
+    path_feedforward : bool, also feed forward the tendon path change
+        ``(L(theta_kf) - L(theta0)) / R_p`` from the exact geometry (an extension: the
+        paper's eqs. 16-19 leave it to the PI loop)
+    theta0_rad : float, knee flexion at which the belt is set slack [rad] (for the path term)
     """
 
     design: Design
     assist: float = 1.0
-    kp: float = 0.5
-    ki: float = 20.0
+    kp: float = 1.0
+    ki: float = 100.0
     dt: float = 1e-3
     elastic: ElasticElement | None = None
     pulley_radius_m: float = PULLEY_RADIUS_M
     force_limit_N: float | None = None
     moment_arm: str = "table"
+    path_feedforward: bool = False
+    theta0_rad: float = 0.0
     _integral: float = field(default=0.0, init=False, repr=False)
 
     def __post_init__(self):
@@ -118,8 +124,14 @@ class TendonForceController:
         self._tab_t = [float(v) for v in self.design.theta_deg]
         self._tab_l = [float(v) for v in self.design.moment_arm_m]
         self._gain = self.elastic.l0_m / self.pulley_radius_m  # [rad per unit elongation]
-        # bound the integral so that theta_fb alone cannot ask for more than the full belt stretch
-        self._i_max = self.elastic.max_elongation * self._gain / max(self.ki, 1e-12)
+        # bound the integral (anti-windup) by what the feedback may have to supply: the belt's
+        # full stretch plus the tendon path change over the design's knee range
+        th = np.radians(self.design.theta_deg)
+        L = path_length(self.design.profile, self.design.attachment, th)
+        travel = float(L.max() - L.min()) / self.pulley_radius_m
+        self._tab_path = [float(v) for v in L]
+        self._path0 = self._interp(self._tab_path, math.degrees(self.theta0_rad))
+        self._i_max = (self.elastic.max_elongation * self._gain + travel) / max(self.ki, 1e-12)
 
     def la(self, theta_kf: float) -> float:
         """Moment arm L_a [m] at knee flexion ``theta_kf`` [rad] from the chosen source."""
@@ -133,10 +145,13 @@ class TendonForceController:
             )
         if self.moment_arm == "poly":
             return _horner(self._pcoef, deg)
-        tt, ll = self._tab_t, self._tab_l
+        return self._interp(self._tab_l, deg)
+
+    def _interp(self, values, deg: float) -> float:
+        tt = self._tab_t
         i = min(max(bisect.bisect_right(tt, deg), 1), len(tt) - 1)
         w = (deg - tt[i - 1]) / (tt[i] - tt[i - 1])
-        return ll[i - 1] + w * (ll[i] - ll[i - 1])
+        return values[i - 1] + w * (values[i] - values[i - 1])
 
     def reset(self) -> None:
         """Clear the integrator."""
@@ -166,6 +181,8 @@ class TendonForceController:
         err = (y_ref - _horner(self._ycoef, f_lc)) * self._gain  # eq. 19
         self._integral = min(max(self._integral + err * self.dt, -self._i_max), self._i_max)
         theta_fb = self.kp * err + self.ki * self._integral  # eq. 18
+        if self.path_feedforward:
+            theta_ff += (self._interp(self._tab_path, math.degrees(theta_kf)) - self._path0) / self.pulley_radius_m
         return ControlOutput(theta_ff + theta_fb, theta_ff, theta_fb, f_clamped, la, f_clamped != f_ref)
 
 
@@ -194,9 +211,11 @@ class SimulationResult:
 def simulate(controller: TendonForceController, t, tau_k, theta_kf, *, actuator_tau_s: float = 0.02) -> SimulationResult:
     """Run the controller against a simple plant sampled at ``controller.dt``.
 
-    The actuator's position loop is first order (time constant ``actuator_tau_s``);
-    the belt stretches by the pulley travel ``theta_m R_p`` minus the tendon path
-    lengthening ``L(theta_kf) - L(theta_kf[0])``, and its force is eq. 8 inverted.
+    The actuator's position loop is first order (time constant ``actuator_tau_s``)
+    and knows nothing of the knee; the belt stretches by the pulley travel
+    ``theta_m R_p`` minus the tendon path lengthening ``L(theta_kf) - L(theta0)``
+    (slack when negative), and its force is eq. 8 inverted. The path change is thus a
+    disturbance that only the feedback (the integral) can remove, as on the device.
 
     Parameters
     ----------
@@ -209,14 +228,15 @@ def simulate(controller: TendonForceController, t, tau_k, theta_kf, *, actuator_
     check_positive("actuator_tau_s", actuator_tau_s, "s")
     c = controller
     el = c.elastic
-    dL = path_length(c.design.profile, c.design.attachment, theta_kf)
-    dL = dL - dL[0]
+    # the belt is slack at the controller's theta0 with the pulley at 0
+    dL = path_length(c.design.profile, c.design.attachment, theta_kf) - path_length(
+        c.design.profile, c.design.attachment, c.theta0_rad)
     alpha = 1.0 - math.exp(-c.dt / actuator_tau_s)
-    theta_m, force = dL[0] / c.pulley_radius_m, 0.0
+    theta_m, force = 0.0, 0.0
     out = np.empty((t.size, 4))
     for i in range(t.size):
         u = c.step(float(tau_k[i]), float(theta_kf[i]), force)
-        theta_m += alpha * (u.theta_ref + dL[i] / c.pulley_radius_m - theta_m)  # the position loop follows the path
+        theta_m += alpha * (u.theta_ref - theta_m)  # the actuator's position loop follows theta_ref only
         stretch = theta_m * c.pulley_radius_m - dL[i]
         y = min(max(stretch / el.l0_m, 0.0), el.max_elongation)
         force = float(el.force(y))

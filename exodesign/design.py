@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .checks import InputError
+from .human import DEFAULT_PAYLOAD_KG
 from .profile import ChainProfile
 from .routing import Attachment, moment_arm
 
@@ -265,7 +266,7 @@ def default_mass_kg(height_m: float) -> float:
     return DEFAULT_BMI * float(height_m) ** 2
 
 
-def design_from_optimization(result, subject, *, name: str, payload_kg: float = 20.0, elastic=None,
+def design_from_optimization(result, subject, *, name: str, payload_kg: float = DEFAULT_PAYLOAD_KG, elastic=None,
                              n_elements: int = 5) -> Design:
     """The design record of an :class:`exodesign.optimize.OptimizationResult`.
 

@@ -31,8 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .checks import InputError, check_real
-from .elastic import ElasticElement, check_tensile_data
+from .checks import InputError, check_real, warn_convergence
+from .elastic import TYPE1_L0_M, ElasticElement, check_tensile_data
+from .paper import PAPER_EQ6_DEG
 
 __all__ = [
     "PolyFit",
@@ -44,8 +45,7 @@ __all__ = [
     "PAPER_EQ6_DEG",
 ]
 
-#: Eq. 6 of the paper: moment arm [m] against knee flexion [deg], highest power first.
-PAPER_EQ6_DEG = (-2.271e-12, 1.096e-9, -2.462e-7, 2.87e-5, -1.012e-3, 0.074)
+
 
 _MAX_DEGREE = 10
 
@@ -203,12 +203,15 @@ def polyfit_casadi(
         slope = float(np.min(np.polyval(np.polyder(coef), xm)))
     else:
         slope = math.inf
+    ok = bool(stats.get("success", False))
+    if not ok:
+        warn_convergence(f"polynomial fit did not converge: {stats.get('return_status', '')}")
     return PolyFit(
         coefficients=coef,
         rms_error=float(np.sqrt(np.mean(res**2))),
         max_error=float(np.max(np.abs(res))),
         min_slope=slope,
-        success=bool(stats.get("success", False)),
+        success=ok,
         status=str(stats.get("return_status", "")),
         iterations=int(stats.get("iter_count", -1)),
     )
@@ -267,7 +270,7 @@ def fit_moment_arm_poly(theta_deg, moment_arm_m, degree: int = 5) -> MomentArmFi
     )
 
 
-def fit_elastic(force_N, elongation, degree: int = 5, *, name: str = "fitted belt", l0_m: float = 0.055,
+def fit_elastic(force_N, elongation, degree: int = 5, *, name: str = "fitted belt", l0_m: float = TYPE1_L0_M,
                 max_elongation: float = 2.0, force_range_N=None, n_monotone: int = 400):
     """Fit the eq. 8 form ``Y(F)`` to tensile data: through the origin, monotone on the working range.
 

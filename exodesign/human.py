@@ -700,6 +700,20 @@ def default_grids():
             np.deg2rad(np.linspace(125.0, -15.0, 141)))
 
 
+def _scan_grids(ada, kfa, hfa):
+    """The three scan grids [rad] (defaults where None), checked 1-D, non-empty and in range."""
+    grids = []
+    for name, g, d in zip(("ada", "kfa", "hfa"), (ada, kfa, hfa), default_grids()):
+        g = d if g is None else np.asarray(g, dtype=float)
+        if g.ndim != 1 or g.size == 0:
+            raise InputError(f"{name} grid must be a non-empty 1-D array, got shape {g.shape}")
+        grids.append(g)
+    check_posture(grids[0], 0.0, 0.0)
+    check_posture(0.0, grids[1], 0.0)
+    check_posture(0.0, 0.0, grids[2])
+    return grids
+
+
 def scan_workspace(subject: Subject, moment_arm, payload_kg: float = DEFAULT_PAYLOAD_KG, *,
                    ada=None, kfa=None, hfa=None) -> WorkspaceScan:
     """Required tendon force over the squat workspace (section II-B).
@@ -761,17 +775,7 @@ def scan_workspace(subject: Subject, moment_arm, payload_kg: float = DEFAULT_PAY
     InputError
         For a grid angle outside its range, a moment arm of the wrong shape or not > 0.
     """
-    d_ada, d_kfa, d_hfa = default_grids()
-    grids = []
-    for name, g, d in (("ada", ada, d_ada), ("kfa", kfa, d_kfa), ("hfa", hfa, d_hfa)):
-        g = d if g is None else np.asarray(g, dtype=float)
-        if g.ndim != 1 or g.size == 0:
-            raise InputError(f"{name} grid must be a non-empty 1-D array, got shape {g.shape}")
-        grids.append(g)
-    ada_g, kfa_g, hfa_g = grids
-    check_posture(ada_g, 0.0, 0.0)
-    check_posture(0.0, kfa_g, 0.0)
-    check_posture(0.0, 0.0, hfa_g)
+    ada_g, kfa_g, hfa_g = _scan_grids(ada, kfa, hfa)
     la = moment_arm(kfa_g) if callable(moment_arm) else moment_arm
     la = np.asarray(la, dtype=float)
     if la.shape != kfa_g.shape:
@@ -819,11 +823,7 @@ def torque_map(subject: Subject, ada, kfa, hfa=None, payload_kg: float = DEFAULT
     tau : (na, nk) float [N m], 0 where no posture of the pair is balanced
     balanced : (na, nk) bool, some HFA puts the CoP inside the support
     """
-    hfa = default_grids()[2] if hfa is None else np.asarray(hfa, dtype=float)
-    ada, kfa = np.asarray(ada, dtype=float), np.asarray(kfa, dtype=float)
-    check_posture(ada, 0.0, 0.0)
-    check_posture(0.0, kfa, 0.0)
-    check_posture(0.0, 0.0, hfa)
+    ada, kfa, hfa = _scan_grids(ada, kfa, hfa)
     model = _model(subject, _check_payload(payload_kg))
     phis = _link_angles(ada[:, None, None], kfa[None, :, None], hfa[None, None, :])
     cop, tau = _statics_x(model, phis, 0.5)

@@ -62,7 +62,8 @@ import numpy as np
 
 from .checks import ConvergenceWarning, InfeasibleDesignError, InputError, check_range
 from .elastic import ElasticElement, type1_belt
-from .human import Subject, scan_workspace
+from .human import DEFAULT_PAYLOAD_KG, Subject, scan_workspace
+from .paper import ACTUATOR_FORCE_N
 from .profile import ChainProfile
 from .routing import Attachment, moment_arm, route
 from .routing_casadi import SymArc, SymHull, route_on_hull
@@ -85,8 +86,6 @@ __all__ = [
     "force_capacity_N",
 ]
 
-#: Continuous tendon force of the TREE Lime actuator with the 45 mm pulley (section IV) [N].
-ACTUATOR_FORCE_N = 400.0
 _YE = -0.015  # fixed ellipse offset [m] (Table I); only ye + c1 matters
 _NO_CAP = 1e9  # [N] force cap when no assistance level is required
 
@@ -160,7 +159,7 @@ def scaled_baseline(subject: Subject) -> tuple[ChainProfile, Attachment]:
 
 
 # ---------------------------------------------------------------------------- demand
-def demand_curve(subject: Subject, kfa, payload_kg: float = 20.0):
+def demand_curve(subject: Subject, kfa, payload_kg: float = DEFAULT_PAYLOAD_KG):
     """Largest per-leg knee torque over ADA and HFA at each KFA (the workspace scan) [N m].
 
     Parameters
@@ -194,6 +193,8 @@ class DesignEvaluation:
     max_protrusion_m : float, largest distance of the formed chain from the skin [m]
     capacity_Nm : (n,) float, torque the drive can give, F_cap L_a [N m]
     max_assist_fraction : float, largest P with P tau <= capacity at every KFA
+    max_shapely_diff_m : float, largest |analytic - shapely| clearance where it is > 0 [m]
+        (0 without shapely)
     """
 
     theta_deg: np.ndarray
@@ -228,18 +229,36 @@ def force_capacity_N(elastic: ElasticElement | None = None) -> float:
 
 
 def evaluate_design(profile: ChainProfile, attachment: Attachment, subject: Subject, *, tissue=None,
-                    assist: float = 1.0, payload_kg: float = 20.0, elastic=None, use_shapely: bool = True):
-    """Check a design densely with the NumPy geometry and shapely.
+                    assist: float = 1.0, payload_kg: float = DEFAULT_PAYLOAD_KG, elastic=None, use_shapely: bool = True):
+    """Check a design densely (every 1 deg of knee flexion) with the NumPy geometry and shapely.
+
+    Parameters
+    ----------
+    profile, attachment : the design (eqs. 1-3) [m]
+    subject : Subject, the person it is checked for
+    tissue : KneeTissue or None, default :func:`exodesign.tissue.knee_tissue` of the subject
+    assist : float, assistance level P as a fraction of the knee torque, in (0, 1]
+    payload_kg : float, payload in the hands [kg]
+    elastic : ElasticElement or None, the belt for the capacity (default Type 1)
+    use_shapely : bool, also compute the shapely clearance (slower)
 
     Returns
     -------
     DesignEvaluation
+
+    Raises
+    ------
+    InputError
+        For an assistance level out of range, or a subject who needs no extension torque anywhere.
     """
+    assist = check_range("assist", assist, 1e-3, 1.0)
     tissue = tissue or knee_tissue(subject.height_m, subject.sex)
     thd = np.arange(0.0, 146.0, 1.0)
     th = np.radians(thd)
     la = moment_arm(profile, attachment, th)
     tau, _ = demand_curve(subject, th, payload_kg)
+    if not np.any(tau > 0):
+        raise InputError("no knee flexion of the workspace needs extension torque: nothing to assist")
     demand = assist * tau
     force = demand / la
     rep = check_design_clearance(tissue, profile, attachment, th, use_shapely=use_shapely)
@@ -273,19 +292,6 @@ def _rot(theta, p, moving):
         return p
     c, s = math.cos(theta), math.sin(theta)
     return (c * p[0] - s * p[1], s * p[0] + c * p[1])
-
-
-def _seg_prim(p, q, a, b):
-    """Distance between segment p-q (symbolic) and primitive axis a-b (numeric), no crossing test.
-
-    The tendon never crosses a tissue axis in a feasible design (the margin keeps
-    it 10 mm outside the surface); endpoint projections are exact there.
-    """
-    d = ca.fmin(_pt_seg(p[0], p[1], a[0], a[1], b[0], b[1]), _pt_seg(q[0], q[1], a[0], a[1], b[0], b[1]))
-    if a != b:
-        d = ca.fmin(d, ca.fmin(_pt_seg(a[0], a[1], p[0], p[1], q[0], q[1]),
-                               _pt_seg(b[0], b[1], p[0], p[1], q[0], q[1])))
-    return d
 
 
 @dataclass(frozen=True)
@@ -464,7 +470,7 @@ def _run_parallel(solve, inits, *, first, total, workers):
 
 def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margin_m: float = 0.010,
                     protrusion_max_m: float = 0.050, assist: float = 1.0, require_assist: float | None = None,
-                    payload_kg: float = 20.0, n_starts: int = 8, seed: int = 0, kfa_step_deg: float = 5.0,
+                    payload_kg: float = DEFAULT_PAYLOAD_KG, n_starts: int = 8, seed: int = 0, kfa_step_deg: float = 5.0,
                     mean_weight: float = 0.5, elastic: ElasticElement | None = None, max_iter: int = 300,
                     n_chain_samples: int = 14, standoff_max_m: float = 0.03, workers: int = 2, progress=None) -> OptimizationResult:
     """Choose the profile and attachment for one subject (see the module docstring).
@@ -505,6 +511,11 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         require_assist = check_range("require_assist", require_assist, 1e-3, 1.0)
     n_starts = int(check_range("n_starts", n_starts, 1, 64))
     kfa_step_deg = check_range("kfa_step_deg", kfa_step_deg, 1.0, 15.0, "deg")
+    mean_weight = check_range("mean_weight", mean_weight, 0.0, 10.0)
+    standoff_max_m = check_range("standoff_max_m", standoff_max_m, margin_m, 0.10, "m")
+    max_iter = int(check_range("max_iter", max_iter, 10, 10000))
+    n_chain_samples = int(check_range("n_chain_samples", n_chain_samples, 4, 100))
+    workers = int(check_range("workers", workers, 1, 64))
     t_start = time.perf_counter()
     tissue = tissue or knee_tissue(subject.height_m, subject.sex)
     kfa = np.radians(np.arange(0.0, 145.0 + 1e-9, kfa_step_deg))
@@ -608,7 +619,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     )
 
 
-def required_force_map(subject: Subject, profile: ChainProfile, attachment: Attachment, payload_kg: float = 20.0,
+def required_force_map(subject: Subject, profile: ChainProfile, attachment: Attachment, payload_kg: float = DEFAULT_PAYLOAD_KG,
                        *, ada=None, kfa=None):
     """Required tendon force at 100 % assistance over ADA x KFA (max over the balanced HFA) [N].
 

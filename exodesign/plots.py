@@ -161,7 +161,7 @@ def plot_tissue(tissue, theta, ax=None, *, profile=None, attachment=None, quad_s
     return ax
 
 
-def plot_posture(subject, ada, kfa, hfa, ax=None, *, payload_kg: float = 20.0, annotate: bool = True):
+def plot_posture(subject, ada, kfa, hfa, ax=None, *, payload_kg: float | None = None, annotate: bool = True):
     """Draw the sagittal link model of :mod:`exodesign.human` for one posture, with its angle conventions.
 
     Parameters
@@ -169,13 +169,16 @@ def plot_posture(subject, ada, kfa, hfa, ax=None, *, payload_kg: float = 20.0, a
     subject : exodesign.human.Subject
     ada, kfa, hfa : float, ankle dorsiflexion, knee flexion, hip flexion [rad]
     ax : matplotlib Axes or None (a new figure)
-    payload_kg : float, payload in the hands [kg]
+    payload_kg : float or None, payload in the hands [kg] (default the human model's 20 kg)
     annotate : bool, write the angles and mark the CoM, CoP and support
 
     Returns
     -------
     matplotlib Axes
     """
+    from .human import DEFAULT_PAYLOAD_KG
+
+    payload_kg = DEFAULT_PAYLOAD_KG if payload_kg is None else payload_kg
     import matplotlib.pyplot as plt
 
     from .human import segment_points, statics
@@ -321,6 +324,8 @@ def report_png(design, tissue, *, force_map, capacity, baseline=None, angles_deg
     capacity : (theta_deg, capacity_Nm, demand_Nm) over knee flexion
     baseline : (theta_deg, moment_arm_m) of the scaled Table I, or None
     """
+    from .paper import ACTUATOR_FORCE_N
+
     fig = _figure(figsize=(15, 8.5))
     gs = fig.add_gridspec(2, 4)
     for i, a in enumerate(angles_deg):
@@ -335,7 +340,7 @@ def report_png(design, tissue, *, force_map, capacity, baseline=None, angles_deg
                     reference=ref, poly_deg=design.moment_arm_poly_deg)
     wp = design.metrics.get("worst_pose_deg")
     plot_force_map(*force_map, fig.add_subplot(gs[1, 1:3]), worst=None if wp is None else (wp["ada"], wp["kfa"]),
-                   limit_N=400.0)
+                   limit_N=ACTUATOR_FORCE_N)
     plot_capacity(*capacity, fig.add_subplot(gs[1, 3]))
     m = design.metrics
     fig.suptitle(

@@ -16,6 +16,19 @@ def ctrl(reference_design):
     return TendonForceController(reference_design, assist=0.15, kp=0.5, ki=20.0, dt=1e-3)
 
 
+def test_path_change_is_a_disturbance_the_plant_does_not_hide(reference_design):
+    """With the actuator at rest, the belt stretch is minus the path lengthening: the knee flexing slackens it."""
+    c = TendonForceController(reference_design, assist=0.0, kp=0.0, ki=0.0)
+    t = np.arange(0.0, 0.2, 1e-3)
+    r = simulate(c, t, 0.0, 60 * DEG)
+    assert np.all(r.theta_m == 0.0) and np.all(r.force_N == 0.0)
+    c = TendonForceController(reference_design, assist=0.0, kp=0.0, ki=0.0, theta0_rad=90 * DEG)
+    r = simulate(c, t, 0.0, 60 * DEG)  # slack set at 90 deg: at 60 deg the path is shorter, the belt taut
+    dL = ex.path_length(reference_design.profile, reference_design.attachment, np.array([90 * DEG, 60 * DEG]))
+    y = (dL[0] - dL[1]) / c.elastic.l0_m
+    assert r.force_N[-1] == pytest.approx(float(c.elastic.force(min(y, c.elastic.max_elongation))), rel=1e-9)
+
+
 def test_force_reference_eq15(ctrl, reference_design):
     for deg in (10.0, 37.0, 90.0, 140.0):  # table nodes: the table is the exact moment arm
         out = ctrl.step(100.0, deg * DEG, 0.0)
@@ -61,8 +74,10 @@ def test_closed_loop_tracks_and_pi_beats_feedforward(reference_design):
     tau = 120 + 40 * np.sin(np.pi * t)
     pi = simulate(TendonForceController(reference_design, assist=0.15), t, tau, th)
     ff = simulate(TendonForceController(reference_design, assist=0.15, kp=0.0, ki=0.0), t, tau, th)
-    assert pi.rms_error_N < 2.0
-    assert ff.rms_error_N > 3 * pi.rms_error_N
+    pf = simulate(TendonForceController(reference_design, assist=0.15, path_feedforward=True), t, tau, th)
+    assert pi.rms_error_N < 3.0
+    assert ff.rms_error_N > 10 * pi.rms_error_N  # without feedback the path change goes uncorrected
+    assert pf.rms_error_N < pi.rms_error_N / 3  # feeding the path change forward leaves the PI little to do
     np.testing.assert_allclose(pi.force_ref_N, 0.15 * tau / np.interp(np.degrees(th), reference_design.theta_deg,
                                                                       reference_design.moment_arm_m), rtol=1e-12)
 

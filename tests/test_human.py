@@ -296,3 +296,16 @@ def test_payload_and_other_errors(man):
         man.segment("arm")
     with pytest.raises(InputError, match=r"do not broadcast"):
         h.knee_torque(man, np.zeros(2), np.zeros(3), 0.0)
+
+
+def test_torque_map_grids_are_checked():
+    from exodesign.human import torque_map
+
+    s = h.Subject(1.75, 75.0, "M")
+    with pytest.raises(InputError, match=r"ada grid must be a non-empty 1-D array, got shape \(\)"):
+        torque_map(s, 0.0, np.radians([10.0, 20.0]))
+    tau, ok = torque_map(s, np.radians([-30.0, -10.0]), np.radians([40.0, 90.0]))
+    assert tau.shape == ok.shape == (2, 2)
+    # the map's maximum over ADA is the scan's maximum torque per KFA
+    scan = h.scan_workspace(s, np.ones(2), ada=np.radians([-30.0, -10.0]), kfa=np.radians([40.0, 90.0]))
+    np.testing.assert_allclose(tau.max(axis=0), scan.tau_max_Nm, rtol=1e-12)

@@ -6,13 +6,14 @@ from pathlib import Path
 import pytest
 
 PKG = Path(__file__).resolve().parent.parent / "exodesign"
+# rank within the design card's layers: a module may import only modules of strictly lower rank
 LAYERS = {
-    "checks": 0, "conic": 0, "profile": 0, "routing": 0, "routing_casadi": 0,
-    "human": 1, "estimator": 1, "tissue": 1, "elastic": 1,
-    "fitting": 2, "calibration": 2, "optimize": 2,
-    "design": 3,
-    "mesh": 4, "control": 4,
-    "plots": 5, "cli": 5,
+    "checks": 0, "paper": 0, "conic": 1, "profile": 2, "routing": 3, "routing_casadi": 4,   # geometry
+    "human": 5, "estimator": 6, "tissue": 6, "elastic": 6,                     # body, tissue, belt
+    "fitting": 7, "calibration": 7, "optimize": 8,                             # fits, optimization
+    "design": 9,                                                               # the record
+    "mesh": 10, "control": 10,                                                 # parts, controller
+    "plots": 11, "cli": 12,                                                    # figures, CLI
 }
 MATH = ("checks", "conic", "profile", "routing", "human", "estimator", "tissue", "elastic")
 
@@ -24,9 +25,12 @@ def imports(module):
         if isinstance(node, ast.ImportFrom) and node.level == 1:
             out.add((node.module or "").split(".")[0])
         elif isinstance(node, ast.ImportFrom) and node.module:
-            out.add("ext:" + node.module.split(".")[0])
+            parts = node.module.split(".")
+            out.add(parts[1] if parts[0] == "exodesign" and len(parts) > 1 else "ext:" + parts[0])
         elif isinstance(node, ast.Import):
-            out.update("ext:" + a.name.split(".")[0] for a in node.names)
+            for a in node.names:
+                parts = a.name.split(".")
+                out.add(parts[1] if parts[0] == "exodesign" and len(parts) > 1 else "ext:" + parts[0])
     return out
 
 
@@ -39,7 +43,7 @@ def test_every_module_has_a_layer():
 def test_imports_point_down(module):
     for dep in imports(module):
         if not dep.startswith("ext:"):
-            assert LAYERS[dep] <= LAYERS[module], f"{module} (layer {LAYERS[module]}) imports {dep} (layer {LAYERS[dep]})"
+            assert LAYERS[dep] < LAYERS[module], f"{module} (rank {LAYERS[module]}) imports {dep} (rank {LAYERS[dep]})"
 
 
 @pytest.mark.parametrize("module", sorted(set(LAYERS) - {"plots"}))

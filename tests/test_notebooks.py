@@ -180,12 +180,13 @@ def check_fabrication(text: str):
 def check_control(text: str):
     pi = number(text, rf"RMS force error, feedforward \+ PI: {FLOAT} N")
     ff = number(text, rf"feedforward only: {FLOAT} N")
-    assert pi < 2.0 and ff > 3 * pi  # the PI loop removes the path-change offset
+    assert pi < 3.0 and ff > 10 * pi  # the PI loop removes the path-change offset
+    assert number(text, rf"with the path feedforward: {FLOAT} N") < pi
     rows = re.findall(r"^\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)$", text, flags=re.M)
     assert len(rows) == 6
     errs = {(float(a), float(b)): float(c) for a, b, c in rows}
     assert errs[(0.0, 0.0)] == pytest.approx(ff, abs=0.01)  # no gains: the feedforward alone
-    assert errs[(0.5, 20.0)] == pytest.approx(pi, abs=0.01)
+    assert errs[(1.0, 100.0)] == pytest.approx(pi, abs=0.01)
     assert number(text, rf"max \|F_ref\(table\) - F_ref\(exact\)\| = {FLOAT} N") < 0.1
     assert number(text, rf"max \|F_ref\(eq\. 6 fit\) - F_ref\(exact\)\| = {FLOAT} N") < 5.0
 

@@ -116,6 +116,9 @@ def test_reference_design_infeasible_for_tall_subject(reference_design):
     (dict(assist=1.5), r"assist = 1\.5 is outside the valid range"),
     (dict(n_starts=0), r"n_starts = 0 is outside"),
     (dict(kfa_step_deg=30.0), r"kfa_step_deg = 30 deg is outside"),
+    (dict(standoff_max_m=0.005), r"standoff_max_m = 0\.005 m is outside the valid range \[0\.01, 0\.1\] m"),
+    (dict(workers=0), r"workers = 0 is outside"),
+    (dict(mean_weight=-1.0), r"mean_weight = -1 is outside"),
 ])
 def test_bad_options(kwargs, match):
     with pytest.raises(InputError, match=match):
@@ -129,3 +132,8 @@ def test_scaled_baseline_uses_the_reference_calibration(reference_design):
     np.testing.assert_allclose([att.c1, att.c2, att.c4], [ref.c1, ref.c2, ref.c4], atol=1e-6)
     assert att.c3 == pytest.approx(min(ref.c3, 0.45), abs=1e-6)
     assert prof == ex.ChainProfile.paper().scaled(1.0)
+
+
+def test_evaluate_design_bad_assist(reference_design):
+    with pytest.raises(InputError, match=r"assist = 0 is outside the valid range"):
+        evaluate_design(reference_design.profile, reference_design.attachment, Subject(1.75, 75.0, "M"), assist=0.0)

@@ -61,7 +61,7 @@ def test_continuity_in_small_steps(paper_profile, reference_attachment):
     th = np.arange(0.0, 145.0 + 1e-9, 0.01) * DEG
     la = ex.moment_arm(paper_profile, reference_attachment, th)
     assert th.size == 14501
-    assert np.max(np.abs(np.diff(la))) < 1e-4
+    assert np.max(np.abs(np.diff(la))) < 1.5e-5  # the issue asks < 0.1 mm; measured 0.009 mm
 
 
 def test_brute_force_on_reference(paper_profile, reference_attachment):

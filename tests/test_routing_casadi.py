@@ -3,7 +3,7 @@
 import casadi as ca
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.special import ellipeinc
 
@@ -58,7 +58,7 @@ def test_casadi_equals_numpy_random(fn, a, b, t_b, R, step):
     try:
         r = ex.route(prof, att, th, with_length=True)
     except ex.InputError:
-        return  # a geometry where D enters the chain: nothing to compare
+        assume(False)  # a geometry where D enters the chain: nothing to compare
     E, la, L, state = _eval(fn, prof, att, th)
     np.testing.assert_allclose(la.ravel(), r.moment_arm, rtol=0, atol=1e-12)
     np.testing.assert_allclose(L.ravel(), r.path_length, rtol=0, atol=1e-12)
