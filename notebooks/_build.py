@@ -756,27 +756,35 @@ print(f"squat: KFA up to {deg(kfa.max()):.0f} deg, knee torque up to {tau.max():
     md(r"""
 ## Feedforward alone, and with the PI loop
 
-The feedforward assumes the tendon path does not change; as the knee flexes the path lengthens
-and stretches the belt further, which only the feedback can correct.
+The feedforward assumes the tendon path does not change. It does: as the knee flexes the path
+over the chain lengthens (by ~0.2 m over 0-145 deg for this design), which stretches the belt by
+that much more, and on the way back slackens it. In the simulation the belt is set slack at full
+extension and the actuator knows nothing of the knee, so only the feedback can correct that;
+feeding the exact path change forward (`path_feedforward=True`, an extension beyond the paper)
+leaves the PI loop little to do.
 """),
     code("""
-pi = simulate(TendonForceController(design, assist=0.15, kp=0.5, ki=20.0, dt=dt), t, tau, kfa)
+pi = simulate(TendonForceController(design, assist=0.15, kp=1.0, ki=100.0, dt=dt), t, tau, kfa)
 ff = simulate(TendonForceController(design, assist=0.15, kp=0.0, ki=0.0, dt=dt), t, tau, kfa)
-print(f"RMS force error, feedforward + PI: {pi.rms_error_N:.2f} N; feedforward only: {ff.rms_error_N:.2f} N")
+pf = simulate(TendonForceController(design, assist=0.15, dt=dt, path_feedforward=True), t, tau, kfa)
+print(f"RMS force error, feedforward + PI: {pi.rms_error_N:.2f} N; feedforward only: {ff.rms_error_N:.2f} N; "
+      f"with the path feedforward: {pf.rms_error_N:.2f} N")
 fig, ax = plt.subplots(figsize=(9, 3.5))
 ax.plot(t, pi.force_ref_N, "k-", lw=1, label="F_ref (eq. 15)")
 ax.plot(t, pi.force_N, label="belt force, feedforward + PI")
+ax.plot(t, pf.force_N, ":", label="belt force, + path feedforward")
 ax.plot(t, ff.force_N, "--", label="belt force, feedforward only")
 ax.set_xlabel("time [s]"); ax.set_ylabel("tendon force [N]"); ax.legend()"""),
     md(r"""
 ## Gains
 
-A small sweep of the PI gains on the same squat: the integral term removes the path-change
-offset; too little of it leaves a lag, the proportional term mostly speeds up the transient.
+A small sweep of the PI gains on the same squat (20 ms actuator lag): the integral term removes
+the path-change offset and too little of it leaves a lag; the proportional term mostly speeds up
+the transient.
 """),
     code("""
 print(f"{'kp':>5} {'ki [1/s]':>9} {'RMS error [N]':>14}")
-grid = [(0.0, 0.0), (0.5, 0.0), (0.0, 5.0), (0.5, 5.0), (0.5, 20.0), (1.0, 50.0)]
+grid = [(0.0, 0.0), (0.5, 0.0), (0.5, 20.0), (1.0, 50.0), (1.0, 100.0), (2.0, 200.0)]
 errs = []
 for kp, ki in grid:
     r = simulate(TendonForceController(design, assist=0.15, kp=kp, ki=ki, dt=dt), t, tau, kfa)
