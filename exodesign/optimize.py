@@ -135,6 +135,11 @@ def _profile_to_vector(profile: ChainProfile, attachment: Attachment) -> np.ndar
 
 
 def _sym_hull(z) -> tuple[SymHull, dict]:
+    """Symbolic C1 hull of the design vector (profile frame) and its construction values.
+
+    Arc and vertex lengths are left at 0: the NLP routes without path length
+    (``route_on_hull(..., with_length=False)``); do not ask it for one.
+    """
     g = _construct(z, ca)
     ell = SymArc(-g["a"], -_YE, g["a"], g["b"], 0.0, g["tB"])
     cir = SymArc(g["ccx"], g["ccy"], g["R"], g["R"], g["tBc"], g["tC"])

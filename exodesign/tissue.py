@@ -57,6 +57,7 @@ segments, ``quad_segs`` vertices per quarter circle) and
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from dataclasses import dataclass, field
 from importlib import resources
 
@@ -196,6 +197,7 @@ class KneeTissue:
 
 
 # ---------------------------------------------------------------------------- ANSUR II scaling
+@lru_cache(maxsize=1)
 def _ansur_rows():
     rows = {}
     text = (resources.files("exodesign") / "data" / "ansur2_leg.csv").read_text(encoding="utf-8")
