@@ -798,6 +798,10 @@ def export_chain(profile: ChainProfile, out_dir, geometry: ChainGeometry | None 
     seconds = time.perf_counter() - t0
     for nm, tm in meshes.items():
         atomic_write(paths[nm], tm.export(file_type=fmt), force=force)
+    if force:  # a re-export with fewer elements must not leave an earlier run's extra elements behind
+        for stale in out_dir.glob(f"element_*.{fmt}"):
+            if stale.stem not in paths:
+                stale.unlink()
     if preview:
         atomic_write(paths["preview"], preview(meshes, profile=profile), force=force)
     return ExportReport(

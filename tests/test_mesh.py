@@ -382,3 +382,10 @@ def test_report_without_wall_check(tmp_path):
     rep = export_chain(PAPER, tmp_path / "nw", GEO, check_walls=False)
     assert rep.min_wall_ok is None and rep.min_wall_mm == {}
     assert "not measured" in rep.summary()
+
+
+def test_forced_reexport_with_fewer_elements_removes_stale_files(tmp_path):
+    out = tmp_path / "re"
+    export_chain(PAPER, out, ChainGeometry(n_elements=5), check_walls=False)
+    export_chain(PAPER, out, ChainGeometry(n_elements=4), check_walls=False, force=True)
+    assert sorted(p.name for p in out.glob("element_*.stl")) == [f"element_{i}.stl" for i in range(1, 5)]
