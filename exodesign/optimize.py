@@ -67,7 +67,7 @@ from .paper import ACTUATOR_FORCE_N
 from .profile import ChainProfile
 from .routing import Attachment, moment_arm, route
 from .routing_casadi import SymArc, SymHull, route_on_hull
-from .tissue import KneeTissue, check_design_clearance, knee_tissue
+from .tissue import KneeTissue, check_design_clearance, knee_tissue, primitive_distances_ca
 
 __all__ = [
     "DesignSpace",
@@ -283,22 +283,6 @@ def evaluate_design(profile: ChainProfile, attachment: Attachment, subject: Subj
 
 
 # ---------------------------------------------------------------------------- the NLP
-def _pt_seg(px, py, ax, ay, bx, by):
-    dx, dy = bx - ax, by - ay
-    den = dx * dx + dy * dy
-    if isinstance(den, (int, float)) and den == 0.0:  # a circle primitive
-        return ca.sqrt((px - ax) ** 2 + (py - ay) ** 2)
-    t = ca.fmin(ca.fmax(((px - ax) * dx + (py - ay) * dy) / den, 0.0), 1.0)
-    return ca.sqrt((px - ax - t * dx) ** 2 + (py - ay - t * dy) ** 2)
-
-
-def _rot(theta, p, moving):
-    if not moving:
-        return p
-    c, s = math.cos(theta), math.sin(theta)
-    return (c * p[0] - s * p[1], s * p[0] + c * p[1])
-
-
 @dataclass(frozen=True)
 class StartResult:
     """One IPOPT run of the multistart (``label`` "start k/n" or "refine k")."""
@@ -378,11 +362,10 @@ def _constraints(tissue: KneeTissue, kfa, tau, opts):
     ox, oy = z[6], -z[5]
     cons = [math.pi - 1e-3 - g["tC"], -0.01 - (-_YE - z[5])]  # C within the circle's upper half; A below O
     # D sits on the thigh cuff: its standoff from the thigh surface at theta = 0 is bounded
-    thigh = [p for p in tissue.primitives if p.body == "thigh" and p.p0 != p.p1]
     d_thigh = None
-    for pr in thigh:
-        d = _pt_seg(z[8], z[7], *pr.p0, *pr.p1) - pr.radius
-        d_thigh = d if d_thigh is None else ca.fmin(d_thigh, d)
+    for pr, d in zip(tissue.primitives, primitive_distances_ca(tissue, (z[8], z[7]), 0.0)):
+        if pr.body == "thigh" and pr.p0 != pr.p1:  # the thigh's capsules, not the knee's circles
+            d_thigh = d if d_thigh is None else ca.fmin(d_thigh, d)
     cons += [d_thigh - lim[0], opts["standoff_max_m"] - d_thigh]
     ns = opts["n_chain_samples"]
     samples = []
@@ -403,23 +386,20 @@ def _constraints(tissue: KneeTissue, kfa, tau, opts):
             forces.append(F)
             cons.append(peak - F / fs)  # peak is the scaled force F / force_scale_N
             cons.append((lim[2] - F) / fs)  # --require-assist (a huge cap when not required)
-        pos = [(_rot(th, pr.p0, pr.body == "thigh"), _rot(th, pr.p1, pr.body == "thigh"), pr.radius)
-               for pr in tissue.primitives]
         # the free tendon D-E, sampled (point-capsule distances are smooth almost everywhere);
         # its end E is also where the formed chain comes nearest to the turning thigh
         for u in np.linspace(0.0, 1.0, opts["n_tendon_samples"]):
-            px, py = E[0] + u * (D[0] - E[0]), E[1] + u * (D[1] - E[1])
-            for a, b, rad in pos:
-                cons.append(_pt_seg(px, py, a[0], a[1], b[0], b[1]) - rad - margin)
+            p = (E[0] + u * (D[0] - E[0]), E[1] + u * (D[1] - E[1]))
+            cons += [d - margin for d in primitive_distances_ca(tissue, p, float(th))]
         # protrusion: the chain's leading point E stays within the limit of the skin
-        cons.append(protr - _soft_min([_pt_seg(E[0], E[1], a[0], a[1], b[0], b[1]) - rad for a, b, rad in pos]))
+        cons.append(protr - _soft_min(primitive_distances_ca(tissue, E, float(th))))
         if th == kfa[-1]:
             # fully formed at the last angle: D on the inner side of C's tangent line
             Cx, Cy = hull.vertices[3]
             cons.append(tCx * (D[1] - (Cy + oy)) - tCy * (D[0] - (Cx + ox)))
             # the whole chain, now formed, clears the tissue and stays within the limit of the skin
             for p in samples:
-                ds = [_pt_seg(p[0], p[1], a[0], a[1], b[0], b[1]) - rad for a, b, rad in pos]
+                ds = primitive_distances_ca(tissue, p, float(th))
                 cons += [d - margin for d in ds]
                 cons.append(protr - _soft_min(ds))
     fvec = ca.vertcat(*forces)

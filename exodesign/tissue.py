@@ -77,6 +77,7 @@ __all__ = [
     "segment_distance",
     "polyline_distance",
     "signed_distance_ca",
+    "primitive_distances_ca",
     "segment_distance_ca",
     "polyline_distance_ca",
     "tissue_polygon",
@@ -465,13 +466,31 @@ def signed_distance_ca(tissue: KneeTissue, p, theta):
     """
     import casadi as ca
 
-    px, py = _xy(p)
-    op = _ca_ops()
     d = None
-    for (a, b, r) in _ca_prims(tissue, theta):
-        di = _pt_seg(px, py, a[0], a[1], b[0], b[1], op) - r
+    for di in primitive_distances_ca(tissue, p, theta):
         d = di if d is None else ca.fmin(d, di)
     return d
+
+
+def primitive_distances_ca(tissue: KneeTissue, p, theta) -> list:
+    """Signed distance from one point to each primitive, in the order of ``tissue.primitives`` [m].
+
+    The per-primitive terms of :func:`signed_distance_ca` (same formula as the NumPy
+    code), for an optimizer that constrains each primitive separately rather than
+    their non-smooth minimum.
+
+    Parameters
+    ----------
+    p : (2,) casadi SX/MX/DM or sequence, point in the knee frame [m]
+    theta : casadi scalar or float, knee flexion [rad]
+
+    Returns
+    -------
+    list of casadi scalars [m]
+    """
+    px, py = _xy(p)
+    op = _ca_ops()
+    return [_pt_seg(px, py, a[0], a[1], b[0], b[1], op) - r for (a, b, r) in _ca_prims(tissue, theta)]
 
 
 def segment_distance_ca(tissue: KneeTissue, p, q, theta):

@@ -240,3 +240,17 @@ def test_distance_errors():
         clearance_check(TISSUE, np.zeros(3), np.zeros((3, 2)), np.zeros((2, 2)), np.zeros((3, 4, 2)))
     with pytest.raises(InputError, match="no tissue primitive"):
         TISSUE.primitive("fibula")
+
+
+def test_per_primitive_casadi_distances_match_numpy(rng):
+    from exodesign.tissue import primitive_distances_ca, primitive_positions
+
+    for _ in range(20):
+        p, th = rng.uniform(-0.2, 0.2, 2), float(rng.uniform(0.0, 2.5))
+        P0, P1, R = primitive_positions(TISSUE, th)
+        ab = P1 - P0
+        t = np.clip(np.einsum("kj,kj->k", p - P0, ab) / np.maximum(np.einsum("kj,kj->k", ab, ab), 1e-300), 0, 1)
+        ref = np.linalg.norm(p - P0 - t[:, None] * ab, axis=1) - R
+        got = np.array([float(d) for d in primitive_distances_ca(TISSUE, (ca.DM(p[0]), ca.DM(p[1])), th)])
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
+        assert float(signed_distance_ca(TISSUE, p, th)) == pytest.approx(ref.min(), abs=1e-12)
