@@ -308,8 +308,17 @@ def locking_angles(profile: ChainProfile, n_elements: int) -> np.ndarray:
     (n_elements - 1,) float, positive = counter-clockwise (towards the profile's curvature) [rad]
     """
     q, _ = curve_frame(profile, joint_arc_lengths(profile, n_elements))
+    return _chord_turning(_chord_angles(q))
+
+
+def _chord_angles(q):
+    """(n-1,) direction of each chord between consecutive joint points q (n, 2) [rad]."""
     d = np.diff(q, axis=0)
-    ang = np.arctan2(d[:, 1], d[:, 0])
+    return np.arctan2(d[:, 1], d[:, 0])
+
+
+def _chord_turning(ang):
+    """(n-2,) turning between consecutive chord directions, wrapped to [-pi, pi) [rad]."""
     return (np.diff(ang) + np.pi) % (2 * np.pi) - np.pi
 
 
@@ -630,9 +639,8 @@ def build_chain(profile: ChainProfile, geometry: ChainGeometry | None = None) ->
     elements = _element_solids(lay, geo)
     # sections of copies overlapping by 10 um at the contact faces, united per layer: one clean solid
     assembly = _element_solids(lay, geo, extend=_ASM_OVERLAP_MM, merged=True)[0]
-    d = np.diff(lay.q, axis=0)
-    frames = np.column_stack([lay.q[:-1], np.arctan2(d[:, 1], d[:, 0])])
-    lock = (np.diff(frames[:, 2]) + np.pi) % (2 * np.pi) - np.pi
+    frames = np.column_stack([lay.q[:-1], _chord_angles(lay.q)])
+    lock = _chord_turning(frames[:, 2])
     return ChainSolids(tuple(elements), assembly, frames, lay.pins.copy(), lay.q.copy(), lock, geo)
 
 
