@@ -16,12 +16,14 @@ from exodesign.profile import ChainProfile
 
 
 def _baseline() -> float:
-    from manifold3d import CrossSection, Manifold
+    from manifold3d import CrossSection
+
+    from exodesign.manifold_compat import cylinder
 
     t = time.perf_counter()
     for _ in range(200):
         box = CrossSection.square((20.0, 10.0)).extrude(14.0)
-        (box - Manifold.cylinder(20.0, 2.0, circular_segments=48).translate((10.0, 5.0, -3.0))).num_vert()
+        (box - cylinder(20.0, 2.0, 48).translate((10.0, 5.0, -3.0))).num_vert()
     return time.perf_counter() - t
 
 

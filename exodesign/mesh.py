@@ -65,6 +65,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from .checks import InputError, check_positive, check_range, check_real
+from .manifold_compat import cylinder
 from .profile import ChainProfile
 
 __all__ = [
@@ -556,14 +557,14 @@ def _element_solids(lay: _Layout, geo: ChainGeometry, extend: float = 0.0, merge
     W = geo.block_width_m * MM
     layers = _layers(geo)
     w2 = 0.5 * geo.groove_width_m * MM
-    stub = Manifold.cylinder(0.5 * W - w2 + 1.0, geo.hole_radius_m * MM, circular_segments=_SEGS)
+    stub = cylinder(0.5 * W - w2 + 1.0, geo.hole_radius_m * MM, _SEGS)
     holes = [Manifold.batch_boolean([stub.translate((float(p[0]), float(p[1]), w2)),
                                      stub.translate((float(p[0]), float(p[1]), -0.5 * W - 1.0))], OpType.Add)
              for p in lay.pins]
     core = geo.core_height_m * MM
     a_mount = lay.q[0] - 0.5 * geo.fitting_length_m * MM * lay.a_tan + 0.5 * core * lay.n_out[0]
-    mount = Manifold.cylinder(W + 2.0, 0.5 * geo.mount_hole_diameter_m * MM, circular_segments=_SEGS,
-                              center=True).translate((float(a_mount[0]), float(a_mount[1]), 0.0))
+    mount = cylinder(W + 2.0, 0.5 * geo.mount_hole_diameter_m * MM, _SEGS,
+                     center=True).translate((float(a_mount[0]), float(a_mount[1]), 0.0))
     groups = [[i] for i in range(n)] if not merged else [list(range(n))]
     elements = []
     for grp in groups:

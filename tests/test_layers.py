@@ -8,7 +8,7 @@ import pytest
 PKG = Path(__file__).resolve().parent.parent / "exodesign"
 # rank within the design card's layers: a module may import only modules of strictly lower rank
 LAYERS = {
-    "checks": 0, "paper": 0, "conic": 1, "profile": 2, "routing": 3, "routing_casadi": 4,   # geometry
+    "checks": 0, "paper": 0, "manifold_compat": 0, "conic": 1, "profile": 2, "routing": 3, "routing_casadi": 4,   # geometry
     "human": 5, "estimator": 6, "tissue": 6, "elastic": 6,                     # body, tissue, belt
     "fitting": 7, "calibration": 7, "optimize": 8,                             # fits, optimization
     "design": 9,                                                               # the record

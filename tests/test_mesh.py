@@ -226,9 +226,11 @@ def test_min_wall(paper_export):
 def test_wall_thickness_detects_thin_plate():
     from manifold3d import Manifold
 
+    from exodesign.manifold_compat import cylinder
+
     plate = Manifold.cube((20.0, 10.0, 0.8))
     assert wall_thickness(plate) == pytest.approx(0.8, abs=1e-3)
-    tube = Manifold.cylinder(10.0, 3.0, circular_segments=64) - Manifold.cylinder(10.0, 2.5, circular_segments=64)
+    tube = cylinder(10.0, 3.0, 64) - cylinder(10.0, 2.5, 64)
     assert wall_thickness(tube) == pytest.approx(0.5, abs=0.01)
 
 
