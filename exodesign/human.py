@@ -117,7 +117,9 @@ DEFAULT_PAYLOAD_KG = 20.0
 ADA_RANGE_DEG = (-40.0, 0.0)
 KFA_RANGE_DEG = (0.0, 145.0)
 HFA_RANGE_DEG = (-15.0, 125.0)
-HEIGHT_RANGE_M = (1.2, 2.3)
+#: Valid stature [m], everywhere in exodesign: the range of the ANSUR II survey (1.409-1.993 m in
+#: ``ansur2_subjects.csv``), rounded out to the centimetre. The tissue model is fitted on that data.
+HEIGHT_RANGE_M = (1.40, 2.00)
 MASS_RANGE_KG = (30.0, 250.0)
 #: de Leva's reference statures [mm]
 REFERENCE_STATURE_MM = {"M": 1741.0, "F": 1735.0}
@@ -197,7 +199,7 @@ class Subject:
 
     Parameters
     ----------
-    height_m : float, stature [m], 1.2-2.3
+    height_m : float, stature [m], in ``HEIGHT_RANGE_M`` (1.40-2.00, the ANSUR II range)
     mass_kg : float, body mass [kg], 30-250
     sex : str, ``"M"`` or ``"F"`` (selects de Leva's table)
     heel_to_ankle_fraction : float, horizontal heel-to-ankle distance over foot length, 0.05-0.5

@@ -64,6 +64,7 @@ from importlib import resources
 import numpy as np
 
 from .checks import InputError, check_range
+from .human import HEIGHT_RANGE_M
 from .profile import ChainProfile
 from .routing import Attachment, route, taut_hull
 
@@ -88,8 +89,6 @@ __all__ = [
     "DEFAULT_MARGIN_M",
 ]
 
-#: Valid subject stature [m].
-HEIGHT_RANGE_M = (1.40, 2.20)
 #: Default clearance margin of the optimizer [m].
 DEFAULT_MARGIN_M = 0.010
 _BODIES = ("thigh", "shank")
@@ -221,7 +220,7 @@ def knee_tissue(height_m, sex: str = "M", *, lower_thigh_circumference_m=None, c
 
     Parameters
     ----------
-    height_m : float, stature [m], in [1.40, 2.20]
+    height_m : float, stature [m], in ``human.HEIGHT_RANGE_M`` (1.40-2.00, the ANSUR II range)
     sex : str, ``"M"`` or ``"F"`` (selects the ANSUR II regression lines)
     lower_thigh_circumference_m, calf_circumference_m, thigh_circumference_m, knee_height_m : float or None
         measured values [m] overriding the ANSUR II line for that height

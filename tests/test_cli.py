@@ -103,7 +103,7 @@ def test_fit_never_overwrites_without_force(fitted):
 @pytest.mark.parametrize("args, match", [
     (["--height", "abc"], "invalid float value: 'abc'"),
     (["--height", "nan"], "--height must be finite"),
-    (["--height", "2.5"], r"--height = 2.5 m is outside the valid range [1.5, 2] m"),
+    (["--height", "2.5"], r"--height = 2.5 m is outside the valid range [1.4, 2] m"),
     (["--height", "1.8", "--mass", "20"], r"--mass = 20 kg is outside the valid range [30, 250] kg"),
     (["--height", "1.8", "--mass", "inf"], "--mass must be finite"),
 ])

@@ -163,7 +163,7 @@ def test_urdf_structure(man):
 
 
 @pytest.mark.parametrize("subject,payload", [(h.Subject(1.89, 100.0, "M"), 20.0), (h.Subject(1.55, 48.0, "F"), 0.0),
-                                             (h.Subject(2.2, 140.0, "M"), 10.0)])
+                                             (h.Subject(2.0, 140.0, "M"), 10.0)])
 def test_pinocchio_gravity_matches(subject, payload, rng):
     pin = pytest.importorskip("pinocchio")
     model = pin.buildModelFromXML(h.to_urdf(subject, payload))
@@ -249,8 +249,8 @@ def test_scan_errors(man):
 
 # ---------------------------------------------------------------------------- bad input
 @pytest.mark.parametrize("kwargs,match", [
-    (dict(height_m=1.1, mass_kg=70, sex="M"), r"height_m = 1.1 m is outside the valid range \[1.2, 2.3\] m"),
-    (dict(height_m=2.31, mass_kg=70, sex="M"), r"height_m = 2.31 m is outside the valid range \[1.2, 2.3\]"),
+    (dict(height_m=1.3, mass_kg=70, sex="M"), r"height_m = 1.3 m is outside the valid range \[1.4, 2\] m"),
+    (dict(height_m=2.01, mass_kg=70, sex="M"), r"height_m = 2.01 m is outside the valid range \[1.4, 2\]"),
     (dict(height_m=1.7, mass_kg=29, sex="F"), r"mass_kg = 29 kg is outside the valid range \[30, 250\] kg"),
     (dict(height_m=1.7, mass_kg=251, sex="F"), r"mass_kg = 251 kg is outside the valid range \[30, 250\]"),
     (dict(height_m=1.7, mass_kg=70, sex="m"), r"sex = 'm' is not valid; expected 'M' or 'F'"),

@@ -1,4 +1,9 @@
-"""The package's imports point one way: nothing low imports anything high."""
+"""The package's imports point one way: nothing low imports anything high.
+
+A *unit* is a top-level module (``exodesign/human.py``) or a subpackage
+(``exodesign/control/``, every module in it). Within a unit modules may import
+each other; across units only downwards.
+"""
 
 import ast
 from pathlib import Path
@@ -6,9 +11,10 @@ from pathlib import Path
 import pytest
 
 PKG = Path(__file__).resolve().parent.parent / "exodesign"
-# rank within the design card's layers: a module may import only modules of strictly lower rank
+# rank within the design card's layers: a unit may import only units of strictly lower rank
 LAYERS = {
-    "checks": 0, "paper": 0, "manifold_compat": 0, "conic": 1, "profile": 2, "routing": 3, "routing_casadi": 4,   # geometry
+    "checks": 0, "paper": 0, "manifold_compat": 0,
+    "conic": 1, "profile": 2, "routing": 3, "routing_casadi": 4,               # geometry
     "human": 5, "estimator": 6, "tissue": 6, "elastic": 6,                     # body, tissue, belt
     "fitting": 7, "calibration": 7, "optimize": 8,                             # fits, optimization
     "design": 9,                                                               # the record
@@ -18,12 +24,37 @@ LAYERS = {
 MATH = ("checks", "conic", "profile", "routing", "human", "estimator", "tissue", "elastic")
 
 
-def imports(module):
-    tree = ast.parse((PKG / f"{module}.py").read_text())
+def _files():
+    """Every module file of the package (not ``exodesign/__init__.py``) with its unit."""
+    out = {}
+    for p in sorted(PKG.rglob("*.py")):
+        rel = p.relative_to(PKG)
+        if rel.parts == ("__init__.py",) or "__pycache__" in rel.parts or rel.parts[0] == "data":
+            continue
+        out[p] = rel.parts[0] if len(rel.parts) > 1 else p.stem
+    return out
+
+
+FILES = _files()
+
+
+def imports(path):
+    """The units (or ``ext:<package>``) that one module file imports."""
+    rel = path.relative_to(PKG)
+    depth = len(rel.parts) - 1  # 0 for a top-level module, 1 inside a subpackage
+    tree = ast.parse(path.read_text())
     out = set()
     for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom) and node.level == 1:
-            out.add((node.module or "").split(".")[0])
+        if isinstance(node, ast.ImportFrom) and node.level:
+            up = node.level - 1  # how many folders above the module's own
+            if up > depth:
+                raise AssertionError(f"{rel}: relative import above the package")
+            base = list(rel.parts[:-1])[: len(rel.parts) - 1 - up]
+            parts = base + (node.module.split(".") if node.module else [])
+            if parts:
+                out.add(parts[0])
+            else:  # ``from . import x`` at the top level: x is a unit
+                out.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom) and node.module:
             parts = node.module.split(".")
             out.add(parts[1] if parts[0] == "exodesign" and len(parts) > 1 else "ext:" + parts[0])
@@ -34,33 +65,54 @@ def imports(module):
     return out
 
 
-def test_every_module_has_a_layer():
-    mods = {p.stem for p in PKG.glob("*.py") if p.stem != "__init__"}
-    assert mods == set(LAYERS)
+def _ids(paths):
+    return [str(p.relative_to(PKG)) for p in paths]
 
 
-@pytest.mark.parametrize("module", sorted(LAYERS))
-def test_imports_point_down(module):
-    for dep in imports(module):
-        if not dep.startswith("ext:"):
-            assert LAYERS[dep] < LAYERS[module], f"{module} (rank {LAYERS[module]}) imports {dep} (rank {LAYERS[dep]})"
+def test_every_unit_has_a_layer():
+    assert set(FILES.values()) == set(LAYERS)
 
 
-@pytest.mark.parametrize("module", sorted(set(LAYERS) - {"plots"}))
-def test_matplotlib_only_in_plots(module):
-    assert "ext:matplotlib" not in imports(module)
+@pytest.mark.parametrize("path", list(FILES), ids=_ids(FILES))
+def test_imports_point_down(path):
+    unit = FILES[path]
+    for dep in imports(path):
+        if not dep.startswith("ext:") and dep != unit:
+            assert LAYERS[dep] < LAYERS[unit], f"{unit} (rank {LAYERS[unit]}) imports {dep} (rank {LAYERS[dep]})"
 
 
-@pytest.mark.parametrize("module", MATH)
-def test_math_modules_have_no_casadi_at_top_level(module):
-    tree = ast.parse((PKG / f"{module}.py").read_text())
+@pytest.mark.parametrize("path", [p for p, u in FILES.items() if u != "plots"],
+                         ids=_ids([p for p, u in FILES.items() if u != "plots"]))
+def test_matplotlib_only_in_plots(path):
+    assert "ext:matplotlib" not in imports(path)
+
+
+@pytest.mark.parametrize("path", [p for p, u in FILES.items() if u in MATH],
+                         ids=_ids([p for p, u in FILES.items() if u in MATH]))
+def test_math_modules_have_no_casadi_at_top_level(path):
+    tree = ast.parse(path.read_text())
     top = [n for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom))]
     names = {a.name for n in top for a in n.names} | {getattr(n, "module", None) for n in top}
     assert "casadi" not in names
 
 
-@pytest.mark.parametrize("module", sorted(LAYERS))
-def test_module_has_all(module):
-    tree = ast.parse((PKG / f"{module}.py").read_text())
+@pytest.mark.parametrize("path", [p for p in FILES if p.name != "__main__.py"],
+                         ids=_ids([p for p in FILES if p.name != "__main__.py"]))
+def test_module_has_all(path):
+    tree = ast.parse(path.read_text())
     assert any(isinstance(n, ast.Assign) and any(getattr(t, "id", None) == "__all__" for t in n.targets)
-               for n in tree.body), f"{module} has no __all__"
+               for n in tree.body), f"{path.relative_to(PKG)} has no __all__"
+
+
+def test_the_layer_check_sees_a_wrong_import(tmp_path):
+    """The checker itself: an upward import inside a subpackage is found."""
+    sub = tmp_path / "control"
+    sub.mkdir()
+    f = sub / "plant.py"
+    f.write_text("from ..cli import main\nfrom .controller import x\nfrom .. import routing\n")
+    global PKG
+    old, PKG = PKG, tmp_path
+    try:
+        assert imports(f) == {"cli", "control", "routing"}
+    finally:
+        PKG = old

@@ -216,7 +216,7 @@ def test_anatomy_and_scaling():
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        (dict(height_m=1.2), r"height_m = 1.2 m is outside the valid range \[1.4, 2.2\]"),
+        (dict(height_m=1.2), r"height_m = 1.2 m is outside the valid range \[1.4, 2\]"),
         (dict(height_m=float("nan")), "height_m must be finite"),
         (dict(height_m=1.75, sex="X"), "sex = 'X' must be 'M' or 'F'"),
         (dict(height_m=1.75, calf_circumference_m=2.0), "calf_circumference_m = 2 m is outside"),

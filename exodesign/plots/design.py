@@ -1,11 +1,12 @@
-"""Figures. Every function imports matplotlib inside itself and returns PNG bytes or draws on given axes."""
+"""Figures of a design: profile, tissue, posture, moment arm, force map, capacity, report. Every function imports matplotlib inside itself and returns PNG bytes or draws on given axes."""
 
 from __future__ import annotations
 
-import io
 import math
 
 import numpy as np
+
+from .canvas import figure as _figure, png as _png
 
 __all__ = [
     "chain_preview",
@@ -17,23 +18,6 @@ __all__ = [
     "plot_pareto",
     "report_png",
 ]
-
-
-def _figure(figsize):
-    """A matplotlib Figure on its own Agg canvas: no pyplot state, no backend switch (safe in notebooks)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=figsize)
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _png(fig, dpi) -> bytes:
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    return buf.getvalue()
 
 
 def _section_polygons(mesh, z=0.0):
@@ -130,7 +114,7 @@ def plot_tissue(tissue, theta, ax=None, *, profile=None, attachment=None, quad_s
 
     import matplotlib.pyplot as plt
 
-    from .tissue import formed_chain, primitive_positions, tissue_polygon
+    from ..tissue import formed_chain, primitive_positions, tissue_polygon
 
     ths = np.atleast_1d(np.asarray(theta, dtype=float))
     if ax is None:
@@ -145,7 +129,7 @@ def plot_tissue(tissue, theta, ax=None, *, profile=None, attachment=None, quad_s
         P0, P1, _ = primitive_positions(tissue, float(th))
         ax.plot(np.c_[P0[:, 0], P1[:, 0]].T, np.c_[P0[:, 1], P1[:, 1]].T, "+:", color=col, lw=0.6)
         if profile is not None and attachment is not None:
-            from .routing import route
+            from ..routing import route
 
             r = route(profile, attachment, np.array([th]))
             ch = formed_chain(profile, attachment, r.E)[0]
@@ -176,12 +160,12 @@ def plot_posture(subject, ada, kfa, hfa, ax=None, *, payload_kg: float | None = 
     -------
     matplotlib Axes
     """
-    from .human import DEFAULT_PAYLOAD_KG
+    from ..human import DEFAULT_PAYLOAD_KG
 
     payload_kg = DEFAULT_PAYLOAD_KG if payload_kg is None else payload_kg
     import matplotlib.pyplot as plt
 
-    from .human import segment_points, statics
+    from ..human import segment_points, statics
 
     p = {k: v.reshape(2) for k, v in segment_points(subject, ada, kfa, hfa, payload_kg).items()}
     if ax is None:
@@ -226,7 +210,7 @@ def plot_moment_arm(theta_deg, moment_arm_m, ax=None, *, label="exact", referenc
     """
     import matplotlib.pyplot as plt
 
-    from .calibration import paper_eq6
+    from ..calibration import paper_eq6
 
     if ax is None:
         _, ax = plt.subplots(figsize=(5, 3.5))
@@ -324,7 +308,7 @@ def report_png(design, tissue, *, force_map, capacity, baseline=None, angles_deg
     capacity : (theta_deg, capacity_Nm, demand_Nm) over knee flexion
     baseline : (theta_deg, moment_arm_m) of the scaled Table I, or None
     """
-    from .paper import ACTUATOR_FORCE_N
+    from ..paper import ACTUATOR_FORCE_N
 
     fig = _figure(figsize=(15, 8.5))
     gs = fig.add_gridspec(2, 4)

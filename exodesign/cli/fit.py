@@ -1,86 +1,13 @@
-"""Command line interface: ``exodesign <command> ...``.
-
-The CLI parses and prints; the work is done by the library. Bad input exits
-with status 2 and one line on stderr (no traceback); an infeasible design
-exits with status 1.
-"""
+"""``exodesign fit`` (size a design for a person) and ``exodesign check`` (a design on a person)."""
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
-from .checks import InfeasibleDesignError
+from ..checks import InfeasibleDesignError
 
-__all__ = ["main", "build_parser", "REFERENCE_DESIGN"]
-
-#: The reference design shipped with the repository (Table I, calibrated attachment).
-REFERENCE_DESIGN = Path(__file__).resolve().parent.parent / "designs" / "exo-muscle-paper.json"
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, status 2, as for every other bad input
-        self.exit(2, f"exodesign: error: {message}\n")
-
-
-def _reference_path() -> Path:
-    if not REFERENCE_DESIGN.exists():  # e.g. a non-editable install away from the repository
-        raise FileNotFoundError(f"reference design {REFERENCE_DESIGN} not found; give a design file, or write one "
-                                "with `exodesign reference --out PATH`")
-    return REFERENCE_DESIGN
-
-
-def cmd_table(args) -> int:
-    """Print a design's Table I and moment-arm table."""
-    from .design import load_design
-
-    from .checks import check_range
-
-    step = int(check_range("--step", args.step, 1, 145, "deg"))
-    design = load_design(args.design or _reference_path())
-    print(f"design: {design.name}")
-    print(design.profile.summary())
-    a = design.attachment
-    print(f"attachment [m]: c1={a.c1:.4f} c2={a.c2:.4f} c3={a.c3:.4f} c4={a.c4:.4f}")
-    if "calibration" in design.notes:
-        cal = design.notes["calibration"]
-        print(f"calibrated against eq. 6: RMS {cal['rms_error_m'] * 1e3:.3f} mm, max {cal['max_error_m'] * 1e3:.3f} mm")
-    print(" KFA [deg]  moment arm [mm]")
-    for th, la in zip(design.theta_deg, design.moment_arm_m):
-        if th % step == 0:
-            print(f"{th:9.0f}  {la * 1e3:10.2f}")
-    return 0
-
-
-def cmd_reference(args) -> int:
-    """Recompute the reference design (Table I, attachment calibrated to eq. 6) and write it."""
-    from .design import paper_reference_design, save_design
-
-    design = paper_reference_design()
-    path = save_design(design, args.out, force=args.force)
-    cal = design.notes["calibration"]
-    print(f"wrote {path}: RMS {cal['rms_error_m'] * 1e3:.3f} mm, max {cal['max_error_m'] * 1e3:.3f} mm against eq. 6")
-    return 0
-
-
-def cmd_export(args) -> int:
-    """Write a design's chain elements and locked assembly (STL or 3MF, mm) and a preview PNG."""
-    from .design import load_design
-    from .mesh import ChainGeometry, export_chain
-    from .plots import chain_preview
-
-    design = load_design(args.design)
-    n = design.n_elements if args.elements is None else args.elements
-    out = Path(args.out) if args.out else Path("cad_out") / design.name
-    report = export_chain(design.profile, out, ChainGeometry(n_elements=n), fmt=args.format, force=args.force,
-                          preview=chain_preview)
-    print(f"design: {design.name}   elements: {n}   out: {out}")
-    print(report.summary())
-    if not (all(report.watertight.values()) and report.min_wall_ok):
-        print("exodesign: error: a mesh failed the watertight or wall check", file=sys.stderr)
-        return 1
-    return 0
+__all__ = ["register", "cmd_fit", "cmd_check"]
 
 
 def _fit_paths(args, name):
@@ -92,9 +19,9 @@ def _fit_paths(args, name):
 
 def cmd_fit(args) -> int:
     """Size a design for one person: optimize, record, report figure, chain meshes."""
-    from .checks import check_range
-    from .design import atomic_write, design_from_optimization, save_design
-    from .optimize import optimize_design, required_force_map
+    from ..checks import check_range
+    from ..design import atomic_write, design_from_optimization, save_design
+    from ..optimize import optimize_design, required_force_map
 
     subject, mass_note = _subject_from_args(args)
     height, mass = subject.height_m, subject.mass_kg
@@ -149,7 +76,7 @@ def cmd_fit(args) -> int:
             f"{ev.max_protrusion_m * 1e3:.1f} mm)", constraint="clearance")
     save_design(design, design_path, force=args.force)
     print(f"wrote {design_path}")
-    from .plots import report_png
+    from ..plots import report_png
 
     fmap = required_force_map(subject, design.profile, design.attachment, payload)
     png = report_png(design, res.tissue, force_map=fmap, capacity=(ev.theta_deg, ev.capacity_Nm, ev.demand_Nm / assist),
@@ -157,8 +84,8 @@ def cmd_fit(args) -> int:
     atomic_write(report_path, png, force=args.force)
     print(f"wrote {report_path}")
     if cad_dir is not None:
-        from .mesh import ChainGeometry, export_chain
-        from .plots import chain_preview
+        from ..mesh import ChainGeometry, export_chain
+        from ..plots import chain_preview
 
         rep = export_chain(design.profile, cad_dir, ChainGeometry(n_elements=design.n_elements), force=args.force,
                            preview=chain_preview)
@@ -168,11 +95,11 @@ def cmd_fit(args) -> int:
 
 
 def _subject_from_args(args):
-    from .checks import check_range
-    from .design import DEFAULT_BMI, default_mass_kg
-    from .human import Subject
+    from ..checks import check_range
+    from ..design import DEFAULT_BMI, default_mass_kg
+    from ..human import HEIGHT_RANGE_M, Subject
 
-    height = check_range("--height", args.height, 1.50, 2.00, "m")
+    height = check_range("--height", args.height, *HEIGHT_RANGE_M, "m")
     if args.mass is None:
         return Subject(height, default_mass_kg(height), args.sex), f" (no --mass: BMI {DEFAULT_BMI:g} kg/m^2 default)"
     return Subject(height, check_range("--mass", args.mass, 30.0, 250.0, "kg"), args.sex), ""
@@ -180,9 +107,9 @@ def _subject_from_args(args):
 
 def cmd_check(args) -> int:
     """Check an existing design for a person: clearance, protrusion, force, deliverable assistance."""
-    from .checks import check_range
-    from .design import load_design
-    from .optimize import evaluate_design
+    from ..checks import check_range
+    from ..design import load_design
+    from ..optimize import evaluate_design
 
     design = load_design(args.design)
     subject, note = _subject_from_args(args)
@@ -205,24 +132,8 @@ def cmd_check(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every sub-command."""
-    p = _Parser(prog="exodesign", description="Exo-Muscle design toolkit (SI inside; degrees at this CLI).")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-
-    t = sub.add_parser("table", help="print a design's Table I and moment-arm table (default: the reference design)")
-    t.add_argument("design", nargs="?", help="design JSON (default: designs/exo-muscle-paper.json)")
-    t.add_argument("--step", type=int, default=5, help="print every STEP degrees [deg] (default 5)")
-    t.set_defaults(func=cmd_table)
-
-    x = sub.add_parser("export", help="write the chain elements and locked assembly as STL/3MF (mm)")
-    x.add_argument("design", help="design JSON")
-    x.add_argument("--out", help="output directory (default: cad_out/NAME)")
-    x.add_argument("--elements", type=int, help="number of chain elements (default: the design's)")
-    x.add_argument("--format", choices=("stl", "3mf"), default="stl", help="file format (default stl)")
-    x.add_argument("--force", action="store_true", help="overwrite existing files")
-    x.set_defaults(func=cmd_export)
-
+def register(sub) -> None:
+    """Add ``fit`` and ``check`` to the sub-command parsers ``sub``."""
     f = sub.add_parser("fit", help="size a design for a person: optimize, write JSON, report and meshes")
     f.add_argument("--height", type=float, required=True, help="stature [m], 1.50-2.00")
     f.add_argument("--mass", type=float, help="body mass [kg], 30-250 (default: BMI 25 for the height)")
@@ -250,27 +161,3 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--margin", type=float, default=0.010, help="tissue clearance margin [m] (default 0.010)")
     k.add_argument("--protrusion", type=float, default=0.050, help="protrusion limit [m] (default 0.050)")
     k.set_defaults(func=cmd_check)
-
-    r = sub.add_parser("reference", help="recalibrate the paper's reference design and write its JSON")
-    r.add_argument("--out", default=str(REFERENCE_DESIGN), help="output JSON path")
-    r.add_argument("--force", action="store_true", help="overwrite an existing file")
-    r.set_defaults(func=cmd_reference)
-    return p
-
-
-def main(argv=None) -> int:
-    """Entry point of the ``exodesign`` console script; returns the exit status."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return int(args.func(args) or 0)
-    except InfeasibleDesignError as exc:
-        print(f"exodesign: infeasible: {exc}", file=sys.stderr)
-        return 1
-    except (ValueError, TypeError, OSError) as exc:  # OSError: exists, not found, permission, a directory
-        print(f"exodesign: error: {exc}".splitlines()[0], file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

@@ -1,0 +1,7 @@
+"""``python -m exodesign.cli``."""
+
+import sys
+
+from . import main
+
+sys.exit(main())

@@ -1,0 +1,63 @@
+"""``exodesign table`` and ``exodesign reference``: the paper's reference design."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["register", "cmd_table", "cmd_reference", "REFERENCE_DESIGN"]
+
+#: The reference design shipped with the repository (Table I, calibrated attachment).
+REFERENCE_DESIGN = Path(__file__).resolve().parent.parent.parent / "designs" / "exo-muscle-paper.json"
+
+
+def _reference_path() -> Path:
+    if not REFERENCE_DESIGN.exists():  # e.g. a non-editable install away from the repository
+        raise FileNotFoundError(f"reference design {REFERENCE_DESIGN} not found; give a design file, or write one "
+                                "with `exodesign reference --out PATH`")
+    return REFERENCE_DESIGN
+
+
+def cmd_table(args) -> int:
+    """Print a design's Table I and moment-arm table."""
+    from ..design import load_design
+
+    from ..checks import check_range
+
+    step = int(check_range("--step", args.step, 1, 145, "deg"))
+    design = load_design(args.design or _reference_path())
+    print(f"design: {design.name}")
+    print(design.profile.summary())
+    a = design.attachment
+    print(f"attachment [m]: c1={a.c1:.4f} c2={a.c2:.4f} c3={a.c3:.4f} c4={a.c4:.4f}")
+    if "calibration" in design.notes:
+        cal = design.notes["calibration"]
+        print(f"calibrated against eq. 6: RMS {cal['rms_error_m'] * 1e3:.3f} mm, max {cal['max_error_m'] * 1e3:.3f} mm")
+    print(" KFA [deg]  moment arm [mm]")
+    for th, la in zip(design.theta_deg, design.moment_arm_m):
+        if th % step == 0:
+            print(f"{th:9.0f}  {la * 1e3:10.2f}")
+    return 0
+
+
+def cmd_reference(args) -> int:
+    """Recompute the reference design (Table I, attachment calibrated to eq. 6) and write it."""
+    from ..design import paper_reference_design, save_design
+
+    design = paper_reference_design()
+    path = save_design(design, args.out, force=args.force)
+    cal = design.notes["calibration"]
+    print(f"wrote {path}: RMS {cal['rms_error_m'] * 1e3:.3f} mm, max {cal['max_error_m'] * 1e3:.3f} mm against eq. 6")
+    return 0
+
+
+def register(sub) -> None:
+    """Add ``table`` and ``reference`` to the sub-command parsers ``sub``."""
+    t = sub.add_parser("table", help="print a design's Table I and moment-arm table (default: the reference design)")
+    t.add_argument("design", nargs="?", help="design JSON (default: designs/exo-muscle-paper.json)")
+    t.add_argument("--step", type=int, default=5, help="print every STEP degrees [deg] (default 5)")
+    t.set_defaults(func=cmd_table)
+
+    r = sub.add_parser("reference", help="recalibrate the paper's reference design and write its JSON")
+    r.add_argument("--out", default=str(REFERENCE_DESIGN), help="output JSON path")
+    r.add_argument("--force", action="store_true", help="overwrite an existing file")
+    r.set_defaults(func=cmd_reference)

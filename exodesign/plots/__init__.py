@@ -1,0 +1,28 @@
+"""Every figure of exodesign: matplotlib is imported in this subpackage only.
+
+One module per concern (``design``: a design's profile, tissue, force map and report;
+``canvas``: the Agg canvas they draw on). Each function computes nothing it could be
+given: call the library first, then plot (python-control's ``*_response`` / ``*_plot``).
+"""
+
+from .design import (
+    chain_preview,
+    plot_capacity,
+    plot_force_map,
+    plot_moment_arm,
+    plot_pareto,
+    plot_posture,
+    plot_tissue,
+    report_png,
+)
+
+__all__ = [
+    "chain_preview",
+    "plot_tissue",
+    "plot_posture",
+    "plot_moment_arm",
+    "plot_force_map",
+    "plot_capacity",
+    "plot_pareto",
+    "report_png",
+]
