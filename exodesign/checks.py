@@ -8,6 +8,7 @@ the value and the valid range, so the CLI can print it as one line.
 from __future__ import annotations
 
 import math
+import numbers
 import warnings
 
 import numpy as np
@@ -18,6 +19,7 @@ __all__ = [
     "InfeasibleDesignError",
     "ConvergenceWarning",
     "check_real",
+    "check_int",
     "check_range",
     "check_positive",
     "check_array_range",
@@ -47,16 +49,41 @@ class ConvergenceWarning(RuntimeWarning):
     """A numerical solver stopped without meeting its convergence test."""
 
 
+def _is_real_number(value) -> bool:
+    """A real scalar that is not a bool and not a string: int, float, NumPy number or 0-d numeric array."""
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        return False
+    if isinstance(value, np.ndarray):
+        return value.ndim == 0 and value.dtype.kind in "iuf"
+    return isinstance(value, numbers.Real)
+
+
 def check_real(name: str, value) -> float:
-    """Return ``value`` as a finite float or raise naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        try:
-            value = float(value)
-        except (TypeError, ValueError):
-            raise InputTypeError(f"{name} must be a real number, got {value!r}") from None
+    """Return ``value`` as a finite float or raise naming ``name``.
+
+    No coercion: a string (``"0.125"``), a bool or ``None`` is refused with an
+    :class:`InputTypeError`, not parsed; NaN and infinities with an :class:`InputError`.
+    """
+    if not _is_real_number(value):
+        raise InputTypeError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
     value = float(value)
     if not math.isfinite(value):
         raise InputError(f"{name} must be finite, got {value}")
+    return value
+
+
+def check_int(name: str, value, lo: int, hi: int, unit: str = "") -> int:
+    """Return ``value`` as an int in ``[lo, hi]`` or raise naming ``name`` and the range.
+
+    Only integers are accepted (Python or NumPy ints, not bools): ``4.9`` and
+    ``5.0`` are refused, never rounded or truncated.
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Integral, np.integer)):
+        raise InputTypeError(f"{name} must be an integer in [{lo}, {hi}], got {value!r} ({type(value).__name__})")
+    value = int(value)
+    if not lo <= value <= hi:
+        u = f" {unit}" if unit else ""
+        raise InputError(f"{name} = {value}{u} is outside the valid range [{lo}, {hi}]{u}")
     return value
 
 
@@ -84,10 +111,10 @@ def check_array_range(name: str, value, lo: float, hi: float, unit: str = "", sc
     ``scale`` converts the value for the message only (e.g. rad -> deg with
     ``scale=180/pi`` and the bounds given in the scaled unit).
     """
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputTypeError(f"{name} must be real numbers, got {value!r}") from None
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "iuf":  # strings, bools, objects, None: refused, never parsed
+        raise InputTypeError(f"{name} must be real numbers, got {value!r}")
+    arr = arr.astype(float)
     bad = ~((arr * scale >= lo) & (arr * scale <= hi))  # also catches NaN
     if np.any(bad):
         first = arr[bad].flat[0] if arr.ndim else float(arr)
@@ -105,7 +132,7 @@ def warn_convergence(message: str) -> None:
 
 
 def check_real_fields(obj, prefix: str) -> None:
-    """Coerce every dataclass field of the frozen ``obj`` to a finite float, naming ``prefix.field``."""
+    """Check every dataclass field of the frozen ``obj`` is a finite real and store it as float, naming ``prefix.field``."""
     from dataclasses import fields
 
     for f in fields(obj):

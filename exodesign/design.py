@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .checks import InputError
+from .checks import InputError, InputTypeError, check_int, check_range
 from .human import DEFAULT_PAYLOAD_KG
 from .profile import ChainProfile
 from .routing import Attachment, moment_arm
@@ -29,6 +29,10 @@ __all__ = [
     "load_design",
     "save_design",
     "atomic_write",
+    "validate_record",
+    "check_name",
+    "TABLE_RANGE_DEG",
+    "check_moment_arm_table",
     "paper_reference_design",
     "design_from_optimization",
     "default_mass_kg",
@@ -91,6 +95,14 @@ class Design:
     optimizer: dict | None = None
     notes: dict = field(default_factory=dict)
 
+    def __post_init__(self):
+        check_name(self.name, "design name")
+        th, la = check_moment_arm_table(self.theta_deg, self.moment_arm_m, f"design {self.name!r}")
+        th.flags.writeable = la.flags.writeable = False  # a frozen record: its tables cannot change underneath
+        object.__setattr__(self, "theta_deg", th)
+        object.__setattr__(self, "moment_arm_m", la)
+        object.__setattr__(self, "n_elements", check_int("n_elements", self.n_elements, *N_ELEMENTS_RANGE))
+
     def replace(self, **changes) -> "Design":
         """A copy with some fields changed."""
         return replace(self, **changes)
@@ -118,17 +130,21 @@ class Design:
         return d
 
     @classmethod
-    def from_json_dict(cls, d: dict) -> "Design":
-        """Inverse of :meth:`to_json_dict`; raises :class:`InputError` on a bad record."""
-        if d.get("schema") != SCHEMA:
-            raise InputError(f"design schema = {d.get('schema')!r}, expected {SCHEMA!r}")
+    def from_json_dict(cls, d: dict, *, source: str = "design record") -> "Design":
+        """Inverse of :meth:`to_json_dict`, after :func:`validate_record`.
+
+        Raises
+        ------
+        InputError, InputTypeError
+            If a group or field is missing, of the wrong type or out of range; the
+            message starts with ``source`` and names the field.
+        """
+        validate_record(d, source=source)
+        tab = d["moment_arm_table"]
+        poly = d.get("moment_arm_poly_deg")
         try:
-            tab = d["moment_arm_table"]
-            known = {"schema", "name", "units", "subject", "profile", "attachment", "moment_arm_table",
-                     "moment_arm_poly_deg", "elastic", "chain", "optimizer", "notes"}
-            poly = d.get("moment_arm_poly_deg")
             return cls(
-                name=str(d["name"]),
+                name=d["name"],
                 profile=ChainProfile.from_dict(d["profile"]),
                 attachment=Attachment.from_dict(d["attachment"]),
                 theta_deg=np.asarray(tab["theta_deg"], dtype=float),
@@ -136,13 +152,198 @@ class Design:
                 subject=d.get("subject"),
                 moment_arm_poly_deg=None if poly is None else np.asarray(poly, dtype=float),
                 elastic=d.get("elastic"),
-                n_elements=int(d.get("chain", {}).get("n_elements", 5)),
-                metrics={k: v for k, v in d.items() if k not in known},
+                n_elements=d["chain"]["n_elements"],
+                metrics={k: v for k, v in d.items() if k not in _GROUPS},
                 optimizer=d.get("optimizer"),
                 notes=d.get("notes") or {},
             )
-        except KeyError as exc:
-            raise InputError(f"design record is missing the field {exc.args[0]!r}") from None
+        except (InputError, InputTypeError) as exc:  # a profile/attachment check: say which file
+            raise type(exc)(f"{source}: {exc}") from None
+
+
+# ---------------------------------------------------------------------------- validation
+_GROUPS = ("schema", "name", "units", "subject", "profile", "attachment", "moment_arm_table",
+           "moment_arm_poly_deg", "elastic", "chain", "optimizer", "notes")
+#: Knee flexion the moment-arm table must cover [deg] (the working range).
+TABLE_RANGE_DEG = (0.0, 145.0)
+#: Chain element counts a record may hold (the fabrication checks the smallest chain that straightens).
+N_ELEMENTS_RANGE = (2, 30)
+
+
+def check_name(name, what: str = "name") -> str:
+    """A design name usable as a file name: a non-empty string without a path separator or ``..``.
+
+    Raises
+    ------
+    InputTypeError, InputError
+        Naming ``what``, the value and the rule.
+    """
+    if not isinstance(name, str):
+        raise InputTypeError(f"{what} must be a string, got {name!r}")
+    bad = (not name or name in (".", "..") or ".." in name or "/" in name or "\\" in name or "\0" in name
+           or (os.altsep is not None and os.altsep in name) or name != name.strip())
+    if bad:
+        raise InputError(f"{what} = {name!r} is not a valid design name: a non-empty file name without a path "
+                         "separator, '..' or surrounding spaces")
+    return name
+
+
+def _type_name(v) -> str:
+    return "null" if v is None else {dict: "object", list: "array", str: "string", bool: "boolean"}.get(
+        type(v), type(v).__name__)
+
+
+def _object(d, key, where, *, optional=False, prefix=""):
+    v = d.get(key)
+    if v is None and optional:
+        return None
+    if not isinstance(v, dict):
+        raise InputTypeError(f"{where}: {prefix}{key} must be an object, got {_type_name(v)}"
+                             + (f" {v!r}" if isinstance(v, (str, int, float)) and not isinstance(v, bool) else ""))
+    return v
+
+
+def _reals(v, field, where, *, min_len=1):
+    if not isinstance(v, list) or len(v) < min_len:
+        raise InputTypeError(f"{where}: {field} must be an array of at least {min_len} numbers, got {_type_name(v)}")
+    for i, x in enumerate(v):
+        if isinstance(x, bool) or not isinstance(x, (int, float)):
+            raise InputTypeError(f"{where}: {field}[{i}] must be a number, got {x!r}")
+        if not math.isfinite(x):
+            raise InputError(f"{where}: {field}[{i}] = {x} is not finite")
+    return np.asarray(v, dtype=float)
+
+
+def _non_finite_path(obj, path=""):
+    """The JSON path of the first NaN or infinity in ``obj``, or None."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return path or "(top level)"
+    if isinstance(obj, dict):
+        items = obj.items()
+    elif isinstance(obj, (list, tuple)):
+        items = ((f"[{i}]", v) for i, v in enumerate(obj))
+    else:
+        return None
+    for k, v in items:
+        sub = f"{path}{k}" if str(k).startswith("[") else (f"{path}.{k}" if path else str(k))
+        found = _non_finite_path(v, sub)
+        if found:
+            return found
+    return None
+
+
+def check_moment_arm_table(theta_deg, moment_arm_m, where: str = "design") -> tuple[np.ndarray, np.ndarray]:
+    """Check a moment-arm table and return it as float arrays ([deg], [m]).
+
+    Finite real numbers (no strings or bools), equal lengths (>= 2), strictly increasing
+    angles covering :data:`TABLE_RANGE_DEG` (0-145 deg), every moment arm > 0 m.
+
+    Raises
+    ------
+    InputError, InputTypeError
+        Naming ``where``, the field, the index and the value.
+    """
+    out = []
+    for field_, v in (("theta_deg", theta_deg), ("moment_arm_m", moment_arm_m)):
+        a = np.asarray(v)
+        if a.ndim != 1 or a.dtype.kind not in "iuf" or a.size < 2:
+            raise InputTypeError(f"{where}: moment_arm_table.{field_} must be a 1-D array of at least 2 real "
+                                 f"numbers, got {a.dtype} of shape {a.shape}")
+        a = a.astype(float)
+        if not np.all(np.isfinite(a)):
+            i = int(np.argmax(~np.isfinite(a)))
+            raise InputError(f"{where}: moment_arm_table.{field_}[{i}] = {a[i]} is not finite")
+        out.append(a)
+    th, la = out
+    if th.size != la.size:
+        raise InputError(f"{where}: moment_arm_table has {th.size} angles but {la.size} moment arms")
+    if np.any(np.diff(th) <= 0.0):
+        i = int(np.argmax(np.diff(th) <= 0.0))
+        raise InputError(f"{where}: moment_arm_table.theta_deg must be strictly increasing, got "
+                         f"{th[i]:g} then {th[i + 1]:g} deg at index {i + 1}")
+    lo, hi = TABLE_RANGE_DEG
+    if th[0] > lo or th[-1] < hi:
+        raise InputError(f"{where}: moment_arm_table.theta_deg spans {th[0]:g}-{th[-1]:g} deg; it must cover "
+                         f"{lo:g}-{hi:g} deg")
+    if np.any(la <= 0.0):
+        i = int(np.argmax(la <= 0.0))
+        raise InputError(f"{where}: moment_arm_table.moment_arm_m[{i}] = {la[i]:g} m must be > 0 (at {th[i]:g} deg)")
+    return th, la
+
+
+def validate_record(d, *, source: str = "design record") -> None:
+    """Check a design record (the JSON object) group by group; return None or raise naming the field.
+
+    Checked: the schema; the name (a file name, see :func:`check_name`); every group's type;
+    ``subject`` (stature in :data:`exodesign.human.HEIGHT_RANGE_M`, mass, sex); ``profile`` and
+    ``attachment`` (their constructors' checks); ``moment_arm_table`` (finite, equal lengths,
+    strictly increasing angles covering 0-145 deg, moment arms > 0 m); ``moment_arm_poly_deg``;
+    ``elastic`` (:class:`exodesign.elastic.ElasticElement`'s checks); ``chain.n_elements``;
+    ``notes.calibration`` if present; no NaN or infinity anywhere.
+
+    Parameters
+    ----------
+    d : dict, the parsed JSON
+    source : str, the file (or "design record"), first in every message
+
+    Raises
+    ------
+    InputError, InputTypeError
+    """
+    from .elastic import ElasticElement
+    from .human import HEIGHT_RANGE_M, MASS_RANGE_KG
+
+    where = source
+    if not isinstance(d, dict):
+        raise InputTypeError(f"{where}: holds a JSON {_type_name(d)}, not a design record object")
+    if d.get("schema") != SCHEMA:
+        raise InputError(f"{where}: schema = {d.get('schema')!r}, expected {SCHEMA!r}")
+    bad = _non_finite_path(d)
+    if bad:
+        raise InputError(f"{where}: {bad} is not finite (NaN or infinity)")
+    missing = [k for k in ("name", "profile", "attachment", "moment_arm_table", "chain") if k not in d]
+    if missing:
+        raise InputError(f"{where}: missing the field{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
+    check_name(d["name"], f"{where}: name")
+    subj = _object(d, "subject", where, optional=True)
+    if subj is not None:
+        for k in ("height_m", "mass_kg", "sex"):
+            if k not in subj:
+                raise InputError(f"{where}: subject is missing the field {k}")
+        check_range(f"{where}: subject.height_m", subj["height_m"], *HEIGHT_RANGE_M, "m")
+        check_range(f"{where}: subject.mass_kg", subj["mass_kg"], *MASS_RANGE_KG, "kg")
+        if subj["sex"] not in ("M", "F"):
+            raise InputError(f"{where}: subject.sex = {subj['sex']!r}, expected 'M' or 'F'")
+    for g in ("profile", "attachment"):
+        _object(d, g, where)
+    tab = _object(d, "moment_arm_table", where)
+    th = _reals(tab.get("theta_deg"), "moment_arm_table.theta_deg", where, min_len=2)
+    la = _reals(tab.get("moment_arm_m"), "moment_arm_table.moment_arm_m", where, min_len=2)
+    check_moment_arm_table(th, la, where)
+    if d.get("moment_arm_poly_deg") is not None:
+        _reals(d["moment_arm_poly_deg"], "moment_arm_poly_deg", where, min_len=2)
+    el = _object(d, "elastic", where, optional=True)
+    if el is not None:
+        missing = [k for k in ("name", "l0_m", "max_elongation", "elongation_poly_N") if k not in el]
+        if missing:
+            raise InputError(f"{where}: elastic is missing the field{'s' if len(missing) > 1 else ''} "
+                             f"{', '.join(missing)}")
+        try:
+            ElasticElement.from_dict(el)
+        except (InputError, InputTypeError) as exc:
+            raise type(exc)(f"{where}: {exc}") from None
+    chain = _object(d, "chain", where)
+    if "n_elements" not in chain:
+        raise InputError(f"{where}: chain is missing the field n_elements")
+    check_int(f"{where}: chain.n_elements", chain["n_elements"], *N_ELEMENTS_RANGE)
+    _object(d, "optimizer", where, optional=True)
+    notes = _object(d, "notes", where, optional=True)
+    if notes is not None and "calibration" in notes:
+        cal = _object(notes, "calibration", where, prefix="notes.")
+        for k in ("rms_error_m", "max_error_m"):
+            if k not in cal:
+                raise InputError(f"{where}: notes.calibration is missing the field {k}")
+            check_range(f"{where}: notes.calibration.{k}", cal[k], 0.0, 1.0, "m")
 
 
 def _finite_json(obj):
@@ -187,9 +388,13 @@ def atomic_write(path, data: bytes | str, *, force: bool = False) -> Path:
 
 
 def save_design(design: Design, path, *, force: bool = False) -> Path:
-    """Write ``design`` as JSON to ``path`` atomically; refuses to overwrite without ``force``."""
+    """Write ``design`` as JSON to ``path`` atomically; refuses to overwrite without ``force``.
+
+    The record is validated (:func:`validate_record`) before anything is written.
+    """
     d = design.to_json_dict()
     _finite_json(d)
+    validate_record(json.loads(json.dumps(d)), source=f"design {design.name!r}")
     return atomic_write(path, json.dumps(d, indent=1) + "\n", force=force)
 
 
@@ -210,9 +415,7 @@ def load_design(path) -> Design:
         raise InputError(f"design file {str(path)!r} cannot be read: {exc}") from None
     except json.JSONDecodeError as exc:
         raise InputError(f"design file {str(path)!r} is not valid JSON: {exc}") from None
-    if not isinstance(d, dict):
-        raise InputError(f"design file {str(path)!r} holds a JSON {type(d).__name__}, not a design record object")
-    return Design.from_json_dict(d)
+    return Design.from_json_dict(d, source=f"design file {str(path)!r}")
 
 
 def paper_reference_design(name: str = "exo-muscle-paper") -> Design:

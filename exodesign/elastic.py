@@ -44,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .checks import InputError, InputTypeError, check_array_range, check_positive, check_range
+from .checks import InputError, InputTypeError, check_array_range, check_positive, check_range, check_real
 
 __all__ = [
     "ElasticElement",
@@ -102,12 +102,10 @@ class ElasticElement:
         if ymax <= 0.0:
             raise InputError(f"elastic.max_elongation = {ymax:g} must be > 0 (a fraction, 2.0 = 200 %)")
         object.__setattr__(self, "max_elongation", ymax)
-        try:
-            coef = tuple(float(c) for c in self.elongation_poly_N)
-        except (TypeError, ValueError):
+        if isinstance(self.elongation_poly_N, (str, bytes, dict)) or not hasattr(self.elongation_poly_N, "__iter__"):
             raise InputTypeError(
-                f"elastic.elongation_poly_N must be a sequence of numbers, got {self.elongation_poly_N!r}"
-            ) from None
+                f"elastic.elongation_poly_N must be a sequence of numbers, got {self.elongation_poly_N!r}")
+        coef = tuple(check_real(f"elastic.elongation_poly_N[{i}]", c) for i, c in enumerate(self.elongation_poly_N))
         if len(coef) < 2 or not all(math.isfinite(c) for c in coef):
             raise InputError(f"elastic.elongation_poly_N = {coef} must have >= 2 finite coefficients")
         if coef[-1] != 0.0:

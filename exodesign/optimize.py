@@ -60,7 +60,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from .checks import ConvergenceWarning, InfeasibleDesignError, InputError, check_range
+from .checks import ConvergenceWarning, InfeasibleDesignError, InputError, check_int, check_range
 from .elastic import ElasticElement, type1_belt
 from .human import DEFAULT_PAYLOAD_KG, Subject, scan_workspace
 from .paper import ACTUATOR_FORCE_N
@@ -494,13 +494,14 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     assist = check_range("assist", assist, 1e-3, 1.0)
     if require_assist is not None:
         require_assist = check_range("require_assist", require_assist, 1e-3, 1.0)
-    n_starts = int(check_range("n_starts", n_starts, 1, 64))
+    n_starts = check_int("n_starts", n_starts, 1, 64)
+    seed = check_int("seed", seed, 0, 2**32 - 1)
     kfa_step_deg = check_range("kfa_step_deg", kfa_step_deg, 1.0, 15.0, "deg")
     mean_weight = check_range("mean_weight", mean_weight, 0.0, 10.0)
     standoff_max_m = check_range("standoff_max_m", standoff_max_m, margin_m, 0.10, "m")
-    max_iter = int(check_range("max_iter", max_iter, 10, 10000))
-    n_chain_samples = int(check_range("n_chain_samples", n_chain_samples, 4, 100))
-    workers = int(check_range("workers", workers, 1, 64))
+    max_iter = check_int("max_iter", max_iter, 10, 10000)
+    n_chain_samples = check_int("n_chain_samples", n_chain_samples, 4, 100)
+    workers = check_int("workers", workers, 1, 64)
     t_start = time.perf_counter()
     tissue = tissue or knee_tissue(subject.height_m, subject.sex)
     kfa = np.radians(np.arange(0.0, 145.0 + 1e-9, kfa_step_deg))

@@ -18,8 +18,13 @@ def paper_profile():
 
 
 @pytest.fixture(scope="session")
-def reference_design():
-    return load_design(ROOT / "designs" / "exo-muscle-paper.json")
+def reference_design_path():
+    return ROOT / "designs" / "exo-muscle-paper.json"
+
+
+@pytest.fixture(scope="session")
+def reference_design(reference_design_path):
+    return load_design(reference_design_path)
 
 
 @pytest.fixture(scope="session")

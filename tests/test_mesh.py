@@ -319,7 +319,7 @@ def test_cli_export(tmp_path, capsys):
     from exodesign.routing import Attachment
 
     design = Design(name="t", profile=SCALED, attachment=Attachment(c1=0.03, c2=0.05, c3=0.3, c4=0.05),
-                    theta_deg=np.array([0.0]), moment_arm_m=np.array([0.07]), n_elements=5)
+                    theta_deg=np.arange(0.0, 146.0), moment_arm_m=np.full(146, 0.07), n_elements=5)
     path = save_design(design, tmp_path / "t.json")
     out = tmp_path / "cad"
     assert main(["export", str(path), "--out", str(out), "--elements", "4", "--format", "stl"]) == 0
@@ -328,7 +328,7 @@ def test_cli_export(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "locking angles" in text and "element_4" in text
     assert main(["export", str(path), "--out", str(out), "--elements", "4"]) == 2
-    assert "exists" in capsys.readouterr().err
+    assert "holds files of an earlier run" in capsys.readouterr().err
     assert main(["export", str(path), "--out", str(out), "--elements", "2", "--force"]) == 2
     assert "cannot straighten" in capsys.readouterr().err
 

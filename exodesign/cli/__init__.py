@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+import traceback
 
-from ..checks import InfeasibleDesignError
+from ..checks import InfeasibleDesignError, InputError, InputTypeError
 from . import export, fit, reference
 from .reference import REFERENCE_DESIGN
 
@@ -31,22 +32,52 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every sub-command."""
     p = _Parser(prog="exodesign", description="Exo-Muscle design toolkit (SI inside; degrees at this CLI).")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p.add_argument("--debug", action="store_true", help="print the traceback of an error")
     for mod in COMMAND_MODULES:
         mod.register(sub)
+    for cmd in sub.choices.values():  # --debug works before or after the command name
+        cmd.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                         help="print the traceback of an error")
     return p
 
 
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip() or type(exc).__name__
+    return text.splitlines()[0]
+
+
 def main(argv=None) -> int:
-    """Entry point of the ``exodesign`` console script; returns the exit status."""
+    """Entry point of the ``exodesign`` console script; returns the exit status.
+
+    0 success; 1 an infeasible design (the message names the constraint); 2 bad input
+    (:class:`~exodesign.checks.InputError` / :class:`~exodesign.checks.InputTypeError`, and
+    argparse's own errors: one line naming the argument or the file and field); 3 anything else,
+    an internal error: one line, and the traceback with ``--debug``.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
+    debug = bool(getattr(args, "debug", False))
     try:
         return int(args.func(args) or 0)
     except InfeasibleDesignError as exc:
-        print(f"exodesign: infeasible: {exc}", file=sys.stderr)
+        if debug:
+            traceback.print_exc()
+        constraint = f" (constraint: {exc.constraint})" if getattr(exc, "constraint", "") else ""
+        print(f"exodesign: infeasible: {_one_line(exc)}{constraint}", file=sys.stderr)
         return 1
-    except (ValueError, TypeError, OSError) as exc:  # OSError: exists, not found, permission, a directory
-        print(f"exodesign: error: {exc}".splitlines()[0], file=sys.stderr)
+    except (InputError, InputTypeError) as exc:
+        if debug:
+            traceback.print_exc()
+        print(f"exodesign: error: {_one_line(exc)}", file=sys.stderr)
         return 2
-
-
+    except KeyboardInterrupt:
+        print("exodesign: interrupted; nothing was written", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - every other exception is ours (or a dependency's), not the user's
+        if debug:
+            traceback.print_exc()
+            print(f"exodesign: internal error: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
+        else:
+            print(f"exodesign: internal error: {type(exc).__name__}: {_one_line(exc)} "
+                  "(rerun with --debug for the traceback)", file=sys.stderr)
+        return 3

@@ -2,28 +2,43 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
-__all__ = ["register", "cmd_export"]
+from ..checks import InfeasibleDesignError
+
+__all__ = ["register", "cmd_export", "write_meshes", "CAD_FILE_PATTERNS"]
+
+
+#: The files ``export`` and ``fit`` write into a mesh folder (full-match regexes): ``--force`` removes only these.
+CAD_FILE_PATTERNS = (r"element_\d+\.(stl|3mf)", r"chain_assembly_locked\.(stl|3mf)", r"preview\.png")
+
+
+def write_meshes(design, folder, *, n_elements=None, fmt="stl"):
+    """Build a design's chain and write its files into ``folder`` (a fresh staging folder); the export report."""
+    from ..mesh import ChainGeometry, export_chain
+    from ..plots import chain_preview
+
+    n = design.n_elements if n_elements is None else n_elements
+    return export_chain(design.profile, folder, ChainGeometry(n_elements=n), fmt=fmt, preview=chain_preview)
 
 
 def cmd_export(args) -> int:
     """Write a design's chain elements and locked assembly (STL or 3MF, mm) and a preview PNG."""
     from ..design import load_design
-    from ..mesh import ChainGeometry, export_chain
-    from ..plots import chain_preview
+    from ..outputs import OutputSet, preflight, staged
 
     design = load_design(args.design)
-    n = design.n_elements if args.elements is None else args.elements
     out = Path(args.out) if args.out else Path("cad_out") / design.name
-    report = export_chain(design.profile, out, ChainGeometry(n_elements=n), fmt=args.format, force=args.force,
-                          preview=chain_preview)
+    outputs = OutputSet(folders=[(out, CAD_FILE_PATTERNS)])
+    preflight(outputs, force=args.force)
+    n = design.n_elements if args.elements is None else args.elements
+    with staged(outputs, force=args.force) as st:
+        report = write_meshes(design, st.folder(out), n_elements=n, fmt=args.format)
+        if not (all(report.watertight.values()) and report.min_wall_ok):  # nothing is moved into place
+            raise InfeasibleDesignError(f"a mesh of {design.name} failed the watertight or wall check:\n"
+                                        + report.summary(), constraint="mesh")
     print(f"design: {design.name}   elements: {n}   out: {out}")
     print(report.summary())
-    if not (all(report.watertight.values()) and report.min_wall_ok):
-        print("exodesign: error: a mesh failed the watertight or wall check", file=sys.stderr)
-        return 1
     return 0
 
 

@@ -17,11 +17,19 @@ def _fit_paths(args, name):
     return design, report, cad
 
 
+def _fit_outputs(design_path, report_path, cad_dir):
+    from ..outputs import OutputSet
+    from .export import CAD_FILE_PATTERNS
+
+    return OutputSet(files=[design_path, report_path],
+                     folders=[] if cad_dir is None else [(cad_dir, CAD_FILE_PATTERNS)])
+
+
 def cmd_fit(args) -> int:
     """Size a design for one person: optimize, record, report figure, chain meshes."""
-    from ..checks import check_range
-    from ..design import atomic_write, design_from_optimization, save_design
-    from ..optimize import optimize_design, required_force_map
+    from ..checks import check_int, check_range
+    from ..design import check_name
+    from ..outputs import preflight, staged
 
     subject, mass_note = _subject_from_args(args)
     height, mass = subject.height_m, subject.mass_kg
@@ -30,15 +38,13 @@ def cmd_fit(args) -> int:
     protrusion = check_range("--protrusion", args.protrusion, 0.01, 0.15, "m")
     assist = check_range("--assist", args.assist, 0.1, 100.0, "%") / 100.0
     require = None if args.require_assist is None else check_range("--require-assist", args.require_assist, 0.1, 100.0, "%") / 100.0
-    starts = int(check_range("--starts", args.starts, 1, 64))
-    name = args.name or f"exo-{round(height * 100):d}cm-{args.sex}"
+    starts = check_int("--starts", args.starts, 1, 64)
+    name = check_name(args.name, "--name") if args.name is not None else f"exo-{round(height * 100):d}cm-{args.sex}"
     design_path, report_path, cad_dir = _fit_paths(args, name)
-    if not args.force:  # refuse before any work, so nothing is half-written
-        for p in (design_path, report_path):
-            if p.exists():
-                raise FileExistsError(f"{p} exists; pass --force to overwrite it")
-        if cad_dir is not None and cad_dir.exists() and any(cad_dir.iterdir()):
-            raise FileExistsError(f"{cad_dir} is not empty; pass --force to overwrite its files")
+    outputs = _fit_outputs(design_path, report_path, cad_dir)
+    preflight(outputs, force=args.force)  # every location, before any work (and before CasADi is imported)
+    from ..design import design_from_optimization, save_design
+    from ..optimize import optimize_design, required_force_map
     print(f"subject: {height:.2f} m, {mass:.1f} kg{mass_note}, sex {args.sex}; payload {payload:g} kg; "
           f"assistance {assist * 100:.0f} %", flush=True)
 
@@ -74,21 +80,20 @@ def cmd_fit(args) -> int:
         raise InfeasibleDesignError(
             f"the optimum fails the dense check (clearance {ev.min_clearance_m * 1e3:.1f} mm, protrusion "
             f"{ev.max_protrusion_m * 1e3:.1f} mm)", constraint="clearance")
-    save_design(design, design_path, force=args.force)
-    print(f"wrote {design_path}")
     from ..plots import report_png
+    from .export import write_meshes
 
-    fmap = required_force_map(subject, design.profile, design.attachment, payload)
-    png = report_png(design, res.tissue, force_map=fmap, capacity=(ev.theta_deg, ev.capacity_Nm, ev.demand_Nm / assist),
-                     baseline=(base.theta_deg, base.moment_arm_m))
-    atomic_write(report_path, png, force=args.force)
+    with staged(outputs, force=args.force) as st:  # all outputs or none
+        save_design(design, st.file(design_path))
+        fmap = required_force_map(subject, design.profile, design.attachment, payload)
+        png = report_png(design, res.tissue, force_map=fmap,
+                         capacity=(ev.theta_deg, ev.capacity_Nm, ev.demand_Nm / assist),
+                         baseline=(base.theta_deg, base.moment_arm_m))
+        st.file(report_path).write_bytes(png)
+        rep = None if cad_dir is None else write_meshes(design, st.folder(cad_dir))
+    print(f"wrote {design_path}")
     print(f"wrote {report_path}")
-    if cad_dir is not None:
-        from ..mesh import ChainGeometry, export_chain
-        from ..plots import chain_preview
-
-        rep = export_chain(design.profile, cad_dir, ChainGeometry(n_elements=design.n_elements), force=args.force,
-                           preview=chain_preview)
+    if rep is not None:
         print(f"wrote {design.n_elements} elements, the locked assembly and a preview to {cad_dir}")
         print(rep.summary())
     return 0

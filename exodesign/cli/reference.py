@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..checks import InputError
+
 __all__ = ["register", "cmd_table", "cmd_reference", "REFERENCE_DESIGN"]
 
 #: The reference design shipped with the repository (Table I, calibrated attachment).
@@ -12,8 +14,8 @@ REFERENCE_DESIGN = Path(__file__).resolve().parent.parent.parent / "designs" / "
 
 def _reference_path() -> Path:
     if not REFERENCE_DESIGN.exists():  # e.g. a non-editable install away from the repository
-        raise FileNotFoundError(f"reference design {REFERENCE_DESIGN} not found; give a design file, or write one "
-                                "with `exodesign reference --out PATH`")
+        raise InputError(f"reference design {REFERENCE_DESIGN} not found; give a design file, or write one "
+                         "with `exodesign reference --out PATH`")
     return REFERENCE_DESIGN
 
 
@@ -21,15 +23,15 @@ def cmd_table(args) -> int:
     """Print a design's Table I and moment-arm table."""
     from ..design import load_design
 
-    from ..checks import check_range
+    from ..checks import check_int
 
-    step = int(check_range("--step", args.step, 1, 145, "deg"))
+    step = check_int("--step", args.step, 1, 145, "deg")
     design = load_design(args.design or _reference_path())
     print(f"design: {design.name}")
     print(design.profile.summary())
     a = design.attachment
     print(f"attachment [m]: c1={a.c1:.4f} c2={a.c2:.4f} c3={a.c3:.4f} c4={a.c4:.4f}")
-    if "calibration" in design.notes:
+    if "calibration" in design.notes:  # validated by load_design: both errors are there
         cal = design.notes["calibration"]
         print(f"calibrated against eq. 6: RMS {cal['rms_error_m'] * 1e3:.3f} mm, max {cal['max_error_m'] * 1e3:.3f} mm")
     print(" KFA [deg]  moment arm [mm]")
@@ -41,12 +43,18 @@ def cmd_table(args) -> int:
 
 def cmd_reference(args) -> int:
     """Recompute the reference design (Table I, attachment calibrated to eq. 6) and write it."""
+    from ..outputs import OutputSet, preflight, staged
+
+    out = Path(args.out)
+    outputs = OutputSet(files=[out])
+    preflight(outputs, force=args.force)  # before the calibration: fail in well under a second
     from ..design import paper_reference_design, save_design
 
     design = paper_reference_design()
-    path = save_design(design, args.out, force=args.force)
+    with staged(outputs, force=args.force) as st:
+        save_design(design, st.file(out))
     cal = design.notes["calibration"]
-    print(f"wrote {path}: RMS {cal['rms_error_m'] * 1e3:.3f} mm, max {cal['max_error_m'] * 1e3:.3f} mm against eq. 6")
+    print(f"wrote {out}: RMS {cal['rms_error_m'] * 1e3:.3f} mm, max {cal['max_error_m'] * 1e3:.3f} mm against eq. 6")
     return 0
 
 
