@@ -9,29 +9,52 @@ The modules, bottom to top: ``profile``, ``conic``, ``routing``,
 record); ``mesh``, ``control``; ``plots``, ``cli``.
 """
 
-from .calibration import calibrate_attachment
-from .control import TendonForceController
-from .checks import ConvergenceWarning, InfeasibleDesignError, InputError, InputTypeError
-from .design import Design, load_design, save_design
-from .elastic import ElasticElement, load_tensile_csv, max_assist_torque, tendon_travel, type1_belt
-from .estimator import estimate_knee_torque
-from .fitting import fit_elastic, fit_moment_arm_poly
-from .human import Subject, knee_torque, posture_to_q, scan_workspace, statics, to_urdf
-from .optimize import optimize_design, pareto_protrusion
-from .profile import ChainProfile
-from .routing import (
-    CONTACT_STATES,
-    Attachment,
-    Route,
-    contact_state,
-    moment_arm,
-    path_length,
-    route,
-    tangent_point,
-)
-from .tissue import KneeTissue, check_design_clearance, knee_tissue
+from importlib import import_module as _import_module
 
 __version__ = "0.1.0"
+
+# name -> module: the public names load their module on first use (PEP 562), so that the CLI
+# starts, checks its arguments and outputs, and fails in well under a second without CasADi or SciPy.
+_EXPORTS = {
+    "calibrate_attachment": "calibration",
+    "TendonForceController": "control",
+    "ConvergenceWarning": "checks",
+    "InfeasibleDesignError": "checks",
+    "InputError": "checks",
+    "InputTypeError": "checks",
+    "Design": "design",
+    "load_design": "design",
+    "save_design": "design",
+    "ElasticElement": "elastic",
+    "load_tensile_csv": "elastic",
+    "max_assist_torque": "elastic",
+    "tendon_travel": "elastic",
+    "type1_belt": "elastic",
+    "estimate_knee_torque": "estimator",
+    "fit_elastic": "fitting",
+    "fit_moment_arm_poly": "fitting",
+    "Subject": "human",
+    "knee_torque": "human",
+    "posture_to_q": "human",
+    "scan_workspace": "human",
+    "statics": "human",
+    "to_urdf": "human",
+    "optimize_design": "optimize",
+    "pareto_protrusion": "optimize",
+    "ChainProfile": "profile",
+    "CONTACT_STATES": "routing",
+    "Attachment": "routing",
+    "Route": "routing",
+    "contact_state": "routing",
+    "moment_arm": "routing",
+    "path_length": "routing",
+    "route": "routing",
+    "tangent_point": "routing",
+    "KneeTissue": "tissue",
+    "check_design_clearance": "tissue",
+    "knee_tissue": "tissue",
+}
+
 
 __all__ = [
     # geometry
@@ -78,3 +101,17 @@ __all__ = [
     "InfeasibleDesignError",
     "ConvergenceWarning",
 ]
+
+
+def __getattr__(name):
+    try:
+        module = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module 'exodesign' has no attribute {name!r}") from None
+    value = getattr(_import_module(f".{module}", __name__), name)
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -1,11 +1,16 @@
 """CLI: output, exit codes, one-line errors, no overwrite."""
 
+import json
+import math
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+import exodesign as ex
 from exodesign.cli import main
 
 
@@ -13,13 +18,24 @@ def run(*args):
     return subprocess.run([sys.executable, "-m", "exodesign.cli", *args], capture_output=True, text=True)
 
 
-def test_table_prints_reference(capsys):
+def test_table_prints_reference(capsys, reference_design):
+    """The printed numbers, parsed back: Table I as published, eq. 1's C0 gap at B, the stored table."""
     assert main(["table", "--step", "45"]) == 0
-    out = capsys.readouterr().out
-    assert "0.1070" in out and "C0 gap at B: +0.520 mm" in out
-    rows = [line.split() for line in out.splitlines() if line.strip()[:1].isdigit() and len(line.split()) == 2]
-    assert [r[0] for r in rows] == ["0", "45", "90", "135"]
-    assert 60.0 < float(rows[0][1]) < 90.0
+    out = capsys.readouterr().out.splitlines()
+    consts = [float(v) for v in out[out.index(next(ln for ln in out if ln.split()[:2] == ["xc", "yc"])) + 1].split()[:7]]
+    assert consts == [0.107, -0.076, 0.09, 0.125, -0.015, 0.125, 0.165]  # Table I of the paper [m]
+    # eq. 1 at x_b = -0.034 m on both branches, evaluated here (f = sqrt(R^2 - (x + xc)^2) - yc and
+    # f = b sqrt(1 - ((x + xe) / a)^2) - ye): circle minus ellipse
+    xb = -0.034
+    circle = math.sqrt(0.09**2 - (xb + 0.107) ** 2) + 0.076
+    ellipse = 0.165 * math.sqrt(1 - ((xb + 0.125) / 0.125) ** 2) + 0.015
+    gap_mm = float(next(ln for ln in out if ln.startswith("C0 gap at B")).split()[4])
+    assert gap_mm == pytest.approx((circle - ellipse) * 1e3, abs=5e-4)
+    rows = [ln.split() for ln in out if ln.strip()[:1].isdigit() and len(ln.split()) == 2]
+    assert [float(r[0]) for r in rows] == [0.0, 45.0, 90.0, 135.0]
+    for kfa, la_mm in rows:
+        la = ex.moment_arm(reference_design.profile, reference_design.attachment, math.radians(float(kfa)))
+        assert float(la_mm) == pytest.approx(la * 1e3, abs=0.005)  # printed to 0.01 mm
 
 
 def test_unknown_option_is_one_line_exit_2():
@@ -86,8 +102,16 @@ def test_fit_writes_design_report_and_meshes(fitted):
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 50_000
     stls = sorted(p.name for p in (d / "cad" / "exo-189cm-M").glob("*.stl"))
     assert stls == ["chain_assembly_locked.stl"] + [f"element_{i}.stl" for i in range(1, 6)]
-    assert "Table I" in r.stdout and "323.9 N" in r.stdout
-    assert "start 2/2" in r.stderr  # progress on the long run
+    # what it prints is what it wrote: the attachment and the maximum required force, parsed back
+    c = dict(re.findall(r"(c[1-4])=([0-9.]+)", r.stdout))
+    for k, v in c.items():
+        assert float(v) == pytest.approx(getattr(design.attachment, k), abs=5e-5)
+    fmax = float(re.search(r"max required force at 100 % assistance: ([0-9.]+) N", r.stdout).group(1))
+    assert fmax == pytest.approx(m["max_required_force_N"], abs=0.5)
+    # the stored table is the exact routing of the stored constants
+    la = ex.moment_arm(design.profile, design.attachment, np.radians(design.theta_deg))
+    np.testing.assert_allclose(design.moment_arm_m, la, rtol=0, atol=1e-12)
+    assert re.search(r"start 2/2", r.stderr)  # progress on the long run
 
 
 def test_fit_never_overwrites_without_force(fitted):
@@ -96,7 +120,7 @@ def test_fit_never_overwrites_without_force(fitted):
     before = path.read_bytes()
     r = run("fit", "--height", "1.89", "--mass", "100", "--starts", "1", "--out", str(d / "designs"),
             "--cad", str(d / "cad"))
-    assert r.returncode == 2 and "exists; pass --force" in r.stderr and r.stderr.count("\n") == 1
+    assert r.returncode == 2 and f"{path} exists; pass --force" in r.stderr and r.stderr.count("\n") == 1
     assert path.read_bytes() == before
 
 
@@ -138,3 +162,158 @@ def test_check_fitted_design_passes(fitted):
     d, _ = fitted
     r = run("check", str(d / "designs" / "exo-189cm-M.json"), "--height", "1.89", "--mass", "100")
     assert r.returncode == 0 and "passes" in r.stdout
+
+
+# ------------------------------------------------------------------ all or nothing, exit codes
+def snapshot(root: Path) -> dict:
+    """Every file under ``root`` with its bytes, and every folder (a byte-for-byte picture)."""
+    return {str(p.relative_to(root)): (p.read_bytes() if p.is_file() else None) for p in sorted(root.rglob("*"))}
+
+
+@pytest.fixture
+def workspace(tmp_path):
+    """A user's folders: an earlier run's outputs and the user's own files beside them."""
+    (tmp_path / "designs").mkdir()
+    (tmp_path / "designs" / "exo-175cm-M.json").write_text("an earlier design")
+    (tmp_path / "designs" / "notes.txt").write_text("mine")
+    cad = tmp_path / "cad_out" / "exo-175cm-M"
+    cad.mkdir(parents=True)
+    (cad / "element_1.stl").write_bytes(b"old element")
+    (cad / "element_notes.stl").write_bytes(b"user's file")
+    (tmp_path / "a_file").write_text("not a folder")
+    return tmp_path
+
+
+FIT = ["fit", "--height", "1.75", "--mass", "75", "--starts", "1"]
+
+# (extra arguments, the one line on stderr): every output location, every bad value, exit 2 before any work
+BAD_FIT = [
+    (["--force", "--name", "../escaped"], r"--name = '\.\./escaped' is not a valid design name"),
+    (["--force", "--name", "a/b"], r"--name = 'a/b' is not a valid design name"),
+    (["--force", "--name", ""], r"--name = '' is not a valid design name"),
+    (["--out", "{ws}/a_file"], r"{ws}/a_file is a file, but {ws}/a_file/exo-175cm-M.json needs a folder there"),
+    (["--force", "--cad", "{ws}/a_file"], r"{ws}/a_file is a file, but {ws}/a_file/exo-175cm-M needs a folder there"),
+    (["--force", "--out", "/proc/exodesign-out"], r"/proc is not writable \(needed for /proc/exodesign-out/exo-175cm-M.json\)"),
+    (["--name", "exo-175cm-M"], r"{ws}/designs/exo-175cm-M.json exists; pass --force to overwrite it"),
+    (["--name", "x"], r"{ws}/cad_out/x holds files of an earlier run \(element_1.stl\); pass --force"),
+    (["--starts", "2.9"], r"argument --starts: invalid int value: '2.9'"),
+    (["--starts", "0"], r"--starts = 0 is outside the valid range \[1, 64\]"),
+    (["--height", "1.3"], r"--height = 1.3 m is outside the valid range \[1.4, 2\] m"),
+    (["--margin", "-0.01"], r"--margin = -0.01 m is outside the valid range"),
+    (["--assist", "nan"], r"--assist must be finite, got nan"),
+    (["--sex", "X"], r"argument --sex: invalid choice: 'X'"),
+]
+
+
+@pytest.mark.parametrize("extra, match", BAD_FIT, ids=[" ".join(e)[:30] for e, _ in BAD_FIT])
+def test_fit_bad_input_exit_2_one_line_nothing_touched(workspace, extra, match):
+    ws = str(workspace)
+    if extra[:2] == ["--name", "x"]:
+        (workspace / "cad_out" / "x").mkdir()
+        (workspace / "cad_out" / "x" / "element_1.stl").write_bytes(b"old")
+    before = snapshot(workspace)
+    args = [a.replace("{ws}", ws) for a in extra]
+    if "--out" not in args:
+        args += ["--out", f"{ws}/designs"]
+    if "--cad" not in args:
+        args += ["--cad", f"{ws}/cad_out"]
+    # the preflight comes before any work: CasADi is not even imported
+    code = ("import sys; from exodesign.cli import main; rc = main(sys.argv[1:]); "
+            "print('casadi' in sys.modules); sys.exit(rc)")
+    r = subprocess.run([sys.executable, "-c", code, *FIT, *args], capture_output=True, text=True)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+    assert re.search(match.replace("{ws}", re.escape(ws)), r.stderr), r.stderr
+    assert r.stdout.strip().splitlines()[-1:] in (["False"], [])  # argparse errors exit before main returns
+    assert snapshot(workspace) == before
+
+
+def test_fit_mesh_stage_failure_leaves_everything_as_it_was(workspace, monkeypatch, capsys):
+    """The mesh stage fails after the optimizer, the JSON and the report: nothing new, nothing changed."""
+    import exodesign.cli.export as export_cmd
+
+    def broken(*a, **k):
+        raise RuntimeError("the mesh kernel gave up")
+
+    monkeypatch.setattr(export_cmd, "write_meshes", broken)
+    before = snapshot(workspace)
+    rc = main([*FIT, "--force", "--out", str(workspace / "designs"), "--cad", str(workspace / "cad_out")])
+    err = capsys.readouterr().err
+    assert rc == 3
+    assert "internal error: RuntimeError: the mesh kernel gave up (rerun with --debug" in err
+    assert snapshot(workspace) == before  # the old design JSON too, though --force was given
+
+
+def test_fit_to_new_folders_failure_leaves_no_folder(tmp_path, monkeypatch, capsys):
+    import exodesign.cli.export as export_cmd
+
+    monkeypatch.setattr(export_cmd, "write_meshes", lambda *a, **k: 1 / 0)
+    rc = main([*FIT, "--out", str(tmp_path / "new" / "designs"), "--cad", str(tmp_path / "new" / "cad")])
+    assert rc == 3 and "ZeroDivisionError" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_debug_prints_the_traceback(tmp_path, monkeypatch, capsys):
+    import exodesign.optimize
+
+    def broken(*a, **k):
+        raise ValueError("a dependency's ValueError is not bad input")
+
+    monkeypatch.setattr(exodesign.optimize, "optimize_design", broken)
+    rc = main([*FIT, "--no-cad", "--out", str(tmp_path), "--debug"])
+    err = capsys.readouterr().err
+    assert rc == 3 and "Traceback (most recent call last)" in err
+    assert err.strip().splitlines()[-1] == "exodesign: internal error: ValueError: a dependency's ValueError is not bad input"
+    rc = main(["--debug", *FIT, "--no-cad", "--out", str(tmp_path)])  # before the command name too
+    assert rc == 3 and "Traceback" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_export_force_removes_only_its_own_files(reference_design_path, tmp_path, capsys):
+    out = tmp_path / "cad"
+    assert main(["export", str(reference_design_path), "--out", str(out), "--elements", "6"]) == 0
+    (out / "element_notes.stl").write_bytes(b"user's file")
+    (out / "element_7.stl.bak").write_bytes(b"user's backup")
+    assert main(["export", str(reference_design_path), "--out", str(out), "--elements", "5"]) == 2
+    assert f"{out} holds files of an earlier run" in capsys.readouterr().err
+    assert main(["export", str(reference_design_path), "--out", str(out), "--elements", "5", "--force"]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert names == sorted([f"element_{i}.stl" for i in range(1, 6)]
+                           + ["chain_assembly_locked.stl", "preview.png", "element_notes.stl", "element_7.stl.bak"])
+    assert (out / "element_notes.stl").read_bytes() == b"user's file"  # and element_6.stl is gone
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("name", "../escaped", r"name = '\.\./escaped' is not a valid design name"),
+    ("chain", None, r"chain must be an object, got null"),
+])
+def test_export_refuses_a_bad_design_file(reference_design_path, tmp_path, field, value, match):
+    d = json.loads(reference_design_path.read_text())
+    d[field] = value
+    p = tmp_path / "d.json"
+    p.write_text(json.dumps(d))
+    before = snapshot(tmp_path)
+    r = run("export", str(p), "--out", str(tmp_path / "cad"))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and re.search(match, r.stderr)
+    assert snapshot(tmp_path) == before
+
+
+def test_table_of_a_nan_design_exit_2(reference_design_path, tmp_path):
+    d = json.loads(reference_design_path.read_text())
+    d["moment_arm_table"]["moment_arm_m"][30] = float("nan")
+    p = tmp_path / "d.json"
+    p.write_text(json.dumps(d))
+    r = run("table", str(p))
+    assert r.returncode == 2 and "moment_arm_table.moment_arm_m[30] is not finite" in r.stderr
+    assert r.stderr.count("\n") == 1
+
+
+@pytest.mark.parametrize("target, match", [("DIR", r"is a folder, but a file is expected there"),
+                                           ("/proc/x.json", r"/proc is not writable")])
+def test_reference_checks_its_output_first(tmp_path, target, match):
+    t = str(tmp_path) if target == "DIR" else target
+    code = ("import sys; from exodesign.cli import main; rc = main(sys.argv[1:]); "
+            "print('casadi' in sys.modules); sys.exit(rc)")
+    r = subprocess.run([sys.executable, "-c", code, "reference", "--out", t], capture_output=True, text=True)
+    assert r.returncode == 2 and re.search(match, r.stderr) and r.stderr.count("\n") == 1
+    assert r.stdout.strip() == "False"  # the calibration (CasADi) never started

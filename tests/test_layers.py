@@ -13,7 +13,7 @@ import pytest
 PKG = Path(__file__).resolve().parent.parent / "exodesign"
 # rank within the design card's layers: a unit may import only units of strictly lower rank
 LAYERS = {
-    "checks": 0, "paper": 0, "manifold_compat": 0,
+    "checks": 0, "paper": 0, "manifold_compat": 0, "outputs": 1,
     "conic": 1, "profile": 2, "routing": 3, "routing_casadi": 4,               # geometry
     "human": 5, "estimator": 6, "tissue": 6, "elastic": 6,                     # body, tissue, belt
     "fitting": 7, "calibration": 7, "optimize": 8,                             # fits, optimization
@@ -116,3 +116,15 @@ def test_the_layer_check_sees_a_wrong_import(tmp_path):
         assert imports(f) == {"cli", "control", "routing"}
     finally:
         PKG = old
+
+
+def test_public_names_resolve_and_load_lazily():
+    """Every name in ``exodesign.__all__`` resolves; importing the package alone loads no CasADi."""
+    import subprocess
+    import sys
+
+    code = ("import sys, exodesign as ex; assert 'casadi' not in sys.modules, 'casadi at import'; "
+            "missing = [n for n in ex.__all__ if getattr(ex, n, None) is None]; assert not missing, missing; "
+            "assert sorted(ex.__all__) == sorted(set(ex.__all__)), 'duplicate names'")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr

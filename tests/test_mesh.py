@@ -71,6 +71,8 @@ def allowed_region_mm(profile) -> Polygon:
 def arc_length_x(profile, x):
     """Arc length from A to x by quadrature of sqrt(1 + f'^2) [m] (ellipse and circle separately)."""
     ds = lambda u: math.sqrt(1.0 + float(profile.slope(u)) ** 2)  # noqa: E731
+    if x >= 0.0:  # at A itself (SciPy < 1.12 integrates the empty interval at the vertical tangent to NaN)
+        return 0.0
     if x >= profile.x_b:
         return quad(ds, x, 0.0, limit=200, epsabs=1e-12)[0]
     le = quad(ds, profile.x_b, 0.0, limit=200, epsabs=1e-12)[0]
