@@ -1,10 +1,11 @@
 """Routing: tangent point (eq. 4), moment arm (eq. 5), path length, contact states."""
 
 import math
+from collections import Counter
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 
@@ -113,14 +114,17 @@ def test_shapes_and_scalar_fast_path(paper_profile, reference_attachment):
     np.testing.assert_allclose(route.moment_arm(th), ex.moment_arm(p, a, th))
 
 
+KINDS = ("smooth", "step_out", "step_in", "kink")
+
+
 @st.composite
-def geometries(draw):
+def geometries(draw, kind=None):
     a = draw(st.floats(0.08, 0.2))
     prof = junction_profile(
         a=a, b=draw(st.floats(0.08, 0.25)), xe=a, ye=draw(st.floats(-0.03, 0.0)),
         t_b=draw(st.floats(0.35, 1.2)), R=draw(st.floats(0.05, 0.12)), x_c_frac=draw(st.floats(0.3, 0.95)),
     )
-    kind = draw(st.sampled_from(["smooth", "step_out", "step_in", "kink"]))
+    kind = draw(st.sampled_from(KINDS)) if kind is None else kind
     d = prof.to_dict()
     if kind == "step_out":
         d["yc"] -= draw(st.floats(1e-4, 1.5e-3))  # circle raised: -yc grows
@@ -138,34 +142,93 @@ def geometries(draw):
     return prof, att, kind
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
-@given(geometries(), st.floats(0.0, 145.0))
-def test_closed_form_equals_brute_force(geom, theta_deg):
-    prof, att, kind = geom
+_GRID_DEG = np.arange(0.0, 145.0 + 1e-9, 0.25)
+
+
+def _valid(prof, att):
+    """The geometry's contact states on a 0.25 deg grid, or None where the library refuses it."""
     try:
         taut_hull(prof)
-        E = ex.tangent_point(prof, att, theta_deg * DEG)
-    except ex.InputError:
-        assume(False)
-    E_bf, D = brute_force_support(prof, att, theta_deg * DEG)
-    la = ex.moment_arm(prof, att, theta_deg * DEG)
-    la_bf = (E_bf[0] * D[1] - E_bf[1] * D[0]) / np.linalg.norm(D - E_bf)
-    assert la == pytest.approx(la_bf, abs=2e-6)
-    assert np.linalg.norm(E - E_bf) < 5e-4
+        return ex.contact_state(prof, att, _GRID_DEG * DEG)
+    except ex.InputError:  # a concave kink (needs a bitangent) or D inside the profile: refused by design
+        return None
 
 
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
-@given(geometries())
-def test_virtual_work_random_geometries(geom):
-    prof, att, kind = geom
-    th = np.linspace(1.0, 144.0, 40) * DEG
-    try:
-        la = ex.moment_arm(prof, att, th)
-        h = 1e-6
-        dL = (ex.path_length(prof, att, th + h) - ex.path_length(prof, att, th - h)) / (2 * h)
-    except ex.InputError:
-        assume(False)
-    np.testing.assert_allclose(dL, la, atol=1e-6)
+@st.composite
+def aimed_angles(draw, states):
+    """An angle [deg] aimed at one contact state present in ``states``, half the time at its edge."""
+    present = sorted(set(states.tolist()))
+    target = draw(st.sampled_from(present))
+    idx = np.flatnonzero(states == target)
+    edges = [i for i in idx if (i > 0 and states[i - 1] != target) or (i + 1 < len(states) and states[i + 1] != target)]
+    pool = edges if edges and draw(st.booleans()) else idx.tolist()
+    i = draw(st.sampled_from(pool))
+    # within an eighth of a step of a grid point: the state there is the grid point's (or its neighbour's)
+    return float(np.clip(_GRID_DEG[i] + draw(st.floats(-0.03, 0.03)), 0.0, 145.0))
+
+
+def test_closed_form_equals_brute_force_in_every_state_and_junction():
+    """E and l_a against the brute-force support point, with every state and every junction kind drawn.
+
+    The angles are aimed at the contact states (and at their edges), and the draws are counted:
+    the test fails if a state or a junction kind was not exercised often enough.
+    """
+    seen, kinds, rejected = Counter(), Counter(), Counter()
+
+    def check_kind(kind):
+        @settings(max_examples=30, deadline=None, database=None, derandomize=True)
+        @given(geometries(kind), st.data())
+        def check(geom, data):
+            prof, att, _ = geom
+            states = _valid(prof, att)
+            if states is None:
+                rejected[kind] += 1
+                assume(False)
+            theta_deg = data.draw(aimed_angles(states))
+            state = str(ex.contact_state(prof, att, theta_deg * DEG))
+            seen[state] += 1
+            kinds[kind] += 1
+            E = ex.tangent_point(prof, att, theta_deg * DEG)
+            E_bf, D = brute_force_support(prof, att, theta_deg * DEG)
+            la = ex.moment_arm(prof, att, theta_deg * DEG)
+            la_bf = (E_bf[0] * D[1] - E_bf[1] * D[0]) / np.linalg.norm(D - E_bf)
+            assert la == pytest.approx(la_bf, abs=2e-6)
+            assert np.linalg.norm(E - E_bf) < 5e-4
+
+        check()
+
+    for kind in KINDS:
+        check_kind(kind)
+    assert all(seen[s] >= 10 for s in ex.CONTACT_STATES), seen
+    assert all(kinds[k] >= 20 for k in KINDS), kinds
+    assert sum(rejected.values()) <= 0.2 * sum(kinds.values()), rejected
+
+
+def test_virtual_work_random_geometries():
+    """dL/dtheta by central differences equals l_a at 40 angles, every junction kind counted."""
+    kinds, seen = Counter(), Counter()
+
+    def check_kind(kind):
+        @settings(max_examples=10, deadline=None, database=None, derandomize=True)
+        @given(geometries(kind))
+        def check(geom):
+            prof, att, _ = geom
+            if _valid(prof, att) is None:
+                assume(False)
+            th = np.linspace(1.0, 144.0, 40) * DEG
+            la = ex.moment_arm(prof, att, th)
+            h = 1e-6
+            dL = (ex.path_length(prof, att, th + h) - ex.path_length(prof, att, th - h)) / (2 * h)
+            np.testing.assert_allclose(dL, la, atol=1e-6)
+            kinds[kind] += 1
+            seen.update(str(v) for v in ex.contact_state(prof, att, th))
+
+        check()
+
+    for kind in KINDS:
+        check_kind(kind)
+    assert all(kinds[k] >= 10 for k in KINDS), kinds
+    assert all(seen[s] >= 5 for s in ex.CONTACT_STATES), seen
 
 
 def test_junction_kinds_build_expected_hulls(paper_profile):
