@@ -18,7 +18,7 @@ negative torque (the knee needs flexion) asks for no force, since a tendon
 cannot push.
 
 :func:`simulate` closes the loop on a simple plant (first-order actuator
-position loop, belt stretch = pulley travel minus the tendon path change) to
+position loop, belt stretch = pulley travel plus the tendon path lengthening) to
 check the tracking offline.
 """
 
@@ -85,8 +85,9 @@ class TendonForceController:
     force_limit_N : float or None, upper clamp of F_ref [N] (default min(400 N, belt capacity))
     moment_arm : str, ``"table"``, ``"poly"`` (eq. 6 form) or ``"exact"``
     path_feedforward : bool, also feed forward the tendon path change
-        ``(L(theta_kf) - L(theta0)) / R_p`` from the exact geometry (an extension: the
-        paper's eqs. 16-19 leave it to the PI loop)
+        ``-(L(theta_kf) - L(theta0)) / R_p`` from the exact geometry: the knee flexing lengthens
+        the path (``L_a = dL/dtheta > 0``), so the pulley must pay that much tendon out (an
+        extension: the paper's eqs. 16-19 leave it to the PI loop)
     theta0_rad : float, knee flexion at which the belt is set slack [rad] (for the path term)
     """
 
@@ -182,7 +183,7 @@ class TendonForceController:
         self._integral = min(max(self._integral + err * self.dt, -self._i_max), self._i_max)
         theta_fb = self.kp * err + self.ki * self._integral  # eq. 18
         if self.path_feedforward:
-            theta_ff += (self._interp(self._tab_path, math.degrees(theta_kf)) - self._path0) / self.pulley_radius_m
+            theta_ff -= (self._interp(self._tab_path, math.degrees(theta_kf)) - self._path0) / self.pulley_radius_m
         return ControlOutput(theta_ff + theta_fb, theta_ff, theta_fb, f_clamped, la, f_clamped != f_ref)
 
 
@@ -213,8 +214,8 @@ def simulate(controller: TendonForceController, t, tau_k, theta_kf, *, actuator_
 
     The actuator's position loop is first order (time constant ``actuator_tau_s``)
     and knows nothing of the knee; the belt stretches by the pulley travel
-    ``theta_m R_p`` minus the tendon path lengthening ``L(theta_kf) - L(theta0)``
-    (slack when negative), and its force is eq. 8 inverted. The path change is thus a
+    ``theta_m R_p`` plus the tendon path lengthening ``L(theta_kf) - L(theta0)``
+    (flexing the knee pulls the tendon over the chain; slack when negative), and its force is eq. 8 inverted. The path change is thus a
     disturbance that only the feedback (the integral) can remove, as on the device.
 
     Parameters
@@ -237,7 +238,7 @@ def simulate(controller: TendonForceController, t, tau_k, theta_kf, *, actuator_
     for i in range(t.size):
         u = c.step(float(tau_k[i]), float(theta_kf[i]), force)
         theta_m += alpha * (u.theta_ref - theta_m)  # the actuator's position loop follows theta_ref only
-        stretch = theta_m * c.pulley_radius_m - dL[i]
+        stretch = theta_m * c.pulley_radius_m + dL[i]
         y = min(max(stretch / el.l0_m, 0.0), el.max_elongation)
         force = float(el.force(y))
         out[i] = (u.force_ref_N, force, u.theta_ref, theta_m)

@@ -16,17 +16,21 @@ def ctrl(reference_design):
     return TendonForceController(reference_design, assist=0.15, kp=0.5, ki=20.0, dt=1e-3)
 
 
-def test_path_change_is_a_disturbance_the_plant_does_not_hide(reference_design):
-    """With the actuator at rest, the belt stretch is minus the path lengthening: the knee flexing slackens it."""
+def test_motor_held_knee_flexing_stretches_the_belt_by_the_path_change(reference_design):
+    """First principles: pulley held at 0, belt slack at full extension; flexing the knee lengthens the
+    tendon path over the chain (L_a = dL/dtheta > 0) by dL, so the belt stretches by dL / l0."""
     c = TendonForceController(reference_design, assist=0.0, kp=0.0, ki=0.0)
-    t = np.arange(0.0, 0.2, 1e-3)
-    r = simulate(c, t, 0.0, 60 * DEG)
-    assert np.all(r.theta_m == 0.0) and np.all(r.force_N == 0.0)
-    c = TendonForceController(reference_design, assist=0.0, kp=0.0, ki=0.0, theta0_rad=90 * DEG)
-    r = simulate(c, t, 0.0, 60 * DEG)  # slack set at 90 deg: at 60 deg the path is shorter, the belt taut
-    dL = ex.path_length(reference_design.profile, reference_design.attachment, np.array([90 * DEG, 60 * DEG]))
-    y = (dL[0] - dL[1]) / c.elastic.l0_m
-    assert r.force_N[-1] == pytest.approx(float(c.elastic.force(min(y, c.elastic.max_elongation))), rel=1e-9)
+    t = np.arange(0.0, 0.4, 1e-3)
+    th = np.linspace(0.0, 40.0, t.size) * DEG  # stays below 200 % (about 83 % at 40 deg)
+    r = simulate(c, t, 0.0, th)
+    assert np.all(r.theta_m == 0.0)
+    # the path-length change from the geometry (routing.path_length), not from the controller's table
+    L = ex.path_length(reference_design.profile, reference_design.attachment, np.array([0.0, 40 * DEG]))
+    dL = float(L[1] - L[0])
+    assert dL > 0.04  # about 46 mm: flexing lengthens the path
+    y = dL / c.elastic.l0_m
+    assert r.force_N[-1] == pytest.approx(float(c.elastic.force(y)), rel=1e-9)
+    assert np.all(np.diff(r.force_N) >= 0.0)  # monotone in the flexion: never slackens
 
 
 def test_force_reference_eq15(ctrl, reference_design):
