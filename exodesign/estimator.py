@@ -49,6 +49,7 @@ estimate equals :func:`exodesign.human.knee_torque` exactly, for any posture.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,6 +59,7 @@ from .human import ADA_RANGE_DEG, GRAVITY, KFA_RANGE_DEG, Subject, check_angle, 
 
 __all__ = [
     "KneeTorqueEstimate",
+    "KneeTorqueEstimator",
     "AIA_RANGE_DEG",
     "PAPER_CALF_MODULE_KG",
     "estimate_knee_torque",
@@ -162,3 +164,42 @@ def estimate_knee_torque_paper(subject: Subject, theta_ad, theta_ai, theta_kf, F
     tau_gr, tau_c, tau_f, tau_d, F_rgr, kf = _terms(subject, theta_ad, theta_ai, theta_kf, F_gr, x_cop, y_cop,
                                                     l_fs, device_mass_kg, l_dcom_m, -1.0)
     return KneeTorqueEstimate(tau_gr - (tau_d + tau_c + tau_f), tau_gr, tau_c, tau_f, tau_d, F_rgr, kf)
+
+
+class KneeTorqueEstimator:
+    """Eqs. 9-14 (equilibrium form) for one subject, one sample at a time, for the 1 kHz loop.
+
+    The same equations as :func:`estimate_knee_torque` on plain floats (a few microseconds). It
+    does not check its inputs: the controller checks every sensor before calling it.
+
+    Parameters
+    ----------
+    subject : Subject
+    l_fs : float, distance between the ankle joints [m]
+    device_mass_kg : float, device mass on the calf [kg], 0-20
+    l_dcom_m : float or None, device CoM below the knee [m]; default the calf CoM
+    """
+
+    __slots__ = ("subject", "l_fs", "_gd", "_gc", "_gf", "_lc", "_yf")
+
+    def __init__(self, subject: Subject, l_fs: float, *, device_mass_kg: float = PAPER_CALF_MODULE_KG,
+                 l_dcom_m: float | None = None):
+        if not isinstance(subject, Subject):
+            raise TypeError(f"subject must be a Subject, got {type(subject).__name__}")
+        self.subject = subject
+        self.l_fs = check_range("l_fs", l_fs, 1e-3, 2.0, "m")
+        m_d = check_range("device_mass_kg", device_mass_kg, 0.0, 20.0, "kg")
+        shank, foot = subject.segment("shank"), subject.segment("foot")
+        self._lc = shank.length_m
+        l_dcom = shank.com_m if l_dcom_m is None else check_range("l_dcom_m", l_dcom_m, 0.0, self._lc, "m")
+        self._gd = m_d * GRAVITY * l_dcom  # moments per unit sin(theta_ad) cos(theta_ai)
+        self._gc = shank.mass_kg * GRAVITY * shank.com_m
+        self._gf = foot.mass_kg * GRAVITY
+        self._yf = subject.foot_com_x_m
+
+    def __call__(self, theta_ad: float, theta_ai: float, F_gr: float, x_cop: float, y_cop: float) -> float:
+        """Right knee torque [N m], + = extension needed (arguments as :func:`estimate_knee_torque`)."""
+        c, s = math.cos(theta_ai), math.sin(theta_ad)
+        f_rgr = F_gr * (2.0 * x_cop + self.l_fs) / (2.0 * self.l_fs)
+        lever = self._lc * s
+        return -c * (f_rgr * (lever + y_cop) - self._gf * (lever + self._yf) - (self._gc + self._gd) * s)

@@ -1,0 +1,421 @@
+"""Tendon-force controller of section III-C (eqs. 15-19) on a design's tables, with fault handling.
+
+From the estimated knee torque ``tau_k`` and the knee flexion ``theta_kf``::
+
+    F_ref      = tau_k P / L_a(theta_kf)                        (eq. 15)
+    theta_ff   = Y(F_ref) l0 / R_p                              (eq. 17)
+    dtheta_e   = (Y(F_ref) - Y(F_lc)) l0 / R_p                  (eq. 19)
+    theta_fb   = K_p dtheta_e + K_i int dtheta_e dt             (eq. 18)
+    theta_ref  = theta_ff + theta_fb                            (eq. 16)
+
+``theta_ref`` is the actuator (pulley) position reference [rad], + reeling the tendon in, 0 where
+the belt is slack at ``theta0_rad``. ``L_a`` comes from the design record: the exact moment-arm
+table (linear interpolation, the default), its eq. 6 fit, or the exact geometry through
+:class:`exodesign.routing.Route`'s scalar fast path. The reference force is clamped to
+[0, force limit] (the actuator's 400 N and the belt's range) and the integrator against wind-up;
+a negative torque (the knee needs flexion) asks for no force, since a tendon cannot push.
+
+Two extensions beyond the paper, both off by default:
+
+* ``path_feedforward``: flexing the knee lengthens the tendon path (``L_a = dL/dtheta > 0``),
+  which stretches the belt; the pulley pays that out, ``-(L(theta_kf) - L(theta0)) / R_p``.
+* ``friction_compensation``: the tendon slides over the chain as the path changes, and the
+  tension reaching the knee is ``F_lc exp(mu phi tanh(v / v0))`` (capstan, ``mu`` from the paper's
+  85 % at 100 deg, ``phi`` the wrap angle, ``v = L_a dtheta_kf/dt``). The load cell cannot see it,
+  so the loop tracks ``F_ref`` divided by that factor. It assumes the capstan law with the paper's
+  ``mu``, the nominal geometry's wrap angle, and that the sliding follows the knee's velocity
+  (filtered from the IMU).
+
+Faults. Every tick checks what it is given before using it: a non-finite or out-of-range sensor,
+a sensor that repeats its value for ``stale_s``, the force above ``over_force_N``, the belt
+elongation (estimated from the pulley encoder and the path table) above ``Y_max``, the pulley not
+following its reference for ``stall_s``, or a table value that is non-finite or outside the
+range the table had when it was checked. Then, in the same tick, the controller enters its safe
+state: zero force reference, the pulley driven towards the position where the belt is slack at
+every knee angle at ``safe_speed_rad_s`` (never reeling in). The state is latched, with the
+fault's kind, until :meth:`TendonForceController.reset`.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..checks import InputError, check_positive, check_range
+from ..design import Design
+from ..elastic import PULLEY_RADIUS_M, ElasticElement, type1_belt
+from ..estimator import KneeTorqueEstimator
+from ..paper import ACTUATOR_FORCE_N
+from ..routing import Route, path_length
+from .chain import CHAIN_MU, wrap_angle
+
+__all__ = ["ControlOutput", "TendonForceController", "ACTUATOR_FORCE_N", "check_design_tables"]
+
+_SOURCES = ("table", "poly", "exact")
+_THETA_MARGIN_DEG = 5.0  # a knee reading this far outside the table is a sensor fault; closer, it is clamped
+_ADA_RANGE_DEG = (-55.0, 15.0)  # the human's -40..0 deg with room for IMU bias and soft tissue
+_AIA_RANGE_DEG = (-45.0, 45.0)
+
+
+def _horner(coef, x: float) -> float:
+    acc = 0.0
+    for c in coef:
+        acc = acc * x + c
+    return acc
+
+
+def check_design_tables(design: Design) -> None:
+    """Refuse a design whose controller tables hold bad values (NaN, inf, unsorted, a moment arm <= 0).
+
+    Raises
+    ------
+    InputError
+        Naming the table, the entry and its value.
+    """
+    th = np.asarray(design.theta_deg, dtype=float)
+    la = np.asarray(design.moment_arm_m, dtype=float)
+    if th.ndim != 1 or th.size < 2 or th.shape != la.shape:
+        raise InputError(f"moment_arm_table: theta_deg and moment_arm_m must be 1-D of equal length >= 2, "
+                         f"got {th.shape} and {la.shape}")
+    for name, v in (("theta_deg", th), ("moment_arm_m", la)):
+        bad = ~np.isfinite(v)
+        if np.any(bad):
+            i = int(np.argmax(bad))
+            raise InputError(f"moment_arm_table.{name}[{i}] = {float(v[i])!r} is not finite")
+    if np.any(np.diff(th) <= 0):
+        i = int(np.argmax(np.diff(th) <= 0)) + 1
+        raise InputError(f"moment_arm_table.theta_deg is not strictly increasing at entry {i} ({th[i - 1]:g} -> {th[i]:g})")
+    if th[0] < 0.0 or th[-1] > 145.0:
+        raise InputError(f"moment_arm_table.theta_deg spans [{th[0]:g}, {th[-1]:g}] deg, outside the knee's [0, 145] deg")
+    if np.any(la <= 0.0) or np.any(la > 0.5):
+        i = int(np.argmax((la <= 0.0) | (la > 0.5)))
+        raise InputError(f"moment_arm_table.moment_arm_m[{i}] = {la[i]:g} m is outside the valid range (0, 0.5] m "
+                         "(a tendon can only extend the knee)")
+    if design.moment_arm_poly_deg is not None:
+        c = np.asarray(design.moment_arm_poly_deg, dtype=float)
+        if not np.all(np.isfinite(c)):
+            raise InputError(f"moment_arm_poly_deg = {list(c)} has a non-finite coefficient")
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """One controller step.
+
+    Attributes
+    ----------
+    theta_ref, theta_ff, theta_fb : float, actuator position reference and its parts [rad]
+        (``theta_ff`` includes the path term when ``path_feedforward`` is on)
+    force_ref_N : float, the load-cell force the loop tracks after clamping [N] (eq. 15, divided by
+        the capstan factor when ``friction_compensation`` is on); 0 in the fault state
+    moment_arm_m : float, L_a used [m] (0 in the fault state)
+    saturated : bool, the force reference was clamped at its upper limit
+    state : str, ``"run"`` or ``"fault"``
+    fault_kind : str or None, the latched fault's kind
+    """
+
+    theta_ref: float
+    theta_ff: float
+    theta_fb: float
+    force_ref_N: float
+    moment_arm_m: float
+    saturated: bool
+    state: str = "run"
+    fault_kind: str | None = None
+
+
+@dataclass
+class TendonForceController:
+    """Feedforward + PI tendon-force controller (eqs. 15-19) for one design, failing safe.
+
+    Parameters
+    ----------
+    design : Design, supplies the moment-arm table, its eq. 6 fit and the geometry
+    assist : float, compensation level P as a fraction, in [0, 1]
+    kp : float, proportional gain [rad/rad]; 0.5 (with ``ki``: about 80 deg of phase margin on the
+        plant's 8 Hz actuator position loop, crossover near 4 Hz)
+    ki : float, integral gain [1/s]; 20
+    dt : float, control period [s] (1 kHz in the paper)
+    elastic : ElasticElement or None, the belt (default: the design's, else Type 1)
+    pulley_radius_m : float, actuator output pulley radius R_p [m]
+    force_limit_N : float or None, upper clamp of F_ref [N] (default min(400 N, belt capacity))
+    moment_arm : str, ``"table"``, ``"poly"`` (eq. 6 form) or ``"exact"``
+    path_feedforward : bool, pay out the tendon path lengthening (see the module)
+    theta0_rad : float, knee flexion at which the belt is slack with the pulley at 0 [rad]
+    friction_compensation : bool, divide the force reference by the chain's capstan factor
+    chain_mu : float, capstan coefficient of the chain (default the paper's, 0.093)
+    friction_velocity_m_s : float, sliding speed over which the friction direction reverses [m/s]
+    velocity_filter_s : float, time constant of each of the two filters on the knee velocity [s]
+    estimator : KneeTorqueEstimator or None, eqs. 9-14 for :meth:`tick` (sensors in, command out)
+    over_force_N : float, force that trips ``over_force`` [N] (default the actuator's 400 N)
+    load_cell_range_N : (float, float), valid load-cell readings [N]
+    plate_max_N : float, largest valid force-plate reading [N]
+    stale_s : float or None, a sensor repeating its value this long trips ``stale`` [s]; None turns
+        the check off (for noise-free simulated sensors, which repeat legitimately)
+    stall_rad, stall_s : float, the pulley this far from its reference [rad] this long [s] trips
+        ``actuator_stall``
+    safe_speed_rad_s : float, pulley speed towards the slack position in the fault state [rad/s]
+    """
+
+    design: Design
+    assist: float = 1.0
+    kp: float = 0.5
+    ki: float = 20.0
+    dt: float = 1e-3
+    elastic: ElasticElement | None = None
+    pulley_radius_m: float = PULLEY_RADIUS_M
+    force_limit_N: float | None = None
+    moment_arm: str = "table"
+    path_feedforward: bool = False
+    theta0_rad: float = 0.0
+    friction_compensation: bool = False
+    chain_mu: float = CHAIN_MU
+    friction_velocity_m_s: float = 5e-3
+    velocity_filter_s: float = 0.02
+    estimator: KneeTorqueEstimator | None = None
+    over_force_N: float = ACTUATOR_FORCE_N
+    load_cell_range_N: tuple = (-50.0, 1000.0)
+    plate_max_N: float = 5000.0
+    stale_s: float | None = 0.1
+    stall_rad: float = 0.5
+    stall_s: float = 0.05
+    safe_speed_rad_s: float = 6.0
+    state: str = field(default="run", init=False)
+    fault_kind: str | None = field(default=None, init=False)
+    fault_detail: str = field(default="", init=False)
+
+    def __post_init__(self):
+        self.assist = check_range("assist", self.assist, 0.0, 1.0)
+        self.kp = check_range("kp", self.kp, 0.0, 1e3)
+        self.ki = check_range("ki", self.ki, 0.0, 1e5, "1/s")
+        self.dt = check_range("dt", self.dt, 1e-6, 1.0, "s")
+        self.pulley_radius_m = check_positive("pulley_radius_m", self.pulley_radius_m, "m")
+        self.chain_mu = check_range("chain_mu", self.chain_mu, 0.0, 1.0)
+        self.friction_velocity_m_s = check_range("friction_velocity_m_s", self.friction_velocity_m_s, 1e-6, 1.0, "m/s")
+        self.velocity_filter_s = check_range("velocity_filter_s", self.velocity_filter_s, 0.0, 1.0, "s")
+        self.over_force_N = check_positive("over_force_N", self.over_force_N, "N")
+        self.plate_max_N = check_positive("plate_max_N", self.plate_max_N, "N")
+        if self.stale_s is not None:
+            self.stale_s = check_range("stale_s", self.stale_s, self.dt, 1e3, "s")
+        self.stall_rad = check_positive("stall_rad", self.stall_rad, "rad")
+        self.stall_s = check_range("stall_s", self.stall_s, 0.0, 10.0, "s")
+        self.safe_speed_rad_s = check_positive("safe_speed_rad_s", self.safe_speed_rad_s, "rad/s")
+        lo, hi = (check_range("load_cell_range_N", v, -1e4, 1e5, "N") for v in self.load_cell_range_N)
+        self.load_cell_range_N = (lo, hi)
+        if self.moment_arm not in _SOURCES:
+            raise InputError(f"moment_arm = {self.moment_arm!r} must be one of {_SOURCES}")
+        if self.moment_arm == "poly" and self.design.moment_arm_poly_deg is None:
+            raise InputError("moment_arm = 'poly' needs a design with moment_arm_poly_deg")
+        if self.estimator is not None and not isinstance(self.estimator, KneeTorqueEstimator):
+            raise TypeError(f"estimator must be a KneeTorqueEstimator, got {type(self.estimator).__name__}")
+        check_design_tables(self.design)
+        if self.elastic is None:
+            self.elastic = ElasticElement.from_dict(self.design.elastic) if self.design.elastic else type1_belt()
+        cap = min(ACTUATOR_FORCE_N, self.elastic.force_max_N)
+        self.force_limit_N = cap if self.force_limit_N is None else check_range("force_limit_N", self.force_limit_N, 0.0, cap, "N")
+        self._route = Route(self.design.profile, self.design.attachment)
+        # plain-float copies for the 1 kHz path (numpy's per-call overhead is ~20x the arithmetic)
+        self._ycoef = tuple(float(v) for v in self.elastic.elongation_poly_N)
+        self._pcoef = None if self.design.moment_arm_poly_deg is None else tuple(map(float, self.design.moment_arm_poly_deg))
+        self._tab_t = [float(v) for v in self.design.theta_deg]
+        self._tab_l = [float(v) for v in self.design.moment_arm_m]
+        # what a sound table value may be: interpolation stays between the table's extremes
+        self._la_lo, self._la_hi = min(self._tab_l), max(self._tab_l)
+        self._gain = self.elastic.l0_m / self.pulley_radius_m  # [rad per unit elongation]
+        th = np.radians(self.design.theta_deg)
+        L = path_length(self.design.profile, self.design.attachment, th)
+        self._tab_path = [float(v) for v in L]
+        self._tab_wrap = [float(v) for v in wrap_angle(self.design.profile, self.design.attachment, th)]
+        self._path0 = float(path_length(self.design.profile, self.design.attachment, np.array(self.theta0_rad)))
+        travel = float(L.max() - L.min()) / self.pulley_radius_m
+        # bound the integral (anti-windup) by what the feedback may have to supply: the belt's
+        # full stretch plus the tendon path change over the design's knee range
+        self._i_max = (self.elastic.max_elongation * self._gain + travel) / max(self.ki, 1e-12)
+        # the safe position: slack at every knee angle of the table, 2 mm to spare
+        self._theta_safe = -(float(L.max()) - self._path0 + 2e-3) / self.pulley_radius_m
+        self._deg_lo = self._tab_t[0] - _THETA_MARGIN_DEG
+        self._deg_hi = self._tab_t[-1] + _THETA_MARGIN_DEG
+        self._alpha = self.dt / (self.velocity_filter_s + self.dt)
+        self._n_stale = math.inf if self.stale_s is None else max(1, round(self.stale_s / self.dt))
+        self._n_stall = max(1, round(self.stall_s / self.dt))
+        self.reset()
+
+    # ------------------------------------------------------------------ tables
+    def la(self, theta_kf: float) -> float:
+        """Moment arm L_a [m] at knee flexion ``theta_kf`` [rad] from the chosen source.
+
+        Raises
+        ------
+        InputError
+            For an angle outside the design's table range.
+        """
+        deg = math.degrees(theta_kf)
+        if not self.design.theta_deg[0] <= deg <= self.design.theta_deg[-1]:
+            raise InputError(
+                f"theta_kf = {deg:g} deg is outside the design's table range "
+                f"[{self.design.theta_deg[0]:g}, {self.design.theta_deg[-1]:g}] deg"
+            )
+        return self._la_deg(deg)
+
+    def _la_deg(self, deg: float) -> float:
+        if self.moment_arm == "exact":
+            return self._route.moment_arm(math.radians(deg))
+        if self.moment_arm == "poly":
+            return _horner(self._pcoef, deg)
+        return self._interp(self._tab_l, deg)
+
+    def _interp(self, values, deg: float) -> float:
+        tt = self._tab_t
+        i = min(max(bisect.bisect_right(tt, deg), 1), len(tt) - 1)
+        w = (deg - tt[i - 1]) / (tt[i] - tt[i - 1])
+        return values[i - 1] + w * (values[i] - values[i - 1])
+
+    def corrupt_table(self, value: float = math.nan) -> None:
+        """Overwrite the in-memory moment-arm table with ``value`` (fault injection: a memory or flash error)."""
+        self._tab_l = [float(value)] * len(self._tab_l)
+        self._pcoef = None if self._pcoef is None else (float(value),) * len(self._pcoef)
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Clear the integrator, the filters and a latched fault (the operator's acknowledgement)."""
+        self._integral = 0.0
+        self.state, self.fault_kind, self.fault_detail = "run", None, ""
+        self._cmd = 0.0
+        self._last_f = self._last_k = math.nan
+        self._same_f = self._same_k = 0
+        self._far = 0
+        self._th_f = self._th_ff = math.nan
+        self._omega = 0.0
+
+    def _trip(self, kind: str, detail: str) -> ControlOutput:
+        self.state, self.fault_kind, self.fault_detail = "fault", kind, detail
+        return self._safe()
+
+    def _safe(self) -> ControlOutput:
+        # towards the slack position at a bounded speed, never reeling in
+        if self._cmd > self._theta_safe:
+            self._cmd = max(self._cmd - self.safe_speed_rad_s * self.dt, self._theta_safe)
+        return ControlOutput(self._cmd, 0.0, 0.0, 0.0, 0.0, False, "fault", self.fault_kind)
+
+    # ------------------------------------------------------------------ the loop
+    def tick(self, theta_ad: float, theta_ai: float, theta_kf: float, F_gr: float, x_cop: float, y_cop: float,
+             force_lc_N: float, motor_rad: float | None = None) -> ControlOutput:
+        """One period from the raw sensors: eqs. 9-14 (the ``estimator``), then :meth:`step`.
+
+        Parameters
+        ----------
+        theta_ad, theta_ai, theta_kf : float, IMU ankle dorsiflexion, inversion, knee flexion [rad]
+        F_gr, x_cop, y_cop : float, force plate: total ground reaction [N], lateral and fore-aft CoP [m]
+        force_lc_N : float, load cell [N]
+        motor_rad : float or None, pulley encoder [rad]
+
+        Returns
+        -------
+        ControlOutput
+        """
+        if self.state == "fault":
+            return self._safe()
+        est = self.estimator
+        if est is None:
+            raise InputError("tick() needs the controller built with estimator=KneeTorqueEstimator(...)")
+        if not (math.isfinite(theta_ad) and math.isfinite(theta_ai)):
+            return self._trip("imu_nan", f"IMU theta_ad = {theta_ad!r}, theta_ai = {theta_ai!r} rad")
+        if not (_ADA_RANGE_DEG[0] <= math.degrees(theta_ad) <= _ADA_RANGE_DEG[1]
+                and _AIA_RANGE_DEG[0] <= math.degrees(theta_ai) <= _AIA_RANGE_DEG[1]):
+            return self._trip("out_of_range", f"IMU theta_ad = {math.degrees(theta_ad):g} deg or theta_ai = "
+                              f"{math.degrees(theta_ai):g} deg outside {_ADA_RANGE_DEG} / {_AIA_RANGE_DEG} deg")
+        half = 0.5 * est.l_fs
+        if not (-50.0 <= F_gr <= self.plate_max_N and -half <= x_cop <= half and -1.0 <= y_cop <= 1.0):
+            return self._trip("out_of_range", f"force plate F_gr = {F_gr!r} N, CoP = ({x_cop!r}, {y_cop!r}) m outside "
+                              f"[-50, {self.plate_max_N:g}] N, |x| <= {half:g} m, |y| <= 1 m")
+        tau_k = est(theta_ad, theta_ai, max(F_gr, 0.0), x_cop, y_cop)
+        return self.step(tau_k, theta_kf, force_lc_N, motor_rad)
+
+    def step(self, tau_k: float, theta_kf: float, force_lc_N: float, motor_rad: float | None = None) -> ControlOutput:
+        """One control period from the torque estimate.
+
+        Never raises on a sensor value: anything it cannot use trips a fault (see the module).
+
+        Parameters
+        ----------
+        tau_k : float, estimated knee torque, + = extension needed [N m]
+        theta_kf : float, knee flexion [rad]
+        force_lc_N : float, load-cell tendon force [N]
+        motor_rad : float or None, pulley encoder [rad] (enables the stall and elongation checks)
+
+        Returns
+        -------
+        ControlOutput
+        """
+        if self.state == "fault":
+            return self._safe()
+        # ---- the sensors, before anything uses them
+        if not math.isfinite(force_lc_N):
+            return self._trip("load_cell_nan", f"load cell = {force_lc_N!r} N")
+        if not math.isfinite(theta_kf):
+            return self._trip("imu_nan", f"IMU theta_kf = {theta_kf!r} rad")
+        if not math.isfinite(tau_k) or abs(tau_k) > 2e3:
+            return self._trip("out_of_range", f"tau_k = {tau_k!r} N m (a non-finite or impossible torque estimate)")
+        lo, hi = self.load_cell_range_N
+        if not lo <= force_lc_N <= hi:
+            return self._trip("out_of_range", f"load cell = {force_lc_N:g} N outside [{lo:g}, {hi:g}] N")
+        deg = math.degrees(theta_kf)
+        if not self._deg_lo <= deg <= self._deg_hi:
+            return self._trip("out_of_range", f"IMU theta_kf = {deg:g} deg outside [{self._deg_lo:g}, {self._deg_hi:g}] deg")
+        if motor_rad is not None and not math.isfinite(motor_rad):
+            return self._trip("out_of_range", f"pulley encoder = {motor_rad!r} rad")
+        self._same_f = self._same_f + 1 if force_lc_N == self._last_f else 0
+        self._same_k = self._same_k + 1 if theta_kf == self._last_k else 0
+        self._last_f, self._last_k = force_lc_N, theta_kf
+        if self._same_f >= self._n_stale or self._same_k >= self._n_stale:
+            which = "load cell" if self._same_f >= self._n_stale else "IMU theta_kf"
+            return self._trip("stale", f"{which} repeated its value for {self.stale_s:g} s")
+        if force_lc_N > self.over_force_N:
+            return self._trip("over_force", f"load cell = {force_lc_N:g} N above {self.over_force_N:g} N")
+        deg = min(max(deg, self._tab_t[0]), self._tab_t[-1])  # within the IMU's noise of the table: clamp
+        path = self._interp(self._tab_path, deg)
+        if motor_rad is not None:
+            y_est = (motor_rad * self.pulley_radius_m + path - self._path0) / self.elastic.l0_m
+            if y_est > self.elastic.max_elongation:
+                return self._trip("over_elongation", f"belt elongation {y_est * 100:.0f} % (encoder and path) "
+                                  f"above {self.elastic.max_elongation * 100:.0f} %")
+            self._far = self._far + 1 if abs(self._cmd - motor_rad) > self.stall_rad else 0
+            if self._far >= self._n_stall:
+                return self._trip("actuator_stall", f"pulley {motor_rad:g} rad, reference {self._cmd:g} rad for "
+                                  f"{self.stall_s:g} s")
+        la = self._la_deg(deg)
+        if not (math.isfinite(la) and self._la_lo * 0.9 <= la <= self._la_hi * 1.1 and math.isfinite(path)):
+            return self._trip("table_corrupt", f"moment arm {la!r} m or path {path!r} m at {deg:g} deg outside the "
+                              f"checked table's [{self._la_lo:g}, {self._la_hi:g}] m")
+        # ---- eqs. 15-19
+        f_ref = tau_k * self.assist / la  # eq. 15
+        if self.friction_compensation:
+            f_ref /= self._capstan(theta_kf, deg, la)
+        f_clamped = min(max(f_ref, 0.0), self.force_limit_N)
+        f_lc = min(max(force_lc_N, 0.0), self.elastic.force_max_N)
+        y_ref = _horner(self._ycoef, f_clamped)
+        theta_ff = y_ref * self._gain  # eq. 17
+        err = (y_ref - _horner(self._ycoef, f_lc)) * self._gain  # eq. 19
+        self._integral = min(max(self._integral + err * self.dt, -self._i_max), self._i_max)
+        theta_fb = self.kp * err + self.ki * self._integral  # eq. 18
+        if self.path_feedforward:
+            theta_ff -= (path - self._path0) / self.pulley_radius_m
+        cmd = theta_ff + theta_fb  # eq. 16
+        if not math.isfinite(cmd):  # belt coefficients: the last line of defence before the actuator
+            return self._trip("table_corrupt", f"non-finite actuator command from the belt table (F_ref {f_ref!r} N)")
+        self._cmd = cmd
+        return ControlOutput(cmd, theta_ff, theta_fb, f_clamped, la, f_ref > self.force_limit_N)
+
+    def _capstan(self, theta_kf: float, deg: float, la: float) -> float:
+        """The chain's capstan factor ``exp(mu phi tanh(v / v0))`` from the filtered knee velocity."""
+        if self._th_f != self._th_f:  # first sample (NaN): start the filters at rest
+            self._th_f = self._th_ff = theta_kf
+        a = self._alpha
+        self._th_f += a * (theta_kf - self._th_f)
+        prev = self._th_ff
+        self._th_ff += a * (self._th_f - self._th_ff)
+        self._omega = (self._th_ff - prev) / self.dt
+        v = la * self._omega
+        return math.exp(self.chain_mu * self._interp(self._tab_wrap, deg) * math.tanh(v / self.friction_velocity_m_s))
