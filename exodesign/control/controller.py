@@ -29,7 +29,7 @@ Two extensions beyond the paper, both off by default:
 Faults. Every tick checks what it is given before using it: a non-finite or out-of-range sensor,
 a sensor that repeats its value for ``stale_s``, the force above ``over_force_N``, the belt
 elongation (estimated from the pulley encoder and the path table) above ``Y_max``, the pulley not
-following its reference for ``stall_s``, or a table value that is non-finite or outside the
+following its reference (far from it and not moving) for ``stall_s``, or a table value that is non-finite or outside the
 range the table had when it was checked. Then, in the same tick, the controller enters its safe
 state: zero force reference, the pulley driven towards the position where the belt is slack at
 every knee angle at ``safe_speed_rad_s`` (never reeling in). The state is latched, with the
@@ -154,8 +154,8 @@ class TendonForceController:
     plate_max_N : float, largest valid force-plate reading [N]
     stale_s : float or None, a sensor repeating its value this long trips ``stale`` [s]; None turns
         the check off (for noise-free simulated sensors, which repeat legitimately)
-    stall_rad, stall_s : float, the pulley this far from its reference [rad] this long [s] trips
-        ``actuator_stall``
+    stall_rad, stall_s : float, the pulley this far from its reference [rad] this long [s], moving
+        less than a fifth of ``stall_rad`` meanwhile, trips ``actuator_stall``
     safe_speed_rad_s : float, pulley speed towards the slack position in the fault state [rad/s]
     """
 
@@ -285,7 +285,7 @@ class TendonForceController:
         self._cmd = 0.0
         self._last_f = self._last_k = math.nan
         self._same_f = self._same_k = 0
-        self._far = 0
+        self._far, self._far_from = 0, 0.0
         self._th_f = self._th_ff = math.nan
         self._omega = 0.0
 
@@ -381,8 +381,15 @@ class TendonForceController:
             if y_est > self.elastic.max_elongation:
                 return self._trip("over_elongation", f"belt elongation {y_est * 100:.0f} % (encoder and path) "
                                   f"above {self.elastic.max_elongation * 100:.0f} %")
-            self._far = self._far + 1 if abs(self._cmd - motor_rad) > self.stall_rad else 0
-            if self._far >= self._n_stall:
+            # a stall: far from the reference and not moving (a speed-limited pulley still moves)
+            if abs(self._cmd - motor_rad) > self.stall_rad:
+                if self._far == 0 or abs(motor_rad - self._far_from) > 0.2 * self.stall_rad:
+                    self._far, self._far_from = 1, motor_rad
+                else:
+                    self._far += 1
+            else:
+                self._far = 0
+            if self._far > self._n_stall:
                 return self._trip("actuator_stall", f"pulley {motor_rad:g} rad, reference {self._cmd:g} rad for "
                                   f"{self.stall_s:g} s")
         la = self._la_deg(deg)

@@ -11,7 +11,7 @@ kind                  what happens from ``at_s`` on
                       default with ``value`` -200 N, ``"kfa"``, ``"ada"``, ``"aia"``, ``"plate"``)
 ``stale``             a sensor repeats its last value (``sensor``: ``"load_cell"`` default, ``"kfa"``)
 ``over_force``        an external pull (a stumble: the knee side of the tendon is pulled by
-                      ``value`` metres, default 0.06 m, within 20 ms) drives the force past the limit
+                      ``value`` metres, default 0.15 m, within 20 ms) drives the force past the limit
 ``over_elongation``   the belt weakens to ``value`` of its stiffness (default 0.3, a torn belt):
                       the loop stretches it past 200 % to keep the force
 ``actuator_stall``    the motor stops following its reference (it holds its position); the
@@ -43,7 +43,7 @@ FAULT_SENSORS = {
     "out_of_range": ("load_cell", "kfa", "ada", "aia", "plate"),
     "stale": ("load_cell", "kfa"),
 }
-_DEFAULT_VALUE = {"out_of_range": -200.0, "over_force": 0.06, "over_elongation": 0.3}
+_DEFAULT_VALUE = {"out_of_range": -200.0, "over_force": 0.15, "over_elongation": 0.3}
 
 
 @dataclass(frozen=True)

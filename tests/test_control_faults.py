@@ -1,0 +1,168 @@
+"""Every fault of issue 10 drops the controller to its safe state within one tick, latched until reset()."""
+
+import math
+
+import numpy as np
+import pytest
+
+import exodesign as ex
+from exodesign.control import FAULT_KINDS, Fault, TendonForceController, parse_fault, simulate
+
+DEG = math.pi / 180
+AT = 2.2  # s: the second squat of a 6 s run, knee at 50 deg and flexing
+
+
+@pytest.fixture(scope="module")
+def runs(reference_design):
+    """One 6 s squat per fault kind (plus the healthy run), realistic plant, seeded."""
+    out = {None: simulate(reference_design, "squat", duration_s=6.0, seed=3)}
+    for kind in FAULT_KINDS:
+        out[kind] = simulate(reference_design, "squat", duration_s=6.0, seed=3, faults=[Fault(kind, AT)])
+    return out
+
+
+def _first_fault(r):
+    return int(np.argmax(r.state == "fault"))
+
+
+def _check_safe_and_latched(r, design):
+    j = _first_fault(r)
+    assert r.state[j - 1] == "run" and np.all(r.state[j:] == "fault")  # latched to the end
+    assert np.all(r.force_ref_N[j:] == 0.0)
+    assert np.all(np.isfinite(r.theta_ref_rad))  # nothing non-finite ever reached the actuator
+    c = TendonForceController(design)
+    step = np.diff(r.theta_ref_rad[j - 1:])
+    assert np.all(step <= 1e-12)  # towards the slack position: never reels in
+    assert np.all(step >= -c.safe_speed_rad_s * 1e-3 - 1e-12)  # at a bounded speed
+    return j
+
+
+def test_healthy_run_has_no_fault(runs):
+    r = runs[None]
+    assert np.all(r.state == "run") and r.fault_kind is None and r.fault_time_s is None
+
+
+@pytest.mark.parametrize("kind", ["load_cell_nan", "imu_nan", "out_of_range", "table_corrupt"])
+def test_a_bad_value_trips_in_the_tick_it_arrives(runs, reference_design, kind):
+    r = runs[kind]
+    j = _check_safe_and_latched(r, reference_design)
+    k = int(round(AT / 1e-3))
+    assert j == k, f"{kind}: fault at tick {j}, injected at {k}"
+    assert r.fault_kind == kind and r.fault_time_s == pytest.approx(AT)
+
+
+def test_stale_trips_after_stale_s(runs, reference_design):
+    r = runs["stale"]
+    j = _check_safe_and_latched(r, reference_design)
+    k = int(round(AT / 1e-3))
+    assert r.fault_kind == "stale"
+    assert np.all(r.force_lc_N[k:j] == r.force_lc_N[k - 1])  # the load cell did repeat itself
+    assert j - k == pytest.approx(100, abs=1)  # stale_s = 0.1 s
+
+
+def test_over_force_trips_the_tick_the_force_passes_the_limit(runs, reference_design):
+    r = runs["over_force"]
+    j = _check_safe_and_latched(r, reference_design)
+    over = np.flatnonzero(r.force_lc_N > 400.0)
+    assert r.fault_kind == "over_force" and over.size and j == over[0]
+
+
+def test_over_elongation_trips_as_the_belt_passes_200_percent(runs, reference_design):
+    r = runs["over_elongation"]
+    j = _check_safe_and_latched(r, reference_design)
+    assert r.fault_kind == "over_elongation"
+    assert r.belt_elongation[j - 2] < 2.0 + 0.05 and r.belt_elongation[j - 1] > 2.0 - 0.1
+    assert np.all(r.belt_elongation[: j - 2] < 2.05)
+
+
+def test_actuator_stall_is_seen_and_the_belt_follows_the_path(runs, reference_design):
+    r = runs["actuator_stall"]
+    j = _check_safe_and_latched(r, reference_design)
+    k = int(round(AT / 1e-3))
+    assert r.fault_kind == "actuator_stall"
+    assert np.all(r.motor_rad[k:] == r.motor_rad[k])  # stalled: the motor stays where it was
+    # tick i sees the previous tick's command and pulley: far from each other, and the pulley not moving
+    # (flag[m] is what tick k + m sees); it trips on the 51st such tick in a row: stall_s = 50 ms, then one
+    flag = np.abs(r.theta_ref_rad[k - 1:-1] - r.motor_rad[k - 1:-1]) > 0.5
+    m = j - k
+    assert np.all(flag[m - 50:m + 1]) and not flag[m - 51]
+    # physically on: the belt elongation keeps following the path change from the geometry
+    # (less the Bowden cable's compliance, 50 N/mm, which acts on the previous tick's tension)
+    L = ex.path_length(reference_design.profile, reference_design.attachment, r.theta_kf_rad[j:])
+    y, F = r.belt_elongation[j:], r.force_N[j - 1:-1]
+    assert y - y[0] == pytest.approx((L - L[0] - (F - F[0]) / 50e3) / 0.055, abs=1e-6)
+    assert np.max(y) > 1.5  # what the mechanical fuse must take
+    assert r.metrics["max_belt_elongation"] == pytest.approx(float(np.max(r.belt_elongation)))
+
+
+def test_reset_clears_the_latch(reference_design):
+    c = TendonForceController(reference_design, assist=0.15)
+    assert c.step(50.0, 30 * DEG, math.nan).state == "fault"
+    assert c.step(50.0, 30 * DEG, 10.0).state == "fault"  # latched: good readings do not clear it
+    assert c.fault_kind == "load_cell_nan" and "load cell = nan" in c.fault_detail
+    c.reset()
+    out = c.step(50.0, 30 * DEG, 10.0)
+    assert out.state == "run" and out.force_ref_N > 0
+
+
+@pytest.mark.parametrize("args, kind", [
+    ((50.0, 30 * DEG, math.nan), "load_cell_nan"),
+    ((50.0, math.nan, 10.0), "imu_nan"),
+    ((math.nan, 30 * DEG, 10.0), "out_of_range"),
+    ((50.0, 30 * DEG, -300.0), "out_of_range"),
+    ((50.0, 160 * DEG, 10.0), "out_of_range"),
+    ((50.0, 30 * DEG, 450.0), "over_force"),
+    ((50.0, 30 * DEG, 10.0, math.inf), "out_of_range"),
+    ((50.0, 30 * DEG, 10.0, 20.0), "over_elongation"),
+])
+def test_next_tick_after_a_bad_reading(reference_design, args, kind):
+    c = TendonForceController(reference_design, assist=0.15)
+    c.step(50.0, 30 * DEG, 5.0)
+    out = c.step(*args)
+    assert (out.state, out.fault_kind, out.force_ref_N) == ("fault", kind, 0.0)
+    assert math.isfinite(out.theta_ref)
+
+
+def test_table_corrupt_in_memory(reference_design):
+    c = TendonForceController(reference_design, assist=0.15)
+    assert c.step(50.0, 30 * DEG, 5.0).state == "run"
+    c.corrupt_table()
+    out = c.step(50.0, 30 * DEG, 5.0)
+    assert (out.state, out.fault_kind, out.force_ref_N) == ("fault", "table_corrupt", 0.0)
+
+
+def test_stale_by_the_controller(reference_design):
+    c = TendonForceController(reference_design, assist=0.15, stale_s=0.01)
+    outs = [c.step(50.0, (30 + 0.01 * i) * DEG, 5.0) for i in range(12)]
+    assert [o.state for o in outs].index("fault") == 10 and c.fault_kind == "stale"
+
+
+def test_imu_nan_through_the_estimator(reference_design):
+    est = ex.estimator.KneeTorqueEstimator(ex.Subject(1.89, 100.0, "M"), 0.22)
+    c = TendonForceController(reference_design, assist=0.15, estimator=est)
+    assert c.tick(-0.2, 0.0, 0.6, 1000.0, 0.0, 0.05, 5.0).state == "run"
+    out = c.tick(math.nan, 0.0, 0.6, 1000.0, 0.0, 0.05, 5.0)
+    assert (out.state, out.fault_kind) == ("fault", "imu_nan")
+    c.reset()
+    out = c.tick(-0.2, 0.0, 0.6, math.nan, 0.0, 0.05, 5.0)
+    assert (out.state, out.fault_kind) == ("fault", "out_of_range") and "force plate" in c.fault_detail
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(kind="melt", at_s=1.0), r"fault kind = 'melt' is not one of"),
+    (dict(kind="stale", at_s=-1.0), r"fault at_s = -1 s is outside the valid range"),
+    (dict(kind="stale", at_s=1.0, sensor="ada"), r"fault sensor = 'ada' is not valid for 'stale'"),
+    (dict(kind="over_force", at_s=1.0, value=2.0), r"over_force value = 2 m is outside"),
+    (dict(kind="imu_nan", at_s=1.0, value=2.0), r"fault value = 2.0 is not used by 'imu_nan'"),
+])
+def test_bad_fault(kwargs, match):
+    with pytest.raises(ex.InputError, match=match):
+        Fault(**kwargs)
+
+
+def test_parse_fault():
+    assert parse_fault("stale@2.5") == Fault("stale", 2.5)
+    with pytest.raises(ex.InputError, match=r"--fault = 'stale' must be KIND@SECONDS"):
+        parse_fault("stale")
+    with pytest.raises(ex.InputError, match=r"'soon' is not a time in seconds"):
+        parse_fault("stale@soon")
