@@ -1,6 +1,6 @@
 """Every figure of exodesign: matplotlib is imported in this subpackage only.
 
-One module per concern (``design``: a design's profile, tissue, force map and report;
+One module per concern (``design``: a design's profile, tissue, force map and report; ``control``: a closed-loop run like Fig. 10;
 ``canvas``: the Agg canvas they draw on). Each function computes nothing it could be
 given: call the library first, then plot (python-control's ``*_response`` / ``*_plot``).
 """
@@ -15,6 +15,7 @@ from .design import (
     plot_tissue,
     report_png,
 )
+from .control import cycles_png, plot_run, run_png
 
 __all__ = [
     "chain_preview",
@@ -25,4 +26,7 @@ __all__ = [
     "plot_capacity",
     "plot_pareto",
     "report_png",
+    "plot_run",
+    "run_png",
+    "cycles_png",
 ]
