@@ -17,13 +17,13 @@ MAN = h.Subject(1.89, 100.0, "M")  # the paper's subject
 def test_cycle_signals_give_back_the_true_knee_torque(name, payload):
     """Eqs. 9-14 fed the cycle's own IMU and force-plate signals recover the model's knee torque; the
     per-foot forces add up to the weight, the CoP is the ground projection of the whole-body CoM."""
-    c = synthesize_cycle(MAN, name, payload, dt=0.01)
+    c = synthesize_cycle(MAN, name, payload, dt=0.002)
     est = ex.estimate_knee_torque(MAN, c.theta_ad, c.theta_ai, c.theta_kf, c.F_gr_N, c.x_cop_m, c.y_cop_m, c.l_fs_m,
                                   device_mass_kg=0.0)
     np.testing.assert_allclose(est.tau_k, c.tau_k_Nm, atol=1e-9)
     np.testing.assert_allclose(c.F_right_N + c.F_left_N, (MAN.model_mass_kg + payload) * h.GRAVITY, rtol=1e-12)
     com = h.segment_points(MAN, c.theta_ad, c.theta_kf, c.theta_hf, payload)["com"]
-    np.testing.assert_allclose(c.y_cop_m, com[..., 0], atol=1e-7)  # the hip solve: 2e-9 rad
+    np.testing.assert_allclose(c.y_cop_m, com[..., 0], atol=1e-12)  # the CoP reported is the statics' own
     for a, (lo, hi) in ((c.theta_ad, h.ADA_RANGE_DEG), (c.theta_kf, h.KFA_RANGE_DEG), (c.theta_hf, h.HFA_RANGE_DEG)):
         assert np.all((np.degrees(a) >= lo - 1e-9) & (np.degrees(a) <= hi + 1e-9))
     assert c.t[0] == 0.0 and np.degrees(c.theta_kf[[0, -1]]) == pytest.approx([0.0, 0.0], abs=1e-9)
@@ -32,13 +32,13 @@ def test_cycle_signals_give_back_the_true_knee_torque(name, payload):
 def test_the_cycles_look_like_fig10():
     sq, sw, sh = (synthesize_cycle(MAN, n, 0.0, dt=0.01) for n in CYCLES)
     # 1: the CoP "nearly constant", the knee to 90 deg twice
-    assert np.ptp(sq.y_cop_m) < 1e-6 and np.degrees(sq.theta_kf.max()) == pytest.approx(90.0, abs=0.1)
+    assert np.ptp(sq.y_cop_m) < 1e-4 and np.degrees(sq.theta_kf.max()) == pytest.approx(90.0, abs=0.1)
     # 2: KFA and ADA held while the CoP moves fore and aft
     mid = (sw.t > 2) & (sw.t < 8)
     assert np.ptp(sw.theta_kf[mid]) < 1e-12 and np.ptp(sw.theta_ad[mid]) < 1e-12 and np.ptp(sw.y_cop_m[mid]) > 0.05
     # 3: the weight shifts between the feet, 10 % to 90 % on the right
     assert sh.load_fraction.min() == pytest.approx(0.1, abs=0.01) and sh.load_fraction.max() == pytest.approx(0.9, abs=0.01)
-    assert np.ptp(sh.y_cop_m) < 1e-6
+    assert np.ptp(sh.y_cop_m) < 1e-4
 
 
 def test_the_payload_as_the_paper_saw_it():

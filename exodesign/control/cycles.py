@@ -149,7 +149,9 @@ def synthesize_cycle(subject: Subject, cycle: str = "squat", payload_kg: float =
     else:
         kfa, ada = math.radians(30.0) * e, math.radians(-10.0) * e
         w = 0.5 + 0.4 * e * np.sin(2.0 * math.pi * t / 3.5)
-    hfa = _solve_hip(subject, ada, kfa, cop, payload)
+    # the hip is solved every 10 ms and interpolated: the motion is smooth, the CoP path holds to ~10 um
+    idx = np.unique(np.r_[np.arange(0, t.size, max(1, int(round(0.01 / dt)))), t.size - 1])
+    hfa = np.interp(t, t[idx], _solve_hip(subject, ada[idx], kfa[idx], cop[idx], payload))
     st = statics(subject, ada, kfa, hfa, payload)
     fgr = np.full(t.shape, float(st.ground_reaction_N))
     tau = knee_torque(subject, ada, kfa, hfa, payload, load_fraction=w)

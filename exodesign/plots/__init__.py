@@ -15,7 +15,7 @@ from .design import (
     plot_tissue,
     report_png,
 )
-from .control import cycles_png, plot_run, run_png
+from .control import cycles_png, plot_cycles, plot_run, run_png
 
 __all__ = [
     "chain_preview",
@@ -28,5 +28,6 @@ __all__ = [
     "report_png",
     "plot_run",
     "run_png",
+    "plot_cycles",
     "cycles_png",
 ]

@@ -7,7 +7,7 @@ import numpy as np
 
 from .canvas import figure as _figure, png as _png
 
-__all__ = ["plot_run", "run_png", "cycles_png"]
+__all__ = ["plot_run", "run_png", "plot_cycles", "cycles_png"]
 
 _ROWS = ("angles", "cop", "foot", "torque", "force", "motor")
 
@@ -92,15 +92,24 @@ def run_png(result, *, other=None, dpi: int = 110) -> bytes:
     return _png(plot_run(result, other=other), dpi)
 
 
-def cycles_png(pairs, *, dpi: int = 90) -> bytes:
+def plot_cycles(pairs):
     """Fig. 10 side by side: one column per cycle, without ("w", solid) and with ("o", dashed) the payload.
 
     Parameters
     ----------
     pairs : sequence of (SimulationResult, SimulationResult), one (without, with) per cycle
+
+    Returns
+    -------
+    the Figure
     """
     fig = _figure((5 * len(pairs), 13))
     axes = fig.subplots(len(_ROWS), len(pairs), sharex="col", squeeze=False)
     for j, (w, o) in enumerate(pairs):
         plot_run(w, axes[:, j], other=o)
-    return _png(fig, dpi)
+    return fig
+
+
+def cycles_png(pairs, *, dpi: int = 90) -> bytes:
+    """:func:`plot_cycles` as PNG bytes."""
+    return _png(plot_cycles(pairs), dpi)
