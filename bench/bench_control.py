@@ -37,16 +37,20 @@ def design_189(path):
     return design_from_optimization(res, subject, name="exo-189cm-M", payload_kg=10.0)
 
 
-def tick_us(c, **kw):
-    args = (-0.3, 0.0, 1.0, 1000.0, 0.01, 0.05, 150.0, 0.0)
-    # vary the load-cell reading so the stale check never trips
-    state = {"i": 0}
+def tick_us(c):
+    """Time one tick in the run state: the pulley at its last reference, the sensors varying (no stale)."""
+    state = {"i": 0, "cmd": 0.0}
 
     def one():
         state["i"] += 1
-        c.tick(*args[:6], 150.0 + (state["i"] & 7) * 0.01, -2.0)
+        j = state["i"] & 7
+        out = c.tick(-0.3, 0.0, 1.0 + j * 1e-4, 1000.0, 0.01, 0.05, 150.0 + j * 0.01, state["cmd"])
+        state["cmd"] = out.theta_ref
 
-    return min(timeit.repeat(one, number=5000, repeat=7)) / 5000 * 1e6
+    t = min(timeit.repeat(one, number=5000, repeat=7)) / 5000 * 1e6
+    if c.state != "run":
+        raise RuntimeError(f"the timed controller tripped {c.fault_kind}: {c.fault_detail}")
+    return t
 
 
 def main():

@@ -41,6 +41,7 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -100,9 +101,8 @@ def check_design_tables(design: Design) -> None:
             raise InputError(f"moment_arm_poly_deg = {list(c)} has a non-finite coefficient")
 
 
-@dataclass(frozen=True)
-class ControlOutput:
-    """One controller step.
+class ControlOutput(NamedTuple):
+    """One controller step (a named tuple: a frozen dataclass costs ~1 us more to build at 1 kHz).
 
     Attributes
     ----------
@@ -259,17 +259,21 @@ class TendonForceController:
             )
         return self._la_deg(deg)
 
-    def _la_deg(self, deg: float) -> float:
+    def _la_deg(self, deg: float, seg=None) -> float:
         if self.moment_arm == "exact":
             return self._route.moment_arm(math.radians(deg))
         if self.moment_arm == "poly":
             return _horner(self._pcoef, deg)
-        return self._interp(self._tab_l, deg)
+        return self._interp(self._tab_l, deg, seg)
 
-    def _interp(self, values, deg: float) -> float:
+    def _segment(self, deg: float):
+        """(i, w): ``deg`` lies a fraction w of the way from table node i - 1 to node i."""
         tt = self._tab_t
         i = min(max(bisect.bisect_right(tt, deg), 1), len(tt) - 1)
-        w = (deg - tt[i - 1]) / (tt[i] - tt[i - 1])
+        return i, (deg - tt[i - 1]) / (tt[i] - tt[i - 1])
+
+    def _interp(self, values, deg: float, seg=None) -> float:
+        i, w = self._segment(deg) if seg is None else seg
         return values[i - 1] + w * (values[i] - values[i - 1])
 
     def corrupt_table(self, value: float = math.nan) -> None:
@@ -375,7 +379,8 @@ class TendonForceController:
         if force_lc_N > self.over_force_N:
             return self._trip("over_force", f"load cell = {force_lc_N:g} N above {self.over_force_N:g} N")
         deg = min(max(deg, self._tab_t[0]), self._tab_t[-1])  # within the IMU's noise of the table: clamp
-        path = self._interp(self._tab_path, deg)
+        seg = self._segment(deg)  # one search for the three tables
+        path = self._interp(self._tab_path, deg, seg)
         if motor_rad is not None:
             y_est = (motor_rad * self.pulley_radius_m + path - self._path0) / self.elastic.l0_m
             if y_est > self.elastic.max_elongation:
@@ -392,14 +397,14 @@ class TendonForceController:
             if self._far > self._n_stall:
                 return self._trip("actuator_stall", f"pulley {motor_rad:g} rad, reference {self._cmd:g} rad for "
                                   f"{self.stall_s:g} s")
-        la = self._la_deg(deg)
+        la = self._la_deg(deg, seg)
         if not (math.isfinite(la) and self._la_lo * 0.9 <= la <= self._la_hi * 1.1 and math.isfinite(path)):
             return self._trip("table_corrupt", f"moment arm {la!r} m or path {path!r} m at {deg:g} deg outside the "
                               f"checked table's [{self._la_lo:g}, {self._la_hi:g}] m")
         # ---- eqs. 15-19
         f_ref = tau_k * self.assist / la  # eq. 15
         if self.friction_compensation:
-            f_ref /= self._capstan(theta_kf, deg, la)
+            f_ref /= self._capstan(theta_kf, deg, la, seg)
         f_clamped = min(max(f_ref, 0.0), self.force_limit_N)
         f_lc = min(max(force_lc_N, 0.0), self.elastic.force_max_N)
         y_ref = _horner(self._ycoef, f_clamped)
@@ -415,7 +420,7 @@ class TendonForceController:
         self._cmd = cmd
         return ControlOutput(cmd, theta_ff, theta_fb, f_clamped, la, f_ref > self.force_limit_N)
 
-    def _capstan(self, theta_kf: float, deg: float, la: float) -> float:
+    def _capstan(self, theta_kf: float, deg: float, la: float, seg) -> float:
         """The chain's capstan factor ``exp(mu phi tanh(v / v0))`` from the filtered knee velocity."""
         if self._th_f != self._th_f:  # first sample (NaN): start the filters at rest
             self._th_f = self._th_ff = theta_kf
@@ -425,4 +430,4 @@ class TendonForceController:
         self._th_ff += a * (self._th_f - self._th_ff)
         self._omega = (self._th_ff - prev) / self.dt
         v = la * self._omega
-        return math.exp(self.chain_mu * self._interp(self._tab_wrap, deg) * math.tanh(v / self.friction_velocity_m_s))
+        return math.exp(self.chain_mu * self._interp(self._tab_wrap, deg, seg) * math.tanh(v / self.friction_velocity_m_s))
