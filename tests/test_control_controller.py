@@ -14,7 +14,19 @@ DEG = math.pi / 180
 
 @pytest.fixture
 def ctrl(reference_design):
-    return TendonForceController(reference_design, assist=0.15, kp=0.5, ki=20.0, dt=1e-3)
+    """The equations as printed: no low-pass on the torque estimate."""
+    return TendonForceController(reference_design, assist=0.15, kp=0.5, ki=20.0, dt=1e-3, torque_filter_s=0.0)
+
+
+def test_torque_low_pass_is_first_order(reference_design):
+    """A step in tau_k reaches F_ref as 1 - (tau / (tau + dt))^n: the backward-Euler first-order filter."""
+    c = TendonForceController(reference_design, assist=0.15, torque_filter_s=0.01)
+    la = reference_design.moment_arm_m[30]
+    assert c.step(10.0, 30 * DEG, 1.0).force_ref_N == pytest.approx(0.15 * 10.0 / la)  # starts at the first value
+    for n in range(1, 31):
+        f = c.step(110.0, 30 * DEG, 1.0 + n * 1e-3).force_ref_N
+    expected = 10.0 + 100.0 * (1.0 - (0.01 / 0.011) ** 30)
+    assert f == pytest.approx(0.15 * expected / la, rel=1e-12)
 
 
 def test_force_reference_eq15(ctrl, reference_design):
@@ -63,7 +75,7 @@ def test_path_feedforward_pays_out_the_integral_of_the_moment_arm(reference_desi
 
 
 def test_clamps_force_reference(reference_design):
-    c = TendonForceController(reference_design, assist=1.0)
+    c = TendonForceController(reference_design, assist=1.0, torque_filter_s=0.0)
     out = c.step(1e3, 60 * DEG, 0.0)
     assert out.saturated and out.force_ref_N == pytest.approx(c.force_limit_N)
     assert c.force_limit_N == pytest.approx(min(400.0, c.elastic.force_max_N))
@@ -74,7 +86,7 @@ def test_clamps_force_reference(reference_design):
 def test_closed_loop_pi_and_path_feedforward_on_the_ideal_plant(reference_design):
     """On a plant with no disturbance but the path change, feeding the path change forward leaves the PI
     loop little to do; without the PI loop the path change stretches the belt uncorrected."""
-    opts = dict(stale_s=None, friction_compensation=False)
+    opts = dict(stale_s=None, friction_compensation=False, torque_filter_s=0.0)
     runs = {name: simulate(reference_design, "squat", plant=Plant.ideal(), duration_s=5.0,
                            controller=dict(opts, path_feedforward=pf, kp=kp, ki=ki))
             for name, pf, kp, ki in (("pi", False, 0.5, 20.0), ("ff", False, 0.0, 0.0), ("pf", True, 0.5, 20.0))}

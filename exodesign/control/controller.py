@@ -148,6 +148,9 @@ class TendonForceController:
     chain_mu : float, capstan coefficient of the chain (default the paper's, 0.093)
     friction_velocity_m_s : float, sliding speed over which the friction direction reverses [m/s]
     velocity_filter_s : float, time constant of each of the two filters on the knee velocity [s]
+    torque_filter_s : float, time constant of a first-order low-pass on ``tau_k`` [s] (0: none);
+        0.01 (an extension: the force plate's and IMUs' noise otherwise reaches the pulley command
+        through eq. 15, five times as much command noise for the same tracking)
     estimator : KneeTorqueEstimator or None, eqs. 9-14 for :meth:`tick` (sensors in, command out)
     over_force_N : float, force that trips ``over_force`` [N] (default the actuator's 400 N)
     load_cell_range_N : (float, float), valid load-cell readings [N]
@@ -174,6 +177,7 @@ class TendonForceController:
     chain_mu: float = CHAIN_MU
     friction_velocity_m_s: float = 5e-3
     velocity_filter_s: float = 0.02
+    torque_filter_s: float = 0.01
     estimator: KneeTorqueEstimator | None = None
     over_force_N: float = ACTUATOR_FORCE_N
     load_cell_range_N: tuple = (-50.0, 1000.0)
@@ -195,6 +199,7 @@ class TendonForceController:
         self.chain_mu = check_range("chain_mu", self.chain_mu, 0.0, 1.0)
         self.friction_velocity_m_s = check_range("friction_velocity_m_s", self.friction_velocity_m_s, 1e-6, 1.0, "m/s")
         self.velocity_filter_s = check_range("velocity_filter_s", self.velocity_filter_s, 0.0, 1.0, "s")
+        self.torque_filter_s = check_range("torque_filter_s", self.torque_filter_s, 0.0, 1.0, "s")
         self.over_force_N = check_positive("over_force_N", self.over_force_N, "N")
         self.plate_max_N = check_positive("plate_max_N", self.plate_max_N, "N")
         if self.stale_s is not None:
@@ -238,6 +243,7 @@ class TendonForceController:
         self._deg_lo = self._tab_t[0] - _THETA_MARGIN_DEG
         self._deg_hi = self._tab_t[-1] + _THETA_MARGIN_DEG
         self._alpha = self.dt / (self.velocity_filter_s + self.dt)
+        self._alpha_tau = self.dt / (self.torque_filter_s + self.dt)
         self._n_stale = math.inf if self.stale_s is None else max(1, round(self.stale_s / self.dt))
         self._n_stall = max(1, round(self.stall_s / self.dt))
         self.reset()
@@ -292,6 +298,7 @@ class TendonForceController:
         self._far, self._far_from = 0, 0.0
         self._th_f = self._th_ff = math.nan
         self._omega = 0.0
+        self._tau_f = math.nan
 
     def _trip(self, kind: str, detail: str) -> ControlOutput:
         self.state, self.fault_kind, self.fault_detail = "fault", kind, detail
@@ -402,6 +409,9 @@ class TendonForceController:
             return self._trip("table_corrupt", f"moment arm {la!r} m or path {path!r} m at {deg:g} deg outside the "
                               f"checked table's [{self._la_lo:g}, {self._la_hi:g}] m")
         # ---- eqs. 15-19
+        if self._alpha_tau < 1.0:
+            self._tau_f = tau_k if self._tau_f != self._tau_f else self._tau_f + self._alpha_tau * (tau_k - self._tau_f)
+            tau_k = self._tau_f
         f_ref = tau_k * self.assist / la  # eq. 15
         if self.friction_compensation:
             f_ref /= self._capstan(theta_kf, deg, la, seg)

@@ -74,7 +74,7 @@ def plot_run(result, axes=None, *, other=None):
     if other is not None:
         _draw(axes, other, "--", "o")
     m = result.metrics
-    title = (f"{result.cycle}, P = {result.assist * 100:.0f} %, payload {result.payload_kg:g} kg: force RMS "
+    title = (f"{result.cycle}, P = {result.assist * 100:.0f} %, payload {result.payload_kg:g} kg:\nforce RMS "
              f"{m.get('force_rms_pct', float('nan')):.1f} %, torque RMS {m.get('torque_rms_pct', float('nan')):.1f} %, "
              f"max belt {m['max_belt_elongation'] * 100:.0f} %")
     if result.fault_kind:
