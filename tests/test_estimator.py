@@ -123,3 +123,18 @@ def test_errors(man, kwargs, match):
         estimate_knee_torque(man, **args, **extra)
     with pytest.raises(TypeError, match="subject must be a Subject"):
         estimate_knee_torque("man", **args)
+
+
+def test_scalar_estimator_equals_the_array_one(man, rng):
+    """The 1 kHz scalar path (plain floats) gives the array function's numbers, device mass included."""
+    from exodesign.estimator import KneeTorqueEstimator
+
+    for m_d in (0.0, 0.85):
+        est = KneeTorqueEstimator(man, L_FS, device_mass_kg=m_d)
+        for _ in range(50):
+            ad, ai = R(rng.uniform(-40, 0)), R(rng.uniform(-45, 45))
+            F, x, y = rng.uniform(0, 2000), rng.uniform(-L_FS / 2, L_FS / 2), rng.uniform(-0.1, 0.25)
+            ref = estimate_knee_torque(man, ad, ai, 0.5, F, x, y, L_FS, device_mass_kg=m_d)
+            assert est(ad, ai, F, x, y) == pytest.approx(float(ref.tau_k), rel=1e-12, abs=1e-12)
+    with pytest.raises(InputError, match=r"l_fs = 0 m is outside the valid range"):
+        KneeTorqueEstimator(man, 0.0)
