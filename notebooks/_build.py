@@ -817,7 +817,6 @@ NOTEBOOKS = {
     "02_human_model.ipynb": NB2,
     "03_sizing.ipynb": NB3,
     "04_fabrication.ipynb": NB4,
-    "05_control.ipynb": NB5,
 }
 
 

@@ -23,8 +23,7 @@ from nbclient import NotebookClient
 
 ROOT = Path(__file__).resolve().parent.parent
 NB_DIR = ROOT / "notebooks"
-NOTEBOOKS = ["01_geometry.ipynb", "02_human_model.ipynb", "03_sizing.ipynb", "04_fabrication.ipynb",
-             "05_control.ipynb"]
+NOTEBOOKS = ["01_geometry.ipynb", "02_human_model.ipynb", "03_sizing.ipynb", "04_fabrication.ipynb"]
 _IGNORED = {".git", "__pycache__", ".pytest_cache", ".hypothesis", ".ipynb_checkpoints"}
 
 
@@ -196,7 +195,6 @@ CHECKS = {
     "02_human_model.ipynb": (check_human, 3),
     "03_sizing.ipynb": (check_sizing, 7),
     "04_fabrication.ipynb": (check_fabrication, 2),
-    "05_control.ipynb": (check_control, 1),
 }
 
 
