@@ -1,38 +1,46 @@
-"""Execute the notebooks in notebooks/ top to bottom and check the numbers they print.
+"""Execute every notebook ``notebooks/NN_name.py`` top to bottom and check the numbers it prints.
 
-Each notebook runs in a fresh ``python3`` kernel (ipykernel of this interpreter: jupyter_client
-replaces a kernelspec's bare ``python`` by ``sys.executable``) with the working directory
-``notebooks/``. The checks parse the printed figures and compare them with the paper, the
-issue's acceptance limits or an independent library call, so a notebook that runs but shows a
-wrong number fails. The committed .ipynb files must carry no outputs and must equal what
-``notebooks/_build.py`` generates.
+The notebooks are jupytext percent-format scripts. Each is converted with jupytext and run by
+nbclient in a fresh ``python3`` kernel, with a temporary working directory and a per-cell timeout.
+The printed figures are then compared with values got another way: the paper's published
+numbers and equations (typed here from the paper, not imported), brute force (a dense polyline
+for the tangent point, a numerical arc length), a second engine (Pinocchio on the URDF), or
+first principles. A notebook that runs but shows a wrong number fails; a notebook without checks
+here fails too. A committed ``.ipynb`` without a ``.py`` twin (notebook 05 until it is converted) is
+run the same way; no ``.ipynb`` may carry outputs.
 """
 
 from __future__ import annotations
 
 import importlib.util
+import json
 import math
 import os
 import re
+import tempfile
 from pathlib import Path
 
-import nbformat
 import numpy as np
 import pytest
-from nbclient import NotebookClient
+
+nbformat = pytest.importorskip("nbformat")
+nbclient = pytest.importorskip("nbclient")
+jupytext = pytest.importorskip("jupytext")
 
 ROOT = Path(__file__).resolve().parent.parent
 NB_DIR = ROOT / "notebooks"
-NOTEBOOKS = ["01_geometry.ipynb", "02_human_model.ipynb", "03_sizing.ipynb", "04_fabrication.ipynb",
-             "05_control.ipynb"]
+CELL_TIMEOUT_S = 180
 _IGNORED = {".git", "__pycache__", ".pytest_cache", ".hypothesis", ".ipynb_checkpoints"}
 
 
-def _load_builder():
-    spec = importlib.util.spec_from_file_location("_nb_build", NB_DIR / "_build.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+def _notebooks() -> list[Path]:
+    scripts = sorted(NB_DIR.glob("[0-9][0-9]_*.py"))
+    stems = {p.stem for p in scripts}
+    legacy = [p for p in sorted(NB_DIR.glob("[0-9][0-9]_*.ipynb")) if p.stem not in stems]
+    return scripts + legacy
+
+
+NOTEBOOKS = _notebooks()
 
 
 def _repo_files() -> dict:
@@ -57,14 +65,17 @@ def _repo_files() -> dict:
 _RUNS: dict = {}
 
 
-def run_notebook(name: str):
+def run_notebook(path: Path):
     """Execute a notebook once per session; returns (stdout text, number of images, files changed)."""
-    if name not in _RUNS:
-        nb = nbformat.read(NB_DIR / name, as_version=4)
+    if path.name not in _RUNS:
+        nb = jupytext.read(path) if path.suffix == ".py" else nbformat.read(path, as_version=4)
         before = _repo_files()
-        client = NotebookClient(nb, timeout=300, kernel_name="python3", allow_errors=False,
-                                resources={"metadata": {"path": str(NB_DIR)}})
-        client.execute()
+        with tempfile.TemporaryDirectory(prefix="exodesign_nb_") as tmp:
+            # a legacy .ipynb finds the repository from its working directory only: run it in notebooks/
+            cwd = tmp if path.suffix == ".py" else str(NB_DIR)
+            client = nbclient.NotebookClient(nb, timeout=CELL_TIMEOUT_S, kernel_name="python3", allow_errors=False,
+                                             resources={"metadata": {"path": cwd}})
+            client.execute()
         after = _repo_files()
         changed = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
         text, images = [], 0
@@ -74,8 +85,8 @@ def run_notebook(name: str):
                     text.append(out.text)
                 elif out.output_type in ("display_data", "execute_result") and "image/png" in out.get("data", {}):
                     images += 1
-        _RUNS[name] = ("".join(text), images, changed)
-    return _RUNS[name]
+        _RUNS[path.name] = ("".join(text), images, changed)
+    return _RUNS[path.name]
 
 
 def number(text: str, pattern: str) -> float:
@@ -87,83 +98,215 @@ def number(text: str, pattern: str) -> float:
 
 FLOAT = r"([-+]?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)"
 
+# ---------------------------------------------------------------------------- the paper, typed from its text
+#: Table I [m] (eq. 1 constants) and the domain ends x_b, x_c of eq. 1
+TABLE_I = dict(xc=0.107, yc=-0.076, R=0.09, xe=0.125, ye=-0.015, a=0.125, b=0.165, x_b=-0.034, x_c=-0.171)
+#: eq. 6 [m], argument in deg, highest power first
+EQ6 = (-2.271e-12, 1.096e-9, -2.462e-7, 2.87e-5, -1.012e-3, 0.074)
+#: eq. 8: elongation (fraction of l0) against the tension [N], highest power first
+EQ8 = (2.803e-12, -2.291e-9, 5.882e-7, -3.83e-5, 3.674e-3, 0.0)
+ACTUATOR_N = 400.0
+PULLEY_RADIUS_MM = 22.5
+
+
+def eq8_force(Y: float) -> float:
+    """Tension [N] at the elongation ``Y`` by bisection on eq. 8 (increasing up to 400 N)."""
+    lo, hi = 0.0, 400.0
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if np.polyval(EQ8, mid) < Y else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def eq1_polyline(c: dict, n: int = 200_001) -> np.ndarray:
+    """Eq. 1 sampled from A (x = 0) to C, in the profile frame [m]; the circle piece starts at its own
+    value at x_b, so a C0 step there appears as a short vertical piece."""
+    x = np.linspace(0.0, c["x_c"], n)
+    ell = x >= c["x_b"]
+    y = np.where(ell, c["b"] * np.sqrt(np.clip(1 - (x + c["xe"]) ** 2 / c["a"] ** 2, 0, None)) - c["ye"],
+                 np.sqrt(np.clip(c["R"] ** 2 - (x + c["xc"]) ** 2, 0, None)) - c["yc"])
+    return np.column_stack([x, y])
+
+
+def brute_route(c: dict, theta_deg: float, n: int = 200_001):
+    """Tangent point E, moment arm and chain length A..E by brute force over a dense polyline.
+
+    D = Rot(theta) (c4, c3) (eq. 3), the profile placed by eq. 2; E is the polyline point the tendon
+    from D touches: the one most counter-clockwise seen from D (the whole chain on the right of D->E).
+
+    Returns
+    -------
+    E (2,) [m], moment arm [m] (distance of O from the line DE), s_E chain length A..E [m], D (2,) [m]
+    """
+    th = math.radians(theta_deg)
+    D = np.array([math.cos(th) * c["c4"] - math.sin(th) * c["c3"], math.sin(th) * c["c4"] + math.cos(th) * c["c3"]])
+    P = eq1_polyline(c, n) + np.array([c["c2"], -c["c1"]])
+    ang = np.unwrap(np.arctan2(P[:, 1] - D[1], P[:, 0] - D[0]))
+    k = int(np.argmax(ang))
+    E = P[k]
+    la = abs((E[0] - D[0]) * (0 - D[1]) - (E[1] - D[1]) * (0 - D[0])) / float(np.hypot(*(E - D)))
+    s = np.r_[0.0, np.cumsum(np.hypot(*np.diff(P[: k + 1], axis=0).T))]
+    return E, la, float(s[-1]), D
+
+
+def _record(name: str) -> dict:
+    return json.loads((ROOT / "designs" / name).read_text())
+
+
+def _reference_constants() -> dict:
+    d = _record("exo-muscle-paper.json")
+    return {**d["profile"], **d["attachment"]}
+
+
+def _pinocchio_knee(subject_args, pose_deg, payload_kg=20.0):
+    """Per-leg knee torque [N m]: half Pinocchio's generalised gravity at the knee of the URDF."""
+    pin = pytest.importorskip("pinocchio")
+    from exodesign import human as h
+
+    model = pin.buildModelFromXML(h.to_urdf(h.Subject(*subject_args), payload_kg))
+    data = model.createData()
+    model.gravity.linear = np.array([0.0, 0.0, -9.81])
+    ada, kfa, hfa = np.radians(pose_deg)
+    # joint vector of the URDF chain (ankle, knee, hip about +y): q = (-ADA, -KFA, HFA)
+    q = np.array([-ada, -kfa, hfa])
+    return 0.5 * float(pin.computeGeneralizedGravity(model, data, q)[1])
+
 
 # ---------------------------------------------------------------------------- per-notebook checks
 def check_geometry(text: str):
-    assert number(text, rf"RMS error vs eq\. 6: {FLOAT} mm") <= 1.0
-    assert number(text, rf"C0 step at B: {FLOAT} mm") == pytest.approx(0.52, abs=0.005)
-    for name, x, y in (("A", 0.0, 15.0), ("B", -34.0, 128.0), ("C", -171.0, 139.0)):
-        assert number(text, rf"{name} = \(\s*{FLOAT},") == pytest.approx(x, abs=1.0)
-        assert number(text, rf"{name} = \(\s*[-+]?[\d.]+,\s*{FLOAT}\) mm") == pytest.approx(y, abs=1.0)
+    c = TABLE_I
+    f_ell = lambda x: c["b"] * math.sqrt(1 - (x + c["xe"]) ** 2 / c["a"] ** 2) - c["ye"]  # noqa: E731
+    f_circ = lambda x: math.sqrt(c["R"] ** 2 - (x + c["xc"]) ** 2) - c["yc"]  # noqa: E731
+    for name, x, y in (("A", 0.0, f_ell(0.0)), ("B", c["x_b"], f_ell(c["x_b"])), ("C", c["x_c"], f_circ(c["x_c"]))):
+        assert number(text, rf"{name} = \(\s*{FLOAT},") == pytest.approx(x * 1e3, abs=0.006)
+        assert number(text, rf"{name} = \(\s*[-+]?[\d.]+,\s*{FLOAT}\) mm") == pytest.approx(y * 1e3, abs=0.006)
+    assert number(text, rf"C0 step at B: {FLOAT} mm") == pytest.approx((f_circ(c["x_b"]) - f_ell(c["x_b"])) * 1e3,
+                                                                       abs=6e-4)
+    # eq. 1's arc length A..C by a dense polyline (the step at B not counted)
+    P = eq1_polyline(c)
+    seg = np.hypot(*np.diff(P, axis=0).T)
+    step = abs(f_circ(c["x_b"]) - f_ell(c["x_b"]))
+    assert number(text, rf"chain length A\.\.C: {FLOAT} mm") == pytest.approx((seg.sum() - step) * 1e3, abs=0.06)
+    # the routing at six angles against the brute-force tangent point
+    ref = _reference_constants()
+    rows = re.findall(rf"KFA\s+(\d+) deg: E = \(\s*{FLOAT},\s*{FLOAT}\) mm, moment arm\s+{FLOAT} mm", text)
+    assert len(rows) == 6
+    for a, ex_, ey_, la_ in rows:
+        E, la, _, _ = brute_route(ref, float(a))
+        assert float(ex_) == pytest.approx(E[0] * 1e3, abs=0.15) and float(ey_) == pytest.approx(E[1] * 1e3, abs=0.15)
+        assert float(la_) == pytest.approx(la * 1e3, abs=0.01)
+    fast = number(text, rf"Route\.moment_arm\(63 deg\) = {FLOAT} mm")
+    assert fast == pytest.approx(brute_route(ref, 63.0)[1] * 1e3, abs=0.005)
+    assert fast == pytest.approx(number(text, rf"array path: {FLOAT} mm"), abs=1e-4)
+    # Fig. 2: chain locked from A to E, D by eq. 3
+    fig2 = re.findall(rf"KFA\s+(\d+) deg: E on (\w+)\s*, chain locked A\.\.E\s+{FLOAT} mm of {FLOAT} mm, "
+                      rf"D at \(\s*{FLOAT},\s*{FLOAT}\) mm", text)
+    assert [int(r[0]) for r in fig2] == [0, 60, 100, 145]
+    total = seg.sum() * 1e3  # the polyline runs up the step: the taut string bridges it, a few um shorter
+    for a, state, s_E, tot, dx, dy in fig2:
+        E, _, s, D = brute_route(ref, float(a))
+        assert float(tot) == pytest.approx(total, abs=0.1)
+        assert float(s_E) == pytest.approx(s * 1e3, abs=0.15)
+        assert (float(dx), float(dy)) == pytest.approx((D[0] * 1e3, D[1] * 1e3), abs=0.06)
+    assert fig2[0][1] == "A" and float(fig2[0][2]) == 0.0  # straight knee: nothing wraps
+    assert fig2[-1][1] == "C" and float(fig2[-1][2]) == pytest.approx(float(fig2[-1][3]), abs=0.05)  # fully formed
+    # virtual work, continuity and the states
     assert number(text, rf"max \|dL/dtheta - l_a\| over 300 angles: {FLOAT} m") < 1e-6
     covered = re.search(r"states covered: (.*)", text).group(1)
     assert {s.strip() for s in covered.split(",")} == {"A", "ellipse", "B", "circle", "C"}
     assert number(text, rf"between 0\.01 deg steps: {FLOAT} mm") < 0.1
-    # the fast path and the array path print the same moment arm; eq. 6 at 63 deg is ~77 mm
-    fast = number(text, rf"Route\.moment_arm\(63 deg\) = {FLOAT} mm")
-    assert fast == pytest.approx(number(text, rf"array path: {FLOAT} mm"), abs=1e-4)
-    from exodesign.calibration import paper_eq6
-
-    assert fast == pytest.approx(paper_eq6(63.0) * 1e3, abs=2.0)
+    # calibration against eq. 6 (typed from the paper) on the record's table; c3 at its 0.45 m bound
+    tab = _record("exo-muscle-paper.json")["moment_arm_table"]
+    th, la = np.asarray(tab["theta_deg"]), np.asarray(tab["moment_arm_m"])
+    rms = float(np.sqrt(np.mean((la - np.polyval(EQ6, th)) ** 2)))
+    assert number(text, rf"RMS error vs eq\. 6: {FLOAT} mm") == pytest.approx(rms * 1e3, abs=6e-4)
+    assert rms < 1e-3
+    assert number(text, rf"c3 = {FLOAT} mm") == pytest.approx(450.0, abs=0.05)
 
 
 def check_human(text: str):
-    from exodesign import human as h
-    from exodesign.design import load_design
-
-    big_force = number(text, rf"1\.89 m subject: max required force {FLOAT} N")
-    d = load_design(ROOT / "designs" / "exo-muscle-paper.json")
-    scan = h.scan_workspace(h.Subject(1.89, 100.0, "M"), d.moment_arm_m, kfa=np.radians(d.theta_deg))
-    assert big_force == pytest.approx(scan.max_force_N, abs=1.0)
-    assert big_force > 323.9  # the paper's number; the notebook explains the difference
-    ref_force = number(text, rf"de Leva ref\. 1\.741 m\s+{FLOAT}")
-    assert 323.9 < ref_force < big_force
-    # at the paper's own worst pose the model's per-leg torque, by hand from the library
-    tau_p = number(text, rf"1\.89 m, 100 kg\s+[\d.]+.*\n\s+at the paper's pose: {FLOAT} N m per leg")
-    assert tau_p == pytest.approx(float(h.knee_torque(h.Subject(1.89, 100.0, "M"), *np.radians([-30, 50, 14]))),
-                                  abs=0.05)
+    # at the paper's own pose and at the worst poses: the notebook's torque against Pinocchio on the URDF
+    tab = _record("exo-muscle-paper.json")["moment_arm_table"]
+    la = dict(zip(np.asarray(tab["theta_deg"]).round().astype(int), tab["moment_arm_m"]))
+    for label, subj in (("de Leva ref\\. 1\\.741 m", (1.741, 73.0, "M")), ("1\\.89 m, 100 kg", (1.89, 100.0, "M"))):
+        m = re.search(rf"{label}\s+{FLOAT}\s+\((-?\d+), (-?\d+), (-?\d+)\).*\n\s+at the paper's pose: {FLOAT} N m per leg"
+                      rf" -> {FLOAT} N", text)
+        assert m is not None, label
+        force, a, k, hh, tau_p, f_p = (float(v) for v in m.groups())
+        assert force == pytest.approx(_pinocchio_knee(subj, (a, k, hh)) / la[int(k)], abs=0.1)
+        assert tau_p == pytest.approx(_pinocchio_knee(subj, (-30, 50, 14)), abs=0.05)
+        assert f_p == pytest.approx(tau_p / float(np.interp(50.0, tab["theta_deg"], tab["moment_arm_m"])), rel=2e-3)
+        assert force > 323.9  # the paper's number; the notebook explains the difference
+    big = number(text, rf"1\.89 m subject: max required force {FLOAT} N")
+    assert number(text, rf"= {FLOAT} x the paper's 323\.9 N") == pytest.approx(big / 323.9, abs=0.05)
+    assert number(text, rf"implies {FLOAT} N m per leg") == pytest.approx(323.9 * np.polyval(EQ6, 50.0), abs=0.05)
+    # the heel position and the payload: the worst case is at the heel, so a heel further back needs more
+    f15 = number(text, rf"heel 15 % of the foot behind the ankle: max force {FLOAT} N")
+    f30 = number(text, rf"heel 30 % of the foot behind the ankle: max force {FLOAT} N")
+    f0 = number(text, rf"without the payload: max force {FLOAT} N")
+    assert f15 < big < f30 and f0 < big
     assert number(text, rf"\|estimate - static model\| = {FLOAT} N m") < 1e-9
+    # eq. 14 with the CoP a quarter of the stance width towards the right foot: 1/2 + 1/4 of the weight
     assert number(text, rf"eq\. 14 puts {FLOAT} % of the weight") == pytest.approx(75.0, abs=0.5)
     if importlib.util.find_spec("pinocchio") is not None:
         assert number(text, rf"max \|g_knee/2 - tau\| = {FLOAT} N m") < 1e-9
-        g0 = number(text, rf"Pinocchio knee gravity {FLOAT} N m")
-        assert g0 / 2 == pytest.approx(tau_p, abs=0.05)
     else:
         assert "pinocchio is not installed" in text
 
 
 def check_sizing(text: str):
     tab = number(text, rf"Table I min clearance: {FLOAT} mm")
-    assert tab < 10.0  # infeasible against the 10 mm margin
-    assert tab < 0.0  # the tendon cuts into the upper thigh
+    assert tab < 0.0  # the tendon cuts into the upper thigh (the 10 mm margin is far off)
     assert re.search(r"Table I min clearance: .*\(tendon:upper_thigh\)", text)
     assert number(text, rf"optimized min clearance: {FLOAT} mm") >= 10.0
     assert number(text, rf"optimized min clearance: [\d.]+ mm \(shapely {FLOAT} mm\)") >= 10.0
     assert number(text, rf"max protrusion from skin \[mm\]\s+{FLOAT}") <= 50.0 + 0.5
     opt_peak = number(text, rf"peak required force at 100 % \[N\]\s+{FLOAT}")
+    # the optimized design rebuilt from its printed constants: brute-force moment arm at the printed
+    # worst pose, Pinocchio's knee torque there
+    consts = dict((k, float(v) * 1e-6) for k, v in
+                  re.findall(rf"(\w+) {FLOAT}", re.search(r"optimized constants \[um\]: (.*)", text).group(1)))
+    a, k, hh = (number(text, rf"optimized worst pose: .*{n} {FLOAT}") for n in ("ADA", "KFA", "HFA"))
+    la = brute_route(consts, k)[1]
+    assert opt_peak == pytest.approx(_pinocchio_knee((1.89, 100.0, "M"), (a, k, hh)) / la, rel=1e-3)
     base_peak = number(text, rf"peak required force at 100 % \[N\]\s+[\d.]+\s+{FLOAT}")
     base_clear = number(text, rf"min clearance to tissue \[mm\]\s+[\d.]+\s+{FLOAT}")
     assert base_clear < 10.0 or opt_peak < base_peak  # feasible where the baseline is not, or less force
     assist = number(text, rf"deliverable assistance \[%\]\s+{FLOAT}")
     cap = number(text, rf"drive capacity {FLOAT} N")
-    assert cap == pytest.approx(332.6, abs=0.5)
+    assert cap == pytest.approx(min(ACTUATOR_N, eq8_force(2.0)), abs=0.05)
     # min over KFA of F_cap L_a / tau is F_cap / max(tau / L_a): the capacity over the peak force
     assert assist == pytest.approx(100 * cap / opt_peak, rel=2e-3)
     # Pareto: every limit feasible, the peak force falls as the protrusion limit grows
     rows = re.findall(r"^\s+(\d+)\s+(\d+)\s+([\d.]+)\s+(True|False)$", text, flags=re.M)
-    assert len(rows) == 4
-    lim = [float(r[0]) for r in rows]
+    assert [float(r[0]) for r in rows] == [30.0, 40.0, 50.0, 60.0]
     peak = [float(r[1]) for r in rows]
-    assert lim == [30.0, 40.0, 50.0, 60.0]
     assert all(r[3] == "True" for r in rows) and all(float(r[2]) >= 10.0 for r in rows)
     assert all(b < a for a, b in zip(peak, peak[1:]))
     assert number(text, rf"eq\. 6 fit error: RMS {FLOAT} mm") <= 0.5
     assert number(text, rf"eq\. 6 fit error: RMS [\d.]+ mm, max {FLOAT} mm") <= 1.5
+    # eq. 8 and the 38 N m of the paper, by hand: eq. 6 at 145 deg times eq. 8 inverted at 200 %
     t38 = number(text, rf"max assist torque at 145 deg, eq\. 6 moment arm: {FLOAT} N m")
+    assert t38 == pytest.approx(np.polyval(EQ6, 145.0) * eq8_force(2.0), abs=0.06)
     assert t38 == pytest.approx(38.0, rel=0.05)
     travel = number(text, rf"reference \(Table I\)\s*: path change [\d.]+ mm \+ belt [\d.]+ mm = {FLOAT} mm")
+    assert number(text, rf"reference \(Table I\)\s*: path change [\d.]+ mm \+ belt {FLOAT} mm") == pytest.approx(
+        2.0 * 55.0, abs=0.05)  # 200 % of l0 = 55 mm
     rot = number(text, rf"reference \(Table I\)\s*:.*pulley {FLOAT} deg")
-    assert rot == pytest.approx(math.degrees(travel / 22.5), abs=1.0)
+    assert rot == pytest.approx(math.degrees(travel / PULLEY_RADIUS_MM), abs=1.0)
+    # the test bed: belt force from eq. 8 times the reference design's moment-arm table
+    ref = _record("exo-muscle-paper.json")["moment_arm_table"]
+    th_t, la_t = np.asarray(ref["theta_deg"]), np.asarray(ref["moment_arm_m"])
+    bench = re.findall(rf"test bed, belt at\s+(\d+) % \(\s*{FLOAT} N\): torque\s+{FLOAT} N m at 0 deg,\s+{FLOAT} N m "
+                       rf"minimum at (\d+) deg,\s+{FLOAT} N m at 145 deg", text)
+    assert [int(r[0]) for r in bench] == [50, 100, 150, 200]
+    for pct, fN, t0, tmin, at, t145 in bench:
+        F = eq8_force(int(pct) / 100)
+        assert float(fN) == pytest.approx(F, abs=0.06)
+        assert float(t0) == pytest.approx(F * la_t[0], abs=0.06)
+        assert float(t145) == pytest.approx(F * la_t[-1], abs=0.06)
+        assert float(tmin) == pytest.approx(F * la_t.min(), abs=0.06)
+        assert 20 <= int(at) <= 35  # the paper: the torque falls until about 30 deg, then rises
 
 
 def check_fabrication(text: str):
@@ -173,8 +316,9 @@ def check_fabrication(text: str):
     angles = [float(v) for v in re.search(r"locking angles \[deg\]: (.*)", text).group(1).split(",")]
     assert len(angles) == 4 and all(a > 0 for a in angles)
     assert number(text, rf"sum of locking angles: {FLOAT} deg") == pytest.approx(sum(angles), abs=0.01)
-    # the assembly spans the profile: 171 mm along x plus the groove walls
-    assert number(text, rf"chain_assembly_locked\s+bbox\s+{FLOAT} x") == pytest.approx(178.6, abs=5.0)
+    # the assembly spans eq. 1 from A (x = 0) to C (x = -171 mm, Table I) plus the groove walls
+    span = number(text, rf"chain_assembly_locked\s+bbox\s+{FLOAT} x")
+    assert 171.0 < span < 171.0 + 15.0
 
 
 def check_control(text: str):
@@ -191,31 +335,33 @@ def check_control(text: str):
     assert number(text, rf"max \|F_ref\(eq\. 6 fit\) - F_ref\(exact\)\| = {FLOAT} N") < 5.0
 
 
+#: notebook stem -> (check of its printed numbers, least number of figures)
 CHECKS = {
-    "01_geometry.ipynb": (check_geometry, 5),
-    "02_human_model.ipynb": (check_human, 3),
-    "03_sizing.ipynb": (check_sizing, 7),
-    "04_fabrication.ipynb": (check_fabrication, 2),
-    "05_control.ipynb": (check_control, 1),
+    "01_geometry": (check_geometry, 6),
+    "02_human_model": (check_human, 3),
+    "03_sizing": (check_sizing, 7),
+    "04_fabrication": (check_fabrication, 2),
+    "05_control": (check_control, 1),
 }
 
 
-@pytest.mark.parametrize("name", NOTEBOOKS)
-def test_notebook_runs_and_shows_the_numbers(name):
-    text, images, changed = run_notebook(name)
-    check, n_images = CHECKS[name]
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_notebook_runs_and_shows_the_numbers(path):
+    assert path.stem in CHECKS, f"{path.name} has no number checks: add one to CHECKS in tests/test_notebooks.py"
+    text, images, changed = run_notebook(path)
+    check, n_images = CHECKS[path.stem]
     check(text)
-    assert images >= n_images, f"{name}: {images} figures, expected at least {n_images}"
-    assert changed == [], f"{name} wrote inside the repository: {changed[:5]}"
+    assert images >= n_images, f"{path.name}: {images} figures, expected at least {n_images}"
+    assert changed == [], f"{path.name} wrote inside the repository: {changed[:5]}"
 
 
-@pytest.mark.parametrize("name", NOTEBOOKS)
-def test_committed_notebook_has_no_outputs_and_matches_generator(name):
-    nb = nbformat.read(NB_DIR / name, as_version=4)
-    nbformat.validate(nb)
-    for cell in nb.cells:
-        if cell.cell_type == "code":
-            assert cell.outputs == [] and cell.execution_count is None
-    builder = _load_builder()
-    built = builder.build(name, builder.NOTEBOOKS[name])
-    assert nbformat.writes(built).strip() == (NB_DIR / name).read_text().strip(), "regenerate: python notebooks/_build.py"
+def test_notebooks_are_plain_text_without_outputs():
+    assert NOTEBOOKS, "no notebooks found"
+    assert not (NB_DIR / "_build.py").exists()
+    for p in sorted(NB_DIR.glob("[0-9][0-9]_*.py")):
+        nb = jupytext.read(p)
+        assert nb.metadata["jupytext"]["text_representation"]["format_name"] == "percent", p.name
+        assert sum(c.cell_type == "code" for c in nb.cells) >= 2 and any(c.cell_type == "markdown" for c in nb.cells)
+    for p in sorted(NB_DIR.glob("*.ipynb")):
+        nb = nbformat.read(p, as_version=4)
+        assert all(c.get("outputs", []) == [] for c in nb.cells if c.cell_type == "code"), f"{p.name} has outputs"

@@ -15,6 +15,7 @@ from .design import (
     plot_tissue,
     report_png,
 )
+from .device import device_pose, plot_device, plot_testbed
 
 __all__ = [
     "chain_preview",
@@ -25,4 +26,7 @@ __all__ = [
     "plot_capacity",
     "plot_pareto",
     "report_png",
+    "device_pose",
+    "plot_device",
+    "plot_testbed",
 ]

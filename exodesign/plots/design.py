@@ -95,7 +95,7 @@ def chain_preview(meshes: dict, profile=None, *, dpi: int = 110) -> bytes:
 
 
 def plot_tissue(tissue, theta, ax=None, *, profile=None, attachment=None, quad_segs: int = 32):
-    """Draw the knee tissue model (:mod:`exodesign.tissue`) at one or more knee angles.
+    """Draw the knee tissue model (:mod:`exodesign.tissue`) at one or more knee angles, in mm (knee frame).
 
     Parameters
     ----------
@@ -123,30 +123,31 @@ def plot_tissue(tissue, theta, ax=None, *, profile=None, attachment=None, quad_s
         col = f"C{i % 10}"
         poly = tissue_polygon(tissue, float(th), quad_segs=quad_segs)
         for k, g in enumerate(getattr(poly, "geoms", [poly])):
-            x, y = g.exterior.xy
+            x, y = (np.asarray(v) * 1e3 for v in g.exterior.xy)
             ax.fill(x, y, color=col, alpha=0.15, lw=0)
             ax.plot(x, y, color=col, lw=1, label=None if k else f"tissue {math.degrees(th):.0f}\N{DEGREE SIGN}")
-        P0, P1, _ = primitive_positions(tissue, float(th))
+        P0, P1, _ = (np.asarray(v) * 1e3 for v in primitive_positions(tissue, float(th)))
         ax.plot(np.c_[P0[:, 0], P1[:, 0]].T, np.c_[P0[:, 1], P1[:, 1]].T, "+:", color=col, lw=0.6)
         if profile is not None and attachment is not None:
             from ..routing import route
 
             r = route(profile, attachment, np.array([th]))
-            ch = formed_chain(profile, attachment, r.E)[0]
+            ch = formed_chain(profile, attachment, r.E)[0] * 1e3
+            D, E = r.D[0] * 1e3, r.E[0] * 1e3
             ax.plot(ch[:, 0], ch[:, 1], "-", color=col, lw=3, solid_capstyle="round")
-            ax.plot([r.D[0, 0], r.E[0, 0]], [r.D[0, 1], r.E[0, 1]], "--", color=col, lw=1)
-            ax.plot(*r.D[0], "o", color=col, ms=4)
+            ax.plot([D[0], E[0]], [D[1], E[1]], "--", color=col, lw=1)
+            ax.plot(*D, "o", color=col, ms=4)
     ax.plot(0, 0, "k+", ms=10)
     ax.set_aspect("equal")
-    ax.set_xlabel("x anterior [m]")
-    ax.set_ylabel("y along the calf [m]")
+    ax.set_xlabel("x anterior [mm]")
+    ax.set_ylabel("y along the calf [mm]")
     ax.set_title(f"knee tissue, {tissue.sex} {tissue.height_m:.2f} m", fontsize="medium")
     ax.legend(loc="upper right", fontsize="small")
     return ax
 
 
 def plot_posture(subject, ada, kfa, hfa, ax=None, *, payload_kg: float | None = None, annotate: bool = True):
-    """Draw the sagittal link model of :mod:`exodesign.human` for one posture, with its angle conventions.
+    """Draw the sagittal link model of :mod:`exodesign.human` for one posture, with its angle conventions (mm).
 
     Parameters
     ----------
@@ -167,7 +168,7 @@ def plot_posture(subject, ada, kfa, hfa, ax=None, *, payload_kg: float | None = 
 
     from ..human import segment_points, statics
 
-    p = {k: v.reshape(2) for k, v in segment_points(subject, ada, kfa, hfa, payload_kg).items()}
+    p = {k: v.reshape(2) * 1e3 for k, v in segment_points(subject, ada, kfa, hfa, payload_kg).items()}  # [mm]
     if ax is None:
         _, ax = plt.subplots(figsize=(4, 6))
     chain = ["ankle", "knee", "hip", "shoulder", "vertex"]
@@ -183,8 +184,9 @@ def plot_posture(subject, ada, kfa, hfa, ax=None, *, payload_kg: float | None = 
     if annotate:
         st = statics(subject, ada, kfa, hfa, payload_kg)
         ax.plot(*p["com"], "x", color="C2", ms=10, mew=2, label="whole-body CoM")
-        ax.plot(float(st.cop_x), 0.0, "^", color="C2", ms=10, label="CoP" + ("" if bool(st.cop_inside) else " (outside)"))
-        ax.plot([float(st.cop_x)] * 2, [0.0, p["com"][1]], ":", color="C2")
+        cop = float(st.cop_x) * 1e3
+        ax.plot(cop, 0.0, "^", color="C2", ms=10, label="CoP" + ("" if bool(st.cop_inside) else " (outside)"))
+        ax.plot([cop] * 2, [0.0, p["com"][1]], ":", color="C2")
         deg = math.degrees
         txt = {"ankle": f"ADA {deg(float(ada)):.0f}\N{DEGREE SIGN}", "knee": f"KFA {deg(float(kfa)):.0f}\N{DEGREE SIGN}",
                "hip": f"HFA {deg(float(hfa)):.0f}\N{DEGREE SIGN}"}
@@ -192,8 +194,8 @@ def plot_posture(subject, ada, kfa, hfa, ax=None, *, payload_kg: float | None = 
             ax.annotate(t, p[k], xytext=(8, 0), textcoords="offset points", va="center")
         ax.set_title(f"knee {float(st.knee_torque):.1f} N m/leg (+ ext.)", fontsize="medium")
     ax.set_aspect("equal")
-    ax.set_xlabel("x anterior [m]")
-    ax.set_ylabel("z up [m]")
+    ax.set_xlabel("x anterior [mm]")
+    ax.set_ylabel("z up [mm]")
     ax.legend(loc="upper right", fontsize="small")
     return ax
 
@@ -228,29 +230,54 @@ def plot_moment_arm(theta_deg, moment_arm_m, ax=None, *, label="exact", referenc
     return ax
 
 
-def plot_force_map(ada, kfa, force_N, ax=None, *, worst=None, limit_N=None):
+def plot_force_map(ada, kfa, force_N, ax=None, *, worst=None, limit_N=None, balanced=None):
     """Required tendon force over ankle dorsiflexion x knee flexion (max over hip flexion).
+
+    Postures where no hip angle balances the body (the CoP leaves the feet) need no force at
+    all: they are drawn hatched grey and labelled, not painted as 0 N, and the ``limit_N``
+    contour is drawn over the balanced postures only (no iso-line along the edge of that region).
 
     Parameters
     ----------
     ada : (na,) float [rad], kfa : (nk,) float [rad], force_N : (na, nk) float [N]
-    worst : (ada, kfa) [deg] or None, marks the maximum
+    worst : (ada, kfa) [deg] or None, marks the maximum (kept inside the axes)
     limit_N : float or None, draws the contour of this force (e.g. the actuator's 400 N)
+    balanced : (na, nk) bool or None, some hip angle balances the posture
+        (:func:`exodesign.human.torque_map`); None: every posture counts as balanced
     """
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch, Rectangle
 
     if ax is None:
         _, ax = plt.subplots(figsize=(5, 3.5))
     A, K = np.degrees(ada), np.degrees(kfa)
-    im = ax.pcolormesh(K, A, np.asarray(force_N), shading="auto", cmap="magma")
+    F = np.asarray(force_N, dtype=float)
+    bal = np.ones(F.shape, bool) if balanced is None else np.asarray(balanced, dtype=bool)
+    Fm = np.ma.masked_where(~bal, F)
+    dk = 0.5 * (K[1] - K[0]) if K.size > 1 else 0.5
+    da = 0.5 * (A[1] - A[0]) if A.size > 1 else 0.5
+    k0, k1, a0, a1 = K.min() - dk, K.max() + dk, A.min() - da, A.max() + da
+    handles = []
+    if not bal.all():
+        ax.add_patch(Rectangle((k0, a0), k1 - k0, a1 - a0, facecolor="0.82", edgecolor="0.55", hatch="///", lw=0,
+                               zorder=0))
+        handles.append(Patch(facecolor="0.82", edgecolor="0.55", hatch="///", label="no balanced posture"))
+    im = ax.pcolormesh(K, A, Fm, shading="auto", cmap="magma", zorder=1)
     ax.figure.colorbar(im, ax=ax, label="required tendon force [N]")
-    if limit_N is not None and np.nanmax(force_N) > limit_N:
-        cs = ax.contour(K, A, np.asarray(force_N), levels=[limit_N], colors="c", linewidths=1)
+    if limit_N is not None and Fm.count() and float(Fm.max()) > limit_N:
+        cs = ax.contour(K, A, Fm, levels=[limit_N], colors="c", linewidths=1.2, zorder=2)
         ax.clabel(cs, fmt=f"{limit_N:.0f} N", fontsize="small")
+        handles.append(plt.Line2D([], [], color="c", lw=1.2, label=f"{limit_N:.0f} N (actuator)"))
     if worst is not None:
-        ax.plot(worst[1], worst[0], "c*", ms=12)
+        handles += ax.plot(worst[1], worst[0], "c*", ms=13, mec="k", mew=0.6, zorder=3, label="worst pose")
+    # a margin of a few cells so the star and the edge cells are never cut by the frame
+    mk, ma = 0.03 * (k1 - k0), 0.06 * (a1 - a0)
+    ax.set_xlim(k0 - mk, k1 + mk)
+    ax.set_ylim(a0 - ma, a1 + ma)
     ax.set_xlabel("knee flexion KFA [deg]")
     ax.set_ylabel("ankle dorsiflexion ADA [deg]")
+    if handles:
+        ax.legend(handles=handles, fontsize="x-small", loc="upper left", framealpha=0.9)
     return ax
 
 
@@ -266,10 +293,12 @@ def plot_capacity(theta_deg, capacity_Nm, demand_Nm, ax=None, *, assist=1.0):
 
     if ax is None:
         _, ax = plt.subplots(figsize=(5, 3.5))
+    # a tendon cannot push: where the knee needs a flexion torque the device supplies nothing (0)
+    demand = np.maximum(np.asarray(demand_Nm, dtype=float), 0.0)
     ax.plot(theta_deg, capacity_Nm, lw=2, label="capacity F_max L_a")
-    ax.plot(theta_deg, demand_Nm, "k-", lw=1, label="demand (100 %)")
+    ax.plot(theta_deg, demand, "k-", lw=1, label="demand (100 %, >= 0)")
     if assist != 1.0:
-        ax.plot(theta_deg, np.asarray(demand_Nm) * assist, "k--", lw=1, label=f"demand ({assist * 100:.0f} %)")
+        ax.plot(theta_deg, demand * assist, "k--", lw=1, label=f"demand ({assist * 100:.0f} %)")
     ax.set_xlabel("knee flexion [deg]")
     ax.set_ylabel("knee torque [N m]")
     ax.grid(alpha=0.3)
@@ -304,27 +333,36 @@ def report_png(design, tissue, *, force_map, capacity, baseline=None, angles_deg
     ----------
     design : exodesign.design.Design
     tissue : exodesign.tissue.KneeTissue
-    force_map : (ada [rad], kfa [rad], force (na, nk) [N]) from :func:`exodesign.optimize.required_force_map`
+    force_map : (ada [rad], kfa [rad], force (na, nk) [N]) from :func:`exodesign.optimize.required_force_map`,
+        optionally with a 4th item, the (na, nk) bool mask of balanced postures (else found from the subject)
     capacity : (theta_deg, capacity_Nm, demand_Nm) over knee flexion
     baseline : (theta_deg, moment_arm_m) of the scaled Table I, or None
     """
     from ..paper import ACTUATOR_FORCE_N
+    from .device import plot_device
 
-    fig = _figure(figsize=(15, 8.5))
-    gs = fig.add_gridspec(2, 4)
+    dpi = max(dpi, 100)  # a report below 100 dpi is not legible
+    fig = _figure(figsize=(16, 10))
+    gs = fig.add_gridspec(2, 4, height_ratios=(1.25, 1))
     for i, a in enumerate(angles_deg):
         ax = fig.add_subplot(gs[0, i])
-        plot_tissue(tissue, math.radians(a), ax, profile=design.profile, attachment=design.attachment, quad_segs=16)
-        ax.set_title(f"KFA {a}\N{DEGREE SIGN}", fontsize="medium")
-        ax.legend().remove()
-        ax.set_xlim(-0.25, 0.25)
-        ax.set_ylim(-0.2, 0.3)
+        plot_device(tissue, design.profile, design.attachment, math.radians(a), ax, n_elements=design.n_elements,
+                    legend=i == 0, quad_segs=16)
     ref = {"scaled Table I": baseline[1]} if baseline is not None else None
     plot_moment_arm(design.theta_deg, design.moment_arm_m, fig.add_subplot(gs[1, 0]), label=design.name,
                     reference=ref, poly_deg=design.moment_arm_poly_deg)
     wp = design.metrics.get("worst_pose_deg")
-    plot_force_map(*force_map, fig.add_subplot(gs[1, 1:3]), worst=None if wp is None else (wp["ada"], wp["kfa"]),
-                   limit_N=ACTUATOR_FORCE_N)
+    ada, kfa, force = force_map[:3]
+    balanced = force_map[3] if len(force_map) > 3 else None
+    if balanced is None and design.subject is not None:
+        # the required-force map gives 0 N where no posture balances: find those postures to mask them
+        from ..human import Subject, torque_map
+
+        payload = design.notes.get("payload_kg") if isinstance(design.notes, dict) else None
+        kw = {} if payload is None else {"payload_kg": float(payload)}
+        _, balanced = torque_map(Subject(**design.subject), ada, kfa, **kw)
+    plot_force_map(ada, kfa, force, fig.add_subplot(gs[1, 1:3]), worst=None if wp is None else (wp["ada"], wp["kfa"]),
+                   limit_N=ACTUATOR_FORCE_N, balanced=balanced)
     plot_capacity(*capacity, fig.add_subplot(gs[1, 3]))
     m = design.metrics
     fig.suptitle(
