@@ -342,14 +342,18 @@ def report_png(design, tissue, *, force_map, capacity, baseline=None, angles_deg
     from .device import plot_device
 
     dpi = max(dpi, 100)  # a report below 100 dpi is not legible
-    fig = _figure(figsize=(16, 10))
-    gs = fig.add_gridspec(2, 4, height_ratios=(1.25, 1))
+    fig = _figure(figsize=(16, 10.5))
+    gs = fig.add_gridspec(3, 4, height_ratios=(0.07, 1.25, 1))
     for i, a in enumerate(angles_deg):
-        ax = fig.add_subplot(gs[0, i])
+        ax = fig.add_subplot(gs[1, i])
         plot_device(tissue, design.profile, design.attachment, math.radians(a), ax, n_elements=design.n_elements,
-                    legend=i == 0, quad_segs=16)
+                    legend=False, quad_segs=16)
+        if i == 0:  # one legend for the four poses, in a strip of its own above them
+            strip = fig.add_subplot(gs[0, :])
+            strip.axis("off")
+            strip.legend(*ax.get_legend_handles_labels(), loc="center", ncol=5, fontsize="small", frameon=False)
     ref = {"scaled Table I": baseline[1]} if baseline is not None else None
-    plot_moment_arm(design.theta_deg, design.moment_arm_m, fig.add_subplot(gs[1, 0]), label=design.name,
+    plot_moment_arm(design.theta_deg, design.moment_arm_m, fig.add_subplot(gs[2, 0]), label=design.name,
                     reference=ref, poly_deg=design.moment_arm_poly_deg)
     wp = design.metrics.get("worst_pose_deg")
     ada, kfa, force = force_map[:3]
@@ -361,9 +365,9 @@ def report_png(design, tissue, *, force_map, capacity, baseline=None, angles_deg
         payload = design.notes.get("payload_kg") if isinstance(design.notes, dict) else None
         kw = {} if payload is None else {"payload_kg": float(payload)}
         _, balanced = torque_map(Subject(**design.subject), ada, kfa, **kw)
-    plot_force_map(ada, kfa, force, fig.add_subplot(gs[1, 1:3]), worst=None if wp is None else (wp["ada"], wp["kfa"]),
+    plot_force_map(ada, kfa, force, fig.add_subplot(gs[2, 1:3]), worst=None if wp is None else (wp["ada"], wp["kfa"]),
                    limit_N=ACTUATOR_FORCE_N, balanced=balanced)
-    plot_capacity(*capacity, fig.add_subplot(gs[1, 3]))
+    plot_capacity(*capacity, fig.add_subplot(gs[2, 3]))
     m = design.metrics
     fig.suptitle(
         f"{design.name}: peak force {m.get('max_required_force_N', float('nan')):.0f} N at 100 % assistance, "
