@@ -14,12 +14,14 @@ import sys
 
 from ..checks import InfeasibleDesignError
 from . import export, fit, reference
+from . import opensim as opensim_cmd
 from .reference import REFERENCE_DESIGN
 
 __all__ = ["main", "build_parser", "REFERENCE_DESIGN", "COMMAND_MODULES"]
 
 #: The command modules, in the order ``exodesign --help`` lists them.
 COMMAND_MODULES = (fit, export, reference)
+COMMAND_MODULES += (opensim_cmd,)
 
 
 class _Parser(argparse.ArgumentParser):

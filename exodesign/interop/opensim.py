@@ -1,0 +1,318 @@
+"""OpenSim export: the design's tendon as an actuator with exactly its moment arm.
+
+:func:`export_opensim` adds to an OpenSim model (the user's ``.osim``, or a minimal planar leg built
+from de Leva for the design's subject) a ``PathActuator`` named ``exo_tendon`` on a
+``FunctionBasedPath`` of the knee coordinate:
+
+* ``length_function``: the exact path length D..A (:func:`exodesign.routing.path_length`) as a
+  natural cubic spline (``SimmSpline``) through the exact values every 0.5 deg [m];
+* ``moment_arm_functions``: the exact moment arm (:func:`exodesign.routing.moment_arm`) as a spline
+  through the same knots [m]. OpenSim writes spline knots with 6 significant digits; a moment arm
+  taken as the derivative of a length spline read back from the file misses by about 0.1-0.5 mm,
+  a spline of the moment arm itself by < 0.01 mm (1e-7 m rounding, 0.5 deg knots);
+* ``optimal_force``: the actuator limit (400 N, :data:`exodesign.paper.ACTUATOR_FORCE_N`), with the
+  control in [0, 1] (a tendon only pulls).
+
+Signs. Our knee flexion ``theta`` is positive in flexion and ``l_a = dL/dtheta > 0`` extends the knee.
+OpenSim's moment arm is ``-dL/dq``. The coordinate ``q`` of the model may grow in flexion (Rajagopal
+2016, and our minimal leg) or fall (gait2392's ``knee_angle_r``): the export detects which from
+the model's kinematics (flexion swings the shank's mass centre posteriorly in the thigh frame),
+so ``q = s theta`` with ``s = +-1`` and OpenSim's moment arm is ``-s l_a``: a pulling tendon gives
+an extension torque in both conventions.
+
+OpenSim runs in a child process with a clean environment (:func:`clean_env`): the opensim 4.6
+wheel bundles libcasadi 3.7, which cannot share a process with casadi 3.8 in either order, and
+``import opensim`` puts its folder on ``LD_LIBRARY_PATH``, which would break casadi in later
+children. The child writes no ``opensim.log`` and works in a temporary directory. opensim is an
+optional extra: ``pip install -e '.[opensim]'``.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..checks import InputError
+
+__all__ = [
+    "OpenSimExport",
+    "export_opensim",
+    "inspect_opensim",
+    "opensim_available",
+    "clean_env",
+    "path_tables",
+    "minimal_leg_spec",
+    "KNOT_STEP_DEG",
+    "MOMENT_ARM_TOL_M",
+    "ACTUATOR_NAME",
+]
+
+#: Spacing of the spline knots [deg].
+KNOT_STEP_DEG = 0.5
+#: Largest moment-arm error accepted after a save and a reload [m].
+MOMENT_ARM_TOL_M = 0.05e-3
+ACTUATOR_NAME = "exo_tendon"
+_WORKER = Path(__file__).with_name("_opensim_worker.py")
+_TIMEOUT_S = 300.0
+_ENV_KEEP = ("PATH", "HOME", "LANG", "LC_ALL", "TMPDIR", "SYSTEMROOT", "USER")
+
+
+def opensim_available() -> bool:
+    """True if the ``opensim`` package is installed (found without importing it)."""
+    return importlib.util.find_spec("opensim") is not None
+
+
+def clean_env() -> dict:
+    """The environment for an OpenSim child: only ``PATH``, ``HOME``, the locale and ``TMPDIR``.
+
+    Drops ``LD_LIBRARY_PATH`` (``import opensim`` in an earlier child may have polluted it),
+    ``PYTHONPATH`` and the rest of the caller's variables.
+    """
+    return {k: os.environ[k] for k in _ENV_KEEP if k in os.environ}
+
+
+def _run(task: dict, *, timeout_s: float = _TIMEOUT_S) -> dict:
+    """Run one worker task in a child ``python -I`` with :func:`clean_env`; returns its result dict."""
+    if not opensim_available():
+        raise InputError("the opensim package is not installed: pip install -e '.[opensim]' (or pip install opensim)")
+    with tempfile.TemporaryDirectory(prefix="exodesign_osim_") as tmp:
+        task = dict(task, result=str(Path(tmp) / "result.json"))
+        tpath = Path(tmp) / "task.json"
+        tpath.write_text(json.dumps(task))
+        proc = subprocess.run([sys.executable, "-I", str(_WORKER), str(tpath)], cwd=tmp, env=clean_env(),
+                              capture_output=True, text=True, timeout=timeout_s)
+        rpath = Path(task["result"])
+        if not rpath.exists():
+            raise RuntimeError(f"the OpenSim child process failed (exit {proc.returncode}): "
+                               f"{(proc.stderr or proc.stdout).strip()[-2000:]}")
+        res = json.loads(rpath.read_text())
+    if not res.get("ok"):
+        if "input_error" in res:
+            raise InputError(res["input_error"])
+        raise RuntimeError(f"OpenSim: {res.get('error')}\n{res.get('traceback', '')}")
+    return res
+
+
+def path_tables(profile, attachment, *, step_deg: float = KNOT_STEP_DEG, lo_deg: float = -10.0,
+                hi_deg: float = 160.0) -> dict:
+    """Knots of the length and moment-arm splines: exact values every ``step_deg``.
+
+    The knots run over ``lo_deg..hi_deg`` (beyond the 0-145 deg working range, so that a model whose
+    coordinate range is wider still sees the exact geometry near its ends); where the geometry has
+    no tendon line (D inside the chain) the range shrinks to 0-145 deg.
+
+    Returns
+    -------
+    dict with ``theta_rad`` (n,), ``length_m`` (n,), ``moment_arm_m`` (n,) [rad, m, m], lists
+    """
+    from ..routing import route
+
+    for lo, hi in ((lo_deg, hi_deg), (0.0, 145.0)):
+        th = np.radians(np.arange(lo, hi + 0.5 * step_deg, step_deg))
+        try:
+            r = route(profile, attachment, th, with_length=True)
+        except InputError:
+            continue
+        return {"theta_rad": th.tolist(), "length_m": r.path_length.tolist(), "moment_arm_m": r.moment_arm.tolist()}
+    raise InputError("the design has no tendon line over 0-145 deg: D lies inside the chain")  # pragma: no cover
+
+
+def minimal_leg_spec(subject, *, coordinate: str, thigh: str, shank: str, payload_kg: float = 0.0) -> dict:
+    """The minimal planar leg: thigh, shank and foot of one side with de Leva masses [kg, m, kg m^2].
+
+    The thigh is fixed (hanging, hip 1 m above the ground), the knee a pin joint with the coordinate
+    ``coordinate`` positive in flexion over 0-145 deg, the foot welded to the shank (foot flat at
+    extension). Inertias about the CoM from de Leva's radii of gyration (x: sagittal axis,
+    y: longitudinal, z: transverse, the knee's axis).
+    """
+    from ..human import GRAVITY
+
+    def seg(name, model_name, com_xy):
+        s = subject.segment(name)
+        rs, rt, rl = s.r_gyr_m
+        m = s.mass_kg
+        return {"name": model_name, "mass_kg": m, "length_m": s.length_m, "com_m": [com_xy[0], com_xy[1], 0.0],
+                "inertia_kgm2": [m * rs * rs, m * rl * rl, m * rt * rt]}
+
+    th, sh = subject.segment("thigh"), subject.segment("shank")
+    h_a = subject.ankle_height_m
+    foot_com = (subject.foot_com_x_m, -0.5 * h_a)  # from the ankle joint centre, foot flat
+    return {
+        "model_name": f"exodesign_leg_{subject.sex}_{subject.height_m:g}m_{subject.mass_kg:g}kg",
+        "gravity_m_s2": GRAVITY,
+        "hip_height_m": 1.0,
+        "knee_joint": "knee_r" if coordinate.endswith("_r") else "knee",
+        "coordinate": coordinate,
+        "range_rad": [0.0, math.radians(145.0)],
+        "default_rad": math.radians(30.0),
+        # de Leva: thigh CoM from the hip joint centre, shank (shank_alt) CoM from the knee joint centre
+        "thigh": seg("thigh", thigh, (0.0, -th.com_m)),
+        "shank": seg("shank", shank, (0.0, -sh.com_m)),
+        "foot": seg("foot", "foot_r" if shank.endswith("_r") else "foot", foot_com),
+    }
+
+
+@dataclass(frozen=True)
+class OpenSimExport:
+    """What :func:`export_opensim` wrote and checked.
+
+    Attributes
+    ----------
+    path : Path, the ``.osim`` file
+    model_kind : str, ``"given"`` or ``"minimal planar leg"``
+    coordinate : str, the knee coordinate's name; ``coordinate_path`` its path in the model
+    flexion_sign : int, +1 if the coordinate grows in flexion (Rajagopal 2016), -1 if it falls (gait2392)
+    convention : str, a sentence saying which convention was detected and how
+    theta_deg : (n,) float, the design's table angles [deg]
+    moment_arm_m : (n,) float, OpenSim's ``computeMomentArm`` on the reloaded file [m] (sign: OpenSim's)
+    expected_m : (n,) float, ``-flexion_sign x`` the design's table [m]
+    max_error_m : float, ``max |moment_arm_m - expected_m|`` [m]
+    optimal_force_N : float [N]
+    seconds : float, wall time of the export, child process included [s]
+    """
+
+    path: Path
+    model_kind: str
+    coordinate: str
+    coordinate_path: str
+    flexion_sign: int
+    convention: str
+    theta_deg: np.ndarray
+    moment_arm_m: np.ndarray
+    expected_m: np.ndarray
+    max_error_m: float
+    optimal_force_N: float
+    seconds: float
+    opensim_version: str = ""
+    detection: dict = field(default_factory=dict)
+
+    def summary(self) -> str:
+        """A few lines for the CLI."""
+        return "\n".join([
+            f"model: {self.model_kind}; actuator {ACTUATOR_NAME!r}: PathActuator on a FunctionBasedPath of "
+            f"{self.coordinate_path}, optimal force {self.optimal_force_N:.0f} N",
+            f"sign convention: {self.convention}",
+            f"moment arm after a save and a reload: max error {self.max_error_m * 1e3:.4f} mm over "
+            f"{self.theta_deg[0]:.0f}-{self.theta_deg[-1]:.0f} deg (limit {MOMENT_ARM_TOL_M * 1e3:.2f} mm)",
+        ])
+
+
+def _convention(sign: int, coordinate: str, detection: dict, kind: str) -> str:
+    lo, hi = (math.degrees(v) for v in detection.get("range_rad", (math.nan, math.nan)))
+    what = ("positive in flexion (as Rajagopal 2016)" if sign > 0 else "negative in flexion (as gait2392)")
+    how = ("built so" if kind != "given" else
+           f"detected from the kinematics: the shank swings posteriorly as {coordinate} "
+           f"{'grows' if sign > 0 else 'falls'}")
+    rng = f"range {lo:.0f}..{hi:.0f} deg"
+    if kind == "given" and ((sign > 0 and hi <= 0.0) or (sign < 0 and lo >= 0.0)):
+        rng += ", which does not look like this convention: check the model"
+    return f"{coordinate} is {what}, {how} ({rng})"
+
+
+def export_opensim(design, out, *, model=None, coordinate: str = "knee_angle_r", thigh: str = "femur_r",
+                   shank: str = "tibia_r", flexion_sign: int | None = None, force: bool = False,
+                   timeout_s: float = _TIMEOUT_S) -> OpenSimExport:
+    """Write ``out`` (.osim): ``model`` (or a minimal planar leg) with the design's tendon as an actuator.
+
+    Parameters
+    ----------
+    design : exodesign.design.Design
+    out : path of the ``.osim`` to write (atomically; not overwritten without ``force``)
+    model : path of an OpenSim model or None (a minimal planar leg of the design's subject; the
+        paper's 1.89 m, 100 kg man when the design has none)
+    coordinate, thigh, shank : names of the knee coordinate and of the bodies it joins
+    flexion_sign : +1, -1 or None; asserts the convention (an error if the model disagrees)
+    force : bool, overwrite an existing ``out``
+
+    Returns
+    -------
+    OpenSimExport
+
+    Raises
+    ------
+    InputError
+        opensim not installed; ``out`` exists without ``force``; ``model`` missing; a name not in
+        the model.
+    RuntimeError
+        The reloaded model misses the design's moment arm by more than ``MOMENT_ARM_TOL_M``
+        (nothing is written).
+    """
+    from ..design import atomic_write
+    from ..human import Subject
+    from ..paper import ACTUATOR_FORCE_N
+
+    t0 = time.perf_counter()
+    out = Path(out)
+    if out.exists() and not force:
+        raise InputError(f"--out {out} exists: use --force to overwrite it")
+    if out.suffix.lower() != ".osim":
+        raise InputError(f"--out {out} must end in .osim")
+    if model is not None and not Path(model).is_file():
+        raise InputError(f"--model {model} is not a file")
+    if flexion_sign not in (None, 1, -1):
+        raise InputError(f"flexion_sign = {flexion_sign!r} must be +1, -1 or None")
+    subj = design.subject or {"height_m": 1.89, "mass_kg": 100.0, "sex": "M"}
+    task = {"task": "export", "coordinate": coordinate, "thigh": thigh, "shank": shank, "actuator": ACTUATOR_NAME,
+            "optimal_force_N": float(ACTUATOR_FORCE_N), "flexion_sign": flexion_sign,
+            "check_theta_rad": np.radians(design.theta_deg).tolist(),
+            **path_tables(design.profile, design.attachment)}
+    if model is not None:
+        task["model"] = str(Path(model).resolve())
+    else:
+        task["leg"] = minimal_leg_spec(Subject(subj["height_m"], subj["mass_kg"], subj["sex"]), coordinate=coordinate,
+                                       thigh=thigh, shank=shank)
+    with tempfile.TemporaryDirectory(prefix="exodesign_osim_out_") as tmp:
+        task["out"] = str(Path(tmp) / out.name)
+        res = _run(task, timeout_s=timeout_s)
+        sign = int(res["flexion_sign"])
+        got = np.asarray(res["moment_arm_m"], dtype=float)
+        want = -sign * np.asarray(design.moment_arm_m, dtype=float)
+        err = float(np.max(np.abs(got - want)))
+        if not err <= MOMENT_ARM_TOL_M:
+            raise RuntimeError(f"the exported model misses the design's moment arm by {err * 1e3:.3f} mm "
+                               f"(limit {MOMENT_ARM_TOL_M * 1e3:.2f} mm); nothing written")
+        data = Path(task["out"]).read_bytes()
+    atomic_write(out, data, force=force)
+    kind = res["model_kind"]
+    return OpenSimExport(
+        path=out, model_kind=kind, coordinate=coordinate, coordinate_path=res["coordinate_path"], flexion_sign=sign,
+        convention=_convention(sign, coordinate, res["detection"], kind), theta_deg=np.asarray(design.theta_deg),
+        moment_arm_m=got, expected_m=want, max_error_m=err, optimal_force_N=float(res["optimal_force_N"]),
+        seconds=time.perf_counter() - t0, opensim_version=res.get("opensim_version", ""), detection=res["detection"])
+
+
+def inspect_opensim(path, *, coordinate: str = "knee_angle_r", actuator: str = ACTUATOR_NAME, q_rad=(),
+                    simulate_s: float | None = None, excitation: float = 0.5, q0_rad: float = 0.0,
+                    timeout_s: float = _TIMEOUT_S) -> dict:
+    """Load an exported model in OpenSim (its own process): initSystem, moment arms, a simulation.
+
+    Parameters
+    ----------
+    path : the ``.osim``
+    coordinate, actuator : names in the model
+    q_rad : (k,) float, coordinate values at which to report ``computeMomentArm`` and the path length [rad]
+    simulate_s : float or None, run a forward simulation this long [s] with a constant excitation
+    excitation : float in [0, 1], the actuator's constant control
+    q0_rad : float, the coordinate's value at the start of the simulation [rad]
+
+    Returns
+    -------
+    dict: ``init_system`` (bool), ``optimal_force_N``, ``range_rad``, ``moment_arm_m`` and ``length_m``
+    (lists at ``q_rad``; OpenSim's sign), and with ``simulate_s`` a ``simulation`` dict
+    (``final_time_s``, ``q_start_rad``, ``q_end_rad``, ``u_end_rad_s``, ``tension_end_N``, ``wall_s``)
+    """
+    task = {"task": "inspect", "model": str(Path(path).resolve()), "coordinate": coordinate, "actuator": actuator,
+            "q_rad": [float(q) for q in q_rad]}
+    if simulate_s is not None:
+        task["simulate"] = {"duration_s": float(simulate_s), "excitation": float(excitation), "q0_rad": float(q0_rad)}
+    return _run(task, timeout_s=timeout_s)

@@ -1,0 +1,210 @@
+"""OpenSim export: OpenSim itself (a second engine, in its own process) reads the exported model back.
+
+Skipped only when the optional opensim package is absent (``pip install -e '.[opensim]'``; CI
+installs it). OpenSim is never imported into this process: it bundles libcasadi 3.7, and the
+rest of the suite has casadi 3.8 loaded.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from exodesign.checks import InputError
+from exodesign.interop import opensim as xo
+
+pytestmark = pytest.mark.skipif(not xo.opensim_available(), reason="opensim not installed (pip install -e '.[opensim]')")
+
+REF_CSV = "knee_gait2392_translation.csv"
+ROOT = Path(__file__).resolve().parent.parent
+
+# A child script that builds two knee models as the published ones do it: a CustomJoint whose
+# rotation is the knee coordinate and whose translations are natural cubic splines of it (the knots
+# of gait2392, Delp 1990). gait2392: rotation about +z, coordinate range -120..10 deg (negative in
+# flexion). Rajagopal 2016: the same joint with the rotation's function -q (range 0..120 deg,
+# positive in flexion). Both have a femur fixed to the ground and a tibia with a mass.
+_BUILD = r'''
+import json, math, sys
+import opensim as osim
+osim.Logger.removeFileSink(); osim.Logger.setLevelString("warn")
+spec = json.load(open(sys.argv[1]))
+
+def spline(xs, ys):
+    f = osim.SimmSpline()
+    for x, y in zip(xs, ys):
+        f.addPoint(x, y)
+    return f
+
+for name, flex_sign, rng in (("gait2392_like", -1, (-120.0, 10.0)), ("rajagopal_like", 1, (0.0, 120.0))):
+    m = osim.Model(); m.setName(name)
+    femur = osim.Body("femur_r", 9.3, osim.Vec3(0, -0.17, 0), osim.Inertia(0.13, 0.034, 0.13))
+    tibia = osim.Body("tibia_r", 3.7, osim.Vec3(0, -0.187, 0), osim.Inertia(0.05, 0.005, 0.05))
+    m.addBody(femur); m.addBody(tibia)
+    m.addJoint(osim.WeldJoint("hip_fixed", m.getGround(), osim.Vec3(0, 1.0, 0), osim.Vec3(0, 0, 0),
+                              femur, osim.Vec3(0, 0, 0), osim.Vec3(0, 0, 0)))
+    st = osim.SpatialTransform()
+    axes = [(1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 0, 0), (0, 1, 0), (0, 0, 1)]
+    for i, ax in enumerate(axes):
+        st.updTransformAxis(i).setAxis(osim.Vec3(*ax))
+        st.updTransformAxis(i).set_function(osim.Constant(0.0))
+    coords = osim.ArrayStr(); coords.append("knee_angle_r")
+    r3 = st.updTransformAxis(2); r3.setCoordinateNames(coords)
+    # gait2392: the rotation is q; Rajagopal: -q (so that q grows in flexion)
+    r3.set_function(osim.LinearFunction(-1.0 if flex_sign > 0 else 1.0, 0.0))
+    for i, key in ((3, "tx"), (4, "ty")):
+        xs, ys = spec[key]
+        if flex_sign > 0:  # the same knee, its coordinate mirrored
+            xs, ys = [-x for x in reversed(xs)], list(reversed(ys))
+        t = st.updTransformAxis(i); t.setCoordinateNames(coords); t.set_function(spline(xs, ys))
+    knee = osim.CustomJoint("knee_r", femur, osim.Vec3(0, 0, 0), osim.Vec3(0, 0, 0), tibia, osim.Vec3(0, 0, 0),
+                            osim.Vec3(0, 0, 0), st)
+    m.addJoint(knee)
+    q = knee.updCoordinate(0)
+    q.setRangeMin(math.radians(rng[0])); q.setRangeMax(math.radians(rng[1]))
+    m.finalizeConnections(); m.initSystem()
+    m.printToXML(spec["out"] + "/" + name + ".osim")
+'''
+
+
+def _knots():
+    from importlib import resources
+
+    text = resources.files("exodesign").joinpath("data", REF_CSV).read_text()
+    rows = [r for r in csv.reader(line for line in text.splitlines() if not line.startswith("#"))][1:]
+    out = {}
+    for fn, q, v in rows:
+        out.setdefault(fn, ([], []))
+        out[fn][0].append(float(q))
+        out[fn][1].append(float(v))
+    return out
+
+
+@pytest.fixture(scope="module")
+def knee_models(tmp_path_factory):
+    """gait2392-like and Rajagopal-like knee models, written by OpenSim in a child process."""
+    d = tmp_path_factory.mktemp("osim_models")
+    spec = d / "spec.json"
+    spec.write_text(json.dumps({**_knots(), "out": str(d)}))
+    proc = subprocess.run([sys.executable, "-I", "-c", _BUILD, str(spec)], cwd=d, env=xo.clean_env(),
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return {"gait2392": d / "gait2392_like.osim", "rajagopal": d / "rajagopal_like.osim"}
+
+
+@pytest.fixture(scope="module")
+def minimal_export(reference_design, tmp_path_factory):
+    out = tmp_path_factory.mktemp("osim_min") / "exo.osim"
+    return xo.export_opensim(reference_design, out)
+
+
+def _check_moment_arm(reference_design, path, sign):
+    """OpenSim's computeMomentArm on the file, at the table's angles and between them, against the
+    design (table; exact routing between the 1-deg table points): within 0.05 mm, sign -s l_a."""
+    from exodesign.routing import moment_arm
+
+    th_tab = np.asarray(reference_design.theta_deg)
+    th_mid = np.arange(0.25, 145.0, 1.0)  # between the table points and the 0.5-deg knots
+    res = xo.inspect_opensim(path, q_rad=sign * np.radians(np.r_[th_tab, th_mid]))
+    got = np.asarray(res["moment_arm_m"])
+    want = np.r_[reference_design.moment_arm_m,
+                 moment_arm(reference_design.profile, reference_design.attachment, np.radians(th_mid))]
+    assert np.max(np.abs(got - (-sign) * want)) <= 0.05e-3
+    # a pulling tendon extends the knee: its generalised force (tension x OpenSim moment arm) opposes flexion
+    assert np.all(sign * got < 0)
+    return res
+
+
+def test_minimal_leg_moment_arm_init_and_simulation(reference_design, minimal_export):
+    r = minimal_export
+    assert r.model_kind == "minimal planar leg" and r.flexion_sign == 1
+    assert "positive in flexion" in r.convention
+    assert r.max_error_m <= xo.MOMENT_ARM_TOL_M and r.optimal_force_N == 400.0
+    res = _check_moment_arm(reference_design, r.path, +1)
+    assert res["init_system"] is True and res["optimal_force_N"] == 400.0
+    # the length function is the exact path length (6 significant digits in the file: ~1 um)
+    from exodesign.routing import path_length
+
+    L = path_length(reference_design.profile, reference_design.attachment, np.radians(reference_design.theta_deg))
+    res2 = xo.inspect_opensim(r.path, q_rad=np.radians(reference_design.theta_deg))
+    assert np.max(np.abs(np.asarray(res2["length_m"]) - L)) < 5e-6
+    # a 1 s forward simulation with a constant excitation runs; the tendon holds 0.5 x 400 N
+    sim = xo.inspect_opensim(r.path, simulate_s=1.0, excitation=0.5, q0_rad=math.radians(60.0))["simulation"]
+    assert sim["final_time_s"] == pytest.approx(1.0)
+    assert sim["tension_end_N"] == pytest.approx(200.0)
+    assert np.isfinite(sim["q_end_rad"]) and sim["q_end_rad"] < sim["q_start_rad"]  # gravity and the tendon extend
+
+
+def test_minimal_leg_has_de_leva_masses(reference_design, minimal_export):
+    import xml.etree.ElementTree as ET
+
+    from exodesign.human import Subject
+
+    s = Subject(1.89, 100.0, "M")  # the reference design has no subject: the paper's experiment subject
+    bodies = {b.get("name"): float(b.find("mass").text) for b in ET.parse(minimal_export.path).iter("Body")}
+    # de Leva 1996 (male): thigh 14.16 %, shank 4.33 %, foot 1.37 % of the body mass
+    assert bodies["femur_r"] == pytest.approx(0.1416 * s.mass_kg, abs=1e-6)
+    assert bodies["tibia_r"] == pytest.approx(0.0433 * s.mass_kg, abs=1e-6)
+    assert bodies["foot_r"] == pytest.approx(0.0137 * s.mass_kg, abs=1e-6)
+
+
+@pytest.mark.parametrize("kind, sign", [("gait2392", -1), ("rajagopal", +1)])
+def test_published_conventions_are_detected(reference_design, knee_models, tmp_path, kind, sign):
+    r = xo.export_opensim(reference_design, tmp_path / "exo.osim", model=knee_models[kind])
+    assert r.flexion_sign == sign and r.model_kind == "given"
+    assert ("negative in flexion" if sign < 0 else "positive in flexion") in r.convention
+    assert "does not look like" not in r.convention
+    _check_moment_arm(reference_design, r.path, sign)
+    with pytest.raises(InputError, match="contradicts the model"):
+        xo.export_opensim(reference_design, tmp_path / "exo2.osim", model=knee_models[kind], flexion_sign=-sign)
+    assert not (tmp_path / "exo2.osim").exists()
+
+
+def test_opensim_stays_out_of_this_process(reference_design, tmp_path, monkeypatch):
+    import casadi
+
+    monkeypatch.chdir(tmp_path)
+    before = os.environ.get("LD_LIBRARY_PATH")
+    xo.export_opensim(reference_design, tmp_path / "exo.osim")
+    assert "opensim" not in sys.modules and os.environ.get("LD_LIBRARY_PATH") == before
+    assert not (tmp_path / "opensim.log").exists()
+    x = casadi.SX.sym("x")  # casadi 3.8 still works here after the export
+    assert float(casadi.Function("f", [x], [x * x])(3.0)) == 9.0
+
+
+def test_bad_input(reference_design, tmp_path, minimal_export):
+    out = tmp_path / "exo.osim"
+    out.write_text("mine")
+    with pytest.raises(InputError, match="exists: use --force"):
+        xo.export_opensim(reference_design, out)
+    assert out.read_text() == "mine"
+    with pytest.raises(InputError, match="must end in .osim"):
+        xo.export_opensim(reference_design, tmp_path / "exo.xml")
+    with pytest.raises(InputError, match="--model .* is not a file"):
+        xo.export_opensim(reference_design, tmp_path / "a.osim", model=tmp_path / "none.osim")
+    with pytest.raises(InputError, match="--coordinate = 'knee' is not a coordinate"):
+        xo.export_opensim(reference_design, tmp_path / "a.osim", model=minimal_export.path, coordinate="knee")
+    with pytest.raises(InputError, match="--shank = 'shin' is not a body"):
+        xo.export_opensim(reference_design, tmp_path / "a.osim", model=minimal_export.path, shank="shin")
+    with pytest.raises(InputError, match="already has a force named 'exo_tendon'"):
+        xo.export_opensim(reference_design, tmp_path / "a.osim", model=minimal_export.path)
+    assert not (tmp_path / "a.osim").exists()
+
+
+def test_cli(tmp_path, capsys):
+    from exodesign.cli import main
+
+    design = str(ROOT / "designs" / "exo-muscle-paper.json")
+    out = tmp_path / "exo.osim"
+    assert main(["opensim", design, "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "positive in flexion" in text and "max error" in text and out.exists()
+    assert main(["opensim", design, "--out", str(out)]) == 2
+    assert "exists" in capsys.readouterr().err
