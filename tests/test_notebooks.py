@@ -129,7 +129,7 @@ def eq1_polyline(c: dict, n: int = 200_001) -> np.ndarray:
 
 
 def brute_route(c: dict, theta_deg: float, n: int = 200_001):
-    """Tangent point E, moment arm and chain length A..E by brute force over a dense polyline.
+    """Tangent point E, moment arm and the taut chain length A..E by brute force over a dense polyline.
 
     D = Rot(theta) (c4, c3) (eq. 3), the profile placed by eq. 2; E is the polyline point the tendon
     from D touches: the one most counter-clockwise seen from D (the whole chain on the right of D->E).
@@ -145,8 +145,17 @@ def brute_route(c: dict, theta_deg: float, n: int = 200_001):
     k = int(np.argmax(ang))
     E = P[k]
     la = abs((E[0] - D[0]) * (0 - D[1]) - (E[1] - D[1]) * (0 - D[0])) / float(np.hypot(*(E - D)))
-    s = np.r_[0.0, np.cumsum(np.hypot(*np.diff(P[: k + 1], axis=0).T))]
-    return E, la, float(s[-1]), D
+    # the taut string from E to A follows the convex hull of the chain (it bridges the step at B):
+    # walk the hull's vertices counter-clockwise (the chain's direction from A to C) from A to E
+    from scipy.spatial import ConvexHull
+
+    if k < 2:  # E at A: nothing wraps
+        return E, la, float(np.hypot(*(P[k] - P[0]))), D
+    v = ConvexHull(P[: k + 1]).vertices  # counter-clockwise
+    v = np.roll(v, -int(np.flatnonzero(v == 0)[0]))
+    stop = int(np.flatnonzero(v == k)[0]) if k else 0
+    walk = P[v[: stop + 1]]
+    return E, la, float(np.sum(np.hypot(*np.diff(walk, axis=0).T))), D
 
 
 def _record(name: str) -> dict:
@@ -335,6 +344,26 @@ def check_control(text: str):
     assert number(text, rf"max \|F_ref\(eq\. 6 fit\) - F_ref\(exact\)\| = {FLOAT} N") < 5.0
 
 
+def check_opensim(text: str):
+    if "opensim installed: False" in text:
+        pytest.skip("opensim not installed: notebook 08 ran without its OpenSim cells")
+    assert "initSystem: True; optimal force 400 N" in text  # the actuator limit of the paper
+    assert "positive in flexion" in text  # the minimal leg's convention, so OpenSim's moment arm is -l_a
+    assert number(text, rf"max \|OpenSim moment arm - \(-s\) l_a\| over \d+ angles: {FLOAT} mm") <= 0.05
+    ref = _reference_constants()
+    rows = re.findall(rf"KFA\s+(\d+) deg: OpenSim moment arm\s+{FLOAT} mm, path length\s+{FLOAT} mm", text)
+    assert [int(r[0]) for r in rows] == [0, 30, 60, 90, 120, 145]
+    for a, ma, L in rows:
+        E, la, s_E, D = brute_route(ref, float(a))
+        assert float(ma) == pytest.approx(-la * 1e3, abs=0.05)
+        assert float(L) == pytest.approx((float(np.hypot(*(D - E))) + s_E) * 1e3, abs=0.05)
+    sims = re.findall(rf"^\s+([\d.]+)\s+{FLOAT}\s+{FLOAT}\s+[\d.]+$", text, flags=re.M)
+    assert len(sims) == 3
+    for u, tension, _ in sims:
+        assert float(tension) == pytest.approx(float(u) * 400.0, abs=0.05)
+    assert number(text, rf"simulated to t = {FLOAT} s") == pytest.approx(1.0)
+
+
 #: notebook stem -> (check of its printed numbers, least number of figures)
 CHECKS = {
     "01_geometry": (check_geometry, 6),
@@ -342,6 +371,7 @@ CHECKS = {
     "03_sizing": (check_sizing, 7),
     "04_fabrication": (check_fabrication, 2),
     "05_control": (check_control, 1),
+    "08_opensim": (check_opensim, 1),
 }
 
 
