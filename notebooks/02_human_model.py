@@ -35,20 +35,15 @@ import math, time
 import numpy as np
 import matplotlib.pyplot as plt
 
-import exodesign
+from exodesign.cli import REFERENCE_DESIGN  # designs/exo-muscle-paper.json of this checkout (pip install -e)
 
-# the repository holding designs/exo-muscle-paper.json: above the working directory, else the
-# checkout exodesign is installed from (pip install -e), so the notebook runs from any directory
-ROOT = next((p for p in [Path.cwd(), *Path.cwd().parents, Path(exodesign.__file__).resolve().parents[1]]
-             if (p / "designs" / "exo-muscle-paper.json").exists()), None)
-assert ROOT is not None, "designs/exo-muscle-paper.json not found: run from the exodesign repository"
 plt.rcParams.update({"figure.dpi": 100, "savefig.dpi": 100, "axes.grid": True, "grid.alpha": 0.3})
 deg, rad = np.degrees, np.radians
 from exodesign import human as h
 from exodesign.design import load_design
 from exodesign.plots import plot_posture
 
-design = load_design(ROOT / "designs" / "exo-muscle-paper.json")
+design = load_design(REFERENCE_DESIGN)
 ref_man = h.Subject(1.741, 73.0, "M")        # de Leva's reference stature
 big = h.Subject(1.89, 100.0, "M")            # the subject of the paper's experiments
 for s in (ref_man, big):

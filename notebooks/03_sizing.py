@@ -34,13 +34,8 @@ import math, time
 import numpy as np
 import matplotlib.pyplot as plt
 
-import exodesign
+from exodesign.cli import REFERENCE_DESIGN  # designs/exo-muscle-paper.json of this checkout (pip install -e)
 
-# the repository holding designs/exo-muscle-paper.json: above the working directory, else the
-# checkout exodesign is installed from (pip install -e), so the notebook runs from any directory
-ROOT = next((p for p in [Path.cwd(), *Path.cwd().parents, Path(exodesign.__file__).resolve().parents[1]]
-             if (p / "designs" / "exo-muscle-paper.json").exists()), None)
-assert ROOT is not None, "designs/exo-muscle-paper.json not found: run from the exodesign repository"
 plt.rcParams.update({"figure.dpi": 100, "savefig.dpi": 100, "axes.grid": True, "grid.alpha": 0.3})
 deg, rad = np.degrees, np.radians
 import exodesign as ex
@@ -50,7 +45,7 @@ from exodesign.tissue import knee_tissue, check_design_clearance, signed_distanc
 from exodesign import optimize as opt
 from exodesign import plots
 
-paper = load_design(ROOT / "designs" / "exo-muscle-paper.json")
+paper = load_design(REFERENCE_DESIGN)
 subject = Subject(1.89, 100.0, "M")
 tissue = knee_tissue(subject.height_m, subject.sex)
 print("tissue measures (ANSUR II line for 1.89 m, M): " +

@@ -30,13 +30,8 @@ import math, time
 import numpy as np
 import matplotlib.pyplot as plt
 
-import exodesign
+from exodesign.cli import REFERENCE_DESIGN  # designs/exo-muscle-paper.json of this checkout (pip install -e)
 
-# the repository holding designs/exo-muscle-paper.json: above the working directory, else the
-# checkout exodesign is installed from (pip install -e), so the notebook runs from any directory
-ROOT = next((p for p in [Path.cwd(), *Path.cwd().parents, Path(exodesign.__file__).resolve().parents[1]]
-             if (p / "designs" / "exo-muscle-paper.json").exists()), None)
-assert ROOT is not None, "designs/exo-muscle-paper.json not found: run from the exodesign repository"
 plt.rcParams.update({"figure.dpi": 100, "savefig.dpi": 100, "axes.grid": True, "grid.alpha": 0.3})
 deg, rad = np.degrees, np.radians
 import tempfile
@@ -46,7 +41,7 @@ from exodesign.design import load_design
 from exodesign.mesh import export_chain, ASSEMBLY_NAME
 from exodesign.plots import chain_preview
 
-design = load_design(ROOT / "designs" / "exo-muscle-paper.json")
+design = load_design(REFERENCE_DESIGN)
 prof = design.profile
 tmp = tempfile.TemporaryDirectory(prefix="exodesign_cad_")
 t0 = time.perf_counter()

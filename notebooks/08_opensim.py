@@ -43,17 +43,14 @@ import math, time, tempfile
 import numpy as np
 import matplotlib.pyplot as plt
 
-import exodesign
+from exodesign.cli import REFERENCE_DESIGN  # designs/exo-muscle-paper.json of this checkout (pip install -e)
 
-ROOT = next((p for p in [Path.cwd(), *Path.cwd().parents, Path(exodesign.__file__).resolve().parents[1]]
-             if (p / "designs" / "exo-muscle-paper.json").exists()), None)
-assert ROOT is not None, "designs/exo-muscle-paper.json not found: run from the exodesign repository"
 plt.rcParams.update({"figure.dpi": 100, "savefig.dpi": 100, "axes.grid": True, "grid.alpha": 0.3})
 deg, rad = np.degrees, np.radians
 from exodesign.design import load_design
 from exodesign.interop import export_opensim, inspect_opensim, opensim_available
 
-design = load_design(ROOT / "designs" / "exo-muscle-paper.json")
+design = load_design(REFERENCE_DESIGN)
 HAVE_OPENSIM = opensim_available()
 print(f"opensim installed: {HAVE_OPENSIM}" + ("" if HAVE_OPENSIM else " (pip install -e '.[opensim]'); the cells below skip"))
 
