@@ -41,7 +41,7 @@ plt.rcParams.update({"figure.dpi": 100, "savefig.dpi": 100, "axes.grid": True, "
 deg, rad = np.degrees, np.radians
 from exodesign import human as h
 from exodesign.design import load_design
-from exodesign.plots import plot_posture
+from exodesign.plots import plot_force_map, plot_posture
 
 design = load_design(REFERENCE_DESIGN)
 ref_man = h.Subject(1.741, 73.0, "M")        # de Leva's reference stature
@@ -101,9 +101,7 @@ a0.legend(h0 + h1, l0 + l1, fontsize="small", loc="upper right")
 a0.set_title("ADA -30, KFA 90 deg: HFA sweep")
 ada_g, kfa_g = rad(np.arange(-40, 0.1, 1.0)), rad(np.arange(0, 145.1, 1.0))
 tau_map, bal = h.torque_map(big, ada_g, kfa_g)
-im = a1.pcolormesh(deg(kfa_g), deg(ada_g), np.where(bal, tau_map, np.nan), shading="auto", cmap="viridis")
-plt.colorbar(im, ax=a1, label="max balanced knee torque per leg [N m]")
-a1.set_xlabel("knee flexion KFA [deg]"); a1.set_ylabel("ankle dorsiflexion ADA [deg]")
+plot_force_map(ada_g, kfa_g, tau_map, a1, balanced=bal, label="max balanced knee torque per leg [N m]", cmap="viridis")
 a1.set_title("1.89 m, 100 kg, 20 kg payload")
 plt.tight_layout()
 i, j = np.unravel_index(np.argmax(np.where(bal, tau_map, -np.inf)), tau_map.shape)

@@ -65,7 +65,7 @@ print(f"kneecap front {tissue.knee_front_m*1e3:.1f} mm anterior of the knee cent
 # %%
 fig, ax = plt.subplots(figsize=(7, 7))
 plots.plot_tissue(tissue, rad([0, 45, 90, 145]), ax)
-ax.set_xlim(-500, 250); ax.set_ylim(-300, 500)  # mm
+ax.autoscale()  # every capsule in view (mm)
 
 # %% [markdown]
 # ## Table I on a 1.89 m leg
@@ -89,8 +89,8 @@ a0.plot(deg(rep.theta), rep.chain_m*1e3, label="formed chain A..E")
 a0.axhline(10, color="g", ls="--", lw=1, label="10 mm margin"); a0.axhline(0, color="k", lw=0.8)
 a0.set_xlabel("knee flexion [deg]"); a0.set_ylabel("clearance to the tissue [mm]"); a0.legend()
 a0.set_title("Table I + calibrated attachment on a 1.89 m man")
-plots.plot_tissue(tissue, rad([0, rep.theta_at_min_deg, 90]), a1, profile=paper.profile, attachment=paper.attachment)
-a1.set_xlim(-450, 250); a1.set_ylim(-200, 500)  # mm
+plots.plot_device(tissue, paper.profile, paper.attachment, rad(rep.theta_at_min_deg), a1)
+a1.set_title(f"Table I on the 1.89 m leg at KFA {rep.theta_at_min_deg:.0f}\N{DEGREE SIGN} (least clearance)", fontsize="medium")
 plt.tight_layout()
 
 # %% [markdown]

@@ -230,7 +230,8 @@ def plot_moment_arm(theta_deg, moment_arm_m, ax=None, *, label="exact", referenc
     return ax
 
 
-def plot_force_map(ada, kfa, force_N, ax=None, *, worst=None, limit_N=None, balanced=None):
+def plot_force_map(ada, kfa, force_N, ax=None, *, worst=None, limit_N=None, balanced=None,
+                   label="required tendon force [N]", cmap="magma"):
     """Required tendon force over ankle dorsiflexion x knee flexion (max over hip flexion).
 
     Postures where no hip angle balances the body (the CoP leaves the feet) need no force at
@@ -244,6 +245,7 @@ def plot_force_map(ada, kfa, force_N, ax=None, *, worst=None, limit_N=None, bala
     limit_N : float or None, draws the contour of this force (e.g. the actuator's 400 N)
     balanced : (na, nk) bool or None, some hip angle balances the posture
         (:func:`exodesign.human.torque_map`); None: every posture counts as balanced
+    label, cmap : str, the colour bar's label (with its unit) and colour map (e.g. for a knee-torque map)
     """
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch, Rectangle
@@ -262,8 +264,8 @@ def plot_force_map(ada, kfa, force_N, ax=None, *, worst=None, limit_N=None, bala
         ax.add_patch(Rectangle((k0, a0), k1 - k0, a1 - a0, facecolor="0.82", edgecolor="0.55", hatch="///", lw=0,
                                zorder=0))
         handles.append(Patch(facecolor="0.82", edgecolor="0.55", hatch="///", label="no balanced posture"))
-    im = ax.pcolormesh(K, A, Fm, shading="auto", cmap="magma", zorder=1)
-    ax.figure.colorbar(im, ax=ax, label="required tendon force [N]")
+    im = ax.pcolormesh(K, A, Fm, shading="auto", cmap=cmap, zorder=1)
+    ax.figure.colorbar(im, ax=ax, label=label)
     if limit_N is not None and Fm.count() and float(Fm.max()) > limit_N:
         cs = ax.contour(K, A, Fm, levels=[limit_N], colors="c", linewidths=1.2, zorder=2)
         ax.clabel(cs, fmt=f"{limit_N:.0f} N", fontsize="small")
@@ -277,7 +279,9 @@ def plot_force_map(ada, kfa, force_N, ax=None, *, worst=None, limit_N=None, bala
     ax.set_xlabel("knee flexion KFA [deg]")
     ax.set_ylabel("ankle dorsiflexion ADA [deg]")
     if handles:
-        ax.legend(handles=handles, fontsize="x-small", loc="upper left", framealpha=0.9)
+        # below the axes: inside, it would hide the corner where the 400 N line starts
+        ax.legend(handles=handles, fontsize="small", loc="upper center", bbox_to_anchor=(0.5, -0.14),
+                  ncol=len(handles), frameon=False)
     return ax
 
 
