@@ -142,6 +142,25 @@ def test_minimal_leg_moment_arm_init_and_simulation(reference_design, minimal_ex
     assert np.isfinite(sim["q_end_rad"]) and sim["q_end_rad"] < sim["q_start_rad"]  # gravity and the tendon extend
 
 
+def test_the_tendon_drives_the_knee_with_its_moment_arm(reference_design, minimal_export):
+    """Virtual work in OpenSim's dynamics: switching the tendon from 0 to 200 N at rest changes the knee's
+    angular acceleration by -200 N x l_a / I_knee, with I_knee of shank and foot about the knee axis
+    computed here from de Leva (parallel axis theorem)."""
+    from exodesign.human import Subject
+    from exodesign.routing import moment_arm
+
+    s = Subject(1.89, 100.0, "M")
+    sh, ft = s.segment("shank"), s.segment("foot")
+    foot_com = np.array([s.foot_com_x_m, -sh.length_m - 0.5 * s.ankle_height_m])
+    I_knee = (sh.mass_kg * (sh.r_gyr_m[1] ** 2 + sh.com_m ** 2)  # transverse radius of gyration: the knee's axis
+              + ft.mass_kg * (ft.r_gyr_m[1] ** 2 + float(foot_com @ foot_com)))
+    q0 = math.radians(60.0)
+    acc = [xo.inspect_opensim(minimal_export.path, simulate_s=0.01, excitation=u, q0_rad=q0)["simulation"]["udot_start_rad_s2"]
+           for u in (0.0, 0.5)]
+    la = moment_arm(reference_design.profile, reference_design.attachment, q0)
+    assert acc[1] - acc[0] == pytest.approx(-200.0 * la / I_knee, rel=1e-6)
+
+
 def test_minimal_leg_has_de_leva_masses(reference_design, minimal_export):
     import xml.etree.ElementTree as ET
 

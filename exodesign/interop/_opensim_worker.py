@@ -201,13 +201,16 @@ def task_inspect(t):
         coord.setValue(state, float(sim["q0_rad"]), True)
         model.equilibrateMuscles(state)
         q_start = coord.getValue(state)
+        model.realizeAcceleration(state)
+        udot_start = coord.getAccelerationValue(state)
         t0 = time.perf_counter()
         manager = osim.Manager(model)
         state.setTime(0.0)
         manager.initialize(state)
         state = manager.integrate(float(sim["duration_s"]))
         model.realizeDynamics(state)
-        out["simulation"] = {"final_time_s": state.getTime(), "q_start_rad": q_start, "q_end_rad": coord.getValue(state),
+        out["simulation"] = {"final_time_s": state.getTime(), "q_start_rad": q_start, "udot_start_rad_s2": udot_start,
+                             "q_end_rad": coord.getValue(state),
                              "u_end_rad_s": coord.getSpeedValue(state), "tension_end_N": act.getActuation(state),
                              "wall_s": time.perf_counter() - t0}
     return out

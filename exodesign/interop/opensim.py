@@ -309,7 +309,8 @@ def inspect_opensim(path, *, coordinate: str = "knee_angle_r", actuator: str = A
     -------
     dict: ``init_system`` (bool), ``optimal_force_N``, ``range_rad``, ``moment_arm_m`` and ``length_m``
     (lists at ``q_rad``; OpenSim's sign), and with ``simulate_s`` a ``simulation`` dict
-    (``final_time_s``, ``q_start_rad``, ``q_end_rad``, ``u_end_rad_s``, ``tension_end_N``, ``wall_s``)
+    (``final_time_s``, ``q_start_rad``, ``udot_start_rad_s2`` the coordinate's acceleration at the start,
+    ``q_end_rad``, ``u_end_rad_s``, ``tension_end_N``, ``wall_s``)
     """
     task = {"task": "inspect", "model": str(Path(path).resolve()), "coordinate": coordinate, "actuator": actuator,
             "q_rad": [float(q) for q in q_rad]}
