@@ -21,7 +21,7 @@ import pytest
 from exodesign.checks import InputError
 from exodesign.interop import opensim as xo
 
-pytestmark = pytest.mark.skipif(not xo.opensim_available(), reason="opensim not installed (pip install -e '.[opensim]')")
+needs_opensim = pytest.mark.skipif(not xo.opensim_available(), reason="opensim not installed (pip install -e '.[opensim]')")
 
 REF_CSV = "knee_gait2392_translation.csv"
 ROOT = Path(__file__).resolve().parent.parent
@@ -122,6 +122,7 @@ def _check_moment_arm(reference_design, path, sign):
     return res
 
 
+@needs_opensim
 def test_minimal_leg_moment_arm_init_and_simulation(reference_design, minimal_export):
     r = minimal_export
     assert r.model_kind == "minimal planar leg" and r.flexion_sign == 1
@@ -142,6 +143,7 @@ def test_minimal_leg_moment_arm_init_and_simulation(reference_design, minimal_ex
     assert np.isfinite(sim["q_end_rad"]) and sim["q_end_rad"] < sim["q_start_rad"]  # gravity and the tendon extend
 
 
+@needs_opensim
 def test_the_tendon_drives_the_knee_with_its_moment_arm(reference_design, minimal_export):
     """Virtual work in OpenSim's dynamics: switching the tendon from 0 to 200 N at rest changes the knee's
     angular acceleration by -200 N x l_a / I_knee, with I_knee of shank and foot about the knee axis
@@ -161,6 +163,7 @@ def test_the_tendon_drives_the_knee_with_its_moment_arm(reference_design, minima
     assert acc[1] - acc[0] == pytest.approx(-200.0 * la / I_knee, rel=1e-6)
 
 
+@needs_opensim
 def test_minimal_leg_has_de_leva_masses(reference_design, minimal_export):
     import xml.etree.ElementTree as ET
 
@@ -174,6 +177,7 @@ def test_minimal_leg_has_de_leva_masses(reference_design, minimal_export):
     assert bodies["foot_r"] == pytest.approx(0.0137 * s.mass_kg, abs=1e-6)
 
 
+@needs_opensim
 @pytest.mark.parametrize("kind, sign", [("gait2392", -1), ("rajagopal", +1)])
 def test_published_conventions_are_detected(reference_design, knee_models, tmp_path, kind, sign):
     r = xo.export_opensim(reference_design, tmp_path / "exo.osim", model=knee_models[kind])
@@ -186,6 +190,7 @@ def test_published_conventions_are_detected(reference_design, knee_models, tmp_p
     assert not (tmp_path / "exo2.osim").exists()
 
 
+@needs_opensim
 def test_opensim_stays_out_of_this_process(reference_design, tmp_path, monkeypatch):
     import casadi
 
@@ -198,6 +203,7 @@ def test_opensim_stays_out_of_this_process(reference_design, tmp_path, monkeypat
     assert float(casadi.Function("f", [x], [x * x])(3.0)) == 9.0
 
 
+@needs_opensim
 def test_bad_input(reference_design, tmp_path, minimal_export):
     out = tmp_path / "exo.osim"
     out.write_text("mine")
@@ -217,6 +223,7 @@ def test_bad_input(reference_design, tmp_path, minimal_export):
     assert not (tmp_path / "a.osim").exists()
 
 
+@needs_opensim
 def test_cli(tmp_path, capsys):
     from exodesign.cli import main
 
@@ -227,3 +234,17 @@ def test_cli(tmp_path, capsys):
     assert "positive in flexion" in text and "max error" in text and out.exists()
     assert main(["opensim", design, "--out", str(out)]) == 2
     assert "exists" in capsys.readouterr().err
+
+
+def test_without_opensim_the_command_says_how_to_install_it(reference_design, tmp_path, monkeypatch):
+    monkeypatch.setattr(xo, "opensim_available", lambda: False)
+    with pytest.raises(InputError, match=r"pip install -e '\.\[opensim\]'"):
+        xo.export_opensim(reference_design, tmp_path / "exo.osim")
+    assert not (tmp_path / "exo.osim").exists()
+
+
+def test_clean_env_drops_the_library_path(monkeypatch):
+    monkeypatch.setenv("LD_LIBRARY_PATH", "/somewhere/opensim")
+    monkeypatch.setenv("PYTHONPATH", "/elsewhere")
+    env = xo.clean_env()
+    assert "LD_LIBRARY_PATH" not in env and "PYTHONPATH" not in env and env.get("PATH") == os.environ["PATH"]
