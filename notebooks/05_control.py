@@ -27,16 +27,17 @@
 
 # %%
 import math
-from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 
 import exodesign as ex
 from exodesign.control import (CHAIN_MU, CYCLES, FAULT_KINDS, Fault, Plant, PlantRun, firmware_tables, simulate)
 from exodesign.design import load_design
 
-ROOT = next(p for p in [Path.cwd(), *Path.cwd().parents] if (p / "designs" / "exo-muscle-paper.json").exists())
-design = load_design(ROOT / "designs" / "exo-muscle-paper.json")
+from exodesign.cli import REFERENCE_DESIGN  # designs/exo-muscle-paper.json of this checkout (pip install -e)
+
+design = load_design(REFERENCE_DESIGN)
 DEG = math.pi / 180
 
 # %% [markdown]
@@ -79,8 +80,8 @@ for label, opts in variants.items():
 # %%
 from exodesign.plots import plot_run  # noqa: E402
 
-fig = plot_run(squat["+ path and friction feedforward"])
-fig
+fig, axes = plt.subplots(6, 1, figsize=(9, 13), sharex=True)
+plot_run(squat["+ path and friction feedforward"], axes)
 
 # %% [markdown]
 # ## The three cycles of Fig. 10, with and without the 10 kg payload

@@ -1,10 +1,7 @@
-"""notebooks/05_control.py runs as a plain script in under 60 s, and its numbers hold against independent values."""
+"""notebooks/05_control.py: its numbers hold against independent values (it is executed once, by test_notebooks)."""
 
 import math
 import re
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -20,11 +17,12 @@ F = r"(-?[\d.]+)"
 
 @pytest.fixture(scope="module")
 def text():
-    t0 = time.perf_counter()
-    res = subprocess.run([sys.executable, NB.name], cwd=NB.parent, capture_output=True, text=True, timeout=300)
-    assert res.returncode == 0, res.stderr[-2000:]
-    assert time.perf_counter() - t0 < 60.0
-    return res.stdout
+    """The notebook's printed output, from the one execution that tests/test_notebooks.py also uses."""
+    from test_notebooks import run_notebook
+
+    out, images, changed = run_notebook(NB)
+    assert images >= 1 and changed == []
+    return out
 
 
 def num(text, pattern):

@@ -16,6 +16,7 @@ from .design import (
     report_png,
 )
 from .control import cycles_png, plot_cycles, plot_run, run_png
+from .device import device_pose, plot_device, plot_testbed
 
 __all__ = [
     "chain_preview",
@@ -30,4 +31,7 @@ __all__ = [
     "run_png",
     "plot_cycles",
     "cycles_png",
+    "device_pose",
+    "plot_device",
+    "plot_testbed",
 ]
