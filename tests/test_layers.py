@@ -19,6 +19,7 @@ LAYERS = {
     "fitting": 7, "calibration": 7, "optimize": 8,                             # fits, optimization
     "design": 9,                                                               # the record
     "mesh": 10, "control": 10,                                                 # parts, controller
+    "population": 10,                                                          # sweeps, size chart, robustness
     "plots": 11, "cli": 12,                                                    # figures, CLI
 }
 MATH = ("checks", "conic", "profile", "routing", "human", "estimator", "tissue", "elastic")

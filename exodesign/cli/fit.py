@@ -23,7 +23,7 @@ def cmd_fit(args) -> int:
     from ..design import atomic_write, design_from_optimization, save_design
     from ..optimize import optimize_design, required_force_map
 
-    subject, mass_note = _subject_from_args(args)
+    subject, mass_note, tissue = _subject_from_args(args)
     height, mass = subject.height_m, subject.mass_kg
     payload = check_range("--payload", args.payload, 0.0, 60.0, "kg")
     margin = check_range("--margin", args.margin, 0.0, 0.05, "m")
@@ -31,7 +31,7 @@ def cmd_fit(args) -> int:
     assist = check_range("--assist", args.assist, 0.1, 100.0, "%") / 100.0
     require = None if args.require_assist is None else check_range("--require-assist", args.require_assist, 0.1, 100.0, "%") / 100.0
     starts = int(check_range("--starts", args.starts, 1, 64))
-    name = args.name or f"exo-{round(height * 100):d}cm-{args.sex}"
+    name = args.name or f"exo-{round(height * 100):d}cm-{subject.sex}"
     design_path, report_path, cad_dir = _fit_paths(args, name)
     if not args.force:  # refuse before any work, so nothing is half-written
         for p in (design_path, report_path):
@@ -39,13 +39,13 @@ def cmd_fit(args) -> int:
                 raise FileExistsError(f"{p} exists; pass --force to overwrite it")
         if cad_dir is not None and cad_dir.exists() and any(cad_dir.iterdir()):
             raise FileExistsError(f"{cad_dir} is not empty; pass --force to overwrite its files")
-    print(f"subject: {height:.2f} m, {mass:.1f} kg{mass_note}, sex {args.sex}; payload {payload:g} kg; "
+    print(f"subject: {height:.2f} m, {mass:.1f} kg{mass_note}, sex {subject.sex}; payload {payload:g} kg; "
           f"assistance {assist * 100:.0f} %", flush=True)
 
     def progress(line):
         print("  " + line, file=sys.stderr, flush=True)
 
-    res = optimize_design(subject, margin_m=margin, protrusion_max_m=protrusion, assist=assist,
+    res = optimize_design(subject, tissue=tissue, margin_m=margin, protrusion_max_m=protrusion, assist=assist,
                           require_assist=require, payload_kg=payload, n_starts=starts, progress=progress)
     design = design_from_optimization(res, subject, name=name, payload_kg=payload)
     ev, base = res.evaluation, res.baseline
@@ -95,14 +95,27 @@ def cmd_fit(args) -> int:
 
 
 def _subject_from_args(args):
-    from ..checks import check_range
+    from ..checks import InputError, check_range
     from ..design import DEFAULT_BMI, default_mass_kg
     from ..human import HEIGHT_RANGE_M, Subject
 
+    if getattr(args, "measures", None) is not None:  # a person from measures (exodesign.population.anthropometry)
+        from ..population.anthropometry import read_person
+
+        clash = [o for o, v in (("--mass", args.mass), ("--sex", args.sex)) if v is not None]
+        if clash:
+            raise InputError(f"{', '.join(clash)} cannot be given with --measures {args.measures} (the file gives them)")
+        person = read_person(args.measures)
+        note = "" if "mass_kg" in person.measures else f" (no mass_kg: BMI {DEFAULT_BMI:g} kg/m^2 default)"
+        given = sorted(set(person.measures) - {"stature_mm"})
+        note += f"; measures from {args.measures} ({', '.join(given) or 'stature only'})"
+        return person.subject(), note, person.tissue()
     height = check_range("--height", args.height, *HEIGHT_RANGE_M, "m")
+    sex = args.sex or "M"
     if args.mass is None:
-        return Subject(height, default_mass_kg(height), args.sex), f" (no --mass: BMI {DEFAULT_BMI:g} kg/m^2 default)"
-    return Subject(height, check_range("--mass", args.mass, 30.0, 250.0, "kg"), args.sex), ""
+        return (Subject(height, default_mass_kg(height), sex), f" (no --mass: BMI {DEFAULT_BMI:g} kg/m^2 default)",
+                None)
+    return Subject(height, check_range("--mass", args.mass, 30.0, 250.0, "kg"), sex), "", None
 
 
 def cmd_check(args) -> int:
@@ -112,11 +125,11 @@ def cmd_check(args) -> int:
     from ..optimize import evaluate_design
 
     design = load_design(args.design)
-    subject, note = _subject_from_args(args)
+    subject, note, tissue = _subject_from_args(args)
     payload = check_range("--payload", args.payload, 0.0, 60.0, "kg")
     margin = check_range("--margin", args.margin, 0.0, 0.05, "m")
     protrusion = check_range("--protrusion", args.protrusion, 0.01, 0.15, "m")
-    ev = evaluate_design(design.profile, design.attachment, subject, payload_kg=payload)
+    ev = evaluate_design(design.profile, design.attachment, subject, tissue=tissue, payload_kg=payload)
     print(f"design {design.name} on {subject.height_m:.2f} m, {subject.mass_kg:.1f} kg{note}, sex {subject.sex}; "
           f"payload {payload:g} kg (checked every 1 deg, NumPy and shapely)")
     print(f"  min clearance      {ev.min_clearance_m * 1e3:7.1f} mm at {ev.clearance_at_deg:.0f} deg ({ev.part_at_min}); "
@@ -132,12 +145,20 @@ def cmd_check(args) -> int:
     return 0
 
 
+def _person_args(p) -> None:
+    """``--height`` or ``--measures``, exactly one."""
+    who = p.add_mutually_exclusive_group(required=True)
+    who.add_argument("--height", type=float, help="stature [m], 1.40-2.00")
+    who.add_argument("--measures", metavar="PATH", help="person.json or person.csv of ANSUR II measures "
+                     "(sex, stature_mm and any others; mm, kg), instead of --height/--mass/--sex")
+
+
 def register(sub) -> None:
     """Add ``fit`` and ``check`` to the sub-command parsers ``sub``."""
     f = sub.add_parser("fit", help="size a design for a person: optimize, write JSON, report and meshes")
-    f.add_argument("--height", type=float, required=True, help="stature [m], 1.50-2.00")
+    _person_args(f)
     f.add_argument("--mass", type=float, help="body mass [kg], 30-250 (default: BMI 25 for the height)")
-    f.add_argument("--sex", choices=("M", "F"), default="M", help="sex for the anthropometry (default M)")
+    f.add_argument("--sex", choices=("M", "F"), help="sex for the anthropometry (default M)")
     f.add_argument("--payload", type=float, default=20.0, help="payload in the hands [kg] (default 20)")
     f.add_argument("--margin", type=float, default=0.010, help="tissue clearance margin [m] (default 0.010)")
     f.add_argument("--protrusion", type=float, default=0.050,
@@ -154,9 +175,9 @@ def register(sub) -> None:
 
     k = sub.add_parser("check", help="check a design for a person (clearance, protrusion, force)")
     k.add_argument("design", help="design JSON")
-    k.add_argument("--height", type=float, required=True, help="stature [m], 1.50-2.00")
+    _person_args(k)
     k.add_argument("--mass", type=float, help="body mass [kg], 30-250 (default: BMI 25 for the height)")
-    k.add_argument("--sex", choices=("M", "F"), default="M", help="sex for the anthropometry (default M)")
+    k.add_argument("--sex", choices=("M", "F"), help="sex for the anthropometry (default M)")
     k.add_argument("--payload", type=float, default=20.0, help="payload in the hands [kg] (default 20)")
     k.add_argument("--margin", type=float, default=0.010, help="tissue clearance margin [m] (default 0.010)")
     k.add_argument("--protrusion", type=float, default=0.050, help="protrusion limit [m] (default 0.050)")
