@@ -13,13 +13,13 @@ import argparse
 import sys
 
 from ..checks import InfeasibleDesignError
-from . import export, fit, reference
+from . import export, fit, population, reference
 from .reference import REFERENCE_DESIGN
 
 __all__ = ["main", "build_parser", "REFERENCE_DESIGN", "COMMAND_MODULES"]
 
 #: The command modules, in the order ``exodesign --help`` lists them.
-COMMAND_MODULES = (fit, export, reference)
+COMMAND_MODULES = (fit, export, reference, population)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -15,6 +15,7 @@ from .design import (
     plot_tissue,
     report_png,
 )
+from .population import robustness_png, size_chart_png, sweep_png
 
 __all__ = [
     "chain_preview",
@@ -25,4 +26,7 @@ __all__ = [
     "plot_capacity",
     "plot_pareto",
     "report_png",
+    "robustness_png",
+    "sweep_png",
+    "size_chart_png",
 ]
