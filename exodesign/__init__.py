@@ -18,6 +18,7 @@ from .estimator import estimate_knee_torque
 from .fitting import fit_elastic, fit_moment_arm_poly
 from .human import Subject, knee_torque, posture_to_q, scan_workspace, statics, to_urdf
 from .optimize import optimize_design, pareto_protrusion
+from .population import sizes
 from .profile import ChainProfile
 from .routing import (
     CONTACT_STATES,

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 
 from ..checks import InputError
 
-__all__ = ["register", "cmd_robustness"]
+__all__ = ["register", "cmd_robustness", "cmd_sweep", "cmd_sizes"]
 
 
 def _refuse_existing(paths, force: bool) -> None:
@@ -71,6 +72,150 @@ def cmd_robustness(args) -> int:
     return 0
 
 
+def _sizing_opts(args) -> dict:
+    from ..checks import check_range
+
+    return {"margin_m": check_range("--margin", args.margin, 0.0, 0.05, "m"),
+            "protrusion_max_m": check_range("--protrusion", args.protrusion, 0.01, 0.15, "m"),
+            "assist": check_range("--assist", args.assist, 0.1, 100.0, "%") / 100.0,
+            "payload_kg": check_range("--payload", args.payload, 0.0, 60.0, "kg"),
+            "n_starts": int(check_range("--starts", args.starts, 1, 64)),
+            "max_iter": int(check_range("--max-iter", args.max_iter, 10, 10000))}
+
+
+def _selection(args):
+    from ..population.survey import load_population, sample_population
+
+    pop = load_population(args.population)
+    idx = sample_population(pop, sample=args.sample, sex=args.sex, seed=args.seed)
+    return pop, idx
+
+
+def cmd_sweep(args) -> int:
+    """Size every selected person of a population (resumable), then the summary table and figure."""
+    from ..design import atomic_write
+    from ..plots import sweep_png
+    from ..population.executor import open_executor
+    from ..population.progress import progress_bar
+    from ..population.sweep import run_sweep, summary_columns
+    from ..population.tables import have_pyarrow, rows_to_csv, rows_to_parquet
+
+    opts = _sizing_opts(args)
+    pop, idx = _selection(args)
+    name = f"{Path(args.population).stem}-{args.sex or 'all'}-{args.sample or 'all'}-seed{args.seed}"
+    out = Path(args.out or f"designs/sweep-{name}")
+    with open_executor(args.workers, args.scheduler) as ex:
+        print(f"sweep of {len(idx)} subjects of {pop.name} into {out} on {ex!r}", flush=True)
+        bar = progress_bar("sweep", len(idx), plain=args.plain_progress)
+        try:
+            res = run_sweep(pop, idx, out, ex, progress=bar, **opts)
+        finally:
+            bar.close()
+    s = summary_columns(res.rows)
+    cols = s["csv_columns"]
+    atomic_write(out / "summary.csv", rows_to_csv(res.rows, cols, comments=[
+        f"exodesign sweep of {pop.name}: {len(res.rows)} subjects; profile (xc..x_c) and attachment (c1..c4) in m"]),
+        force=True)
+    written = ["summary.csv"]
+    if have_pyarrow():
+        atomic_write(out / "summary.parquet", rows_to_parquet(res.rows, cols), force=True)
+        written.append("summary.parquet")
+    atomic_write(out / "population.png", sweep_png(s["stature_m"], s["girth_m"], s["columns"], ok=s["ok"]), force=True)
+    written.append("population.png")
+    ok = int(s["ok"].sum())
+    print(f"{ok}/{len(res.rows)} sized ({res.computed} now, {res.resumed} resumed); {len(res.failed)} failed")
+    for r in res.failed[:10]:
+        print(f"  subject {r['index']} ({r['subject_id']}): {r['status']}: {r['reason'][:160]}")
+    if ok:
+        import numpy as np
+
+        peak = np.array([r["peak_force_N"] for r in res.rows if r["status"] == "ok"])
+        assist = np.array([r["max_assist_fraction"] for r in res.rows if r["status"] == "ok"])
+        print(f"peak force at 100 %: median {np.median(peak):.0f} N (5-95 % {np.percentile(peak, 5):.0f}-"
+              f"{np.percentile(peak, 95):.0f}); deliverable assistance median {100 * np.median(assist):.1f} %")
+    print(f"wrote {', '.join(written)} in {out}")
+    return 0
+
+
+def cmd_sizes(args) -> int:
+    """Choose at most K designs for a population; write the chart, one design per size, figure and coverage."""
+    import json
+
+    from ..checks import check_range
+    from ..design import atomic_write, save_design
+    from ..plots import size_chart_png
+    from ..population.executor import open_executor
+    from ..population.sizes import build_chart, chart_files
+    from ..population.tables import rows_to_csv
+
+    if args.max_sizes < 1:
+        raise InputError(f"--max-sizes = {args.max_sizes} must be >= 1")
+    target = check_range("--target-assist", args.target_assist, 0.0, 100.0, "%") / 100.0
+    grid = [int(check_range(o, v, 1, 6)) for o, v in (("--grid-stature", args.grid_stature),
+                                                       ("--grid-girth", args.grid_girth))]
+    folds = int(check_range("--folds", args.folds, 2, 20))
+    opts = _sizing_opts(args)
+    out = Path(args.out)
+    _refuse_existing(chart_files(out) + [out / f"size-{k + 1}.json" for k in range(args.max_sizes)], args.force)
+    pop, idx = _selection(args)
+    t0 = time.perf_counter()
+
+    def progress(stage, done, total):
+        if done == total or done % max(total // 10, 1) == 0:
+            print(f"  {stage}: {done}/{total} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr,
+                  flush=True)
+
+    with open_executor(args.workers, args.scheduler) as ex:
+        print(f"size chart for {len(idx)} subjects of {pop.name}, at most {args.max_sizes} sizes, target assistance "
+              f"{target * 100:g} %, {2 * grid[0] * grid[1]} prototypes, on {ex!r}", flush=True)
+        b = build_chart(pop, idx, ex, max_sizes=args.max_sizes, target_assist=target, n_stature=grid[0],
+                        n_girth=grid[1], folds=folds, seed=args.seed, progress=progress, **opts)
+    cov, ch = b.chart["coverage"], b.chart["coverage"]["chart"]
+    rows = [{"k": k, "best_in_sample": a, "best_cross_validated": c, "rule_in_sample": r, "rule_cross_validated": rc}
+            for k, a, c, r, rc in zip(cov["k"], cov["in_sample"], cov["cross_validated"], cov["rule_in_sample"],
+                                      cov["rule_cross_validated"])]
+    for name, d in b.designs.items():
+        save_design(d, out / f"{name}.json", force=args.force)
+    atomic_write(out / "coverage.csv", rows_to_csv(rows, comments=[
+        "share of the sample served (fractions) against the number of sizes k; provisional (today's sizing)"]),
+        force=args.force)
+    r = b.chart["rule"]
+    atomic_write(out / "chart.png", size_chart_png(r["stature_edges_m"], r["lower_thigh_circumference_edges_m"],
+                                                   r["table"], cov, points=b.points_m), force=args.force)
+    atomic_write(out / "chart.json", json.dumps(b.chart, indent=1) + "\n", force=args.force)
+    print(f"{'K':>3} {'best, in sample':>16} {'cross-validated':>16} {'rule, in sample':>16} {'rule, CV':>9}")
+    for row in rows:
+        print(f"{row['k']:3d} {100 * row['best_in_sample']:15.1f}% {100 * row['best_cross_validated']:15.1f}% "
+              f"{100 * row['rule_in_sample']:15.1f}% {100 * row['rule_cross_validated']:8.1f}%")
+    print(f"chart: {ch['k']} sizes serve {100 * ch['best_in_sample']:.1f} % in sample "
+          f"({100 * ch['best_cross_validated']:.1f} % cross-validated); the tape-measure rule "
+          f"{100 * ch['rule_in_sample']:.1f} % ({100 * ch['rule_cross_validated']:.1f} %)")
+    se, ge = r["stature_edges_m"], r["lower_thigh_circumference_edges_m"]
+    print("stature [mm] \\ lower-thigh circumference [mm]: " + "  ".join(
+        f"{1e3 * ge[j]:.0f}-{1e3 * ge[j + 1]:.0f}" for j in range(len(ge) - 1)))
+    for i, trow in enumerate(r["table"]):
+        print(f"  {1e3 * se[i]:.0f}-{1e3 * se[i + 1]:.0f}: " + "  ".join(f"{v:>9s}" for v in trow))
+    print(f"wrote {out}/chart.json, chart.png, coverage.csv and {len(b.designs)} design(s) "
+          f"({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+def _population_args(p) -> None:
+    p.add_argument("--population", default="ansur2", help="'ansur2' (the packaged survey) or a CSV in its format")
+    p.add_argument("--sample", type=int, help="a seeded random sample of this many subjects (default: all)")
+    p.add_argument("--sex", choices=("M", "F"), help="only this sex (default both)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sample (default 0)")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786 (needs [dask])")
+    p.add_argument("--margin", type=float, default=0.010, help="tissue clearance margin [m] (default 0.010)")
+    p.add_argument("--protrusion", type=float, default=0.050, help="protrusion limit [m] (default 0.050)")
+    p.add_argument("--assist", type=float, default=100.0, help="assistance level P for the sizing [%%] (default 100)")
+    p.add_argument("--payload", type=float, default=20.0, help="payload in the hands [kg] (default 20)")
+    p.add_argument("--starts", type=int, default=1, help="optimizer starts per subject (default 1)")
+    p.add_argument("--max-iter", type=int, default=300, help="IPOPT iterations per start (default 300)")
+    p.add_argument("--plain-progress", action="store_true", help="plain progress lines instead of a bar")
+
+
 def register(sub) -> None:
     """Add ``robustness``, ``sweep`` and ``sizes``."""
     r = sub.add_parser("robustness", help="Monte Carlo of donning errors, the moving knee and IMU misplacement")
@@ -85,3 +230,21 @@ def register(sub) -> None:
     r.add_argument("--out", default="robustness", help="directory for robustness.csv and .png (default robustness)")
     r.add_argument("--force", action="store_true", help="overwrite existing files")
     r.set_defaults(func=cmd_robustness)
+
+    w = sub.add_parser("sweep", help="size every subject of a population (resumable), summary table and plots")
+    _population_args(w)
+    w.add_argument("--out", help="sweep folder (default designs/sweep-<population>-<sex>-<sample>-seed<seed>); "
+                   "an existing sweep there is resumed")
+    w.set_defaults(func=cmd_sweep)
+
+    z = sub.add_parser("sizes", help="a size chart: at most K designs, a tape-measure rule, coverage (K = 1-6)")
+    _population_args(z)
+    z.add_argument("--max-sizes", type=int, required=True, help="largest number of sizes K (>= 1)")
+    z.add_argument("--target-assist", type=float, default=15.0,
+                   help="assistance a served person must get [%%] (default 15)")
+    z.add_argument("--grid-stature", type=int, default=3, help="prototype statures per sex (default 3)")
+    z.add_argument("--grid-girth", type=int, default=2, help="prototype lower-thigh girths per sex (default 2)")
+    z.add_argument("--folds", type=int, default=5, help="cross-validation folds (default 5)")
+    z.add_argument("--out", default="sizes", help="folder for chart.json, the size designs and the figure")
+    z.add_argument("--force", action="store_true", help="overwrite existing files")
+    z.set_defaults(func=cmd_sizes)

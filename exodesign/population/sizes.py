@@ -1,0 +1,400 @@
+"""A size chart: at most K chain designs for a population, a tape-measure rule, coverage in and out of sample.
+
+Method
+------
+1. **Candidates.** Prototype people on a grid of the whole population's quantiles, per
+   sex: statures at the ``(i + 1/2) / n_stature`` quantiles and lower-thigh girths at the
+   ``(j + 1/2) / n_girth`` quantiles (the other measures predicted from stature and
+   sex), each sized by :func:`~exodesign.population.sizing_task.size_subject`. The
+   pool does not depend on the evaluation sample, so cross-validation is honest.
+2. **Who is served.** A design serves a person when it clears the tissue by the margin,
+   keeps within the protrusion limit (the checks of ``exodesign check``) and delivers the
+   target assistance (:func:`~exodesign.population.sizing_task.check_matrix` for every
+   candidate x person pair).
+3. **Choice.** For each K the set of K candidates that serves the most people: exhaustive
+   over all combinations (at most :data:`EXHAUSTIVE_LIMIT` of them), greedy beyond.
+   The chart takes the smallest set reaching the best coverage with at most
+   ``max_sizes`` designs.
+4. **Tape-measure rule.** Stature bands x lower-thigh-circumference bands (quantiles of
+   the sample); each cell gets the chosen size that serves most of its people, counting
+   one extra pseudo-person served at the overall shares (so an empty cell, or a tie, takes
+   the size that serves most people overall). Values beyond the outer
+   bands take the outer band's size.
+5. **Cross-validation.** ``folds``-fold (seeded): choose the sizes and the rule on the
+   other folds, count the served people of the held-out fold; reported beside the
+   in-sample figure for both "best of the K sizes" and "the size the rule assigns".
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..checks import InputError
+from ..design import Design, load_design
+from ..human import HEIGHT_RANGE_M, Subject
+from ..tissue import knee_tissue
+from .anthropometry import Person, person_from_measures, survey_range
+from .sizing_task import check_design, matrix_task, sizing_options, sweep_task
+
+__all__ = [
+    "CHART_SCHEMA",
+    "EXHAUSTIVE_LIMIT",
+    "SizeChart",
+    "TapeRule",
+    "ChartBuild",
+    "prototype_people",
+    "best_set",
+    "tape_rule",
+    "cross_validate",
+    "build_chart",
+    "chart_files",
+    "load_chart",
+]
+
+CHART_SCHEMA = "exodesign.size_chart/1"
+#: Largest number of K-combinations searched exhaustively.
+EXHAUSTIVE_LIMIT = 200_000
+
+
+def prototype_people(population, n_stature: int = 3, n_girth: int = 3) -> list:
+    """Prototype persons on the population's stature x lower-thigh-girth quantile grid, per sex."""
+    out = []
+    for sex in ("F", "M"):
+        ppl = [p for p in population.people if p.sex == sex]
+        if not ppl:
+            continue
+        h = np.array([p.measure("stature_mm") for p in ppl])
+        g = np.array([p.measure("lower_thigh_circumference_mm") for p in ppl])
+        for qh in (np.arange(n_stature) + 0.5) / n_stature:
+            for qg in (np.arange(n_girth) + 0.5) / n_girth:
+                out.append(person_from_measures({"sex": sex, "stature_mm": round(float(np.quantile(h, qh))),
+                                                 "lower_thigh_circumference_mm": round(float(np.quantile(g, qg))),
+                                                 "subject_id": f"prototype-{sex}-h{qh:.2f}-g{qg:.2f}"}))
+    return out
+
+
+def _masks(served) -> list:
+    """One Python int bitmask of served people per candidate (column of ``served``)."""
+    served = np.asarray(served, bool)
+    return [int("".join("1" if v else "0" for v in served[::-1, j]) or "0", 2) for j in range(served.shape[1])]
+
+
+def best_set(served, k: int) -> tuple:
+    """The ``k`` candidates serving the most people: ``(indices, count)``.
+
+    Parameters
+    ----------
+    served : (n, m) bool, person x candidate
+    k : int, >= 1 (more than m gives all m)
+    """
+    served = np.asarray(served, bool)
+    m = served.shape[1]
+    k = min(int(k), m)
+    if k < 1 or m == 0:
+        return (), 0
+    masks = _masks(served)
+    if math.comb(m, k) <= EXHAUSTIVE_LIMIT:
+        best, cnt = (), -1
+        for combo in itertools.combinations(range(m), k):
+            acc = 0
+            for j in combo:
+                acc |= masks[j]
+            c = acc.bit_count()
+            if c > cnt:
+                best, cnt = combo, c
+        return best, cnt
+    chosen, acc = [], 0
+    for _ in range(k):  # greedy: (1 - 1/e) of the optimum at worst
+        j = max((j for j in range(m) if j not in chosen), key=lambda j: (acc | masks[j]).bit_count())
+        chosen.append(j)
+        acc |= masks[j]
+    return tuple(sorted(chosen)), acc.bit_count()
+
+
+@dataclass(frozen=True)
+class TapeRule:
+    """Stature x lower-thigh-circumference bands -> size index.
+
+    Attributes
+    ----------
+    stature_edges_m : (a+1,) float, band edges [m] (outer edges the survey's range)
+    girth_edges_m : (b+1,) float, band edges [m]
+    table : (a, b) int, index into the chart's sizes
+    """
+
+    stature_edges_m: np.ndarray
+    girth_edges_m: np.ndarray
+    table: np.ndarray
+
+    def cell(self, stature_m, girth_m):
+        """Band indices (clamped to the outer bands) of (...) statures and girths [m]."""
+        i = np.clip(np.searchsorted(self.stature_edges_m[1:-1], stature_m, side="right"), 0, self.table.shape[0] - 1)
+        j = np.clip(np.searchsorted(self.girth_edges_m[1:-1], girth_m, side="right"), 0, self.table.shape[1] - 1)
+        return i, j
+
+    def assign(self, stature_m, girth_m):
+        """(...) int, the size index for each person."""
+        i, j = self.cell(stature_m, girth_m)
+        return self.table[i, j]
+
+
+def tape_rule(stature_m, girth_m, served, *, n_stature: int = 4, n_girth: int = 3) -> TapeRule:
+    """The rule of the module docstring for people (n,) served by the chosen sizes ``served`` (n, K)."""
+    h, g, served = np.asarray(stature_m, float), np.asarray(girth_m, float), np.asarray(served, bool)
+    lo_g, hi_g = (v / 1000.0 for v in survey_range("lower_thigh_circumference_mm"))
+    se = np.r_[HEIGHT_RANGE_M[0], np.quantile(h, np.arange(1, n_stature) / n_stature), HEIGHT_RANGE_M[1]]
+    ge = np.r_[lo_g, np.quantile(g, np.arange(1, n_girth) / n_girth), hi_g]
+    rule = TapeRule(se, ge, np.zeros((n_stature, n_girth), int))
+    i, j = rule.cell(h, g)
+    share = served.mean(axis=0) if len(served) else np.zeros(served.shape[1])
+    table = np.full((n_stature, n_girth), int(np.argmax(share)))
+    for a in range(n_stature):
+        for b in range(n_girth):
+            sel = (i == a) & (j == b)
+            # served count in the cell plus one pseudo-person at the overall shares: a small cell
+            # does not overturn the overall best size on a tie or one person
+            table[a, b] = int(np.argmax(served[sel].sum(axis=0) + share))
+    return TapeRule(se, ge, table)
+
+
+def cross_validate(served, stature_m, girth_m, k: int, *, folds: int = 5, seed: int = 0) -> dict:
+    """Held-out coverage of choosing ``k`` sizes (and their rule) on the other folds.
+
+    Returns
+    -------
+    dict, ``best`` (share of held-out people served by some chosen size) and ``rule`` (served by
+    the size the rule assigns), pooled over the folds
+    """
+    served = np.asarray(served, bool)
+    n = served.shape[0]
+    folds = max(2, min(int(folds), n))
+    perm = np.random.default_rng(seed).permutation(n)
+    hit_best = hit_rule = 0
+    for f in range(folds):
+        test = perm[f::folds]
+        train = np.setdiff1d(perm, test)
+        S, _ = best_set(served[train], k)
+        S = list(S)
+        hit_best += int(np.any(served[np.ix_(test, S)], axis=1).sum())
+        rule = tape_rule(stature_m[train], girth_m[train], served[np.ix_(train, S)])
+        a = rule.assign(stature_m[test], girth_m[test])
+        hit_rule += int(served[test, np.asarray(S)[a]].sum())
+    return {"best": hit_best / n, "rule": hit_rule / n}
+
+
+@dataclass(frozen=True)
+class SizeChart:
+    """A size chart read from ``chart.json`` (see :func:`load_chart`).
+
+    Attributes
+    ----------
+    names : tuple of str, the size names
+    files : tuple of str, design JSON file per size (relative to ``folder``)
+    rule : TapeRule
+    criteria : dict, ``margin_m``, ``protrusion_max_m``, ``target_assist`` (fraction), ``payload_kg``
+    coverage : dict, the coverage figures recorded when the chart was made
+    folder : Path
+    """
+
+    names: tuple
+    files: tuple
+    rule: TapeRule
+    criteria: dict
+    coverage: dict = field(default_factory=dict)
+    folder: Path = Path(".")
+
+    def _measures(self, person):
+        if isinstance(person, Person):
+            return person.stature_m, person.tissue().measures_m["lower_thigh_circumference"]
+        if isinstance(person, Subject):
+            return person.height_m, knee_tissue(person.height_m, person.sex).measures_m["lower_thigh_circumference"]
+        raise InputError(f"expected a Person or a Subject, got {type(person).__name__}")
+
+    def assign(self, person) -> str:
+        """The size a tape measure gives: from stature and lower-thigh circumference (Person: measured,
+        Subject: the ANSUR II line for its stature)."""
+        h, g = self._measures(person)
+        return self.names[int(self.rule.assign(h, g))]
+
+    def design(self, name: str) -> Design:
+        """The design record of size ``name``."""
+        if name not in self.names:
+            raise InputError(f"size = {name!r} is not one of {list(self.names)}")
+        return load_design(self.folder / self.files[self.names.index(name)])
+
+    def check(self, person, name: str | None = None) -> dict:
+        """The checks of ``exodesign check`` plus the assistance target, of size ``name`` (default the assigned)."""
+        subject, tissue = (person.subject(), person.tissue()) if isinstance(person, Person) else (
+            person, knee_tissue(person.height_m, person.sex))
+        c = self.criteria
+        return check_design(self.design(name or self.assign(person)), subject, tissue, margin_m=c["margin_m"],
+                            protrusion_max_m=c["protrusion_max_m"], target_assist=c["target_assist"],
+                            payload_kg=c["payload_kg"])
+
+    def serves(self, person) -> bool:
+        """True if the assigned size passes the clearance, protrusion and assistance checks for ``person``."""
+        return bool(self.check(person)["serves"])
+
+
+def load_chart(path) -> SizeChart:
+    """Read ``sizes/chart.json`` (written by ``exodesign sizes``).
+
+    Raises
+    ------
+    InputError
+        For a missing file or a record that is not a size chart (naming the field).
+    """
+    path = Path(path)
+    try:
+        d = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"size chart {str(path)!r} does not exist") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"size chart {str(path)!r} cannot be read: {exc}") from None
+    if not isinstance(d, dict) or d.get("schema") != CHART_SCHEMA:
+        raise InputError(f"size chart {str(path)!r}: schema is not {CHART_SCHEMA!r}")
+    try:
+        sizes, r = d["sizes"], d["rule"]
+        names = tuple(s["name"] for s in sizes)
+        index = {n: i for i, n in enumerate(names)}
+        table = np.array([[index[v] for v in row] for row in r["table"]], dtype=int)
+        rule = TapeRule(np.asarray(r["stature_edges_m"], float), np.asarray(r["lower_thigh_circumference_edges_m"], float),
+                        table)
+        crit = {k: float(d["criteria"][k]) for k in ("margin_m", "protrusion_max_m", "target_assist", "payload_kg")}
+    except KeyError as exc:
+        raise InputError(f"size chart {str(path)!r} is missing the field or size {exc.args[0]!r}") from None
+    if table.shape != (len(rule.stature_edges_m) - 1, len(rule.girth_edges_m) - 1):
+        raise InputError(f"size chart {str(path)!r}: rule table shape {table.shape} does not match its band edges")
+    return SizeChart(names, tuple(s["design"] for s in sizes), rule, crit, d.get("coverage", {}), path.parent)
+
+
+# ---------------------------------------------------------------------------- building a chart
+@dataclass(frozen=True)
+class ChartBuild:
+    """Everything ``exodesign sizes`` writes: the chart record, the design records, the figure data."""
+
+    chart: dict
+    designs: dict  # size name -> Design
+    served: np.ndarray  # (n, m) bool, sample x candidate
+    candidates: list  # sweep rows of the prototypes
+    points_m: np.ndarray  # (n, 2) stature, girth of the sample [m]
+
+
+def build_chart(population, indices, executor, *, max_sizes: int, target_assist: float, n_stature: int = 3,
+                n_girth: int = 3, folds: int = 5, seed: int = 0, batch: int = 20, progress=None, **opts) -> ChartBuild:
+    """Size the prototypes, check every candidate on the sample, choose the sizes and the rule.
+
+    Parameters
+    ----------
+    population : Population
+    indices : (n,) int, the evaluation sample
+    executor : LocalExecutor or DaskExecutor
+    max_sizes : int, K >= 1
+    target_assist : float, assistance fraction a served person must get, in [0, 1]
+    n_stature, n_girth : int, prototype grid per sex
+    folds : int, cross-validation folds
+    seed : int, seed of the folds
+    batch : int, people per check task
+    progress : callable(stage, done, total) or None
+    opts : sizing options
+
+    Raises
+    ------
+    InputError
+        For K < 1, an empty sample or a target out of range.
+    InfeasibleDesignError
+        If no prototype could be sized.
+    """
+    from ..checks import InfeasibleDesignError, check_range
+
+    if isinstance(max_sizes, bool) or not isinstance(max_sizes, (int, np.integer)) or max_sizes < 1:
+        raise InputError(f"--max-sizes = {max_sizes!r} must be an integer >= 1")
+    target = check_range("--target-assist", target_assist, 0.0, 1.0)
+    indices = [int(i) for i in indices]
+    if not indices:
+        raise InputError("--sample: the selection is empty")
+    o = sizing_options(**opts)
+    protos = prototype_people(population, n_stature, n_girth)
+    cands = {}
+    for k, (key, row) in enumerate(executor.run(sweep_task, ((i, (i, p.to_dict(), o)) for i, p in enumerate(protos)))):
+        cands[key] = row
+        if progress:
+            progress("size prototypes", k + 1, len(protos))
+    rows = [cands[i] for i in range(len(protos))]
+    good = [r for r in rows if r["status"] == "ok"]
+    if not good:
+        raise InfeasibleDesignError(f"none of the {len(rows)} prototypes could be sized: {rows[0]['reason']}",
+                                    constraint=rows[0]["status"])
+    design_dicts = [r["design"] for r in good]
+    people = [(i, population.people[i].to_dict()) for i in indices]
+    batches = [people[b:b + batch] for b in range(0, len(people), batch)]
+    res = {}
+    for k, (key, out) in enumerate(executor.run(matrix_task, ((b, (b, pb, design_dicts, o["payload_kg"]))
+                                                               for b, pb in enumerate(batches)))):
+        res.update(out["rows"])
+        if progress:
+            progress("check sample", k + 1, len(batches))
+    q = np.array([res[i] for i in indices])  # (n, m, 3)
+    served = (q[..., 0] >= o["margin_m"]) & (q[..., 1] <= o["protrusion_max_m"]) & (q[..., 2] >= target)
+    h = np.array([population.people[i].stature_m for i in indices])
+    g = np.array([population.people[i].tissue().measures_m["lower_thigh_circumference"] for i in indices])
+    n = len(indices)
+    ks = list(range(1, 7))
+    cov = {"k": ks, "in_sample": [], "cross_validated": [], "rule_in_sample": [], "rule_cross_validated": []}
+    sets = {}
+    for k in sorted(set(ks) | {int(max_sizes)}):
+        S, cnt = best_set(served, k)
+        sets[k] = (S, cnt)
+        if k in ks:
+            cv = cross_validate(served, h, g, k, folds=folds, seed=seed)
+            rule_k = tape_rule(h, g, served[:, list(S)])
+            cov["in_sample"].append(cnt / n)
+            cov["cross_validated"].append(cv["best"])
+            cov["rule_in_sample"].append(float(served[np.arange(n), np.asarray(S)[rule_k.assign(h, g)]].mean()))
+            cov["rule_cross_validated"].append(cv["rule"])
+    # the smallest set reaching the best coverage with at most max_sizes designs
+    best_cnt = sets[int(max_sizes)][1]
+    k_use = next(k for k in sorted(sets) if k <= max_sizes and sets[k][1] == best_cnt)
+    S = list(sets[k_use][0])
+    order = sorted(S, key=lambda j: (good[j]["stature_mm"], good[j]["lower_thigh_circumference_mm"], good[j]["sex"]))
+    names = [f"size-{i + 1}" for i in range(len(order))]
+    served_S = served[:, order]
+    rule = tape_rule(h, g, served_S)
+    cvk = cross_validate(served, h, g, k_use, folds=folds, seed=seed)  # the choice is made inside each fold
+    designs = {nm: Design.from_json_dict(good[j]["design"]).replace(name=nm) for nm, j in zip(names, order)}
+    chart = {
+        "schema": CHART_SCHEMA,
+        "units": {"stature_edges_m": "m", "lower_thigh_circumference_edges_m": "m", "criteria": "m; target_assist "
+                  "and coverage are fractions (1.0 = 100 %)", "prototype": "height_m in m, mass_kg in kg, lower_thigh_circumference_mm in mm"},
+        "sizes": [{"name": nm, "design": f"{nm}.json", "prototype": good[j]["design"]["subject"] | {
+            "lower_thigh_circumference_mm": good[j]["lower_thigh_circumference_mm"], "subject_id": good[j]["subject_id"]},
+            "served_in_sample": float(served[:, j].mean())} for nm, j in zip(names, order)],
+        "rule": {"stature_edges_m": rule.stature_edges_m.tolist(),
+                 "lower_thigh_circumference_edges_m": rule.girth_edges_m.tolist(),
+                 "table": [[names[v] for v in row] for row in rule.table],
+                 "beyond_the_outer_bands": "the outer band's size"},
+        "criteria": {"margin_m": o["margin_m"], "protrusion_max_m": o["protrusion_max_m"], "target_assist": target,
+                     "payload_kg": o["payload_kg"]},
+        "coverage": cov | {"chart": {"k": len(order), "best_in_sample": best_cnt / n, "best_cross_validated": cvk["best"],
+                                     "rule_in_sample": float(served_S[np.arange(n), rule.assign(h, g)].mean()),
+                                     "rule_cross_validated": cvk["rule"]}},
+        "sample": {"population": population.name, "population_sha256": population.digest, "n": n, "folds": folds,
+                   "seed": seed, "candidates": len(rows), "candidates_sized": len(good),
+                   "failed_candidates": [{"subject_id": r["subject_id"], "status": r["status"], "reason": r["reason"]}
+                                         for r in rows if r["status"] != "ok"]},
+        "sizing": {k: v for k, v in o.items()},
+        "provisional": "sized with today's optimize_design (issue 12 adapter); the grounded sizing will change the numbers",
+    }
+    return ChartBuild(chart, designs, served, rows, np.c_[h, g])
+
+
+def chart_files(out) -> list:
+    """The files :func:`build_chart`'s output is written to, without the per-size designs."""
+    out = Path(out)
+    return [out / "chart.json", out / "chart.png", out / "coverage.csv"]

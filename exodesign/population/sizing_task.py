@@ -1,0 +1,199 @@
+"""The one adapter between the population machinery and the per-subject sizing and check.
+
+Everything population-scale sizes a person through :func:`size_subject` and checks a
+design on a person through :func:`check_design` (the checks of ``exodesign check``)
+or, for the size chart's many design x person pairs, :func:`check_matrix` (the same
+quantities with the routing and the formed chain computed once per design). To move
+the population to another sizing (issue 9's posture envelope and design space) only
+this module changes.
+
+Tasks are plain functions of picklable items, seeded by their subject index, so the
+same item gives the same row in any process, local or on a Dask worker.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+import warnings
+
+import numpy as np
+
+from ..checks import InfeasibleDesignError, InputError, InputTypeError
+from ..design import Design, design_from_optimization
+from ..human import DEFAULT_PAYLOAD_KG, Subject
+from ..optimize import demand_curve, evaluate_design, force_capacity_N, optimize_design
+from ..routing import moment_arm, route
+from ..tissue import KneeTissue, formed_chain, polyline_distance, segment_distance, signed_distance
+from .anthropometry import Person, person_from_measures
+
+__all__ = [
+    "SIZING_DEFAULTS",
+    "size_subject",
+    "check_design",
+    "check_matrix",
+    "sizing_options",
+    "sweep_task",
+    "matrix_task",
+    "ROW_COLUMNS",
+]
+
+#: Options of the sizing, their defaults and units (the population runs one start per subject).
+SIZING_DEFAULTS = {"margin_m": 0.010, "protrusion_max_m": 0.050, "assist": 1.0, "payload_kg": DEFAULT_PAYLOAD_KG,
+                   "n_starts": 1, "max_iter": 300}
+
+#: Columns of a sweep row (units in the names; profile and attachment constants in m).
+ROW_COLUMNS = ("index", "subject_id", "sex", "stature_mm", "mass_kg", "lower_thigh_circumference_mm",
+               "thigh_circumference_mm", "calf_circumference_mm", "knee_height_mid_patella_mm", "seed", "status",
+               "reason", "seconds", "peak_force_N", "mean_force_N", "max_assist_fraction", "min_clearance_m",
+               "max_protrusion_m", "xc", "yc", "R", "xe", "ye", "a", "b", "x_b", "x_c", "c1", "c2", "c3", "c4")
+
+
+def sizing_options(**opts) -> dict:
+    """:data:`SIZING_DEFAULTS` updated by ``opts``; an unknown option is an :class:`InputError`."""
+    bad = sorted(set(opts) - set(SIZING_DEFAULTS))
+    if bad:
+        raise InputError(f"unknown sizing option(s) {bad}; expected {sorted(SIZING_DEFAULTS)}")
+    return {**SIZING_DEFAULTS, **opts}
+
+
+def _person_columns(person: Person, tissue: KneeTissue) -> dict:
+    m = tissue.measures_m
+    return {"subject_id": person.subject_id, "sex": person.sex, "stature_mm": person.measures["stature_mm"],
+            "mass_kg": person.mass_kg, "lower_thigh_circumference_mm": 1e3 * m["lower_thigh_circumference"],
+            "thigh_circumference_mm": 1e3 * m["thigh_circumference"],
+            "calf_circumference_mm": 1e3 * m["calf_circumference"],
+            "knee_height_mid_patella_mm": 1e3 * m["knee_height"]}
+
+
+def size_subject(subject: Subject, tissue: KneeTissue, seed: int, *, name: str = "design", **opts) -> dict:
+    """Size one person with today's :func:`exodesign.optimize.optimize_design` (the adapter).
+
+    Parameters
+    ----------
+    subject : Subject
+    tissue : KneeTissue, the person's tissue (from their measures)
+    seed : int, seed of the multistart perturbations
+    name : str, name of the design record
+    opts : options of :data:`SIZING_DEFAULTS`
+
+    Returns
+    -------
+    dict, ``status`` ("ok", "infeasible", "not converged", "bad input" or "error"), ``reason`` (str, ""
+    when ok), ``seconds``, the evaluation figures, the profile and attachment constants [m] and
+    ``design`` (the JSON record of :class:`~exodesign.design.Design`, None unless ok). A failure is a
+    row, never an exception, so that the rest of a sweep goes on.
+    """
+    o = sizing_options(**opts)
+    t0 = time.perf_counter()
+    row = {"seed": int(seed), "status": "ok", "reason": "", "design": None}
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            res = optimize_design(subject, tissue=tissue, margin_m=o["margin_m"], protrusion_max_m=o["protrusion_max_m"],
+                                  assist=o["assist"], payload_kg=o["payload_kg"], n_starts=o["n_starts"], seed=seed,
+                                  max_iter=o["max_iter"], workers=1)
+        ev = res.evaluation
+        row.update(peak_force_N=ev.peak_force_N, mean_force_N=ev.mean_force_N,
+                   max_assist_fraction=ev.max_assist_fraction, min_clearance_m=ev.min_clearance_m,
+                   max_protrusion_m=ev.max_protrusion_m, **res.profile.to_dict(), **res.attachment.to_dict())
+        if not res.success:
+            msgs = "; ".join(str(w.message) for w in caught) or "the dense check failed"
+            row.update(status="not converged", reason=msgs)
+        else:
+            row["design"] = design_from_optimization(res, subject, name=name, payload_kg=o["payload_kg"]).to_json_dict()
+    except InfeasibleDesignError as exc:
+        row.update(status="infeasible", reason=f"{exc.constraint}: {exc}")
+    except (InputError, InputTypeError) as exc:
+        row.update(status="bad input", reason=str(exc))
+    except Exception as exc:  # noqa: BLE001 - recorded with its reason; the sweep goes on
+        tb = traceback.extract_tb(exc.__traceback__)[-1]
+        row.update(status="error", reason=f"{type(exc).__name__}: {exc} ({tb.filename.rsplit('/', 1)[-1]}:{tb.lineno})")
+    row["seconds"] = time.perf_counter() - t0
+    return row
+
+
+def check_design(design: Design, subject: Subject, tissue: KneeTissue, *, margin_m: float = 0.010,
+                 protrusion_max_m: float = 0.050, target_assist: float = 0.0, payload_kg: float = DEFAULT_PAYLOAD_KG,
+                 use_shapely: bool = False) -> dict:
+    """The checks of ``exodesign check`` (and the assistance target) of one design on one person.
+
+    Returns
+    -------
+    dict, ``serves`` (bool), ``failed`` (list of "clearance", "protrusion", "assist"),
+    ``min_clearance_m``, ``max_protrusion_m``, ``max_assist_fraction``
+    """
+    ev = evaluate_design(design.profile, design.attachment, subject, tissue=tissue, payload_kg=payload_kg,
+                         use_shapely=use_shapely)
+    failed = [n for n, bad in (("clearance", ev.min_clearance_m < margin_m),
+                               ("protrusion", ev.max_protrusion_m > protrusion_max_m),
+                               ("assist", ev.max_assist_fraction < target_assist)) if bad]
+    return {"serves": not failed, "failed": failed, "min_clearance_m": ev.min_clearance_m,
+            "max_protrusion_m": ev.max_protrusion_m, "max_assist_fraction": ev.max_assist_fraction}
+
+
+_GEOM_CACHE: dict = {}
+
+
+def _design_geometry(design: Design, th):
+    """Routing and the formed chain of a design (subject-independent), cached per process."""
+    key = (design.name, tuple(design.profile.to_dict().values()), tuple(design.attachment.to_dict().values()))
+    g = _GEOM_CACHE.get(key)
+    if g is None:
+        r = route(design.profile, design.attachment, th)
+        chain = formed_chain(design.profile, design.attachment, r.E, n_hull=120)
+        g = (r.D, r.E, chain, moment_arm(design.profile, design.attachment, th))
+        if len(_GEOM_CACHE) > 256:
+            _GEOM_CACHE.clear()
+        _GEOM_CACHE[key] = g
+    return g
+
+
+def check_matrix(designs, subject: Subject, tissue: KneeTissue, *, payload_kg: float = DEFAULT_PAYLOAD_KG):
+    """Clearance, protrusion and deliverable assistance of several designs on one person.
+
+    The quantities of :func:`exodesign.optimize.evaluate_design` (every 1 deg, NumPy, no
+    shapely), with the routing and the formed chain computed once per design and the
+    demand once per person. The formed chain is sampled with 120 hull points for the
+    clearance as well (``evaluate_design`` uses 400 there: a chord sagitta of ~2 um).
+
+    Returns
+    -------
+    (m, 3) float: min clearance [m], max protrusion [m], max assist fraction, one row per design
+    """
+    th = np.radians(np.arange(0.0, 146.0, 1.0))
+    tau, _ = demand_curve(subject, th, payload_kg)
+    if not np.any(tau > 0):
+        raise InputError("no knee flexion of the workspace needs extension torque: nothing to assist")
+    cap = force_capacity_N()
+    out = np.empty((len(designs), 3))
+    for i, d in enumerate(designs):
+        D, E, chain, la = _design_geometry(d, th)
+        clear = np.minimum(segment_distance(tissue, D, E, th), polyline_distance(tissue, chain, th))
+        protr = np.max(signed_distance(tissue, chain, np.broadcast_to(th[:, None], chain.shape[:2])))
+        with np.errstate(divide="ignore"):
+            ratio = np.where(tau > 0, cap * la / np.where(tau > 0, tau, 1.0), np.inf)
+        out[i] = (clear.min(), protr, min(ratio.min(), 10.0))
+    return out
+
+
+# ---------------------------------------------------------------------------- executor tasks
+def sweep_task(item) -> dict:
+    """Executor task: ``item = (index, person dict, options)`` -> sweep row (seed = index)."""
+    index, pdata, opts = item
+    person = person_from_measures(pdata)
+    tissue = person.tissue()
+    row = {"index": int(index), **_person_columns(person, tissue)}
+    row.update(size_subject(person.subject(), tissue, int(index), name=f"subject-{index:05d}", **opts))
+    return row
+
+
+def matrix_task(item) -> dict:
+    """Executor task: ``item = (key, [(index, person dict)], design dicts, payload_kg)`` -> check rows."""
+    key, people, design_dicts, payload_kg = item
+    designs = [Design.from_json_dict(d) for d in design_dicts]
+    rows = {}
+    for index, pdata in people:
+        person = person_from_measures(pdata)
+        rows[int(index)] = check_matrix(designs, person.subject(), person.tissue(), payload_kg=payload_kg).tolist()
+    return {"key": key, "rows": rows}

@@ -1,0 +1,212 @@
+"""Population machinery: check matrix, size choice and rule, sweep with resume, Dask = local, the chart API."""
+
+import itertools
+import json
+import math
+
+import numpy as np
+import pytest
+
+from exodesign.checks import InputError
+from exodesign.cli import main
+from exodesign.optimize import evaluate_design
+from exodesign.population.anthropometry import person_from_measures
+from exodesign.population.executor import LocalExecutor, open_executor
+from exodesign.population.sizes import best_set, cross_validate, load_chart, tape_rule
+from exodesign.population.sizing_task import check_matrix, size_subject, sizing_options
+from exodesign.population.survey import load_population
+from exodesign.population.sweep import run_sweep
+from exodesign.routing import Attachment
+
+HEAD = ("sex,subject_id,stature_mm,mass_kg,knee_height_mid_patella_mm,thigh_circumference_mm,"
+        "lower_thigh_circumference_mm,calf_circumference_mm\n")
+PEOPLE = "F,a1,1620,61.0,452,600,395,365\nM,b2,1790,82.0,500,640,420,400\n"
+
+
+@pytest.fixture(scope="module")
+def pop_file(tmp_path_factory):
+    f = tmp_path_factory.mktemp("pop") / "pop.csv"
+    f.write_text("# two people in the survey's format\n" + HEAD + PEOPLE)
+    return f
+
+
+# ---------------------------------------------------------------------------- check matrix
+def test_check_matrix_is_evaluate_design(reference_design):
+    d2 = reference_design.replace(name="moved", attachment=Attachment(
+        reference_design.attachment.c1 + 0.004, reference_design.attachment.c2 + 0.003,
+        reference_design.attachment.c3, reference_design.attachment.c4 + 0.005))
+    for pdata in ({"sex": "F", "stature_mm": 1600, "lower_thigh_circumference_mm": 360},
+                  {"sex": "M", "stature_mm": 1900, "mass_kg": 95, "calf_circumference_mm": 420}):
+        p = person_from_measures(pdata)
+        q = check_matrix([reference_design, d2], p.subject(), p.tissue())
+        for d, row in zip((reference_design, d2), q):
+            ev = evaluate_design(d.profile, d.attachment, p.subject(), tissue=p.tissue(), use_shapely=False)
+            assert row[0] == pytest.approx(ev.min_clearance_m, abs=2e-5)  # 120 vs 400 hull samples
+            assert row[1] == pytest.approx(ev.max_protrusion_m, abs=1e-12)
+            assert row[2] == pytest.approx(ev.max_assist_fraction, rel=1e-12)
+
+
+# ---------------------------------------------------------------------------- choice and rule
+def test_best_set_is_the_brute_force_optimum(rng):
+    served = rng.random((40, 7)) < 0.3
+    for k in range(1, 5):
+        S, cnt = best_set(served, k)
+        brute = max(int(np.any(served[:, list(c)], axis=1).sum()) for c in itertools.combinations(range(7), k))
+        assert cnt == brute == int(np.any(served[:, list(S)], axis=1).sum()) and len(S) == k
+
+
+def test_greedy_beyond_the_exhaustive_limit(rng, monkeypatch):
+    import exodesign.population.sizes as sz
+
+    served = rng.random((60, 9)) < 0.2
+    opt = best_set(served, 3)[1]
+    monkeypatch.setattr(sz, "EXHAUSTIVE_LIMIT", 0)
+    S, cnt = sz.best_set(served, 3)
+    assert (1 - 1 / math.e) * opt <= cnt <= opt and len(S) == 3
+
+
+def test_tape_rule_separates_short_and_tall():
+    h = np.linspace(1.5, 1.9, 40)
+    g = np.full(40, 0.40)
+    served = np.c_[h < 1.7, h >= 1.7]
+    rule = tape_rule(h, g, served, n_stature=2, n_girth=1)
+    assert rule.assign(1.55, 0.4) == 0 and rule.assign(1.85, 0.4) == 1
+    assert rule.assign(2.5, 0.9) == 1 and rule.assign(1.0, 0.1) == 0  # beyond the bands: the outer band
+    assert float(np.mean(served[np.arange(40), rule.assign(h, g)])) == 1.0
+
+
+def test_cross_validation_sees_what_does_not_generalise():
+    n = 30
+    h, g = np.linspace(1.5, 1.9, n), np.full(n, 0.4)
+    assert cross_validate(np.ones((n, 3), bool), h, g, 1) == {"best": 1.0, "rule": 1.0}
+    # each person served by their own candidate only: any choice made without them misses them
+    assert cross_validate(np.eye(n, dtype=bool), h, g, 2)["best"] == 0.0
+
+
+# ---------------------------------------------------------------------------- sizing adapter
+def test_a_failure_is_a_row_with_its_reason():
+    p = person_from_measures({"sex": "M", "stature_mm": 1750})
+    row = size_subject(p.subject(), p.tissue(), 3, payload_kg=-1.0)
+    assert row["status"] == "bad input" and "payload_kg = -1" in row["reason"] and row["design"] is None
+    with pytest.raises(InputError, match=r"unknown sizing option\(s\) \['starts'\]"):
+        sizing_options(starts=2)
+
+
+# ---------------------------------------------------------------------------- sweep, resume, Dask
+@pytest.fixture(scope="module")
+def local_sweep(pop_file, tmp_path_factory):
+    out = tmp_path_factory.mktemp("sw") / "sweep"
+    rc = main(["sweep", "--population", str(pop_file), "--out", str(out), "--plain-progress", "--max-iter", "150"])
+    assert rc == 0
+    return out
+
+
+def _rows(out):
+    return {p.name: json.loads(p.read_text()) for p in sorted((out / "subjects").glob("*.json"))}
+
+
+def test_sweep_writes_rows_summary_and_plot(local_sweep):
+    rows = _rows(local_sweep)
+    assert sorted(rows) == ["00000.json", "00001.json"]
+    assert all(r["status"] == "ok" and r["design"]["schema"] == "exodesign.design/1" for r in rows.values())
+    text = (local_sweep / "summary.csv").read_text().splitlines()
+    assert text[1].startswith("index,subject_id,sex,stature_mm") and len(text) == 4
+    assert (local_sweep / "population.png").read_bytes()[:4] == b"\x89PNG"
+    assert rows["00001.json"]["subject_id"] == "b2" and rows["00001.json"]["lower_thigh_circumference_mm"] == 420
+
+
+def test_sweep_resumes_and_refuses_foreign_folders(local_sweep, pop_file, capsys, tmp_path):
+    args = ["sweep", "--population", str(pop_file), "--out", str(local_sweep), "--plain-progress", "--max-iter", "150"]
+    before = _rows(local_sweep)
+    assert main(args) == 0
+    assert "(0 now, 2 resumed)" in capsys.readouterr().out and _rows(local_sweep) == before
+    assert main(args[:-2] + ["--max-iter", "200"]) == 2
+    assert "holds a sweep with another sizing options" in capsys.readouterr().err
+    other = tmp_path / "mine"
+    other.mkdir()
+    (other / "notes.txt").write_text("my notes")
+    assert main(["sweep", "--population", str(pop_file), "--out", str(other)]) == 2
+    assert "holds files that are not this tool's (notes.txt)" in capsys.readouterr().err
+    assert (other / "notes.txt").read_text() == "my notes"
+
+
+def test_dask_cluster_gives_the_same_designs(local_sweep, pop_file, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    from exodesign.population.executor import DaskExecutor
+
+    pop = load_population(str(pop_file))
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        ex = DaskExecutor(cl.scheduler_address)
+        try:
+            res = run_sweep(pop, [0, 1], tmp_path / "dask", ex, max_iter=150)
+        finally:
+            ex.close()
+    local = _rows(local_sweep)
+    for r in res.rows:
+        ref = local[f"{r['index']:05d}.json"]
+        assert r["design"]["profile"] == ref["design"]["profile"]
+        assert r["design"]["attachment"] == ref["design"]["attachment"]
+
+
+def test_executors_refuse_bad_arguments():
+    with pytest.raises(InputError, match=r"--scheduler tcp://127.0.0.1:9: cannot reach a Dask scheduler"):
+        with open_executor(scheduler="tcp://127.0.0.1:9"):
+            pass
+    with pytest.raises(InputError, match=r"--workers = 0 is outside the valid range \[1, 512\]"):
+        LocalExecutor(0)
+    with pytest.raises(InputError, match=r"--workers = 2.0 must be an integer"):
+        LocalExecutor(2.0)
+    assert list(LocalExecutor(1).run(abs, [("a", -2), ("b", 3)])) == [("a", 2), ("b", 3)]
+
+
+def test_cli_bad_population_input(tmp_path, capsys):
+    f = tmp_path / "p.csv"
+    f.write_text(HEAD.replace("mass_kg,", "") + "F,a1,1620,452,600,395,365\n")
+    assert main(["sweep", "--population", str(f), "--out", str(tmp_path / "o")]) == 2
+    assert "missing column(s) ['mass_kg']" in capsys.readouterr().err
+    assert main(["sweep", "--sample", "0", "--out", str(tmp_path / "o")]) == 2
+    assert "--sample = 0 gives an empty sample" in capsys.readouterr().err
+    assert main(["sizes", "--max-sizes", "0", "--out", str(tmp_path / "s")]) == 2
+    assert "--max-sizes = 0 must be >= 1" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists() and not (tmp_path / "s").exists()
+
+
+# ---------------------------------------------------------------------------- the size chart
+@pytest.fixture(scope="module")
+def chart_dir(pop_file, tmp_path_factory):
+    out = tmp_path_factory.mktemp("sizes") / "sizes"
+    rc = main(["sizes", "--population", str(pop_file), "--max-sizes", "2", "--grid-stature", "1", "--grid-girth", "1",
+               "--target-assist", "0", "--folds", "2", "--max-iter", "150", "--out", str(out)])
+    assert rc == 0
+    return out
+
+
+def test_chart_api_agrees_with_exodesign_check(chart_dir, tmp_path, capsys):
+    import exodesign
+
+    chart = exodesign.sizes.load_chart(chart_dir / "chart.json")
+    assert 1 <= len(chart.names) <= 2 and (chart_dir / "chart.png").exists()
+    for pdata in ({"sex": "F", "stature_mm": 1620, "lower_thigh_circumference_mm": 395},
+                  {"sex": "M", "stature_mm": 1790, "lower_thigh_circumference_mm": 420, "mass_kg": 82}):
+        p = person_from_measures(pdata)
+        name = chart.assign(p)
+        assert chart.design(name).name == name
+        f = tmp_path / "p.json"
+        f.write_text(json.dumps(pdata))
+        rc = main(["check", str(chart_dir / f"{name}.json"), "--measures", str(f)])
+        capsys.readouterr()
+        assert chart.serves(p) == (rc == 0)
+    with pytest.raises(InputError, match=r"size = 'XL' is not one of"):
+        chart.design("XL")
+    cov = json.loads((chart_dir / "chart.json").read_text())["coverage"]
+    assert cov["k"] == [1, 2, 3, 4, 5, 6] and all(0 <= v <= 1 for v in cov["cross_validated"])
+
+
+def test_chart_refuses_to_overwrite_and_bad_files(chart_dir, tmp_path, pop_file, capsys):
+    assert main(["sizes", "--population", str(pop_file), "--max-sizes", "2", "--out", str(chart_dir)]) == 2
+    assert "chart.json exists; pass --force" in capsys.readouterr().err
+    (tmp_path / "c.json").write_text(json.dumps({"schema": "nope"}))
+    with pytest.raises(InputError, match="schema is not 'exodesign.size_chart/1'"):
+        load_chart(tmp_path / "c.json")
+    with pytest.raises(InputError, match="does not exist"):
+        load_chart(tmp_path / "none.json")
