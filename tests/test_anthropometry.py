@@ -166,3 +166,12 @@ def test_samples():
         sample_population(pop, sample=0)
     with pytest.raises(InputError, match="--sample = 2.5 must be an integer"):
         sample_population(pop, sample=2.5)
+    b = sample_population(pop, stature_range_m=(1.80, 1.85))
+    h = pop.column("stature_mm")
+    assert np.array_equal(b, np.flatnonzero((h >= 1800) & (h <= 1850)))
+    with pytest.raises(InputError, match=r"--stature-range 1.9 1.7: the range is reversed or empty"):
+        sample_population(pop, stature_range_m=(1.9, 1.7))
+    with pytest.raises(InputError, match=r"--stature-range 1.7 1.7: the range is reversed or empty"):
+        sample_population(pop, stature_range_m=(1.7, 1.7))
+    with pytest.raises(InputError, match=r"--stature-range 1.995 1.999 m: nobody"):
+        sample_population(pop, stature_range_m=(1.995, 1.999))

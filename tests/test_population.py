@@ -210,3 +210,26 @@ def test_chart_refuses_to_overwrite_and_bad_files(chart_dir, tmp_path, pop_file,
         load_chart(tmp_path / "c.json")
     with pytest.raises(InputError, match="does not exist"):
         load_chart(tmp_path / "none.json")
+
+
+def test_tables_have_no_silent_nan():
+    from exodesign.population.tables import rows_to_csv
+
+    text = rows_to_csv([{"a": 1.5, "b": float("nan")}, {"a": None, "c": "x"}], comments=["units: none"])
+    assert text == "# units: none\na,b,c\n1.5,,\n,,x\n"
+
+
+def test_parquet_round_trip():
+    pq = pytest.importorskip("pyarrow.parquet")
+    import io
+
+    from exodesign.population.tables import rows_to_parquet
+
+    t = pq.read_table(io.BytesIO(rows_to_parquet([{"a": 1.5, "s": "ok"}, {"a": 2.0, "s": None}])))
+    assert t.column("a").to_pylist() == [1.5, 2.0] and t.column("s").to_pylist() == ["ok", None]
+
+
+def test_sweep_writes_parquet_when_pyarrow_is_there(local_sweep):
+    pq = pytest.importorskip("pyarrow.parquet")
+    t = pq.read_table(local_sweep / "summary.parquet")
+    assert t.num_rows == 2 and t.column("subject_id").to_pylist() == ["a1", "b2"]

@@ -87,7 +87,7 @@ def _selection(args):
     from ..population.survey import load_population, sample_population
 
     pop = load_population(args.population)
-    idx = sample_population(pop, sample=args.sample, sex=args.sex, seed=args.seed)
+    idx = sample_population(pop, sample=args.sample, sex=args.sex, seed=args.seed, stature_range_m=args.stature_range)
     return pop, idx
 
 
@@ -205,6 +205,8 @@ def _population_args(p) -> None:
     p.add_argument("--sample", type=int, help="a seeded random sample of this many subjects (default: all)")
     p.add_argument("--sex", choices=("M", "F"), help="only this sex (default both)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sample (default 0)")
+    p.add_argument("--stature-range", type=float, nargs=2, metavar=("LO", "HI"),
+                   help="only statures in [LO, HI] [m] (default all)")
     p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786 (needs [dask])")
     p.add_argument("--margin", type=float, default=0.010, help="tissue clearance margin [m] (default 0.010)")

@@ -24,7 +24,7 @@ from ..design import Design, design_from_optimization
 from ..human import DEFAULT_PAYLOAD_KG, Subject
 from ..optimize import demand_curve, evaluate_design, force_capacity_N, optimize_design
 from ..routing import moment_arm, route
-from ..tissue import KneeTissue, formed_chain, polyline_distance, segment_distance, signed_distance
+from ..tissue import KneeTissue, formed_chain, segment_distance, signed_distance
 from .anthropometry import Person, person_from_measures
 
 __all__ = [
@@ -136,13 +136,27 @@ _GEOM_CACHE: dict = {}
 
 
 def _design_geometry(design: Design, th):
-    """Routing and the formed chain of a design (subject-independent), cached per process."""
+    """Routing and the formed chain of a design (subject-independent), cached per process.
+
+    The chain polylines of :func:`exodesign.tissue.formed_chain` are padded with repeated E
+    points; their zero-length segments add nothing to a minimum distance and their repeated
+    points nothing to a maximum, so only the distinct segments and points are kept (flattened,
+    with their angle), and each angle keeps at least its first segment.
+    """
     key = (design.name, tuple(design.profile.to_dict().values()), tuple(design.attachment.to_dict().values()))
     g = _GEOM_CACHE.get(key)
     if g is None:
         r = route(design.profile, design.attachment, th)
         chain = formed_chain(design.profile, design.attachment, r.E, n_hull=120)
-        g = (r.D, r.E, chain, moment_arm(design.profile, design.attachment, th))
+        a, b = chain[:, :-1], chain[:, 1:]
+        keep = np.any(a != b, axis=-1)
+        keep[:, 0] = True
+        ia, ja = np.nonzero(keep)  # row-major: grouped by angle
+        starts = np.r_[0, np.flatnonzero(np.diff(ia)) + 1]
+        pk = np.concatenate([np.ones((len(th), 1), bool), np.any(chain[:, 1:] != chain[:, :-1], axis=-1)], axis=1)
+        ip, jp = np.nonzero(pk)
+        g = (r.D, r.E, (a[ia, ja], b[ia, ja], th[ia], starts), (chain[ip, jp], th[ip]),
+             moment_arm(design.profile, design.attachment, th))
         if len(_GEOM_CACHE) > 256:
             _GEOM_CACHE.clear()
         _GEOM_CACHE[key] = g
@@ -168,9 +182,10 @@ def check_matrix(designs, subject: Subject, tissue: KneeTissue, *, payload_kg: f
     cap = force_capacity_N()
     out = np.empty((len(designs), 3))
     for i, d in enumerate(designs):
-        D, E, chain, la = _design_geometry(d, th)
-        clear = np.minimum(segment_distance(tissue, D, E, th), polyline_distance(tissue, chain, th))
-        protr = np.max(signed_distance(tissue, chain, np.broadcast_to(th[:, None], chain.shape[:2])))
+        D, E, (sa, sb, sth, starts), (pts, pth), la = _design_geometry(d, th)
+        chain_clear = np.minimum.reduceat(segment_distance(tissue, sa, sb, sth), starts)
+        clear = np.minimum(segment_distance(tissue, D, E, th), chain_clear)
+        protr = np.max(signed_distance(tissue, pts, pth))
         with np.errstate(divide="ignore"):
             ratio = np.where(tau > 0, cap * la / np.where(tau > 0, tau, 1.0), np.inf)
         out[i] = (clear.min(), protr, min(ratio.min(), 10.0))

@@ -84,8 +84,10 @@ def load_population(source: str = "ansur2") -> Population:
     return Population(name, tuple(people), hashlib.sha256(text.encode()).hexdigest())
 
 
-def sample_population(pop: Population, *, sample: int | None = None, sex: str | None = None, seed: int = 0):
-    """Indices into ``pop.people``: the people of ``sex`` (all if None), a seeded random ``sample`` of them.
+def sample_population(pop: Population, *, sample: int | None = None, sex: str | None = None, seed: int = 0,
+                      stature_range_m=None):
+    """Indices into ``pop.people``: the people of ``sex`` (all if None) with a stature in ``stature_range_m``
+    ((lo, hi) [m], inclusive; all if None), a seeded random ``sample`` of them.
 
     Returns
     -------
@@ -94,7 +96,8 @@ def sample_population(pop: Population, *, sample: int | None = None, sex: str | 
     Raises
     ------
     InputError
-        For a sample < 1, or a selection with nobody in it (naming --sample / --sex).
+        For a sample < 1, a reversed or empty stature range, or a selection with nobody in it (naming
+        --sample, --sex or --stature-range).
     """
     idx = np.arange(len(pop))
     if sex is not None:
@@ -103,6 +106,14 @@ def sample_population(pop: Population, *, sample: int | None = None, sex: str | 
         idx = idx[[pop.people[i].sex == sex for i in idx]]
         if idx.size == 0:
             raise InputError(f"--sex {sex}: the population {pop.name} has nobody of that sex")
+    if stature_range_m is not None:
+        lo, hi = (float(v) for v in stature_range_m)
+        if not lo < hi:
+            raise InputError(f"--stature-range {lo:g} {hi:g}: the range is reversed or empty (lo must be < hi) [m]")
+        h = np.array([pop.people[i].stature_m for i in idx])
+        idx = idx[(h >= lo) & (h <= hi)]
+        if idx.size == 0:
+            raise InputError(f"--stature-range {lo:g} {hi:g} m: nobody of the selection has a stature in it")
     if sample is not None:
         if isinstance(sample, bool) or not isinstance(sample, (int, np.integer)):
             raise InputError(f"--sample = {sample!r} must be an integer")
