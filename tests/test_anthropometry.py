@@ -175,3 +175,16 @@ def test_samples():
         sample_population(pop, stature_range_m=(1.7, 1.7))
     with pytest.raises(InputError, match=r"--stature-range 1.995 1.999 m: nobody"):
         sample_population(pop, stature_range_m=(1.995, 1.999))
+
+
+def test_fit_cli_with_measures(tmp_path, capsys):
+    from exodesign.design import load_design
+
+    f = tmp_path / "p.csv"
+    f.write_text("sex,stature_mm,mass_kg,lower_thigh_circumference_mm,calf_circumference_mm\nF,1640,58,380,350\n")
+    assert main(["fit", "--measures", str(f), "--starts", "1", "--no-cad", "--out", str(tmp_path)]) == 0
+    assert "1.64 m, 58.0 kg; measures from" in capsys.readouterr().out
+    d = load_design(tmp_path / "exo-164cm-F.json")
+    assert d.subject == {"height_m": 1.64, "mass_kg": 58.0, "sex": "F"}
+    # the design was sized on the measured tissue: it passes the check on it
+    assert main(["check", str(tmp_path / "exo-164cm-F.json"), "--measures", str(f)]) == 0
