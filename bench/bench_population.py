@@ -67,18 +67,20 @@ def bench_sizing(subjects: int, workers: int):
         finally:
             ex.close()
     per = np.array([r["seconds"] for r in res.rows])
+    cpu = np.array([r["cpu_seconds"] for r in res.rows])
     ok = sum(r["status"] == "ok" for r in res.rows)
     print(f"  {subjects} subjects, {workers} worker(s): wall {wall:.1f} s, {ok}/{subjects} sized; per subject "
-          f"{per.mean():.1f} s mean ({per.min():.1f}-{per.max():.1f}) inside the task")
+          f"{per.mean():.1f} s wall ({per.min():.1f}-{per.max():.1f}), {cpu.mean():.1f} s CPU ({cpu.min():.1f}-"
+          f"{cpu.max():.1f}) inside the task")
     overhead = max(wall - per.sum() / workers, 0.0)
     n = len(pop)
-    here = n * per.mean() / workers
-    print(f"  whole survey ({n} subjects) on this machine, {workers} worker(s): {here / 60:.0f} min projected "
-          f"(target 15 min: {'met' if here <= 900 else 'NOT met'}); start-up and scheduling overhead measured "
-          f"{overhead:.1f} s")
+    for label, t in (("as measured (shared machine, wall)", per.mean()), ("unshared cores (CPU time)", cpu.mean())):
+        here = n * t / workers
+        print(f"  whole survey ({n} subjects), {workers} worker(s), {label}: {here / 60:.0f} min projected "
+              f"(target 15 min: {'met' if here <= 900 else 'NOT met'})")
     cores = 64
-    print(f"  whole survey on a {cores}-core Dask cluster: {n * per.mean() / cores / 60:.1f} min projected "
-          f"(+ ~{overhead:.0f} s start-up), assuming a core as fast as one here")
+    print(f"  whole survey on a {cores}-core Dask cluster: {n * cpu.mean() / cores / 60:.1f} min projected from the "
+          f"CPU time (+ ~{overhead:.0f} s start-up and scheduling, as measured here), a core as fast as one here")
 
 
 def convergence(starts: int):

@@ -45,7 +45,7 @@ SIZING_DEFAULTS = {"margin_m": 0.010, "protrusion_max_m": 0.050, "assist": 1.0, 
 #: Columns of a sweep row (units in the names; profile and attachment constants in m).
 ROW_COLUMNS = ("index", "subject_id", "sex", "stature_mm", "mass_kg", "lower_thigh_circumference_mm",
                "thigh_circumference_mm", "calf_circumference_mm", "knee_height_mid_patella_mm", "seed", "status",
-               "reason", "seconds", "peak_force_N", "mean_force_N", "max_assist_fraction", "min_clearance_m",
+               "reason", "seconds", "cpu_seconds", "peak_force_N", "mean_force_N", "max_assist_fraction", "min_clearance_m",
                "max_protrusion_m", "xc", "yc", "R", "xe", "ye", "a", "b", "x_b", "x_c", "c1", "c2", "c3", "c4")
 
 
@@ -80,12 +80,12 @@ def size_subject(subject: Subject, tissue: KneeTissue, seed: int, *, name: str =
     Returns
     -------
     dict, ``status`` ("ok", "infeasible", "not converged", "bad input" or "error"), ``reason`` (str, ""
-    when ok), ``seconds``, the evaluation figures, the profile and attachment constants [m] and
+    when ok), ``seconds`` (wall) and ``cpu_seconds`` (this process) [s], the evaluation figures, the profile and attachment constants [m] and
     ``design`` (the JSON record of :class:`~exodesign.design.Design`, None unless ok). A failure is a
     row, never an exception, so that the rest of a sweep goes on.
     """
     o = sizing_options(**opts)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     row = {"seed": int(seed), "status": "ok", "reason": "", "design": None}
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -109,7 +109,8 @@ def size_subject(subject: Subject, tissue: KneeTissue, seed: int, *, name: str =
     except Exception as exc:  # noqa: BLE001 - recorded with its reason; the sweep goes on
         tb = traceback.extract_tb(exc.__traceback__)[-1]
         row.update(status="error", reason=f"{type(exc).__name__}: {exc} ({tb.filename.rsplit('/', 1)[-1]}:{tb.lineno})")
-    row["seconds"] = time.perf_counter() - t0
+    # wall time, and this process's CPU time (what an unshared core would take)
+    row["seconds"], row["cpu_seconds"] = time.perf_counter() - t0, time.process_time() - c0
     return row
 
 
