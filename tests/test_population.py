@@ -120,6 +120,11 @@ def test_sweep_resumes_and_refuses_foreign_folders(local_sweep, pop_file, capsys
     before = _rows(local_sweep)
     assert main(args) == 0
     assert "(0 now, 2 resumed)" in capsys.readouterr().out and _rows(local_sweep) == before
+    (local_sweep / "subjects" / "00001.json").unlink()  # as if the run had stopped before this subject
+    assert main(args) == 0
+    assert "(1 now, 1 resumed)" in capsys.readouterr().out
+    again = _rows(local_sweep)["00001.json"]
+    assert again["design"]["profile"] == before["00001.json"]["design"]["profile"]  # seeded by its index
     assert main(args[:-2] + ["--max-iter", "200"]) == 2
     assert "holds a sweep with another sizing options" in capsys.readouterr().err
     other = tmp_path / "mine"
@@ -176,7 +181,7 @@ def test_cli_bad_population_input(tmp_path, capsys):
 def chart_dir(pop_file, tmp_path_factory):
     out = tmp_path_factory.mktemp("sizes") / "sizes"
     rc = main(["sizes", "--population", str(pop_file), "--max-sizes", "2", "--grid-stature", "1", "--grid-girth", "1",
-               "--target-assist", "0", "--folds", "2", "--max-iter", "150", "--out", str(out)])
+               "--target-assist", "0", "--folds", "2", "--max-iter", "150", "--slack", "2", "--out", str(out)])
     assert rc == 0
     return out
 
@@ -198,8 +203,13 @@ def test_chart_api_agrees_with_exodesign_check(chart_dir, tmp_path, capsys):
         assert chart.serves(p) == (rc == 0)
     with pytest.raises(InputError, match=r"size = 'XL' is not one of"):
         chart.design("XL")
-    cov = json.loads((chart_dir / "chart.json").read_text())["coverage"]
+    rec = json.loads((chart_dir / "chart.json").read_text())
+    cov = rec["coverage"]
     assert cov["k"] == [1, 2, 3, 4, 5, 6] and all(0 <= v <= 1 for v in cov["cross_validated"])
+    # the prototypes were sized 2 mm inside the protrusion limit (their dense check, in the record)
+    assert rec["sizing"]["prototype_slack_m"] == 0.002
+    for name in chart.names:
+        assert chart.design(name).metrics["max_protrusion_m"] <= 0.048 + 5e-4
 
 
 def test_chart_refuses_to_overwrite_and_bad_files(chart_dir, tmp_path, pop_file, capsys):

@@ -169,7 +169,8 @@ def cmd_sizes(args) -> int:
         print(f"size chart for {len(idx)} subjects of {pop.name}, at most {args.max_sizes} sizes, target assistance "
               f"{target * 100:g} %, {2 * grid[0] * grid[1]} prototypes, on {ex!r}", flush=True)
         b = build_chart(pop, idx, ex, max_sizes=args.max_sizes, target_assist=target, n_stature=grid[0],
-                        n_girth=grid[1], folds=folds, seed=args.seed, progress=progress, **opts)
+                        n_girth=grid[1], folds=folds, seed=args.seed, slack_m=check_range(
+                            "--slack", args.slack, 0.0, 20.0, "mm") / 1000.0, progress=progress, **opts)
     cov, ch = b.chart["coverage"], b.chart["coverage"]["chart"]
     rows = [{"k": k, "best_in_sample": a, "best_cross_validated": c, "rule_in_sample": r, "rule_cross_validated": rc}
             for k, a, c, r, rc in zip(cov["k"], cov["in_sample"], cov["cross_validated"], cov["rule_in_sample"],
@@ -247,6 +248,8 @@ def register(sub) -> None:
     z.add_argument("--grid-stature", type=int, default=3, help="prototype statures per sex (default 3)")
     z.add_argument("--grid-girth", type=int, default=2, help="prototype lower-thigh girths per sex (default 2)")
     z.add_argument("--folds", type=int, default=5, help="cross-validation folds (default 5)")
+    z.add_argument("--slack", type=float, default=0.0,
+                   help="size the prototypes this much inside the margin and protrusion limits [mm] (default 0)")
     z.add_argument("--out", default="sizes", help="folder for chart.json, the size designs and the figure")
     z.add_argument("--force", action="store_true", help="overwrite existing files")
     z.set_defaults(func=cmd_sizes)

@@ -5,7 +5,9 @@ Method
 1. **Candidates.** Prototype people on a grid of the whole population's quantiles, per
    sex: statures at the ``(i + 1/2) / n_stature`` quantiles and lower-thigh girths at the
    ``(j + 1/2) / n_girth`` quantiles (the other measures predicted from stature and
-   sex), each sized by :func:`~exodesign.population.sizing_task.size_subject`. The
+   sex), each sized by :func:`~exodesign.population.sizing_task.size_subject`, with
+   ``slack_m`` of margin added and of protrusion taken off (the optimum sits on its
+   limits, so a design sized exactly for its prototype fails everyone slimmer). The
    pool does not depend on the evaluation sample, so cross-validation is honest.
 2. **Who is served.** A design serves a person when it clears the tissue by the margin,
    keeps within the protrusion limit (the checks of ``exodesign check``) and delivers the
@@ -287,7 +289,8 @@ class ChartBuild:
 
 
 def build_chart(population, indices, executor, *, max_sizes: int, target_assist: float, n_stature: int = 3,
-                n_girth: int = 3, folds: int = 5, seed: int = 0, batch: int = 20, progress=None, **opts) -> ChartBuild:
+                n_girth: int = 3, folds: int = 5, seed: int = 0, batch: int = 20, slack_m: float = 0.0, progress=None,
+                **opts) -> ChartBuild:
     """Size the prototypes, check every candidate on the sample, choose the sizes and the rule.
 
     Parameters
@@ -301,6 +304,9 @@ def build_chart(population, indices, executor, *, max_sizes: int, target_assist:
     folds : int, cross-validation folds
     seed : int, seed of the folds
     batch : int, people per check task
+    slack_m : float, the prototypes are sized with the margin raised and the protrusion limit lowered by
+        this much [m], 0-0.02, and checked against the plain limits: a design sized exactly to the limit
+        for its prototype fails it for anyone slimmer
     progress : callable(stage, done, total) or None
     opts : sizing options
 
@@ -320,9 +326,12 @@ def build_chart(population, indices, executor, *, max_sizes: int, target_assist:
     if not indices:
         raise InputError("--sample: the selection is empty")
     o = sizing_options(**opts)
+    slack = check_range("--slack", slack_m, 0.0, 0.02, "m")
+    o_proto = dict(o, margin_m=o["margin_m"] + slack, protrusion_max_m=o["protrusion_max_m"] - slack)
     protos = prototype_people(population, n_stature, n_girth)
     cands = {}
-    for k, (key, row) in enumerate(executor.run(sweep_task, ((i, (i, p.to_dict(), o)) for i, p in enumerate(protos)))):
+    items = ((i, (i, p.to_dict(), o_proto)) for i, p in enumerate(protos))
+    for k, (key, row) in enumerate(executor.run(sweep_task, items)):
         cands[key] = row
         if progress:
             progress("size prototypes", k + 1, len(protos))
@@ -388,7 +397,7 @@ def build_chart(population, indices, executor, *, max_sizes: int, target_assist:
                    "seed": seed, "candidates": len(rows), "candidates_sized": len(good),
                    "failed_candidates": [{"subject_id": r["subject_id"], "status": r["status"], "reason": r["reason"]}
                                          for r in rows if r["status"] != "ok"]},
-        "sizing": {k: v for k, v in o.items()},
+        "sizing": {k: v for k, v in o.items()} | {"prototype_slack_m": slack},
         "provisional": "sized with today's optimize_design (issue 12 adapter); the grounded sizing will change the numbers",
     }
     return ChartBuild(chart, designs, served, rows, np.c_[h, g])
