@@ -248,8 +248,8 @@ def register(sub) -> None:
     z.add_argument("--grid-stature", type=int, default=3, help="prototype statures per sex (default 3)")
     z.add_argument("--grid-girth", type=int, default=2, help="prototype lower-thigh girths per sex (default 2)")
     z.add_argument("--folds", type=int, default=5, help="cross-validation folds (default 5)")
-    z.add_argument("--slack", type=float, default=0.0,
-                   help="size the prototypes this much inside the margin and protrusion limits [mm] (default 0)")
+    z.add_argument("--slack", type=float, default=5.0,
+                   help="size the prototypes this much inside the margin and protrusion limits [mm] (default 5)")
     z.add_argument("--out", default="sizes", help="folder for chart.json, the size designs and the figure")
     z.add_argument("--force", action="store_true", help="overwrite existing files")
     z.set_defaults(func=cmd_sizes)
