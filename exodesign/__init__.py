@@ -53,6 +53,7 @@ _EXPORTS = {
     "KneeTissue": "tissue",
     "check_design_clearance": "tissue",
     "knee_tissue": "tissue",
+    "sizes": "population",
 }
 
 

@@ -20,6 +20,7 @@ LAYERS = {
     "design": 9,                                                               # the record
     "mesh": 10, "control": 10,                                                 # parts, controller
     "interop": 10,                                                             # OpenSim export
+    "population": 10,                                                          # sweeps, size chart, robustness
     "plots": 11, "cli": 12,                                                    # figures, CLI
 }
 MATH = ("checks", "conic", "profile", "routing", "human", "estimator", "tissue", "elastic")

@@ -306,7 +306,7 @@ def check_sizing(text: str):
     assert rot == pytest.approx(math.degrees(travel / PULLEY_RADIUS_MM), abs=1.0)
     # the test bed: belt force from eq. 8 times the reference design's moment-arm table
     ref = _record("exo-muscle-paper.json")["moment_arm_table"]
-    th_t, la_t = np.asarray(ref["theta_deg"]), np.asarray(ref["moment_arm_m"])
+    la_t = np.asarray(ref["moment_arm_m"])
     bench = re.findall(rf"test bed, belt at\s+(\d+) % \(\s*{FLOAT} N\): torque\s+{FLOAT} N m at 0 deg,\s+{FLOAT} N m "
                        rf"minimum at (\d+) deg,\s+{FLOAT} N m at 145 deg", text)
     assert [int(r[0]) for r in bench] == [50, 100, 150, 200]
@@ -358,6 +358,35 @@ def check_opensim(text: str):
 
 
 #: notebook stem -> (check of its printed numbers, least number of figures)
+def check_population(text: str):
+    """Notebook 09 against the survey rows and the gait2392 knots read here, eq. arithmetic and brute force."""
+    import csv
+
+    data = ROOT / "exodesign" / "data"
+    k, c, d = re.search(rf"kneecap front {FLOAT} mm; {FLOAT} x {FLOAT} / pi = {FLOAT} mm", text).groups()[:3]
+    assert float(k) == pytest.approx(float(c) * float(d) / math.pi, abs=0.01)
+    calf, near = (float(v) for v in re.search(
+        rf"calf circumference predicted {FLOAT} mm; the \d+ surveyed women within 10 mm of 1650 mm: {FLOAT} mm",
+        text).groups())
+    rows = list(csv.DictReader(ln for ln in (data / "ansur2_subjects.csv").read_text().splitlines()
+                               if not ln.startswith("#")))
+    women = [float(r["calf_circumference_mm"]) for r in rows
+             if r["sex"] == "F" and abs(float(r["stature_mm"]) - 1650.0) <= 10.0]
+    assert near == pytest.approx(float(np.mean(women)), abs=0.5)
+    assert abs(calf - near) < 15.0  # the stature line predicts the neighbourhood's mean girth
+    knots = [ln.split(",") for ln in (data / "knee_gait2392_translation.csv").read_text().splitlines()
+             if ln.startswith("ty,")]
+    q, ty = np.array([[float(a), float(v)] for _, a, v in knots]).T
+    ty0 = np.interp(0.0, q, ty)  # between the knots at -10 and +9 deg: the spline's curvature is negligible there
+    assert number(text, rf"published knots: {FLOAT} mm") == pytest.approx((ty[0] - ty0) * 1e3, abs=0.1)
+    ref = _reference_constants()
+    rows = re.findall(rf"KFA\s+(\d+) deg: vectorised\s+{FLOAT} mm, dL/dtheta\s+{FLOAT} mm, nominal\s+{FLOAT} mm", text)
+    assert len(rows) == 3
+    for kfa, vec, dl, nominal in rows:
+        assert float(vec) == pytest.approx(float(dl), abs=0.005)  # virtual work on the perturbed path
+        assert float(nominal) == pytest.approx(brute_route(ref, float(kfa))[1] * 1e3, abs=0.01)
+
+
 CHECKS = {
     "01_geometry": (check_geometry, 6),
     "02_human_model": (check_human, 3),
@@ -365,6 +394,7 @@ CHECKS = {
     "04_fabrication": (check_fabrication, 2),
     "05_control": (check_control, 1),
     "08_opensim": (check_opensim, 1),
+    "09_population": (check_population, 1),
 }
 
 

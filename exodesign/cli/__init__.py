@@ -14,14 +14,14 @@ import sys
 import traceback
 
 from ..checks import InfeasibleDesignError, InputError, InputTypeError
-from . import control, export, fit, reference
+from . import control, export, fit, population, reference
 from . import opensim as opensim_cmd
 from .reference import REFERENCE_DESIGN
 
 __all__ = ["main", "build_parser", "REFERENCE_DESIGN", "COMMAND_MODULES"]
 
 #: The command modules, in the order ``exodesign --help`` lists them.
-COMMAND_MODULES = (fit, export, reference, control, opensim_cmd)
+COMMAND_MODULES = (fit, export, reference, control, population, opensim_cmd)
 
 
 class _Parser(argparse.ArgumentParser):

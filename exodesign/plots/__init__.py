@@ -17,6 +17,7 @@ from .design import (
 )
 from .control import cycles_png, plot_cycles, plot_run, run_png
 from .device import device_pose, plot_device, plot_testbed
+from .population import plot_robustness, robustness_png, size_chart_png, sweep_png
 
 __all__ = [
     "chain_preview",
@@ -34,4 +35,8 @@ __all__ = [
     "device_pose",
     "plot_device",
     "plot_testbed",
+    "robustness_png",
+    "plot_robustness",
+    "sweep_png",
+    "size_chart_png",
 ]
