@@ -655,7 +655,7 @@ import tempfile
 import trimesh, shapely
 from IPython.display import Image, display
 from exodesign.design import load_design
-from exodesign.mesh import export_chain, ASSEMBLY_NAME
+from exodesign.fabrication import export_kit, ASSEMBLY_NAME
 from exodesign.plots import chain_preview
 
 design = load_design(ROOT / "designs" / "exo-muscle-paper.json")

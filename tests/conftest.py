@@ -48,3 +48,22 @@ def junction_profile(a, b, xe, ye, t_b, R, x_c_frac, normal_turn=0.0):
     ccx, ccy = bx - R * n[0], by - R * n[1]
     x_c = bx + x_c_frac * ((ccx - R) - bx)
     return ex.ChainProfile(xc=-ccx, yc=-ccy, R=R, xe=xe, ye=ye, a=a, b=b, x_b=bx, x_c=x_c)
+
+
+@pytest.fixture(scope="session")
+def paper_kit(reference_design, tmp_path_factory):
+    """The reference design's kit, built, checked and written once: ``(Kit, KitReport, meshes, out_dir)``."""
+    from exodesign.fabrication import build_kit, check_kit, export_kit
+    from exodesign.plots import KIT_FIGURES
+
+    out = tmp_path_factory.mktemp("kit") / "paper"
+    rep = export_kit(reference_design, out, figures=KIT_FIGURES)
+    kit = build_kit(reference_design)
+    _, meshes, _ = check_kit(kit, sweep=False)
+    return kit, rep, meshes, out
+
+
+@pytest.fixture(scope="session")
+def paper_chain_kit(paper_kit):
+    """The reference design's Kit (parts in the profile frame)."""
+    return paper_kit[0]

@@ -18,7 +18,7 @@ LAYERS = {
     "human": 5, "estimator": 6, "tissue": 6, "elastic": 6,                     # body, tissue, belt
     "fitting": 7, "calibration": 7, "optimize": 8,                             # fits, optimization
     "design": 9,                                                               # the record
-    "mesh": 10, "control": 10,                                                 # parts, controller
+    "fabrication": 10, "control": 10,                                          # kit, controller
     "plots": 11, "cli": 12,                                                    # figures, CLI
 }
 MATH = ("checks", "conic", "profile", "routing", "human", "estimator", "tissue", "elastic")

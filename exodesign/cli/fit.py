@@ -84,13 +84,10 @@ def cmd_fit(args) -> int:
     atomic_write(report_path, png, force=args.force)
     print(f"wrote {report_path}")
     if cad_dir is not None:
-        from ..mesh import ChainGeometry, export_chain
-        from ..plots import chain_preview
+        from .export import write_kit
 
-        rep = export_chain(design.profile, cad_dir, ChainGeometry(n_elements=design.n_elements), force=args.force,
-                           preview=chain_preview)
-        print(f"wrote {design.n_elements} elements, the locked assembly and a preview to {cad_dir}")
-        print(rep.summary())
+        write_kit(design, cad_dir, replace=args.force)
+        print(f"wrote the kit of {design.n_elements} elements to {cad_dir}")
     return 0
 
 

@@ -15,6 +15,7 @@ from .design import (
     plot_tissue,
     report_png,
 )
+from .fabrication import KIT_FIGURES, exploded_view, kit_preview, section_view
 
 __all__ = [
     "chain_preview",
@@ -25,4 +26,8 @@ __all__ = [
     "plot_capacity",
     "plot_pareto",
     "report_png",
+    "kit_preview",
+    "exploded_view",
+    "section_view",
+    "KIT_FIGURES",
 ]

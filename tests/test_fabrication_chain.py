@@ -1,4 +1,4 @@
-"""Tests of exodesign.mesh: printable chain elements and the locked assembly (Sec. II-A)."""
+"""Tests of exodesign.fabrication.chain: printable chain elements and the locked assembly (Sec. II-A)."""
 
 from __future__ import annotations
 
@@ -16,16 +16,16 @@ from scipy.optimize import brentq
 from shapely.geometry import Point, Polygon
 
 from exodesign.checks import InputError
-from exodesign.cli import main
-from exodesign.mesh import (
+from exodesign.fabrication import (
     ASSEMBLY_NAME,
     ChainGeometry,
     build_chain,
-    export_chain,
+    check_n_elements,
     locking_angles,
+    min_elements,
+    to_trimesh,
     wall_thickness,
 )
-from exodesign.plots import chain_preview
 from exodesign.profile import ChainProfile
 
 PAPER = ChainProfile.paper()
@@ -33,7 +33,7 @@ SCALED = PAPER.scaled(1.1)
 GEO = ChainGeometry()
 
 
-# ---------------------------------------------------------------------------- helpers (independent of mesh.py)
+# ---------------------------------------------------------------------------- helpers (independent of chain.py)
 def load_stl(path) -> trimesh.Trimesh:
     """Read an STL as a fresh mesh (vertices merged by trimesh)."""
     return trimesh.load(str(path), file_type="stl", force="mesh")
@@ -88,39 +88,37 @@ def rotate_about(solid, centre, deg):
 
 
 @pytest.fixture(scope="module")
-def paper_export(tmp_path_factory):
-    out = tmp_path_factory.mktemp("cad") / "paper"
-    return export_chain(PAPER, out, GEO, preview=chain_preview)
+def paper_chain(paper_kit):
+    return paper_kit[0].chain
 
 
 @pytest.fixture(scope="module")
-def paper_chain():
-    return build_chain(PAPER, GEO)
+def files(paper_kit):
+    return paper_kit[1].files
 
 
 # ---------------------------------------------------------------------------- files, watertightness, volume
-def test_files_and_watertight(paper_export):
-    rep = paper_export
+def test_files_and_watertight(files, paper_chain):
     names = [f"element_{i}" for i in range(1, 6)] + [ASSEMBLY_NAME]
+    vols = {}
     for nm in names:
-        assert rep.files[nm].name == f"{nm}.stl" and rep.files[nm].exists()
-        m = load_stl(rep.files[nm])
+        m = load_stl(files[f"{nm}.stl"])
         assert m.is_watertight and m.is_winding_consistent and m.volume > 0
-        assert rep.watertight[nm]
-        assert m.volume == pytest.approx(rep.volumes_mm3[nm], rel=1e-4)
-    assert rep.files["preview"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    # the assembly is the union of the elements, which touch but do not overlap (its copies overlap by
-    # 10 um at the 4 contact faces so the union is one clean solid: < 4 * 0.02 mm * 14 mm * 14 mm extra)
-    total = sum(rep.volumes_mm3[f"element_{i}"] for i in range(1, 6))
-    assert 0.0 <= rep.volumes_mm3[ASSEMBLY_NAME] - total < 4 * 0.02 * 14.0 * 14.0
+        vols[nm] = m.volume
+    for i in range(5):
+        assert vols[f"element_{i + 1}"] == pytest.approx(paper_chain.elements[i].volume(), rel=1e-4)
+    # the assembly holds the elements as shells that touch at their lock bands, without overlap
+    total = sum(vols[f"element_{i}"] for i in range(1, 6))
+    assert vols[ASSEMBLY_NAME] == pytest.approx(total, rel=1e-4)
+    assert len(load_stl(files[f"{ASSEMBLY_NAME}.stl"]).split(only_watertight=True)) == 5
 
 
-def test_volume_by_slicing(paper_export):
+def test_volume_by_slicing(files):
     """Independent volume: integrate section areas over z (midpoint rule) on the re-read STL."""
     from manifold3d import Manifold, Mesh
 
     for nm in ("element_1", "element_3", ASSEMBLY_NAME):
-        m = load_stl(paper_export.files[nm])
+        m = load_stl(files[f"{nm}.stl"])
         solid = Manifold(Mesh(vert_properties=np.asarray(m.vertices, dtype=np.float32),
                               tri_verts=np.asarray(m.faces, dtype=np.uint32)))
         lo, hi = m.bounds[0][2], m.bounds[1][2]
@@ -130,20 +128,20 @@ def test_volume_by_slicing(paper_export):
         assert vol == pytest.approx(m.volume, rel=5e-3)
 
 
-def test_volume_bounds_from_dimensions(paper_export):
-    """Each element lies between its z = 0 section times the groove-free width and the flange envelope."""
+def test_volume_bounds_from_dimensions(files):
+    """Each element lies between its mid-plane section times the groove-free width and the flange envelope."""
     W = GEO.block_width_m * 1e3
     for i in range(1, 6):
-        m = load_stl(paper_export.files[f"element_{i}"])
-        a0 = section_z(m, 0.0).area
-        a_out = section_z(m, 0.5 * W - 0.05).area
+        m = load_stl(files[f"element_{i}.stl"])  # in its print pose: z from 0 to W, mid-plane at W / 2
+        a0 = section_z(m, 0.5 * W).area
+        a_out = section_z(m, 0.05).area
         assert a0 * 0.5 * W < m.volume < max(a0, a_out) * W * 1.5
         assert m.bounds[1][2] - m.bounds[0][2] == pytest.approx(W, abs=1e-4)
 
 
 # ---------------------------------------------------------------------------- units and the section check
-def test_units_are_millimetres(paper_export):
-    m = load_stl(paper_export.files[ASSEMBLY_NAME])
+def test_units_are_millimetres(files):
+    m = load_stl(files[f"{ASSEMBLY_NAME}.stl"])
     sec = section_z(m, 0.0)
     x0, y0, x1, y1 = sec.bounds
     # A..C spans x in [-171, 0] mm for Table I; the fitting at A goes down to y = 15 - 14 mm
@@ -152,31 +150,39 @@ def test_units_are_millimetres(paper_export):
     assert (x1 - x0) == pytest.approx(171.0, abs=0.6)
     assert y1 == pytest.approx(PAPER.points(20001)[:, 1].max() * 1e3, abs=0.05)  # circle top, 166 mm
     assert y0 == pytest.approx((PAPER.A[1] - GEO.fitting_length_m) * 1e3, abs=0.05)  # end fitting at A
-    assert m.bounds[1][2] - m.bounds[0][2] == pytest.approx(14.0, abs=1e-4)
+    assert m.bounds[1][2] - m.bounds[0][2] == pytest.approx(GEO.block_width_m * 1e3, abs=1e-4)
 
 
 @pytest.mark.parametrize("which", ["paper", "scaled"])
-def test_section_matches_profile(which, paper_export, tmp_path):
+def test_section_matches_profile(which, files):
     if which == "paper":
-        profile, path = PAPER, paper_export.files[ASSEMBLY_NAME]
+        profile, mesh = PAPER, load_stl(files[f"{ASSEMBLY_NAME}.stl"])
     else:
         profile = SCALED
-        rep = export_chain(SCALED, tmp_path / "s", GEO, preview=None, check_walls=False)
-        assert all(rep.watertight.values())
-        path = rep.files[ASSEMBLY_NAME]
-    sec = section_z(load_stl(path), 0.0)
+        mesh = to_trimesh(build_chain(SCALED, GEO).assembly)
+        assert mesh.is_watertight
+    sec = section_z(mesh, 0.0)
     # 1) every point of eq. 1 is within 0.2 mm of the groove bottom (except the riser window at x_b)
     x = np.linspace(profile.x_c, 0.0, 3000)
     pts = np.column_stack([x, profile.y(x)]) * 1e3
     d = shapely.distance(sec, shapely.points(pts))
-    assert d.max() <= 0.2, f"max deviation {d.max():.3f} mm at x = {x[np.argmax(d)]:.4f} m"
-    # 2) and there is material right under it: 0.5 mm inside along the normal is solid
-    nrm_in = []
-    for xi in x[5:-5:10]:
+    # at a joint the groove bottom has the lock set-back (2 x 0.15 mm) with rounded edges: within 0.3 mm there
+    joints = build_chain(profile, GEO).joints
+    near = np.min(np.linalg.norm(pts[:, None, :] - joints[None, 1:-1, :], axis=-1), axis=1) < 0.6
+    assert d[~near].max() <= 0.2, f"max deviation {d[~near].max():.3f} mm at x = {x[~near][np.argmax(d[~near])]:.4f} m"
+    assert d[near].max() <= 0.3
+    # 2) and there is material right under it: 0.5 mm inside along the normal is solid (away from the
+    #    0.3 mm gaps the lock set-back leaves at the joints)
+    joints = build_chain(profile, GEO).joints
+    nrm_in, keep = [], []
+    for k, xi in enumerate(x[5:-5:10]):
         t = tangent_dir(profile, xi)
         nrm_in.append([-t[1], t[0]])
+        keep.append(np.min(np.linalg.norm(joints - pts[5:-5:10][k], axis=1)) > 0.5)
     inner = pts[5:-5:10] + 0.5 * np.array(nrm_in)
-    assert np.all(shapely.contains_xy(sec, inner[:, 0], inner[:, 1]))
+    keep = np.array(keep)
+    assert keep.sum() > 250
+    assert np.all(shapely.contains_xy(sec, inner[keep, 0], inner[keep, 1]))
     # 3) no material on the tendon side of the curve (1 um slack for float32 STL)
     allowed = allowed_region_mm(profile).buffer(1e-3)
     outside = sec.difference(allowed)
@@ -205,22 +211,17 @@ def test_groove_above_bottom_is_empty_in_slot_and_flanges_rise(paper_chain):
 
 
 # ---------------------------------------------------------------------------- walls
-def test_min_wall(paper_export):
-    rep = paper_export
-    assert rep.min_wall_ok and rep.min_wall_limit_mm == pytest.approx(1.2)
-    # the thinnest designed wall is the pin boss (boss_wall_m = 1.5 mm), seen through the faceted hole
+def test_boss_ring_wall(files):
+    """In an outer knuckle the boss ring around a pin hole is boss_wall_m thick (shapely, on the STL)."""
     boss = GEO.boss_wall_m * 1e3
-    for i in range(1, 6):
-        assert rep.min_wall_mm[f"element_{i}"] == pytest.approx(boss, abs=0.02)
-    # independent: in an outer knuckle the boss ring around a hole is >= 1.5 mm everywhere (shapely)
-    m = load_stl(rep.files["element_2"])
-    sec = section_z(m, 0.5 * GEO.block_width_m * 1e3 - 1.0)
+    m = load_stl(files["element_2.stl"])  # print pose: the outer knuckle of the -z side is z in [0, 3.3]
+    sec = section_z(m, 1.0)
     holes = [Polygon(h) for p in getattr(sec, "geoms", [sec]) for h in p.interiors]
-    assert len(holes) >= 1
     ext = [Polygon(p.exterior) for p in getattr(sec, "geoms", [sec])]
-    for h in holes:
-        gap = min(e.exterior.distance(h) for e in ext if e.contains(h))
-        assert gap == pytest.approx(boss, abs=0.03)
+    gaps = [min(e.exterior.distance(h) for e in ext if e.contains(h)) for h in holes if h.area > 2.0]
+    # element 2 is behind joint 2: its outer knuckle holds the pin in a line-to-line (press-fit) hole
+    assert gaps and min(gaps) == pytest.approx((GEO.boss_radius_m - 0.5 * GEO.pin_diameter_m) * 1e3, abs=0.03)
+    assert boss == pytest.approx((GEO.boss_radius_m - GEO.hole_radius_m) * 1e3)
 
 
 def test_wall_thickness_detects_thin_plate():
@@ -230,8 +231,19 @@ def test_wall_thickness_detects_thin_plate():
 
     plate = Manifold.cube((20.0, 10.0, 0.8))
     assert wall_thickness(plate) == pytest.approx(0.8, abs=1e-3)
+    assert wall_thickness(plate, min_area=1.0) == pytest.approx(0.8, abs=1e-3)
     tube = cylinder(10.0, 3.0, 64) - cylinder(10.0, 2.5, 64)
     assert wall_thickness(tube) == pytest.approx(0.5, abs=0.01)
+
+
+def test_wall_thickness_area_criterion():
+    """A 0.5 mm fin (12 mm^2 of surface) on a 3 mm plate: the fin is the wall unless more area is asked for."""
+    from manifold3d import Manifold
+
+    body = Manifold.cube((20.0, 10.0, 3.0)) + Manifold.cube((0.5, 4.0, 1.0)).translate((8.0, 3.0, 3.0))
+    assert wall_thickness(body) == pytest.approx(0.5, abs=1e-3)
+    assert wall_thickness(body, min_area=1.0) == pytest.approx(0.5, abs=1e-3)
+    assert wall_thickness(body, min_area=30.0) > 2.9
 
 
 # ---------------------------------------------------------------------------- locking
@@ -263,11 +275,12 @@ def test_locking_angles_reproduce_turning(profile, n):
     assert np.all(got > 0)  # the profile is convex: every joint bends the same way
 
 
-def test_report_locking_angles(paper_export, paper_chain):
-    assert paper_export.locking_angles_deg == pytest.approx(np.degrees(locking_angles(PAPER, 5)), abs=1e-9)
-    assert np.degrees(paper_chain.locking_angles_rad) == pytest.approx(paper_export.locking_angles_deg)
+def test_report_locking_angles(paper_kit, paper_chain):
+    rep = paper_kit[1]
+    assert rep.locking_angles_deg == pytest.approx(np.degrees(locking_angles(PAPER, 5)), abs=1e-9)
+    assert np.degrees(paper_chain.locking_angles_rad) == pytest.approx(rep.locking_angles_deg)
     # Table I, N = 5: the last two joints turn ~35 deg, the first ~16 deg
-    assert paper_export.locking_angles_deg[0] == pytest.approx(15.84, abs=0.01)
+    assert rep.locking_angles_deg[0] == pytest.approx(15.84, abs=0.01)
 
 
 @pytest.mark.parametrize("j", [0, 3])
@@ -288,62 +301,41 @@ def test_contact_surfaces_lock_exactly_at_profile(paper_chain, j):
     assert turn == pytest.approx(paper_chain.locking_angles_rad[j], abs=1e-12)
 
 
-def test_element_files_in_chord_frames(paper_export, paper_chain):
-    """Element k placed back by its frame lands on the assembly (same solid, moved)."""
+def test_element_files_in_print_pose(files, paper_chain):
+    """An element file is its profile-frame solid moved (not turned): on z = 0, centred, same size."""
     for i in (0, 2):
-        m = load_stl(paper_export.files[f"element_{i + 1}"])
-        x0, y0, ang = paper_chain.frames[i]
-        c, s = math.cos(ang), math.sin(ang)
-        v = m.vertices @ np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]]) + [x0, y0, 0]
-        ref_v = np.asarray(paper_chain.elements[i].to_mesh().vert_properties)[:, :3]
-        assert trimesh.Trimesh(v, m.faces).volume == pytest.approx(paper_chain.elements[i].volume(), rel=1e-5)
-        lo = v.min(axis=0)
-        hi = v.max(axis=0)
-        rlo, rhi = ref_v.min(axis=0), ref_v.max(axis=0)
-        assert lo == pytest.approx(rlo, abs=1e-3) and hi == pytest.approx(rhi, abs=1e-3)
+        m = load_stl(files[f"element_{i + 1}.stl"])
+        ref = to_trimesh(paper_chain.elements[i])
+        assert m.volume == pytest.approx(ref.volume, rel=1e-5)
+        assert m.bounds[0][2] == pytest.approx(0.0, abs=1e-5)
+        assert m.bounds[1] - m.bounds[0] == pytest.approx(ref.bounds[1] - ref.bounds[0], abs=1e-3)
+        assert 0.5 * (m.bounds[0][:2] + m.bounds[1][:2]) == pytest.approx([0.0, 0.0], abs=1e-3)
 
 
-# ---------------------------------------------------------------------------- 3MF and the CLI
-def test_3mf_export(tmp_path, paper_export):
-    rep = export_chain(PAPER, tmp_path / "m", GEO, fmt="3mf", preview=None, check_walls=False)
-    p = rep.files["element_2"]
-    assert p.suffix == ".3mf"
-    model = zipfile.ZipFile(io.BytesIO(p.read_bytes())).read("3D/3dmodel.model")
-    assert b'unit="millimeter"' in model
-    m = trimesh.load(str(p), force="mesh")
-    assert m.volume == pytest.approx(paper_export.volumes_mm3["element_2"], rel=1e-4)
+# ---------------------------------------------------------------------------- the element count
+def test_min_elements_is_the_straightening_limit():
+    """Brute force over the counts: the smallest N whose every joint locks within the fold relief."""
+    fold = GEO.free_fold_rad
+    brute = next(n for n in range(2, 41) if np.all(np.abs(locking_angles(PAPER, n)) <= fold))
+    assert min_elements(PAPER) == brute == 3
+    assert check_n_elements(PAPER, 3) == 3 and check_n_elements(PAPER, np.int64(5)) == 5
 
 
-def test_cli_export(tmp_path, capsys):
-    from exodesign.design import Design, save_design
-    from exodesign.routing import Attachment
-
-    design = Design(name="t", profile=SCALED, attachment=Attachment(c1=0.03, c2=0.05, c3=0.3, c4=0.05),
-                    theta_deg=np.array([0.0]), moment_arm_m=np.array([0.07]), n_elements=5)
-    path = save_design(design, tmp_path / "t.json")
-    out = tmp_path / "cad"
-    assert main(["export", str(path), "--out", str(out), "--elements", "4", "--format", "stl"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == sorted(
-        [f"element_{i}.stl" for i in range(1, 5)] + ["chain_assembly_locked.stl", "preview.png"])
-    text = capsys.readouterr().out
-    assert "locking angles" in text and "element_4" in text
-    assert main(["export", str(path), "--out", str(out), "--elements", "4"]) == 2
-    assert "exists" in capsys.readouterr().err
-    assert main(["export", str(path), "--out", str(out), "--elements", "2", "--force"]) == 2
-    assert "cannot straighten" in capsys.readouterr().err
+@pytest.mark.parametrize("value, match", [
+    (1, r"n_elements = 1 is outside the valid range \[3, 40\]"),
+    (2, r"n_elements = 2 is outside the valid range \[3, 40\].*cannot straighten"),
+    (41, r"n_elements = 41 is outside the valid range \[3, 40\]"),
+    (4.9, r"n_elements = 4\.9 must be a whole number in the valid range \[3, 40\]"),
+    (5.0, r"n_elements = 5\.0 must be a whole number"),
+    ("5", r"n_elements = '5' must be a whole number"),
+    (True, r"n_elements = True must be a whole number"),
+])
+def test_bad_element_counts(value, match):
+    with pytest.raises(InputError, match=match):
+        check_n_elements(PAPER, value)
 
 
 # ---------------------------------------------------------------------------- errors
-def test_refuses_overwrite_and_writes_nothing(tmp_path):
-    out = tmp_path / "x"
-    out.mkdir()
-    (out / "element_3.stl").write_bytes(b"keep")
-    with pytest.raises(FileExistsError, match="element_3.stl exists"):
-        export_chain(PAPER, out, GEO)
-    assert sorted(p.name for p in out.iterdir()) == ["element_3.stl"]
-    assert (out / "element_3.stl").read_bytes() == b"keep"
-
-
 @pytest.mark.parametrize("kwargs, match", [
     (dict(groove_depth_m=15e-3), r"groove_depth_m = 15\.000 mm is deeper than the block"),
     (dict(boss_wall_m=1.0e-3), r"boss_wall_m = 1\.000 mm is thinner than min_wall_m"),
@@ -351,11 +343,13 @@ def test_refuses_overwrite_and_writes_nothing(tmp_path):
     (dict(groove_depth_m=3e-3), r"groove_depth_m = 3\.000 mm is too shallow for the pin boss"),
     (dict(block_width_m=6e-3), r"block_width_m = 6\.000 mm leaves a flange wall"),
     (dict(knuckle_width_m=12e-3), r"knuckle_width_m = 12\.000 mm leaves outer knuckles"),
-    (dict(n_elements=0), r"n_elements = 0 is outside the valid range \[1, 40\]"),
+    (dict(n_elements=1), r"n_elements = 1 is outside the valid range \[2, 40\]"),
     (dict(n_elements=2.5), r"n_elements must be an integer"),
     (dict(pin_diameter_m=-1e-3), r"pin_diameter_m = -0\.001 m must be > 0"),
     (dict(fold_relief_rad=2.0), r"fold_relief_rad = 2 rad is outside the valid range"),
     (dict(mount_hole_diameter_m=8e-3), r"mount_hole_diameter_m = 8\.000 mm leaves walls"),
+    (dict(fitting_length_m=10e-3), r"fitting_length_m = 10\.000 mm is too short for two"),
+    (dict(lock_band_m=8e-3), r"lock_band_m = 8\.000 mm reaches into the pin boss"),
 ])
 def test_bad_geometry(kwargs, match):
     with pytest.raises(InputError, match=match):
@@ -363,31 +357,17 @@ def test_bad_geometry(kwargs, match):
 
 
 def test_element_shorter_than_pin_boss():
-    small = PAPER.scaled(0.2)  # 55 mm of chain
-    with pytest.raises(InputError, match=r"n_elements = 10: element 2 is shorter than its pin bosses"):
+    small = PAPER.scaled(0.3)  # 83 mm of chain
+    with pytest.raises(InputError, match=r"n_elements = 10: element 10 is shorter than its pin bosses"):
         build_chain(small, ChainGeometry(n_elements=10))
-    build_chain(small, ChainGeometry(n_elements=5))  # 11 mm elements fit
+    build_chain(small, ChainGeometry(n_elements=3))  # 28 mm elements fit
 
 
-def test_fold_and_other_errors(tmp_path):
-    with pytest.raises(InputError, match=r"n_elements = 2: joint 1 locks at 71\.\d+ deg but folds freely by only 60"):
+def test_fold_and_other_errors():
+    with pytest.raises(InputError, match=r"n_elements = 2: joint 1 locks at 71\.\d+ deg but folds freely by only 60.*"
+                                         r"valid range for this profile is \[3, 40\]"):
         build_chain(PAPER, ChainGeometry(n_elements=2))
-    with pytest.raises(InputError, match=r"fmt = 'obj' must be 'stl' or '3mf'"):
-        export_chain(PAPER, tmp_path, GEO, fmt="obj")
     with pytest.raises(InputError, match="profile must be a ChainProfile"):
         build_chain(PAPER.to_dict(), GEO)
     with pytest.raises(InputError, match="exceeds the profile's smallest radius of curvature"):
-        build_chain(PAPER.scaled(0.1), ChainGeometry(n_elements=1))
-
-
-def test_report_without_wall_check(tmp_path):
-    rep = export_chain(PAPER, tmp_path / "nw", GEO, check_walls=False)
-    assert rep.min_wall_ok is None and rep.min_wall_mm == {}
-    assert "not measured" in rep.summary()
-
-
-def test_forced_reexport_with_fewer_elements_removes_stale_files(tmp_path):
-    out = tmp_path / "re"
-    export_chain(PAPER, out, ChainGeometry(n_elements=5), check_walls=False)
-    export_chain(PAPER, out, ChainGeometry(n_elements=4), check_walls=False, force=True)
-    assert sorted(p.name for p in out.glob("element_*.stl")) == [f"element_{i}.stl" for i in range(1, 5)]
+        build_chain(PAPER.scaled(0.1), ChainGeometry(n_elements=3))

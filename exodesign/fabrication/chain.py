@@ -57,37 +57,35 @@ neighbour between the straight chain and the locked profile).
 from __future__ import annotations
 
 import math
-import time
-from dataclasses import dataclass, field, fields
-from pathlib import Path
+from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy.optimize import brentq
 
-from .checks import InputError, check_positive, check_range, check_real
-from .manifold_compat import cylinder
-from .profile import ChainProfile
+from ..checks import InputError, check_positive, check_range, check_real
+from ..manifold_compat import cylinder
+from ..profile import ChainProfile
 
 __all__ = [
     "ChainGeometry",
     "ChainSolids",
-    "ExportReport",
     "joint_arc_lengths",
     "curve_frame",
     "locking_angles",
+    "min_elements",
+    "check_n_elements",
     "build_chain",
-    "to_trimesh",
-    "wall_thickness",
-    "export_chain",
+    "to_frame",
     "ASSEMBLY_NAME",
+    "N_ELEMENTS_MAX",
 ]
 
 MM = 1e3  # m -> mm, applied when the solids are built
 ASSEMBLY_NAME = "chain_assembly_locked"
+N_ELEMENTS_MAX = 40  # upper end of the element count [-]
 _SEGS = 48  # circular segments of pin holes and boss discs
 _ROUND_SEGS = 16  # segments per full circle of the edge rounding
 _SIMPLIFY_MM = 1e-4  # edge collapse tolerance after the booleans [mm]
-_ASM_OVERLAP_MM = 0.01  # contact faces of the assembly copies overlap by this [mm]
 _LAYER_SHRINK_MM = 1e-3  # per-layer inset of the stacked slabs [mm]
 _MAX_DT = math.radians(0.75)  # parameter step of the curve sampling (sag < 3 um for Table I)
 
@@ -99,9 +97,11 @@ class ChainGeometry:
 
     Parameters
     ----------
-    n_elements : int, number of elements from A to C, 1..40 (paper: 5)
+    n_elements : int, number of elements from A to C, 2..40 (paper: 5); the profile sets the
+        smallest count that can straighten (:func:`min_elements`)
     pin_diameter_m : float, hinge pin diameter [m]
-    pin_clearance_m : float, pin hole diameter minus pin diameter [m]
+    pin_clearance_m : float, running hole diameter minus pin diameter [m] (the element ahead of a
+        joint turns on the pin); the element behind holds it in a line-to-line (press-fit) hole
     boss_wall_m : float, wall around the pin hole in the boss [m], >= min_wall_m
     joint_clearance_m : float, radial boss/socket gap and axial knuckle gap [m]
     tendon_diameter_m : float, Bowden tendon (inner cable) diameter [m]
@@ -114,27 +114,33 @@ class ChainGeometry:
     fold_relief_rad : float, total V relief of the flanges at a joint [rad]
     edge_radius_m : float, rounding of convex edges in every section [m]
     fitting_length_m : float, straight end fitting beyond A [m]
-    mount_hole_diameter_m : float, mounting hole in the end fitting [m]
+    mount_hole_diameter_m : float, the two mounting holes in the end fitting at A and the two
+        end-cap holes at C, through the core along z (M3 clearance: 3.4 mm) [m]
+    lock_relief_m : float, set-back of the end faces above the lock band (so that the lock faces
+        touch only in the band at the inner face, away from the pin) [m]
+    lock_band_m : float, height of the lock band at the inner face [m]
     min_wall_m : float, printable minimum wall [m] (1.2 mm)
     fillet_steps : int, z steps approximating the lip fillet, 1..8
     """
 
     n_elements: int = 5
     pin_diameter_m: float = 2.0e-3
-    pin_clearance_m: float = 0.15e-3
+    pin_clearance_m: float = 0.3e-3
     boss_wall_m: float = 1.5e-3
     joint_clearance_m: float = 0.3e-3
     tendon_diameter_m: float = 2.0e-3
     groove_clearance_m: float = 0.5e-3
-    groove_depth_m: float = 4.5e-3
+    groove_depth_m: float = 4.6e-3
     groove_fillet_m: float = 0.8e-3
-    block_width_m: float = 14.0e-3
+    block_width_m: float = 14.6e-3
     block_height_m: float = 14.0e-3
     knuckle_width_m: float = 7.0e-3
     fold_relief_rad: float = math.radians(60.0)
     edge_radius_m: float = 0.3e-3
-    fitting_length_m: float = 14.0e-3
-    mount_hole_diameter_m: float = 4.0e-3
+    fitting_length_m: float = 18.0e-3
+    mount_hole_diameter_m: float = 3.4e-3
+    lock_relief_m: float = 0.15e-3
+    lock_band_m: float = 2.5e-3
     min_wall_m: float = 1.2e-3
     fillet_steps: int = 3
 
@@ -144,8 +150,9 @@ class ChainGeometry:
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
                 raise InputError(f"geometry.{name} must be an integer, got {v!r}")
             object.__setattr__(self, name, int(v))
-        if not 1 <= self.n_elements <= 40:
-            raise InputError(f"geometry.n_elements = {self.n_elements} is outside the valid range [1, 40]")
+        if not 2 <= self.n_elements <= N_ELEMENTS_MAX:
+            raise InputError(f"geometry.n_elements = {self.n_elements} is outside the valid range "
+                             f"[2, {N_ELEMENTS_MAX}] (one element is a rigid block: it cannot straighten)")
         if not 1 <= self.fillet_steps <= 8:
             raise InputError(f"geometry.fillet_steps = {self.fillet_steps} is outside the valid range [1, 8]")
         for f in fields(self):
@@ -155,9 +162,10 @@ class ChainGeometry:
             object.__setattr__(self, f.name, v)
         for name in ("pin_diameter_m", "boss_wall_m", "joint_clearance_m", "tendon_diameter_m",
                      "groove_depth_m", "block_width_m", "block_height_m", "knuckle_width_m",
-                     "fitting_length_m", "mount_hole_diameter_m", "min_wall_m"):
+                     "fitting_length_m", "mount_hole_diameter_m", "min_wall_m", "lock_band_m"):
             check_positive(f"geometry.{name}", getattr(self, name), "m")
-        for name in ("pin_clearance_m", "groove_clearance_m", "groove_fillet_m", "edge_radius_m"):
+        for name in ("pin_clearance_m", "groove_clearance_m", "groove_fillet_m", "edge_radius_m",
+                     "lock_relief_m"):
             check_range(f"geometry.{name}", getattr(self, name), 0.0, 0.05, "m")
         check_range("geometry.fold_relief_rad", self.fold_relief_rad, 1e-3, math.pi / 2, "rad")
         self._check_self()
@@ -234,10 +242,14 @@ class ChainGeometry:
             raise InputError(
                 f"geometry.mount_hole_diameter_m = {mm(self.mount_hole_diameter_m)} leaves walls under "
                 f"{mm(mw)} in a {mm(self.core_height_m)} core")
-        if self.fitting_length_m - 2 * r_m < 2 * mw:
+        if self.fitting_length_m - 4 * r_m < 3 * mw:
             raise InputError(
-                f"geometry.fitting_length_m = {mm(self.fitting_length_m)} is too short for the "
-                f"{mm(self.mount_hole_diameter_m)} mounting hole; need >= {mm(2 * r_m + 2 * mw)}")
+                f"geometry.fitting_length_m = {mm(self.fitting_length_m)} is too short for two "
+                f"{mm(self.mount_hole_diameter_m)} mounting holes; need >= {mm(4 * r_m + 3 * mw)}")
+        if self.lock_band_m > self.core_height_m - self.boss_radius_m - self.joint_clearance_m:
+            raise InputError(
+                f"geometry.lock_band_m = {mm(self.lock_band_m)} reaches into the pin boss: need <= "
+                f"{mm(self.core_height_m - self.boss_radius_m - self.joint_clearance_m)}")
         if self.edge_radius_m > 0.5 * mw:
             raise InputError(f"geometry.edge_radius_m = {mm(self.edge_radius_m)} must be <= min_wall_m / 2 = "
                              f"{mm(0.5 * mw)}")
@@ -368,6 +380,8 @@ class _Layout:
     seg_pts: tuple         # N x (k, 2) curve samples [mm]
     seg_nrm: tuple         # N x (k, 2) outward normals
     a_tan: np.ndarray      # (2,) tangent at A (towards C)
+    mount_holes: np.ndarray  # (2, 2) axes of the mounting holes in the fitting at A [mm]
+    cap_holes: np.ndarray    # (2, 2) axes of the end-cap holes near C [mm]
 
 
 def _layout(profile: ChainProfile, geo: ChainGeometry) -> _Layout:
@@ -377,8 +391,13 @@ def _layout(profile: ChainProfile, geo: ChainGeometry) -> _Layout:
     n_out = np.stack([tg[:, 1], -tg[:, 0]], axis=-1)
     pins = q[1:-1]
     segs = [_sample_segment(profile, s[i], s[i + 1]) for i in range(n)]
+    f, core = geo.fitting_length_m, geo.core_height_m
+    # two holes through the core (mid-height), a quarter and three quarters of the fitting length from the ends
+    mount = np.array([q[0] - k * f * tg[0] - 0.5 * core * n_out[0] for k in (0.25, 0.75)])
+    qc, tc = curve_frame(profile, [s[-1] - 0.25 * f, s[-1] - 0.75 * f])
+    cap = qc - 0.5 * core * np.stack([tc[:, 1], -tc[:, 0]], axis=-1)
     return _Layout(s * MM, q * MM, n_out, pins * MM, tuple(p * MM for p, _ in segs),
-                   tuple(nn for _, nn in segs), tg[0])
+                   tuple(nn for _, nn in segs), tg[0], mount * MM, cap * MM)
 
 
 def _check_fit(profile: ChainProfile, geo: ChainGeometry, lay: _Layout) -> None:
@@ -399,6 +418,7 @@ def _check_fit(profile: ChainProfile, geo: ChainGeometry, lay: _Layout) -> None:
         need[0] = need[-1] = max(rho + g, relief) + mw
         have = np.linalg.norm(np.diff(lay.q, axis=0), axis=1)
         have[0] += geo.fitting_length_m * MM
+        need[-1] += geo.fitting_length_m * MM  # the two end-cap holes at C need the same length as the fitting
         bad = np.nonzero(have < need)[0]
         if bad.size:
             i = int(bad[0])
@@ -412,7 +432,51 @@ def _check_fit(profile: ChainProfile, geo: ChainGeometry, lay: _Layout) -> None:
             raise InputError(
                 f"geometry.n_elements = {n}: joint {j + 1} locks at {math.degrees(lock[j]):.2f} deg but folds freely "
                 f"by only {math.degrees(geo.free_fold_rad):.2f} deg, so the chain cannot straighten on the free "
-                f"tendon; use more elements or a larger fold_relief_rad")
+                f"tendon; the valid range for this profile is [{min_elements(profile, geo)}, {N_ELEMENTS_MAX}]")
+
+
+def check_n_elements(profile: ChainProfile, n_elements, geometry: ChainGeometry | None = None) -> int:
+    """``n_elements`` if it is a whole number the profile's chain can straighten with, else an InputError.
+
+    No coercion: ``4.9``, ``5.0``, ``"5"`` and ``True`` are refused, not rounded.
+
+    Raises
+    ------
+    InputError
+        Naming ``n_elements``, the value and the valid range ``[min_elements(profile), N_ELEMENTS_MAX]``.
+    """
+    lo = min_elements(profile, geometry)
+    if isinstance(n_elements, bool) or not isinstance(n_elements, (int, np.integer)):
+        raise InputError(f"n_elements = {n_elements!r} must be a whole number in the valid range [{lo}, "
+                         f"{N_ELEMENTS_MAX}]")
+    if not lo <= int(n_elements) <= N_ELEMENTS_MAX:
+        raise InputError(f"n_elements = {int(n_elements)} is outside the valid range [{lo}, {N_ELEMENTS_MAX}] "
+                         f"(fewer elements cannot straighten on the free tendon: a joint would lock beyond its "
+                         f"fold relief)")
+    return int(n_elements)
+
+
+def min_elements(profile: ChainProfile, geometry: ChainGeometry | None = None) -> int:
+    """The smallest element count whose chain can straighten on the free tendon.
+
+    Every joint's locking angle must be within the free unbending of a joint
+    (``geometry.free_fold_rad``), else the chain cannot unfold to straight.
+
+    Returns
+    -------
+    int, in ``[2, N_ELEMENTS_MAX]``
+
+    Raises
+    ------
+    InputError
+        If no count up to ``N_ELEMENTS_MAX`` straightens.
+    """
+    geo = ChainGeometry() if geometry is None else geometry
+    for n in range(2, N_ELEMENTS_MAX + 1):
+        if np.max(np.abs(locking_angles(profile, n))) <= geo.free_fold_rad:
+            return n
+    raise InputError(f"no chain of up to {N_ELEMENTS_MAX} elements straightens with fold_relief_rad = "
+                     f"{geo.fold_relief_rad:g} rad")
 
 
 # ---------------------------------------------------------------------------- 2D sections
@@ -441,13 +505,19 @@ def _disc(centre, r, up):
     return _cs_polygon(np.column_stack([centre[0] + r * np.cos(a), centre[1] + r * np.sin(a)]))
 
 
-def _band(lay: _Layout, geo: ChainGeometry, i: int, h: float, extend: float = 0.0):
+def _band(lay: _Layout, geo: ChainGeometry, i: int, h: float, extend: float = 0.0, core: float | None = None):
     """Element ``i``'s block section between outward offset ``h`` and the inner face [mm].
 
-    ``extend`` [mm] pushes the end faces at joints that far past the joint line (tangentially).
+    ``extend`` [mm] pushes the end faces at joints that far past the joint line (tangentially);
+    ``core`` [mm] replaces the core height (0: the band above the groove bottom only).
     """
+    return _cs_polygon(np.vstack(_band_rings(lay, geo, i, h, extend, core)))
+
+
+def _band_rings(lay: _Layout, geo: ChainGeometry, i: int, h: float, extend: float = 0.0, core: float | None = None):
+    """``(outer, reversed inner)`` polylines of :func:`_band` [mm]."""
     p, nrm = lay.seg_pts[i], lay.seg_nrm[i]
-    core = geo.core_height_m * MM
+    core = geo.core_height_m * MM if core is None else core
     outer = p + h * nrm
     inner = p - core * nrm
     if extend > 0.0:
@@ -462,7 +532,34 @@ def _band(lay: _Layout, geo: ChainGeometry, i: int, h: float, extend: float = 0.
         a_back = p[0] - geo.fitting_length_m * MM * lay.a_tan
         outer = np.vstack([a_back + h * nrm[0], outer])
         inner = np.vstack([a_back - core * nrm[0], inner])
-    return _cs_polygon(np.vstack([outer, inner[::-1]]))
+    return outer, inner[::-1]
+
+
+def _ceiling_cutter(lay: _Layout, geo: ChainGeometry, i: int):
+    """Solid removing element ``i``'s +z flange above the plane ``z = w/2 + u`` (a 45 deg groove ceiling) [mm].
+
+    Printed on its -z side face, the +z flange would hang over the empty groove as a flat ledge; cut at
+    45 deg (``u`` = height above the groove bottom) it prints without support. A band ``0 <= u <= H`` is
+    extruded by 1 and warped: the vertices on ``u = H`` are lifted to ``z = w/2 + H``.
+    """
+    w2 = 0.5 * geo.groove_width_m * MM
+    H = geo.groove_depth_m * MM + 1.0
+    # the cut stops at the joint lines: a boss past the line keeps its full height (cut, it would be a thin plate)
+    import shapely
+    from shapely.geometry import LineString
+
+    sec = _band(lay, geo, i, H, core=0.0)
+    bottom = _band_rings(lay, geo, i, 0.0, 0.0)[0]  # the groove bottom (with the fitting at A)
+    line = LineString(bottom)
+    slab = sec.extrude(1.0).refine_to_length(1.0)
+
+    def lift(v):
+        v = np.array(v, dtype=float)
+        u = np.minimum(shapely.distance(shapely.points(v[:, :2]), line), H)  # height above the groove bottom
+        v[:, 2] = np.where(v[:, 2] > 0.5, w2 + u + 0.02, w2 - 0.3)
+        return v
+
+    return slab.warp_batch(lift)
 
 
 def _relief(lay: _Layout, geo: ChainGeometry, j: int, side: int, h: float):
@@ -478,6 +575,19 @@ def _relief(lay: _Layout, geo: ChainGeometry, j: int, side: int, h: float):
     return _cs_polygon(tri)
 
 
+def _lock_notch(lay: _Layout, geo: ChainGeometry, j: int, side: int, h: float):
+    """Set-back of an end face at joint ``j`` from the flange top down to the lock band [mm].
+
+    ``side`` +1: the element ahead of the joint (material towards C), -1: the one behind.
+    """
+    q, up = lay.q[j], lay.n_out[j]
+    tg = np.array([-up[1], up[0]])
+    lo = -(geo.core_height_m - geo.lock_band_m) * MM
+    a0, a1 = (-1.0, geo.lock_relief_m * MM) if side > 0 else (-geo.lock_relief_m * MM, 1.0)
+    corners = [q + a * tg + u * up for a, u in ((a0, lo), (a1, lo), (a1, h + 1.0), (a0, h + 1.0))]
+    return _cs_polygon(np.array(corners))
+
+
 def _section(lay: _Layout, geo: ChainGeometry, i: int, h: float, knuckle: str, extend: float = 0.0):
     """2D section of element ``i`` in a layer of outward height ``h`` [mm] and knuckle role.
 
@@ -490,6 +600,8 @@ def _section(lay: _Layout, geo: ChainGeometry, i: int, h: float, knuckle: str, e
     rho, g = geo.boss_radius_m * MM, geo.joint_clearance_m * MM
     sec = _band(lay, geo, i, h, extend)
     cuts, bosses = [], []
+    # the lock faces touch only in the band at the inner face: above it both end faces are set back
+    cuts += [_lock_notch(lay, geo, j, side, h) for j, side in ((i, +1), (i + 1, -1)) if 1 <= j <= n - 1]
     ends = []
     if h <= 1e-9:
         pass  # groove slot: plain ends on the normal lines
@@ -503,7 +615,8 @@ def _section(lay: _Layout, geo: ChainGeometry, i: int, h: float, knuckle: str, e
         if boss:
             bosses.append(_disc(lay.pins[j - 1], rho, lay.n_out[j]))
         else:
-            cuts.append(_disc(lay.pins[j - 1], rho + g, lay.n_out[j]))
+            # sockets and running holes are circumscribed polygons: never narrower than nominal
+            cuts.append(_disc(lay.pins[j - 1], (rho + g) / math.cos(math.pi / _SEGS), lay.n_out[j]))
     if cuts:
         sec = CrossSection.batch_boolean([sec] + cuts, OpType.Subtract)
     if bosses:
@@ -524,7 +637,7 @@ def _layers(geo: ChainGeometry):
     k2 = 0.5 * geo.knuckle_width_m * MM
     c = geo.joint_clearance_m * MM
     W2 = 0.5 * geo.block_width_m * MM
-    zs = {0.0, w2, k2, k2 + c, W2}
+    zs = {0.0, w2, w2 + c, k2, k2 + c, W2}
     zs |= {w2 + rf * (m + 1) / geo.fillet_steps for m in range(geo.fillet_steps)}
     zs = sorted(z for z in zs if z <= W2 + 1e-12)
     out = []
@@ -539,7 +652,8 @@ def _layers(geo: ChainGeometry):
             h = d - rf + math.sqrt(max(rf * rf - (rf - u) ** 2, 0.0))
         else:
             h = d
-        knuckle = "middle" if zm < k2 else ("gap" if zm < k2 + c else "outer")
+        # an axial gap beside the groove slot too: the boss ahead must not lie flat on the core behind
+        knuckle = "gap" if w2 <= zm < w2 + c else ("middle" if zm < k2 else ("gap" if zm < k2 + c else "outer"))
         out.append((z0, z1, h, knuckle))
     return out
 
@@ -557,14 +671,18 @@ def _element_solids(lay: _Layout, geo: ChainGeometry, extend: float = 0.0, merge
     W = geo.block_width_m * MM
     layers = _layers(geo)
     w2 = 0.5 * geo.groove_width_m * MM
-    stub = cylinder(0.5 * W - w2 + 1.0, geo.hole_radius_m * MM, _SEGS)
-    holes = [Manifold.batch_boolean([stub.translate((float(p[0]), float(p[1]), w2)),
-                                     stub.translate((float(p[0]), float(p[1]), -0.5 * W - 1.0))], OpType.Add)
+    # running hole (the element ahead turns on the pin) beside the groove, press-fit hole in the outer knuckles
+    z_run = 0.5 * geo.knuckle_width_m * MM + geo.joint_clearance_m * MM
+    run = cylinder(z_run - w2, geo.hole_radius_m * MM / math.cos(math.pi / _SEGS), _SEGS)
+    press = cylinder(0.5 * W - z_run + 1.0, 0.5 * geo.pin_diameter_m * MM, _SEGS)
+    stub = Manifold.batch_boolean([run.translate((0.0, 0.0, w2)), press.translate((0.0, 0.0, z_run))], OpType.Add)
+    stub_m = stub.mirror((0.0, 0.0, 1.0))
+    holes = [Manifold.batch_boolean([stub.translate((float(p[0]), float(p[1]), 0.0)),
+                                     stub_m.translate((float(p[0]), float(p[1]), 0.0))], OpType.Add)
              for p in lay.pins]
-    core = geo.core_height_m * MM
-    a_mount = lay.q[0] - 0.5 * geo.fitting_length_m * MM * lay.a_tan + 0.5 * core * lay.n_out[0]
-    mount = cylinder(W + 2.0, 0.5 * geo.mount_hole_diameter_m * MM, _SEGS,
-                     center=True).translate((float(a_mount[0]), float(a_mount[1]), 0.0))
+    bolt = cylinder(W + 2.0, 0.5 * geo.mount_hole_diameter_m * MM, _SEGS, center=True)
+    mount = [bolt.translate((float(p[0]), float(p[1]), 0.0)) for p in lay.mount_holes]
+    cap = [bolt.translate((float(p[0]), float(p[1]), 0.0)) for p in lay.cap_holes]
     groups = [[i] for i in range(n)] if not merged else [list(range(n))]
     elements = []
     for grp in groups:
@@ -582,7 +700,8 @@ def _element_solids(lay: _Layout, geo: ChainGeometry, extend: float = 0.0, merge
                 slabs.append(ex.translate((0.0, 0.0, -z1)))
         solid = Manifold.batch_boolean(slabs, OpType.Add)
         cut = sorted({j for i in grp for j in (i, i + 1) if 1 <= j <= n - 1})
-        cut = [holes[j - 1] for j in cut] + ([mount] if 0 in grp else [])
+        cut = [holes[j - 1] for j in cut] + (mount if 0 in grp else []) + (cap if n - 1 in grp else [])
+        cut += [_ceiling_cutter(lay, geo, i) for i in grp]
         if cut:
             solid = Manifold.batch_boolean([solid] + cut, OpType.Subtract)
         # collapse sub-micron boolean seams so the float32 STL stays watertight
@@ -597,12 +716,15 @@ class ChainSolids:
     Attributes
     ----------
     elements : tuple of manifold3d.Manifold, element 1 (at A) .. N (at C) [mm]
-    assembly : manifold3d.Manifold, union of the elements [mm]
+    assembly : manifold3d.Manifold, union of the elements (N shells touching at the lock bands) [mm]
     frames : (N, 3) float, chord frame of each element: origin x, y [mm] and angle [rad]
     pins : (N-1, 2) float, pin axes [mm]
     joints : (N+1, 2) float, element end points on the curve [mm]
     locking_angles_rad : (N-1,) float
     geometry : ChainGeometry
+    tangents : (N+1, 2) float, unit tangents (towards C) of eq. 1 at the joints
+    mount_holes, cap_holes : (2, 2) float, axes (along z) of the mounting holes at A and the end-cap holes
+        near C [mm]
     """
 
     elements: tuple
@@ -612,6 +734,14 @@ class ChainSolids:
     joints: np.ndarray
     locking_angles_rad: np.ndarray
     geometry: ChainGeometry
+    tangents: np.ndarray = None
+    mount_holes: np.ndarray = None
+    cap_holes: np.ndarray = None
+
+    @property
+    def normals(self) -> np.ndarray:
+        """(N+1, 2) outward (tendon side) unit normals at the joints."""
+        return np.stack([self.tangents[:, 1], -self.tangents[:, 0]], axis=-1)
 
 
 def build_chain(profile: ChainProfile, geometry: ChainGeometry | None = None) -> ChainSolids:
@@ -628,8 +758,6 @@ def build_chain(profile: ChainProfile, geometry: ChainGeometry | None = None) ->
         If the geometry does not fit the profile (element shorter than its pin bosses,
         block thicker than the curvature radius, joints that cannot unfold to straight).
     """
-    from manifold3d import Manifold, OpType
-
     if not isinstance(profile, ChainProfile):
         raise InputError(f"profile must be a ChainProfile, got {type(profile).__name__}")
     geo = ChainGeometry() if geometry is None else geometry
@@ -637,191 +765,22 @@ def build_chain(profile: ChainProfile, geometry: ChainGeometry | None = None) ->
         raise InputError(f"geometry must be a ChainGeometry, got {type(geo).__name__}")
     lay = _layout(profile, geo)
     _check_fit(profile, geo, lay)
+    from manifold3d import Manifold, OpType
+
     elements = _element_solids(lay, geo)
-    # sections of copies overlapping by 10 um at the contact faces, united per layer: one clean solid
-    assembly = _element_solids(lay, geo, extend=_ASM_OVERLAP_MM, merged=True)[0]
+    # the elements touch only at their lock bands: their union keeps them as N watertight shells
+    assembly = Manifold.batch_boolean(list(elements), OpType.Add)
     frames = np.column_stack([lay.q[:-1], _chord_angles(lay.q)])
     lock = _chord_turning(frames[:, 2])
-    return ChainSolids(tuple(elements), assembly, frames, lay.pins.copy(), lay.q.copy(), lock, geo)
+    tang = np.stack([-lay.n_out[:, 1], lay.n_out[:, 0]], axis=-1)
+    return ChainSolids(tuple(elements), assembly, frames, lay.pins.copy(), lay.q.copy(), lock, geo, tang,
+                       lay.mount_holes.copy(), lay.cap_holes.copy())
 
 
-def to_trimesh(solid):
-    """A manifold3d solid as a ``trimesh.Trimesh`` (same units, no vertex merging)."""
-    import trimesh
-
-    m = solid.to_mesh()
-    return trimesh.Trimesh(vertices=np.asarray(m.vert_properties)[:, :3].astype(np.float64),
-                           faces=np.asarray(m.tri_verts, dtype=np.int64), process=False)
-
-
-def _to_frame(solid, frame):
-    """Move a profile-frame solid into its element chord frame (origin, angle)."""
+def to_frame(solid, frame):
+    """Move a profile-frame solid into a chord frame ``(x0, y0, angle)`` ([mm], [mm], [rad])."""
     x0, y0, ang = frame
     c, s = math.cos(-ang), math.sin(-ang)
     # x' = R(-ang) (x - x0)
     return solid.translate((-x0, -y0, 0.0)).transform(
         np.array([[c, -s, 0.0, 0.0], [s, c, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]]))
-
-
-def wall_thickness(solid, *, max_rays: int = 6000, reach: float = 100.0, min_width: float = 5e-3) -> float:
-    """Smallest wall thickness of a solid, by inward rays from its faces [solid units].
-
-    From the centroid of each triangle (all of them, or every k-th if there are more than
-    ``max_rays``; slivers narrower than ``min_width`` skipped) a ray is cast against the solid along the inward face normal; the
-    distance to the first surface it meets is the local thickness. Rays are perpendicular to the
-    faces they start from, so convex edges and thin layers of a stack do not count as thin; a
-    wall that really is thin gives a short ray.
-
-    Returns
-    -------
-    float, minimum over the rays (same unit as the solid, mm for the chain)
-    """
-    m = solid.to_mesh()
-    v = np.asarray(m.vert_properties)[:, :3].astype(float)
-    f = np.asarray(m.tri_verts, dtype=np.int64)
-    tri = v[f]
-    nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    area2 = np.linalg.norm(nrm, axis=1)
-    longest = np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2), axis=1)
-    # skip slivers (width = 2 area / longest edge below min_width): they are seams of
-    # boolean ops along a straight face, and a ray from one measures the seam, not a wall
-    keep = area2 > min_width * np.maximum(longest, 1e-12)
-    tri, nrm, area2 = tri[keep], nrm[keep], area2[keep]
-    nrm = nrm / area2[:, None]
-    step = max(1, int(math.ceil(len(tri) / max_rays)))
-    cen = tri.mean(axis=1)[::step]
-    nrm = nrm[::step]
-    eps = 1e-4
-    best = math.inf
-    for c, nv in zip(cen, nrm):
-        o = c - eps * nv
-        hits = solid.ray_cast(tuple(o), tuple(o - reach * nv))
-        if hits:
-            best = min(best, hits[0].distance * reach + eps)
-    return best
-
-
-# ---------------------------------------------------------------------------- export
-@dataclass(frozen=True)
-class ExportReport:
-    """What :func:`export_chain` wrote.
-
-    Attributes
-    ----------
-    files : dict, name (``element_1`` .. ``element_N``, ``chain_assembly_locked``, ``preview``) -> Path
-    volumes_mm3 : dict, name -> mesh volume [mm^3]
-    watertight : dict, name -> bool (watertight, consistently wound, positive volume)
-    min_wall_mm : dict, element name -> smallest wall measured on the mesh [mm]
-    min_wall_limit_mm : float, the printable minimum [mm]
-    locking_angles_deg : tuple, per joint [deg]
-    free_fold_deg : float, free unbending from the locked pose [deg]
-    bbox_mm : dict, name -> ((3,), (3,)) bounding box [mm]
-    seconds : float, time to build and mesh (files excluded) [s]
-    """
-
-    files: dict
-    volumes_mm3: dict
-    watertight: dict
-    min_wall_mm: dict
-    min_wall_limit_mm: float
-    locking_angles_deg: tuple
-    free_fold_deg: float
-    bbox_mm: dict
-    seconds: float
-    frames: np.ndarray = field(repr=False, default=None)
-
-    @property
-    def min_wall_ok(self) -> bool | None:
-        """True if every element's measured wall >= the printable minimum (1 um slack for faceting).
-
-        ``None`` where the walls were not measured (``check_walls=False``)."""
-        if not self.min_wall_mm:
-            return None
-        return min(self.min_wall_mm.values()) >= self.min_wall_limit_mm - 1e-3
-
-    def summary(self) -> str:
-        """A short text table of the export."""
-        lines = [f"{'part':24s} {'volume [mm^3]':>14s} {'watertight':>10s} {'min wall [mm]':>13s}"]
-        for name, vol in self.volumes_mm3.items():
-            mw = self.min_wall_mm.get(name)
-            lines.append(f"{name:24s} {vol:14.1f} {str(self.watertight[name]):>10s} "
-                         f"{'' if mw is None else f'{mw:13.3f}'}")
-        lines.append("locking angles [deg]: " + ", ".join(f"{a:.3f}" for a in self.locking_angles_deg))
-        lines.append(f"free fold [deg]: {self.free_fold_deg:.2f}   min wall limit [mm]: {self.min_wall_limit_mm:.2f}"
-                     f"   ({ {True: 'ok', False: 'TOO THIN', None: 'not measured'}[self.min_wall_ok] })")
-        return "\n".join(lines)
-
-
-def _mesh_ok(tm) -> bool:
-    return bool(tm.is_watertight and tm.is_winding_consistent and tm.volume > 0)
-
-
-def export_chain(profile: ChainProfile, out_dir, geometry: ChainGeometry | None = None, *, fmt: str = "stl",
-                 force: bool = False, preview=None, check_walls: bool = True) -> ExportReport:
-    """Build the chain and write ``element_1..N`` and ``chain_assembly_locked`` (mm) plus a preview PNG.
-
-    Parameters
-    ----------
-    profile : ChainProfile, eq. 1 [m]
-    out_dir : path, output directory (created)
-    geometry : ChainGeometry or None
-    fmt : ``"stl"`` (binary STL, mm) or ``"3mf"`` (unit millimetre)
-    force : bool, overwrite existing files
-    preview : callable or None, ``preview(meshes, profile) -> PNG bytes`` (e.g.
-        :func:`exodesign.plots.chain_preview`); when given, ``preview.png`` is written too.
-        Passed in because drawing belongs to the plotting layer above this one.
-    check_walls : bool, measure the minimum wall of every element
-
-    Returns
-    -------
-    ExportReport
-
-    Raises
-    ------
-    InputError
-        Bad format or a geometry that does not fit the profile.
-    FileExistsError
-        If an output file exists and ``force`` is False (nothing is written then).
-    """
-    from .design import atomic_write
-
-    if fmt not in ("stl", "3mf"):
-        raise InputError(f"fmt = {fmt!r} must be 'stl' or '3mf'")
-    out_dir = Path(out_dir)
-    geo = ChainGeometry() if geometry is None else geometry
-    n = geo.n_elements
-    names = [f"element_{i + 1}" for i in range(n)] + [ASSEMBLY_NAME]
-    paths = {nm: out_dir / f"{nm}.{fmt}" for nm in names}
-    if preview:
-        paths["preview"] = out_dir / "preview.png"
-    if not force:
-        existing = [str(p) for p in paths.values() if p.exists()]
-        if existing:
-            raise FileExistsError(f"{existing[0]} exists; pass force=True (CLI: --force) to overwrite it")
-    t0 = time.perf_counter()
-    chain = build_chain(profile, geo)
-    solids = {f"element_{i + 1}": _to_frame(el, chain.frames[i]) for i, el in enumerate(chain.elements)}
-    solids[ASSEMBLY_NAME] = chain.assembly
-    meshes = {nm: to_trimesh(s) for nm, s in solids.items()}
-    walls = {nm: wall_thickness(solids[nm]) for nm in names[:-1]} if check_walls else {}
-    seconds = time.perf_counter() - t0
-    for nm, tm in meshes.items():
-        atomic_write(paths[nm], tm.export(file_type=fmt), force=force)
-    if force:  # a re-export with fewer elements must not leave an earlier run's extra elements behind
-        for stale in out_dir.glob(f"element_*.{fmt}"):
-            if stale.stem not in paths:
-                stale.unlink()
-    if preview:
-        atomic_write(paths["preview"], preview(meshes, profile=profile), force=force)
-    return ExportReport(
-        files=paths,
-        volumes_mm3={nm: float(tm.volume) for nm, tm in meshes.items()},
-        watertight={nm: _mesh_ok(tm) for nm, tm in meshes.items()},
-        min_wall_mm=walls,
-        min_wall_limit_mm=geo.min_wall_m * MM,
-        locking_angles_deg=tuple(float(v) for v in np.degrees(chain.locking_angles_rad)),
-        free_fold_deg=math.degrees(geo.free_fold_rad),
-        bbox_mm={nm: tuple(np.asarray(tm.bounds)) for nm, tm in meshes.items()},
-        seconds=seconds,
-        frames=chain.frames,
-    )

@@ -1,0 +1,517 @@
+"""The printable kit of one design: build every part, check it, and write the kit into a directory.
+
+:func:`build_kit` computes (no I/O); :func:`check_kit` measures the parts on their meshes;
+:func:`export_kit` writes the files into a directory the caller gives. It never deletes or
+overwrites anything: every output path is checked before any work, and a file that exists is
+an :class:`~exodesign.checks.InputError` naming it (``--force`` and the all-or-nothing staging are
+the CLI's business; :data:`KIT_FILE_PATTERNS` tells it which files a kit writes).
+
+Frames and units: parts are built in the profile frame of eq. 1 in millimetres (groove
+mid-plane z = 0); the part files are in their print pose (on z = 0, the chosen face down,
+centred on x = y = 0), the locked assembly stays in the profile frame. All inputs are SI.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..checks import InputError
+from ..routing import path_length, route
+from .assembly import SWEEP_DEG, interference_sweep
+from .bom import bill_of_materials, bom_csv
+from .chain import ASSEMBLY_NAME, ChainGeometry, build_chain, check_n_elements, to_frame
+from .mounts import MountGeometry, calf_mount, end_cap, thigh_mount
+from .pins import pin_length_mm, pin_solids
+from .plate import layout_plate, plate_3mf
+from .print_profile import PrintProfile
+from .printability import flat_faces, gap, mesh_ok, overhang, print_pose, to_trimesh, wall_thickness
+
+__all__ = [
+    "Kit",
+    "KitReport",
+    "build_kit",
+    "check_kit",
+    "export_kit",
+    "kit_file_names",
+    "kit_bom",
+    "chord_frame_meshes",
+    "KIT_FILE_PATTERNS",
+    "DEFAULT_SUBJECT",
+]
+
+MM = 1e3
+#: Subject used for the mounts when a design records none (the paper's: 1.89 m, male).
+DEFAULT_SUBJECT = {"height_m": 1.89, "sex": "M"}
+_FMT = r"(?:stl|3mf)"
+#: The file names a kit writes (``re.fullmatch`` them against a bare file name).
+KIT_FILE_PATTERNS = tuple(re.compile(p) for p in (
+    rf"element_[0-9]+\.{_FMT}",
+    rf"pin_[0-9]+\.{_FMT}",
+    rf"calf_mount\.{_FMT}",
+    rf"thigh_mount\.{_FMT}",
+    rf"end_cap\.{_FMT}",
+    rf"{ASSEMBLY_NAME}\.{_FMT}",
+    r"plate\.3mf",
+    r"bom\.csv",
+    r"report\.json",
+    r"report\.txt",
+    r"preview\.png",
+    r"exploded\.png",
+    r"section\.png",
+))
+_FIGURES = ("preview", "exploded", "section")
+_WEDGE_MM2 = 1.0  # surface below which a thin spot is a wedge's edge, not a wall [mm^2]
+_UNBEND_DEG = (-5.0, -30.0)  # joint angles (from the lock) at which the moving clearances are measured [deg]
+
+
+def kit_file_names(n_elements: int, fmt: str = "stl", figures=_FIGURES) -> list:
+    """Every file name a kit of ``n_elements`` writes, in writing order."""
+    parts = ([f"element_{i}" for i in range(1, n_elements + 1)]
+             + [f"pin_{k}" for k in range(1, 2 * (n_elements - 1) + 1)]
+             + ["calf_mount", "thigh_mount", "end_cap", ASSEMBLY_NAME])
+    return ([f"{p}.{fmt}" for p in parts] + ["plate.3mf", "bom.csv", "report.json", "report.txt"]
+            + [f"{f}.png" for f in figures])
+
+
+@dataclass(frozen=True)
+class Kit:
+    """Every part of a kit in the profile frame [mm], with what the checks need.
+
+    Attributes
+    ----------
+    design : Design
+    chain : ChainSolids
+    parts : dict, name -> ``(manifold3d.Manifold, role)`` (roles as in :func:`~.assembly.pose_kit`)
+    down : dict, name -> (3,) float, the direction that points down when the part is printed
+    print_profile : PrintProfile
+    mounts : MountGeometry
+    fits : tuple of MountFit
+    subject : dict, the subject the mounts were shaped to (``height_m``, ``sex``)
+    notes : tuple of str
+    """
+
+    design: object
+    chain: object
+    parts: dict
+    down: dict
+    print_profile: PrintProfile
+    mounts: MountGeometry
+    fits: tuple
+    subject: dict
+    notes: tuple = ()
+    tissue: object = field(default=None, repr=False)
+    seat: tuple = field(default=None, repr=False)
+
+
+def _thigh_capsule(tissue, y):
+    """(axis x [m], radius [m]) of the thigh capsule at height ``y`` (theta = 0)."""
+    best = None
+    for p in tissue.primitives:
+        if p.body != "thigh" or p.kind != "capsule":
+            continue
+        lo, hi = sorted((p.p0[1], p.p1[1]))
+        dist = 0.0 if lo <= y <= hi else min(abs(y - lo), abs(y - hi))
+        if best is None or dist < best[0]:
+            best = (dist, p.p0[0], p.radius)
+    return best[1], best[2]
+
+
+def build_kit(design, *, geometry: ChainGeometry | None = None, print_profile: PrintProfile | None = None,
+              mounts: MountGeometry | None = None) -> Kit:
+    """Build every part of a design's kit (no I/O).
+
+    Parameters
+    ----------
+    design : exodesign.design.Design
+    geometry : ChainGeometry or None (defaults with the design's ``n_elements`` and the print clearance)
+    print_profile : PrintProfile or None
+    mounts : MountGeometry or None (the belt from the design's elastic element where it has one)
+
+    Raises
+    ------
+    InputError
+        A bad element count (:func:`~.chain.check_n_elements`) or a geometry that does not fit.
+    """
+    from ..design import Design
+    from ..tissue import knee_tissue
+
+    if not isinstance(design, Design):
+        raise InputError(f"design must be an exodesign Design, got {type(design).__name__}")
+    pp = PrintProfile() if print_profile is None else print_profile
+    if not isinstance(pp, PrintProfile):
+        raise InputError(f"print_profile must be a PrintProfile, got {type(pp).__name__}")
+    if geometry is None:
+        check_n_elements(design.profile, design.n_elements)
+        geometry = ChainGeometry(n_elements=design.n_elements, pin_clearance_m=pp.clearance_m,
+                                 joint_clearance_m=pp.clearance_m, min_wall_m=pp.min_wall_m)
+    if not isinstance(geometry, ChainGeometry):
+        raise InputError(f"geometry must be a ChainGeometry, got {type(geometry).__name__}")
+    check_n_elements(design.profile, geometry.n_elements, geometry)
+    notes = []
+    if mounts is None:
+        el = design.elastic or {}
+        mounts = MountGeometry(**({"belt_length_m": el["l0_m"]} if "l0_m" in el else {}),
+                               **({"belt_max_elongation": el["max_elongation"]} if "max_elongation" in el else {}))
+    subject = dict(design.subject) if design.subject else dict(DEFAULT_SUBJECT)
+    if not design.subject:
+        notes.append(f"the design records no subject: mounts shaped to {subject['height_m']:.2f} m, "
+                     f"sex {subject['sex']} (the paper's)")
+    tissue = knee_tissue(float(subject["height_m"]), str(subject.get("sex", "M")))
+    chain = build_chain(design.profile, geometry)
+    att = design.attachment
+    off = att.offset
+    c = pp.clearance_m * MM
+    parts, down = {}, {}
+    for i, el in enumerate(chain.elements):
+        parts[f"element_{i + 1}"] = (el, ("element", i))
+        down[f"element_{i + 1}"] = (0.0, 0.0, -1.0)  # on the -z side face: the 45 deg groove ceiling is on +z
+    for k, (j, side, pin) in enumerate(pin_solids(chain), start=1):
+        parts[f"pin_{k}"] = (pin, ("pin", j))
+        down[f"pin_{k}"] = (0.0, 0.0, -1.0)  # standing on its end
+    # calf mount: the shin front at the height of A, in the frame at A
+    shank = tissue.primitive("shank")
+    A_knee = (chain.joints[0] / MM) + off
+    shin_front = np.array([shank.p0[0] + shank.radius, A_knee[1]]) - off  # profile frame [m]
+    t_a = chain.tangents[0]
+    u_a = np.array([t_a[1], -t_a[0]])
+    x_front = float((shin_front * MM - chain.joints[0]) @ u_a)
+    calf, calf_fit, _ = calf_mount(chain, (x_front, shank.radius * MM), mounts, c, geometry.tendon_diameter_m * MM)
+    parts["calf_mount"] = (calf, "calf")
+    down["calf_mount"] = (-t_a[0], -t_a[1], 0.0)  # standing on its belt-anchor end
+    # thigh mount: D at theta = 0, the seat along the mean direction away from the chain (thigh frame)
+    th = np.radians(SWEEP_DEG)
+    r = route(design.profile, att, th)
+    c_, s_ = np.cos(th), np.sin(th)
+    E_thigh = np.stack([c_ * r.E[:, 0] + s_ * r.E[:, 1], -s_ * r.E[:, 0] + c_ * r.E[:, 1]], axis=-1)
+    D0 = np.array([att.c4, att.c3])
+    dirs = E_thigh - D0
+    dirs /= np.linalg.norm(dirs, axis=1)[:, None]
+    seat = -dirs.mean(axis=0)
+    seat /= np.linalg.norm(seat)
+    x_ax, r_th = _thigh_capsule(tissue, att.c3)
+    thigh, thigh_fit, _ = thigh_mount((D0 - off) * MM, seat, ((x_ax - att.c4) * MM, r_th * MM), mounts, c,
+                                      geometry.tendon_diameter_m * MM)
+    parts["thigh_mount"] = (thigh, "thigh")
+    down["thigh_mount"] = (0.0, -1.0, 0.0)
+    cap, _ = end_cap(chain, mounts, c)
+    parts["end_cap"] = (cap, "cap")
+    t_c = chain.tangents[-1]
+    down["end_cap"] = (-t_c[1], t_c[0], 0.0)  # on its back plate (inner side)
+    for fit in (calf_fit, thigh_fit):
+        if not fit.ok:
+            notes.append(f"{fit.name}: {fit.note}")
+    return Kit(design, chain, parts, down, pp, mounts, (calf_fit, thigh_fit), subject, tuple(notes), tissue,
+               (D0, seat))
+
+
+@dataclass(frozen=True)
+class KitReport:
+    """What a kit is and whether it prints and moves (every length in mm, angles in deg).
+
+    Attributes
+    ----------
+    files : dict, file name -> Path (empty from :func:`check_kit`)
+    parts : dict, part name -> dict(volume_mm3, print_time_min, min_wall_mm, overhang_mm2, overhang_fraction,
+        bridge_mm2, watertight, on_bed, down_face_mm2, largest_face_mm2, bbox_mm)
+    clearances : list of dict(what, measured_mm, required_mm, ok)
+    lock : dict, lock accuracy: ``lever_mm`` per joint, ``print_error_mm``, ``worst_deg`` (every face off by
+        the print error in the worst direction, summed over the chain), ``rss_deg``, ``target_deg``, ``ok``
+    plate : dict(bed_mm, fits, placed, unplaced)
+    sweep : dict(theta_deg, ok, interferences, locked, pairs_checked)
+    fits : list of dict, mount fit on the body
+    locking_angles_deg : list
+    print_profile : dict
+    notes : list of str
+    seconds : float, build and checks (files excluded) [s]
+    """
+
+    files: dict
+    parts: dict
+    clearances: list
+    lock: dict
+    plate: dict
+    sweep: dict
+    fits: list
+    locking_angles_deg: list
+    print_profile: dict
+    notes: list
+    seconds: float
+
+    @property
+    def printable(self) -> bool:
+        """Every part watertight, on the bed, walls >= the minimum and the overhang rule met."""
+        mw = self.print_profile["min_wall_m"] * MM - 1e-3
+        return all(p["watertight"] and p["on_bed"] and p["min_wall_mm"] >= mw and p["overhang_fraction"] <= 0.01
+                   for p in self.parts.values())
+
+    @property
+    def clearances_ok(self) -> bool:
+        return all(c["ok"] for c in self.clearances)
+
+    def to_dict(self) -> dict:
+        """JSON-ready (units in the keys)."""
+        d = {k: getattr(self, k) for k in ("parts", "clearances", "lock", "plate", "sweep", "fits",
+                                           "locking_angles_deg", "print_profile", "notes", "seconds")}
+        d["files"] = sorted(self.files)
+        d["printable"] = self.printable
+        d["clearances_ok"] = self.clearances_ok
+        d["schema"] = "exodesign.kit/1"
+        return _plain(d)
+
+    def summary(self) -> str:
+        """The report as text."""
+        L = [f"{'part':20s} {'vol mm3':>9s} {'time min':>8s} {'wall mm':>7s} {'overhang':>9s} {'watertight':>10s}"]
+        for nm, p in self.parts.items():
+            L.append(f"{nm:20s} {p['volume_mm3']:9.0f} {p['print_time_min']:8.1f} {p['min_wall_mm']:7.2f} "
+                     f"{100 * p['overhang_fraction']:8.2f}% {str(p['watertight'] and p['on_bed']):>10s}")
+        L.append("clearances (measured on the meshes):")
+        for c in self.clearances:
+            L.append(f"  {c['what']:46s} {c['measured_mm']:6.3f} mm (>= {c['required_mm']:.3f}) "
+                     f"{'ok' if c['ok'] else 'TOO TIGHT'}")
+        lk = self.lock
+        L.append(f"lock accuracy: +-{lk['print_error_mm']:.2f} mm on every lock face moves the developed profile by "
+                 f"{lk['worst_deg']:.2f} deg worst case ({lk['rss_deg']:.2f} deg RSS) over "
+                 f"{len(lk['lever_mm'])} joints; target {lk['target_deg']:.1f} deg: "
+                 f"{'met' if lk['ok'] else 'NOT met'}")
+        pl = self.plate
+        L.append(f"plate {pl['bed_mm'][0]:.0f} x {pl['bed_mm'][1]:.0f} mm: "
+                 + ("every part fits" if pl["fits"] else f"does NOT fit: {', '.join(pl['unplaced'])}"))
+        sw = self.sweep
+        L.append(f"assembly sweep {sw['theta_deg'][0]:.0f}-{sw['theta_deg'][-1]:.0f} deg: "
+                 + ("no interference" if sw["ok"] else f"{len(sw['interferences'])} interferences, first "
+                                                      f"{sw['interferences'][0]}"))
+        for f in self.fits:
+            L.append(f"{f['name']}: needs {f['needed_mm']:.1f} mm between skin and chain/D, has "
+                     f"{f['available_mm']:.1f} mm{'' if f['ok'] else '  <- ' + f['note']}")
+        L.append("locking angles [deg]: " + ", ".join(f"{a:.3f}" for a in self.locking_angles_deg))
+        L += [f"note: {n}" for n in self.notes]
+        return "\n".join(L)
+
+
+def _plain(o):
+    if isinstance(o, dict):
+        return {str(k): _plain(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_plain(v) for v in o]
+    if isinstance(o, (np.floating, float)):
+        return float(o)
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, np.ndarray):
+        return _plain(o.tolist())
+    if isinstance(o, (np.bool_,)):
+        return bool(o)
+    return o
+
+
+def _rotate_about(solid, centre, deg):
+    a = math.radians(deg)
+    ca, sa = math.cos(a), math.sin(a)
+    cx, cy = centre
+    return solid.transform(np.array([[ca, -sa, 0.0, cx - ca * cx + sa * cy],
+                                     [sa, ca, 0.0, cy - sa * cx - ca * cy], [0.0, 0.0, 1.0, 0.0]]))
+
+
+def _lock_levers(chain, error_mm):
+    """Effective lever of each lock [mm]: ``2 e / phi``, with ``phi`` the unbending that clears an interference
+    of ``2 e`` (both faces ``e`` too fat), from the z = 0 sections (the lock runs through the groove slot).
+
+    Every vertex of the element ahead that lies within ``2 e`` of the element behind must open by
+    ``(2 e - gap) / r`` (``r`` its distance from the pin); ``phi`` is the largest such opening.
+    """
+    from shapely.geometry import MultiPoint
+
+    from .printability import _shapely
+
+    out = []
+    for j, q in enumerate(chain.pins):
+        a = _shapely(chain.elements[j].slice(0.0))
+        pts = np.vstack([np.asarray(p) for p in chain.elements[j + 1].slice(0.0).to_polygons()])
+        d = np.array([a.distance(p) for p in MultiPoint(pts).geoms])
+        r = np.linalg.norm(pts - q, axis=1)
+        near = (d < 2.0 * error_mm) & (r > 1e-6)
+        phi = float(np.max((2.0 * error_mm - d[near]) / r[near])) if near.any() else 0.0
+        out.append(2.0 * error_mm / phi if phi > 0 else float("inf"))
+    return out
+
+
+def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True):
+    """Measure every part of a kit on its mesh (print pose, walls, overhang, clearances, lock, plate, sweep).
+
+    Returns
+    -------
+    (KitReport without files, dict name -> trimesh.Trimesh in its print pose, PlateLayout)
+    """
+    t0 = time.perf_counter()
+    pp = kit.print_profile
+    chain = kit.chain
+    geo = chain.geometry
+    bed = _check_bed(bed_mm)
+    meshes, parts = {}, {}
+    first_pin = None
+    for name, (solid, _) in kit.parts.items():
+        posed, _ = print_pose(solid, kit.down[name])
+        tm = to_trimesh(posed)
+        meshes[name] = tm
+        if name.startswith("pin_") and first_pin is not None:
+            parts[name] = dict(first_pin)  # every pin is the same solid, moved
+            continue
+        ov = overhang(posed, pp)
+        faces = flat_faces(tm)
+        bottom = [a for n, a in faces if n[2] < -1 + 1e-6]
+        lo, hi = tm.bounds
+        parts[name] = dict(volume_mm3=float(tm.volume), print_time_min=pp.print_time_s(tm.volume) / 60.0,
+                           min_wall_mm=float(wall_thickness(posed, min_area=_WEDGE_MM2)), overhang_mm2=ov.area_mm2,
+                           overhang_fraction=ov.fraction, bridge_mm2=ov.bridge_mm2, watertight=mesh_ok(tm),
+                           on_bed=bool(abs(lo[2]) < 1e-6), down_face_mm2=float(bottom[0]) if bottom else 0.0,
+                           largest_face_mm2=float(faces[0][1]) if faces else 0.0,
+                           bbox_mm=[lo.tolist(), hi.tolist()])
+        if name.startswith("pin_"):
+            first_pin = parts[name]
+    # clearances between surfaces that move against each other
+    req = pp.clearance_m * MM
+    cl = []
+    pins = {(j, side): kit.parts[f"pin_{k}"][0] for k, (j, side, _) in enumerate(pin_solids(chain), start=1)}
+    for j in range(1, geo.n_elements):
+        behind, ahead = chain.elements[j - 1], chain.elements[j]
+        g_pin = 2.0 * min(gap(pins[(j, s)], ahead, 2.0) for s in (+1, -1))
+        cl.append(dict(what=f"joint {j}: pin in the running hole (diametral)", measured_mm=g_pin, required_mm=req))
+        g_kn = min(gap(behind, _rotate_about(ahead, chain.pins[j - 1], d), 2.0) for d in _UNBEND_DEG)
+        cl.append(dict(what=f"joint {j}: knuckles, boss and core (unbent {_UNBEND_DEG[0]:g}..{_UNBEND_DEG[-1]:g} "
+                            f"deg)", measured_mm=g_kn, required_mm=req))
+    cl.append(dict(what="element 1 in the calf mount", measured_mm=gap(chain.elements[0], kit.parts["calf_mount"][0]),
+                   required_mm=req))
+    cl.append(dict(what=f"element {geo.n_elements} in the end cap",
+                   measured_mm=gap(chain.elements[-1], kit.parts["end_cap"][0]), required_mm=req))
+    for c in cl:
+        c["ok"] = bool(c["measured_mm"] >= c["required_mm"] - 1e-3)  # 1 um for the faceting of round holes
+    # lock accuracy: an error e on both faces of a lock needs an opening of 2 e / r at the contact nearest the pin
+    e = pp.print_error_m * MM
+    levers = _lock_levers(chain, e)
+    per = [math.degrees(2.0 * e / r) for r in levers]
+    lock = dict(lever_mm=levers, print_error_mm=e, per_joint_deg=per, worst_deg=float(sum(per)),
+                rss_deg=float(math.sqrt(sum((math.degrees(e / r)) ** 2 * 2 for r in levers))), target_deg=1.0)
+    lock["ok"] = bool(lock["worst_deg"] <= lock["target_deg"])
+    layout = layout_plate({n: tuple(m.bounds[1][:2] - m.bounds[0][:2]) for n, m in meshes.items()
+                           if n != ASSEMBLY_NAME}, bed)
+    plate = dict(bed_mm=list(bed), fits=layout.fits, placed=list(layout.placed), unplaced=list(layout.unplaced))
+    if sweep:
+        sw = interference_sweep(kit.parts, chain, kit.design.profile, kit.design.attachment)
+        swd = dict(theta_deg=sw.theta_deg.tolist(), ok=sw.ok, interferences=[list(i) for i in sw.interferences],
+                   locked=sw.locked.tolist(), pairs_checked=sw.pairs_checked)
+    else:
+        swd = dict(theta_deg=[0.0], ok=True, interferences=[], locked=[], pairs_checked=0, skipped=True)
+    fits = [dict(name=f.name, skin_gap_mm=f.skin_gap_mm, needed_mm=f.needed_mm, available_mm=f.available_mm,
+                 ok=f.ok, note=f.note) for f in kit.fits]
+    rep = KitReport({}, parts, cl, lock, plate, swd, fits,
+                    [float(v) for v in np.degrees(chain.locking_angles_rad)], pp.to_dict(), list(kit.notes),
+                    time.perf_counter() - t0)
+    return rep, meshes, layout
+
+
+def _check_bed(bed_mm):
+    from ..checks import check_range
+
+    try:
+        bx, by = bed_mm
+    except (TypeError, ValueError):
+        raise InputError(f"bed_mm = {bed_mm!r} must be two numbers (x, y) [mm]") from None
+    return (check_range("bed_mm[0]", bx, 50.0, 2000.0, "mm"), check_range("bed_mm[1]", by, 50.0, 2000.0, "mm"))
+
+
+def export_kit(design, out_dir, *, geometry: ChainGeometry | None = None, print_profile: PrintProfile | None = None,
+               mounts: MountGeometry | None = None, fmt: str = "stl", bed_mm=(220.0, 220.0), figures=None,
+               sweep: bool = True) -> KitReport:
+    """Build, check and write a design's kit into ``out_dir`` (created; nothing in it is overwritten).
+
+    Parameters
+    ----------
+    design : exodesign.design.Design
+    out_dir : path, the directory (it may be a staging directory)
+    geometry, print_profile, mounts : see :func:`build_kit`
+    fmt : ``"stl"`` (binary, mm) or ``"3mf"`` (unit millimetre) for the part files; the plate is always 3MF
+    bed_mm : (2,) float, print bed [mm] (220 x 220)
+    figures : dict or None, ``{"preview" | "exploded" | "section": callable(kit, report, meshes) -> PNG bytes}``
+        (e.g. :data:`exodesign.plots.KIT_FIGURES`); passed in because drawing is the plotting layer's
+    sweep : bool, run the interference sweep (0-145 deg, 5 deg steps)
+
+    Returns
+    -------
+    KitReport
+
+    Raises
+    ------
+    InputError
+        Bad input, or an output file that exists (named; nothing is written then).
+    """
+    from ..design import atomic_write
+
+    if fmt not in ("stl", "3mf"):
+        raise InputError(f"fmt = {fmt!r} must be 'stl' or '3mf'")
+    figures = dict(figures or {})
+    bad = [k for k in figures if k not in _FIGURES]
+    if bad:
+        raise InputError(f"figures has unknown keys {bad}; valid: {list(_FIGURES)}")
+    n = geometry.n_elements if isinstance(geometry, ChainGeometry) else getattr(design, "n_elements", None)
+    out = Path(out_dir)
+    if isinstance(n, int) and not isinstance(n, bool):  # before any work (a bad count is refused by build_kit)
+        for nm in kit_file_names(n, fmt, [f for f in _FIGURES if f in figures]):
+            if (out / nm).exists():
+                raise InputError(f"{out / nm} exists; the kit never overwrites a file (CLI: --force)")
+    kit = build_kit(design, geometry=geometry, print_profile=print_profile, mounts=mounts)
+    rep, meshes, layout = check_kit(kit, bed_mm=bed_mm, sweep=sweep)
+    t0 = time.perf_counter()
+    asm = to_trimesh(kit.chain.assembly)
+    files = {}
+    out.mkdir(parents=True, exist_ok=True)
+    for name, tm in list(meshes.items()) + [(ASSEMBLY_NAME, asm)]:
+        files[f"{name}.{fmt}"] = atomic_write(out / f"{name}.{fmt}", tm.export(file_type=fmt))
+    files["plate.3mf"] = atomic_write(out / "plate.3mf", plate_3mf(meshes, layout))
+    files["bom.csv"] = atomic_write(out / "bom.csv", bom_csv(kit_bom(kit)))
+    for f in _FIGURES:
+        if f in figures:
+            files[f"{f}.png"] = atomic_write(out / f"{f}.png", figures[f](kit, rep, meshes))
+    files["report.json"] = out / "report.json"  # listed in the report it is written into
+    files["report.txt"] = out / "report.txt"
+    rep = KitReport(files, rep.parts, rep.clearances, rep.lock, rep.plate, rep.sweep, rep.fits,
+                    rep.locking_angles_deg, rep.print_profile, rep.notes, rep.seconds + time.perf_counter() - t0)
+    files["report.json"] = atomic_write(out / "report.json", json.dumps(rep.to_dict(), indent=1))
+    files["report.txt"] = atomic_write(out / "report.txt", rep.summary() + "\n")
+    return rep
+
+
+def kit_bom(kit: Kit) -> list:
+    """The bill of materials of a kit (sizes derived from its design, geometry and subject)."""
+    geo = kit.chain.geometry
+    g = kit.mounts
+    d = kit.design
+    th = np.radians(SWEEP_DEG)
+    longest = float(np.max(path_length(d.profile, d.attachment, th)))
+    run = (g.connector_length_m + 0.1) * MM
+    el = d.elastic or {}
+    belt = dict(name=str(el.get("name", "Type-1 rubber belt")), width_mm=g.belt_width_m * MM,
+                thickness_mm=g.belt_thickness_m * MM, l0_mm=g.belt_length_m * MM, max_elongation=g.belt_max_elongation)
+    m = kit.tissue.measures_m
+    zc = 0.5 * geo.block_width_m * MM + kit.print_profile.clearance_m * MM + g.cheek_thickness_m * MM
+    return bill_of_materials(
+        n_elements=geo.n_elements, pin_diameter_mm=geo.pin_diameter_m * MM, pin_length_mm=pin_length_mm(geo),
+        clamp_width_mm=2 * zc, tendon_diameter_mm=geo.tendon_diameter_m * MM, tendon_length_mm=longest * MM + run,
+        housing_diameter_mm=g.housing_diameter_m * MM, ferrule_diameter_mm=g.ferrule_diameter_m * MM,
+        ferrule_length_mm=g.ferrule_length_m * MM, belt=belt, strap_width_mm=g.strap_width_m * MM,
+        calf_circumference_mm=m["calf_circumference"] * MM, thigh_circumference_mm=m["thigh_circumference"] * MM,
+        pad_mm=g.pad_m * MM)
+
+
+def chord_frame_meshes(kit: Kit) -> dict:
+    """Elements in their chord frames and the locked assembly (for :func:`exodesign.plots.chain_preview`)."""
+    out = {f"element_{i + 1}": to_trimesh(to_frame(el, kit.chain.frames[i]))
+           for i, el in enumerate(kit.chain.elements)}
+    out[ASSEMBLY_NAME] = to_trimesh(kit.chain.assembly)
+    return out

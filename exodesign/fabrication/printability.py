@@ -1,0 +1,258 @@
+"""Is a part printable? Print pose, overhang, thinnest wall and clearances, measured on the meshes (mm).
+
+* :func:`print_pose` lays a solid on z = 0 with a chosen face down.
+* :func:`overhang` measures the down-facing area a slicer would have to support: the part is
+  sliced at the layer height, and the part of each layer that reaches further than
+  ``layer_height * tan(max_overhang)`` past the layer below is *unsupported*; an unsupported
+  piece no wider than ``max_bridge`` that rests on the layer below along two separate edges is a
+  bridge and allowed. This is the definition slicers use; it counts a 45 deg slope built of
+  layer-high stairs the same as a smooth one.
+* :func:`wall_thickness` casts inward rays from the faces.
+* :func:`gap` is manifold3d's ``min_gap`` between two solids.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .print_profile import PrintProfile
+
+__all__ = [
+    "to_trimesh",
+    "print_pose",
+    "flat_faces",
+    "overhang",
+    "Overhang",
+    "wall_thickness",
+    "gap",
+    "mesh_ok",
+]
+
+
+def to_trimesh(solid):
+    """A manifold3d solid as a ``trimesh.Trimesh`` (same units, no vertex merging)."""
+    import trimesh
+
+    m = solid.to_mesh()
+    return trimesh.Trimesh(vertices=np.asarray(m.vert_properties)[:, :3].astype(np.float64),
+                           faces=np.asarray(m.tri_verts, dtype=np.int64), process=False)
+
+
+def mesh_ok(tm) -> bool:
+    """Watertight, consistently wound and of positive volume."""
+    return bool(tm.is_watertight and tm.is_winding_consistent and tm.volume > 0)
+
+
+def _rotation_to_down(n):
+    """(3, 3) rotation taking the unit vector ``n`` to (0, 0, -1)."""
+    n = np.asarray(n, dtype=float)
+    n = n / np.linalg.norm(n)
+    t = np.array([0.0, 0.0, -1.0])
+    v = np.cross(n, t)
+    c = float(np.dot(n, t))
+    if np.linalg.norm(v) < 1e-12:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    k = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + k + k @ k / (1.0 + c)
+
+
+def print_pose(solid, down=(0.0, 0.0, -1.0)):
+    """The solid turned so that ``down`` points to -z, lying on z = 0, centred on x = y = 0 [mm].
+
+    Returns
+    -------
+    (manifold3d.Manifold, (3, 4) float affine matrix applied)
+    """
+    R = _rotation_to_down(down)
+    m = np.hstack([R, np.zeros((3, 1))])
+    s = solid.transform(m)
+    lo = np.asarray(s.bounding_box()[:3])
+    hi = np.asarray(s.bounding_box()[3:])
+    shift = np.array([-(lo[0] + hi[0]) / 2, -(lo[1] + hi[1]) / 2, -lo[2]])
+    m[:, 3] = shift
+    return s.translate(tuple(shift)), m
+
+
+def flat_faces(tm, tol: float = 1e-3):
+    """Planar faces of a mesh on which it can rest: ``[(outward normal (3,), area)]``, largest first [mm^2].
+
+    Triangles are grouped by normal and plane offset; a group counts if no vertex of the mesh lies
+    beyond its plane (it is a support plane). ``tol`` [mm] is the plane tolerance.
+    """
+    fn = np.asarray(tm.face_normals)
+    off = np.einsum("ij,ij->i", fn, np.asarray(tm.triangles_center))
+    key = np.column_stack([np.round(fn, 5), np.round(off / tol)])
+    _, inv = np.unique(key, axis=0, return_inverse=True)
+    inv = inv.ravel()
+    area = np.bincount(inv, weights=np.asarray(tm.area_faces))
+    v = np.asarray(tm.vertices)
+    out = []
+    first = np.full(len(area), -1)
+    first[inv[::-1]] = np.arange(len(inv))[::-1]
+    for g in np.argsort(-area)[:64]:
+        if area[g] < 1e-9:
+            break
+        k = int(first[g])
+        if np.max(v @ fn[k]) <= off[k] + tol:
+            out.append((fn[k], float(area[g])))
+        if len(out) >= 8:
+            break
+    return out
+
+
+class Overhang:
+    """Result of :func:`overhang`.
+
+    Attributes
+    ----------
+    area_mm2 : float, unsupported down-facing area outside allowed bridges (projected) [mm^2]
+    bridge_mm2 : float, area printed as bridges [mm^2]
+    surface_mm2 : float, the part's surface area [mm^2]
+    fraction : float, ``area_mm2 / surface_mm2``
+    worst_z_mm : float, height of the layer with the most unsupported area [mm]
+    """
+
+    def __init__(self, area_mm2, bridge_mm2, surface_mm2, worst_z_mm):
+        self.area_mm2 = float(area_mm2)
+        self.bridge_mm2 = float(bridge_mm2)
+        self.surface_mm2 = float(surface_mm2)
+        self.fraction = self.area_mm2 / max(self.surface_mm2, 1e-12)
+        self.worst_z_mm = float(worst_z_mm)
+
+    def ok(self, limit: float = 0.01) -> bool:
+        """True if the unsupported area is at most ``limit`` of the surface (1 %)."""
+        return self.fraction <= limit
+
+    def __repr__(self):
+        return (f"Overhang(area_mm2={self.area_mm2:.2f}, bridge_mm2={self.bridge_mm2:.2f}, "
+                f"fraction={self.fraction:.4f})")
+
+
+def _shapely(cs):
+    """A manifold3d CrossSection as a shapely (Multi)Polygon (even-odd of its contours)."""
+    import shapely
+    from shapely.geometry import Polygon
+
+    polys = [Polygon(p) for p in cs.to_polygons() if len(p) >= 3]
+    if not polys:
+        return Polygon()
+    out = polys[0]
+    for p in polys[1:]:
+        out = out.symmetric_difference(p)
+    return shapely.make_valid(out)
+
+
+def overhang(solid, profile: PrintProfile | None = None, *, max_layers: int = 300) -> Overhang:
+    """Unsupported down-facing area of a solid in its print pose (on z = 0, mm), by slicing.
+
+    Parameters
+    ----------
+    solid : manifold3d.Manifold in its print pose [mm]
+    profile : PrintProfile or None (defaults)
+    max_layers : int, most slices; a taller part is sliced every ``height / max_layers`` with the allowance
+        ``step * tan(max_overhang)`` scaled alike
+
+    Returns
+    -------
+    Overhang
+    """
+    from shapely.ops import linemerge
+
+    pp = PrintProfile() if profile is None else profile
+    lh = pp.layer_height_m * 1e3
+    step = pp.overhang_step_mm
+    bridge = pp.max_bridge_m * 1e3
+    zmax = solid.bounding_box()[5]
+    # tall parts are sliced coarser; the allowance grows with the step, so a slope is judged the same
+    dz = max(lh, zmax / max_layers)
+    step *= dz / lh
+    below = None
+    area = bridged = 0.0
+    worst, worst_z = 0.0, 0.0
+    for k in range(int(math.ceil(zmax / dz))):
+        z = (k + 0.5) * dz
+        layer = _shapely(solid.slice(z))
+        if below is not None and not layer.is_empty:
+            support = below.buffer(step, join_style=2)
+            free = layer.difference(support)
+            layer_area = 0.0
+            for piece in getattr(free, "geoms", [free]):
+                if piece.is_empty or piece.area < 1e-4:
+                    continue
+                # a bridge: narrow enough, resting on the layer below along two separate edges
+                narrow = piece.buffer(-0.5 * bridge).is_empty
+                rest = piece.boundary.intersection(below.buffer(step + 0.05))
+                edges = linemerge(rest) if rest.geom_type == "MultiLineString" else rest
+                n_edges = len(getattr(edges, "geoms", [edges])) if not edges.is_empty else 0
+                if narrow and n_edges >= 2:
+                    bridged += piece.area
+                else:
+                    layer_area += piece.area
+            area += layer_area
+            if layer_area > worst:
+                worst, worst_z = layer_area, z
+        below = layer
+    return Overhang(area, bridged, solid.surface_area(), worst_z)
+
+
+def wall_thickness(solid, *, max_rays: int = 2500, reach: float = 100.0, min_width: float = 5e-3,
+                   min_area: float = 0.0) -> float:
+    """Smallest wall thickness of a solid, by inward rays from its faces [solid units].
+
+    With ``min_area`` > 0 the result is the thickness below which at least ``min_area`` of surface lies
+    (the sampled triangles' areas): the tip of a wedge (a knife edge where two faces meet at an acute
+    angle) covers almost no area and is not a wall, a thin wall covers its whole face.
+
+    From the centroid of each triangle (all of them, or every k-th if there are more than
+    ``max_rays``; slivers narrower than ``min_width`` skipped) a ray is cast against the solid along
+    the inward face normal; the distance to the first surface it meets is the local thickness. Rays
+    are perpendicular to the faces they start from, so convex edges and thin layers of a stack do
+    not count as thin; a wall that really is thin gives a short ray.
+
+    Returns
+    -------
+    float, minimum over the rays (same unit as the solid, mm for the kit)
+    """
+    m = solid.to_mesh()
+    v = np.asarray(m.vert_properties)[:, :3].astype(float)
+    f = np.asarray(m.tri_verts, dtype=np.int64)
+    tri = v[f]
+    nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area2 = np.linalg.norm(nrm, axis=1)
+    longest = np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2), axis=1)
+    # skip slivers (width = 2 area / longest edge below min_width): they are seams of
+    # boolean ops along a straight face, and a ray from one measures the seam, not a wall
+    keep = area2 > min_width * np.maximum(longest, 1e-12)
+    tri, nrm, area2 = tri[keep], nrm[keep], area2[keep]
+    nrm = nrm / area2[:, None]
+    # thinnest walls first: take every k-th triangle of the list sorted by nothing in particular,
+    # but always all the small ones (fine features are where walls are thin)
+    step = max(1, int(math.ceil(len(tri) / max_rays)))
+    order = np.argsort(area2)
+    pick = np.r_[order[: max_rays // 2], order[max_rays // 2:][::step]]
+    cen = tri.mean(axis=1)[pick]
+    nrm = nrm[pick]
+    areas = 0.5 * area2[pick]
+    eps = 1e-4
+    th, ar = [], []
+    for c, nv, a in zip(cen, nrm, areas):
+        o = c - eps * nv
+        hits = solid.ray_cast(tuple(o), tuple(o - reach * nv))
+        if hits:
+            th.append(hits[0].distance * reach + eps)
+            ar.append(a)
+    if not th:
+        return math.inf
+    th, ar = np.asarray(th), np.asarray(ar)
+    if min_area <= 0.0:
+        return float(th.min())
+    o = np.argsort(th)
+    k = int(np.searchsorted(np.cumsum(ar[o]), min_area))
+    return float(th[o][min(k, len(o) - 1)])
+
+
+def gap(a, b, search_mm: float = 5.0) -> float:
+    """Smallest distance between two solids [mm], up to ``search_mm`` (manifold3d ``min_gap``)."""
+    return float(a.min_gap(b, float(search_mm)))
