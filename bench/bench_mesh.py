@@ -1,18 +1,24 @@
-"""Timing of the chain CAD export (issue 5 budget: all elements + the locked assembly <= 5 s).
+"""Timing of the printable kit (issue 11 budget: the full kit of one design <= 5 s).
 
-Prints, for Table I with 5 elements and a few other designs: the time to build the solids,
-the locked assembly, the trimesh conversion, the wall check, and the full export_chain
-(files and preview included), plus the ratio against a baseline measured in the same run
-(one plain manifold3d extrusion + boolean of a box with a hole, 200 times).
+Prints, for the reference design with 5 elements and a few other element counts and sizes: the time
+to build every part (chain, pins, mounts), to check them (print pose, walls, overhang, clearances,
+lock, plate), the interference sweep (0-145 deg in 5 deg steps), the figures, and the full
+``export_kit`` with every file, plus the ratio of the full export against a baseline measured in
+the same run (one plain manifold3d extrusion + boolean of a box with a hole, 200 times), so that
+figures from a shared machine can be compared.
 """
 
 from __future__ import annotations
 
 import tempfile
 import time
+from pathlib import Path
 
-from exodesign.mesh import ChainGeometry, build_chain, export_chain, to_trimesh, wall_thickness
-from exodesign.profile import ChainProfile
+from exodesign.design import load_design
+from exodesign.fabrication import ChainGeometry, build_kit, check_kit, export_kit
+from exodesign.plots import KIT_FIGURES
+
+DESIGN = Path(__file__).resolve().parent.parent / "designs" / "exo-muscle-paper.json"
 
 
 def _baseline() -> float:
@@ -27,39 +33,43 @@ def _baseline() -> float:
     return time.perf_counter() - t
 
 
-def _one(profile, n):
+def _one(design, n):
     geo = ChainGeometry(n_elements=n)
     t0 = time.perf_counter()
-    chain = build_chain(profile, geo)
-    for e in chain.elements:
-        e.num_vert()  # force the lazy booleans
+    kit = build_kit(design, geometry=geo)
+    for solid, _ in kit.parts.values():
+        solid.num_vert()  # force the lazy booleans
     t1 = time.perf_counter()
-    chain.assembly.num_vert()
+    rep, _, _ = check_kit(kit, sweep=False)
     t2 = time.perf_counter()
-    meshes = [to_trimesh(e) for e in chain.elements] + [to_trimesh(chain.assembly)]
+    from exodesign.fabrication import interference_sweep
+
+    interference_sweep(kit.parts, kit.chain, design.profile, design.attachment)
     t3 = time.perf_counter()
-    walls = [wall_thickness(e) for e in chain.elements]
+    with tempfile.TemporaryDirectory() as d:
+        full = export_kit(design, d, geometry=geo, figures=KIT_FIGURES)
+        n_files = len(full.files)
     t4 = time.perf_counter()
     with tempfile.TemporaryDirectory() as d:
-        rep = export_chain(profile, d, geo)
+        export_kit(design, d, geometry=geo)
     t5 = time.perf_counter()
-    return dict(build=t1 - t0, assembly=t2 - t1, trimesh=t3 - t2, walls=t4 - t3, export=t5 - t4,
-                export_core=rep.seconds, tris=sum(len(m.faces) for m in meshes), wall=min(walls))
+    return dict(build=t1 - t0, checks=t2 - t1, sweep=t3 - t2, full=t4 - t3, nofig=t5 - t4, files=n_files,
+                ok=full.sweep["ok"])
 
 
 def main():
     base = _baseline()
     print(f"baseline (200 x box-with-hole extrude + boolean): {base:.3f} s")
-    print(f"{'design':22s} {'N':>2s} {'solids':>7s} {'assembly':>8s} {'trimesh':>7s} {'walls':>6s} "
-          f"{'export':>7s} {'core':>6s} {'x base':>6s} {'tris':>7s} {'wall mm':>7s}")
-    paper = ChainProfile.paper()
-    for name, prof, n in (("Table I", paper, 5), ("Table I", paper, 4), ("Table I", paper, 7),
-                          ("Table I x1.1", paper.scaled(1.1), 5), ("Table I x0.9", paper.scaled(0.9), 5)):
-        r = _one(prof, n)
-        print(f"{name:22s} {n:2d} {r['build']:7.2f} {r['assembly']:8.2f} {r['trimesh']:7.2f} {r['walls']:6.2f} "
-              f"{r['export']:7.2f} {r['export_core']:6.2f} {r['export_core'] / base:6.1f} {r['tris']:7d} "
-              f"{r['wall']:7.3f}")
-    print("solids+assembly must be <= 5 s (issue 5); 'core' = export_chain without file writing and preview")
+    print(f"{'design':16s} {'N':>2s} {'build':>6s} {'checks':>6s} {'sweep':>6s} {'export':>7s} {'no figs':>7s} "
+          f"{'x base':>6s} {'files':>5s} sweep")
+    ref = load_design(DESIGN)
+    for name, design, n in (("reference", ref, 5), ("reference", ref, 4), ("reference", ref, 7),
+                            ("reference x1.1", ref.replace(profile=ref.profile.scaled(1.1)), 5)):
+        r = _one(design, n)
+        print(f"{name:16s} {n:2d} {r['build']:6.2f} {r['checks']:6.2f} {r['sweep']:6.2f} {r['full']:7.2f} "
+              f"{r['nofig']:7.2f} {r['full'] / base:6.1f} {r['files']:5d} {'ok' if r['ok'] else 'INTERFERENCE'}")
+    print("target: the full kit (export, every file and figure) <= 5 s on an idle machine (issue 11); "
+          "'x base' = export / baseline")
 
 
 if __name__ == "__main__":

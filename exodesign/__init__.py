@@ -6,7 +6,7 @@ in the paper's eq. 6 polynomial; millimetres in STL/3MF files.
 The modules, bottom to top: ``profile``, ``conic``, ``routing``,
 ``routing_casadi`` (geometry, with ``paper`` the published constants); ``human``, ``estimator``, ``tissue``,
 ``elastic``; ``fitting``, ``calibration``, ``optimize``; ``design`` (the
-record); ``mesh``, ``control``; ``plots``, ``cli``.
+record); ``fabrication`` (the printable kit), ``control``; ``plots``, ``cli``.
 """
 
 from .calibration import calibrate_attachment

@@ -84,8 +84,9 @@ def test_fit_writes_design_report_and_meshes(fitted):
     assert np.sqrt(np.mean(err**2)) <= 0.5e-3 and np.max(np.abs(err)) <= 1.5e-3
     png = (d / "designs" / "exo-189cm-M_report.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 50_000
-    stls = sorted(p.name for p in (d / "cad" / "exo-189cm-M").glob("*.stl"))
-    assert stls == ["chain_assembly_locked.stl"] + [f"element_{i}.stl" for i in range(1, 6)]
+    from exodesign.fabrication import kit_file_names
+
+    assert sorted(p.name for p in (d / "cad" / "exo-189cm-M").iterdir()) == sorted(kit_file_names(5))
     assert "Table I" in r.stdout and "323.9 N" in r.stdout
     assert "start 2/2" in r.stderr  # progress on the long run
 

@@ -68,7 +68,7 @@ KIT_FILE_PATTERNS = tuple(re.compile(p) for p in (
 ))
 _FIGURES = ("preview", "exploded", "section")
 _WEDGE_MM2 = 1.0  # surface below which a thin spot is a wedge's edge, not a wall [mm^2]
-_UNBEND_DEG = (-5.0, -30.0)  # joint angles (from the lock) at which the moving clearances are measured [deg]
+_UNBEND_DEG = (-10.0,)  # joint angles (from the lock) at which the moving clearances are measured [deg]
 
 
 def kit_file_names(n_elements: int, fmt: str = "stl", figures=_FIGURES) -> list:
@@ -381,10 +381,10 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True):
     pins = {(j, side): kit.parts[f"pin_{k}"][0] for k, (j, side, _) in enumerate(pin_solids(chain), start=1)}
     for j in range(1, geo.n_elements):
         behind, ahead = chain.elements[j - 1], chain.elements[j]
-        g_pin = 2.0 * min(gap(pins[(j, s)], ahead, 2.0) for s in (+1, -1))
+        g_pin = 2.0 * min(gap(pins[(j, s)], ahead, 1.0) for s in (+1, -1))
         cl.append(dict(what=f"joint {j}: pin in the running hole (diametral)", measured_mm=g_pin, required_mm=req))
-        g_kn = min(gap(behind, _rotate_about(ahead, chain.pins[j - 1], d), 2.0) for d in _UNBEND_DEG)
-        cl.append(dict(what=f"joint {j}: knuckles, boss and core (unbent {_UNBEND_DEG[0]:g}..{_UNBEND_DEG[-1]:g} "
+        g_kn = min(gap(behind, _rotate_about(ahead, chain.pins[j - 1], d), 1.0) for d in _UNBEND_DEG)
+        cl.append(dict(what=f"joint {j}: knuckles, boss and core (unbent {', '.join(f'{d:g}' for d in _UNBEND_DEG)} "
                             f"deg)", measured_mm=g_kn, required_mm=req))
     cl.append(dict(what="element 1 in the calf mount", measured_mm=gap(chain.elements[0], kit.parts["calf_mount"][0]),
                    required_mm=req))

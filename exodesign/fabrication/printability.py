@@ -4,8 +4,8 @@
 * :func:`overhang` measures the down-facing area a slicer would have to support: the part is
   sliced at the layer height, and the part of each layer that reaches further than
   ``layer_height * tan(max_overhang)`` past the layer below is *unsupported*; an unsupported
-  piece no wider than ``max_bridge`` that rests on the layer below along two separate edges is a
-  bridge and allowed. This is the definition slicers use; it counts a 45 deg slope built of
+  piece that rests on the layer below along two separate edges, none of it further than
+  ``max_bridge / 2`` from that layer, is a bridge and allowed. This is the definition slicers use; it counts a 45 deg slope built of
   layer-high stairs the same as a smooth one.
 * :func:`wall_thickness` casts inward rays from the faces.
 * :func:`gap` is manifold3d's ``min_gap`` between two solids.
@@ -168,31 +168,38 @@ def overhang(solid, profile: PrintProfile | None = None, *, max_layers: int = 30
     # tall parts are sliced coarser; the allowance grows with the step, so a slope is judged the same
     dz = max(lh, zmax / max_layers)
     step *= dz / lh
+    from manifold3d import JoinType
+
     below = None
     area = bridged = 0.0
     worst, worst_z = 0.0, 0.0
     for k in range(int(math.ceil(zmax / dz))):
         z = (k + 0.5) * dz
-        layer = _shapely(solid.slice(z))
-        if below is not None and not layer.is_empty:
-            support = below.buffer(step, join_style=2)
-            free = layer.difference(support)
-            layer_area = 0.0
-            for piece in getattr(free, "geoms", [free]):
-                if piece.is_empty or piece.area < 1e-4:
-                    continue
-                # a bridge: narrow enough, resting on the layer below along two separate edges
-                narrow = piece.buffer(-0.5 * bridge).is_empty
-                rest = piece.boundary.intersection(below.buffer(step + 0.05))
-                edges = linemerge(rest) if rest.geom_type == "MultiLineString" else rest
-                n_edges = len(getattr(edges, "geoms", [edges])) if not edges.is_empty else 0
-                if narrow and n_edges >= 2:
-                    bridged += piece.area
-                else:
-                    layer_area += piece.area
-            area += layer_area
-            if layer_area > worst:
-                worst, worst_z = layer_area, z
+        layer = solid.slice(z)
+        if below is not None and not layer.is_empty():
+            # 2D booleans in manifold3d (fast); shapely only for the rare unsupported pieces
+            free = layer - below.offset(step, JoinType.Miter, 2.0)
+            if free.area() > 1e-4:
+                below_s = _shapely(below)
+                layer_area = 0.0
+                for piece in free.decompose():
+                    pa = piece.area()
+                    if pa < 1e-4:
+                        continue
+                    # a bridge: every point within half a bridge of the layer below, resting on it along two
+                    # separate edges
+                    narrow = (piece - below.offset(step + 0.5 * bridge, JoinType.Miter, 2.0)).area() < 1e-6
+                    ps = _shapely(piece)
+                    rest = ps.boundary.intersection(below_s.buffer(step + 0.05))
+                    edges = linemerge(rest) if rest.geom_type == "MultiLineString" else rest
+                    n_edges = len(getattr(edges, "geoms", [edges])) if not edges.is_empty else 0
+                    if narrow and n_edges >= 2:
+                        bridged += pa
+                    else:
+                        layer_area += pa
+                area += layer_area
+                if layer_area > worst:
+                    worst, worst_z = layer_area, z
         below = layer
     return Overhang(area, bridged, solid.surface_area(), worst_z)
 

@@ -1,0 +1,62 @@
+"""The kit in motion: poses by the tendon route and the interference sweep, 0-145 deg."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from exodesign.fabrication import SWEEP_DEG, interference_sweep, pose_kit
+from exodesign.routing import contact_state, route
+
+
+def test_sweep_passes(paper_kit):
+    sw = paper_kit[1].sweep
+    assert sw["ok"] and sw["interferences"] == []
+    assert sw["theta_deg"] == pytest.approx(list(np.arange(0.0, 146.0, 5.0)))
+    assert sw["pairs_checked"] > 20
+
+
+def test_poses_follow_the_route(paper_chain_kit, reference_design):
+    kit = paper_chain_kit
+    chain, prof, att = kit.chain, reference_design.profile, reference_design.attachment
+    n = chain.geometry.n_elements
+    locked_prev = 0
+    for deg in SWEEP_DEG:
+        th = math.radians(deg)
+        T, locked = pose_kit(kit.parts, chain, prof, att, th)
+        assert locked >= locked_prev  # more of the chain forms as the knee flexes
+        locked_prev = locked
+        for i in range(locked):
+            assert T[f"element_{i + 1}"] == pytest.approx(np.eye(3))  # locked: calf-fixed, in the profile pose
+        r = route(prof, att, np.array([th]))
+        E, D = r.E[0] * 1e3 - att.offset * 1e3, r.D[0] * 1e3 - att.offset * 1e3
+        phi = math.atan2(*(D - E)[::-1])
+        for i in range(locked, n):  # free: the chord lies along E->D unless a joint limit holds it
+            a = chain.frames[i, 2] + math.atan2(T[f"element_{i + 1}"][1, 0], T[f"element_{i + 1}"][0, 0])
+            turn = (a - phi + math.pi) % (2 * math.pi) - math.pi
+            assert abs(turn) < 1e-6 or abs(turn) > math.radians(0.5)
+            if i > locked:
+                prev = chain.frames[i - 1, 2] + math.atan2(T[f"element_{i}"][1, 0], T[f"element_{i}"][0, 0])
+                assert abs((a - prev + math.pi) % (2 * math.pi) - math.pi) < 1e-6  # free ones in one line
+        # the thigh mount turns by theta about the knee centre
+        assert math.atan2(T["thigh_mount"][1, 0], T["thigh_mount"][0, 0]) == pytest.approx(th)
+        o = -att.offset * 1e3
+        assert T["thigh_mount"][:2, :2] @ o + T["thigh_mount"][:2, 2] == pytest.approx(o)
+    assert contact_state(prof, att, math.radians(145.0)) == "C" and locked_prev == n  # fully developed
+
+
+def test_sweep_finds_an_interference(paper_chain_kit, reference_design):
+    """The checker itself: a thigh mount moved onto the chain is reported with the parts it hits."""
+    kit = paper_chain_kit
+    parts = dict(kit.parts)
+    q = kit.chain.joints[2]
+    lo = np.asarray(parts["thigh_mount"][0].bounding_box())
+    centre = 0.5 * (lo[:2] + lo[3:5])
+    parts["thigh_mount"] = (parts["thigh_mount"][0].translate((q[0] - centre[0], q[1] - centre[1], 0.0)), "calf")
+    sw = interference_sweep(parts, kit.chain, reference_design.profile, reference_design.attachment,
+                            theta_deg=[0.0, 90.0])
+    assert not sw.ok
+    hit = {(a, b) for _, a, b, _, _ in sw.interferences}
+    assert any("thigh_mount" in pair and ("element_2" in pair or "element_3" in pair) for pair in hit)

@@ -1,0 +1,90 @@
+"""The mounts against the body model: the calf saddle on the shin, strap slots, the ferrule seat at D."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from exodesign.checks import InputError
+from exodesign.fabrication import MountGeometry
+from exodesign.tissue import knee_tissue
+
+
+def _slice_at_y(solid, y):
+    """(k, 2) vertices (x, z) of the section y = const (turned so that y is the slicing axis)."""
+    m = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 0.0]])  # (x, y, z) -> (x, z, -y)
+    polys = solid.transform(m).slice(-float(y)).to_polygons()
+    return np.vstack([np.asarray(p) for p in polys]) if polys else np.zeros((0, 2))
+
+
+def test_calf_saddle_follows_the_shin(paper_chain_kit, reference_design):
+    kit = paper_chain_kit
+    att = reference_design.attachment
+    shank = knee_tissue(1.89, "M").primitive("shank")  # the design records no subject: the paper's person
+    axis_x = (shank.p0[0] - att.c2) * 1e3  # calf axis in the profile frame [mm]
+    pad = kit.mounts.pad_m * 1e3
+    calf = kit.parts["calf_mount"][0]
+    lo, hi = calf.bounding_box()[1], calf.bounding_box()[4]
+    for y in np.linspace(lo + 8.0, hi - 8.0, 5):
+        xz = _slice_at_y(calf, y)
+        r = np.hypot(xz[:, 0] - axis_x, xz[:, 1])
+        assert r.min() == pytest.approx(shank.radius * 1e3 + pad, abs=0.05)  # on the padded shin, not in it
+
+
+def test_calf_strap_slots_hold_the_strap(paper_chain_kit):
+    kit = paper_chain_kit
+    g = kit.mounts
+    calf = kit.parts["calf_mount"][0]
+    strap = g.strap_width_m * 1e3
+    # find the slots: rays along x through the wing near its tip, scanned along y
+    hw = None
+    xz = _slice_at_y(calf, calf.bounding_box()[1] + 3.0)
+    hw = np.abs(xz[:, 1]).max()
+    z = hw - 2.0 - 0.5 * g.strap_slot_m * 1e3
+    ys = np.arange(calf.bounding_box()[1], calf.bounding_box()[4], 0.25)
+    free = np.array([not calf.ray_cast((-300.0, y, z), (300.0, y, z)) for y in ys])
+    runs, start = [], None
+    for y, f in zip(ys, free):
+        if f and start is None:
+            start = y
+        if not f and start is not None:
+            runs.append(y - start)
+            start = None
+    assert len(runs) == 2 and all(strap <= r <= strap + 1.5 for r in runs)  # top and bottom strap
+    assert g.strap_width_m == pytest.approx(0.038)
+
+
+def test_thigh_seat_at_D(paper_chain_kit, reference_design):
+    kit = paper_chain_kit
+    att = reference_design.attachment
+    thigh = kit.parts["thigh_mount"][0]
+    D, a = kit.seat
+    Dm = (D - att.offset) * 1e3
+    a3 = np.array([a[0], a[1], 0.0])
+    p0 = np.array([Dm[0], Dm[1], 0.0])
+    assert not thigh.ray_cast(tuple(p0 + 0.5 * a3), tuple(p0 + 80.0 * a3))     # seat and housing hole: open
+    assert not thigh.ray_cast(tuple(p0 - 0.05 * a3), tuple(p0 - 80.0 * a3))    # cable hole towards the chain
+    rf = 0.5 * kit.mounts.ferrule_diameter_m * 1e3
+    perp = np.array([-a[1], a[0], 0.0])
+    for s in (2.0, 8.0):  # the seat wall: material around the ferrule
+        for side in (-1.0, 1.0):
+            q = p0 + s * a3 + side * (rf + 0.8) * perp
+            hits = thigh.ray_cast(tuple(q + np.array([0, 0, -30.0])), tuple(q + np.array([0, 0, 30.0])))
+            assert len(hits) == 2
+    # the fit to the body: D's height over the thigh, from the tissue model directly
+    ut = knee_tissue(1.89, "M").primitive("upper_thigh")
+    fit = {f.name: f for f in kit.fits}["thigh_mount"]
+    assert fit.available_mm == pytest.approx((att.c4 - (ut.p0[0] + ut.radius)) * 1e3, abs=1e-6)
+    assert not fit.ok and "move D out" in fit.note  # the paper's D sits 2.7 mm above this thigh
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(strap_width_m=0.02), r"mounts\.strap_width_m = 0\.02 m is outside the valid range \[0\.025, 0\.05\] m"),
+    (dict(strap_width_m=0.06), r"mounts\.strap_width_m = 0\.06 m is outside the valid range"),
+    (dict(ferrule_diameter_m=4e-3), r"ferrule_diameter_m = 0\.004 m must exceed housing_diameter_m"),
+])
+def test_mount_geometry_refuses(kwargs, match):
+    with pytest.raises(InputError, match=match):
+        MountGeometry(**kwargs)

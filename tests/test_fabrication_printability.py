@@ -1,0 +1,88 @@
+"""The printability checks against solids whose answer is known by hand: overhang, bridges, print pose, profile."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from manifold3d import CrossSection, Manifold
+
+from exodesign.checks import InputError
+from exodesign.fabrication import PrintProfile, flat_faces, overhang, print_pose, to_trimesh
+
+PP = PrintProfile()
+
+
+def test_a_cantilever_overhangs_by_its_area():
+    """A 10 x 10 x 2 slab on a 10 x 4 x 5 post: 10 x 6 mm^2 hang in the air (less the 0.2 mm allowance)."""
+    t = Manifold.cube((10.0, 4.0, 5.0)) + Manifold.cube((10.0, 10.0, 2.0)).translate((0.0, 0.0, 5.0))
+    ov = overhang(t, PP)
+    assert ov.area_mm2 == pytest.approx(10.0 * (6.0 - 0.2), rel=0.02)
+    assert not ov.ok() and ov.worst_z_mm == pytest.approx(5.1, abs=0.11)
+
+
+@pytest.mark.parametrize("deg, supported", [(40.0, True), (45.0, True), (55.0, False)])
+def test_slopes_against_the_45_deg_limit(deg, supported):
+    """A wall leaning ``deg`` from the vertical: within the limit it needs no support."""
+    h = 10.0
+    run = h * math.tan(math.radians(deg))
+    sec = CrossSection([[(0.0, 0.0), (4.0, 0.0), (4.0 + run, h), (run, h)]])  # in x-z after the turn below
+    solid = sec.extrude(10.0).transform(np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0]]))
+    solid = solid.translate((0.0, 10.0, 0.0))
+    ov = overhang(solid, PP)
+    if supported:
+        assert ov.area_mm2 < 1e-6
+    else:  # each 0.2 mm layer reaches 0.2 tan(55) = 0.286 mm past the last: 0.086 mm x 10 mm per layer
+        assert ov.area_mm2 == pytest.approx((run - h * 1.0) * 10.0, rel=0.05)
+
+
+@pytest.mark.parametrize("width, bridged", [(3.0, True), (9.0, True), (12.0, False)])
+def test_a_slot_roof_is_a_bridge_up_to_the_limit(width, bridged):
+    """A block with a through slot ``width`` wide: its roof is a bridge (both sides rest) if width <= 10 mm."""
+    block = Manifold.cube((width + 10.0, 10.0, 8.0)) - Manifold.cube((width, 12.0, 3.0)).translate((5.0, -1.0, 2.0))
+    ov = overhang(block, PP)
+    roof = (width - 2 * 0.2) * 10.0
+    if bridged:
+        assert ov.area_mm2 < 1e-6 and ov.bridge_mm2 == pytest.approx(roof, rel=0.03)
+    else:
+        assert ov.area_mm2 == pytest.approx(roof, rel=0.03) and ov.bridge_mm2 == 0.0
+
+
+def test_print_pose_lays_the_face_down_and_centres():
+    box = Manifold.cube((30.0, 10.0, 5.0)).translate((7.0, -3.0, 11.0))
+    for down, height in (((0, 0, -1), 5.0), ((1, 0, 0), 30.0), ((0, -1, 0), 10.0)):
+        s, m = print_pose(box, down)
+        lo, hi = np.asarray(s.bounding_box()[:3]), np.asarray(s.bounding_box()[3:])
+        assert lo[2] == pytest.approx(0.0, abs=1e-9) and hi[2] == pytest.approx(height)
+        assert 0.5 * (lo[:2] + hi[:2]) == pytest.approx([0.0, 0.0], abs=1e-9)
+        assert s.volume() == pytest.approx(1500.0)
+        assert np.linalg.det(m[:, :3]) == pytest.approx(1.0)
+
+
+def test_flat_faces_of_an_l_bracket():
+    """An L bracket: the faces it can rest on, with their areas; the inner corner faces are not support planes."""
+    L = Manifold.cube((40.0, 10.0, 3.0)) + Manifold.cube((3.0, 10.0, 20.0))
+    faces = flat_faces(to_trimesh(L))
+    areas = {tuple(np.round(n).astype(int)): a for n, a in faces}
+    assert areas[(0, 0, -1)] == pytest.approx(400.0)
+    assert areas[(-1, 0, 0)] == pytest.approx(200.0)
+    assert areas[(1, 0, 0)] == pytest.approx(30.0)     # the short leg's end
+    assert (0, 0, 1) not in areas or areas[(0, 0, 1)] == pytest.approx(30.0)  # only the tall leg's top
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("clearance_m", 2e-3, r"print_profile\.clearance_m = 0\.002 m is outside the valid range"),
+    ("max_overhang_rad", 1.5, r"print_profile\.max_overhang_rad = 1\.5 rad is outside the valid range"),
+    ("layer_height_m", 0.4e-3, r"layer_height_m = 0\.0004 m exceeds 0\.8 x nozzle_m"),
+    ("flow_mm3_s", float("nan"), r"flow_mm3_s"),
+])
+def test_print_profile_refuses(field, value, match):
+    with pytest.raises(InputError, match=match):
+        PrintProfile(**{field: value})
+
+
+def test_print_profile_derived():
+    assert PP.overhang_step_mm == pytest.approx(0.2)
+    assert PP.print_time_s(800.0) == pytest.approx(100.0)
+    assert PP.replace(clearance_m=0.4e-3).clearance_m == 0.4e-3
