@@ -129,6 +129,17 @@ def test_overhang_rule_per_part(paper_kit, name):
     assert p["overhang_fraction"] <= 0.01, f"{name}: {p['overhang_mm2']:.1f} mm^2 ({100 * p['overhang_fraction']:.2f} %)"
 
 
+KNOWN_THIN = {f"element_{i}": "known gap (issue 11): where the 45 deg groove ceiling crosses a knuckle boss it "
+                               "leaves a 0.4-0.8 mm wedge" for i in (2, 3, 4, 5)}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_THIN[n]))
+                                  if n in KNOWN_THIN else n for n in PARTS])
+def test_min_wall_per_part(paper_kit, name):
+    p = paper_kit[1].parts[name]
+    assert p["min_wall_mm"] >= 1.2 - 1e-3, f"{name}: {p['min_wall_mm']:.2f} mm"
+
+
 def test_groove_ceiling_is_45_deg(paper_chain_kit):
     """Above the groove (z > w/2) the +z flange starts at u = z - w/2: a 45 deg ceiling, not a ledge."""
     chain = paper_chain_kit.chain

@@ -33,26 +33,29 @@ def test_calf_saddle_follows_the_shin(paper_chain_kit, reference_design):
         assert r.min() == pytest.approx(shank.radius * 1e3 + pad, abs=0.05)  # on the padded shin, not in it
 
 
-def test_calf_strap_slots_hold_the_strap(paper_chain_kit):
+def test_calf_strap_slots_hold_the_strap(paper_chain_kit, reference_design):
+    """Radial rays through the wing, 2 mm + half a slot inside its tip, scanned along y: two free runs of
+    (strap + 1 mm), the top and the bottom strap."""
     kit = paper_chain_kit
     g = kit.mounts
+    att = reference_design.attachment
+    shank = knee_tissue(1.89, "M").primitive("shank")
+    axis_x = (shank.p0[0] - att.c2) * 1e3
     calf = kit.parts["calf_mount"][0]
+    lo, hi = calf.bounding_box()[1], calf.bounding_box()[4]
+    xz = _slice_at_y(calf, lo + 8.0)
+    ang = np.arctan2(np.abs(xz[:, 1]), xz[:, 0] - axis_x)
+    r_mid = shank.radius * 1e3 + g.pad_m * 1e3 + 0.5 * g.base_thickness_m * 1e3
+    a = ang.max() - (2.0 + 0.5 * g.strap_slot_m * 1e3) / r_mid  # the wing tip is the widest angle of the shell
     strap = g.strap_width_m * 1e3
-    # find the slots: rays along x through the wing near its tip, scanned along y
-    hw = None
-    xz = _slice_at_y(calf, calf.bounding_box()[1] + 3.0)
-    hw = np.abs(xz[:, 1]).max()
-    z = hw - 2.0 - 0.5 * g.strap_slot_m * 1e3
-    ys = np.arange(calf.bounding_box()[1], calf.bounding_box()[4], 0.25)
-    free = np.array([not calf.ray_cast((-300.0, y, z), (300.0, y, z)) for y in ys])
-    runs, start = [], None
-    for y, f in zip(ys, free):
-        if f and start is None:
-            start = y
-        if not f and start is not None:
-            runs.append(y - start)
-            start = None
-    assert len(runs) == 2 and all(strap <= r <= strap + 1.5 for r in runs)  # top and bottom strap
+    for sgn in (-1.0, 1.0):
+        d = np.array([math.cos(a), 0.0, sgn * math.sin(a)])
+        ys = np.arange(lo, hi, 0.25)
+        free = np.array([not calf.ray_cast((axis_x, y, 0.0), tuple(np.array([axis_x, y, 0.0]) + 200.0 * d))
+                         for y in ys])
+        edges = np.flatnonzero(np.diff(free.astype(int)))
+        runs = [ys[e1] - ys[e0] for e0, e1 in zip(edges[::2], edges[1::2])]
+        assert len(runs) == 2 and all(strap <= r <= strap + 1.5 for r in runs), runs
     assert g.strap_width_m == pytest.approx(0.038)
 
 

@@ -8,8 +8,9 @@ mid-plane at z = 0), so that it can be checked against the chain in any pose:
   calf circumference / 2 pi, padded by ``pad_m``) along the calf; a standoff from the saddle to
   element 1, whose end fitting sits in a pocket between two cheeks and is held by two M3 bolts
   through element 1's mounting holes; below the fitting the tendon exit (a guide hole on the
-  groove line) and, one stretched belt length further down, the belt anchor (a slot the elastic
-  belt loops through); strap slots for a ``strap_width_m`` strap in both saddle wings, top and bottom.
+  groove line) and, one stretched belt length further down along a rib, the belt anchor (a slot the
+  elastic belt loops through); strap slots for a ``strap_width_m`` strap in both saddle wings, top
+  and bottom.
 * **Thigh mount** (frame at D at theta = 0, thigh-fixed: X anterior, Y up the thigh). A saddle on
   the thigh at the height of D, a block with the seat of the Bowden ferrule whose bottom is D (the
   housing end), its axis along the mean direction from the tendon's exit, the cable hole from D
@@ -125,19 +126,25 @@ class MountFit:
 def _saddle(x_axis, r_in, r_out, half_w, y0, y1):
     """A shell of the limb's cross-section circle (axis at X = x_axis, Z = 0) on its anterior side."""
     ring = S.poly(S.circle_pts((x_axis, 0.0), r_out, 180)) - S.poly(S.circle_pts((x_axis, 0.0), r_in, 180))
-    keep = S.poly([(x_axis + 0.2 * r_in, -half_w), (x_axis + r_out + 1, -half_w), (x_axis + r_out + 1, half_w),
-                   (x_axis + 0.2 * r_in, half_w)])
+    phi = math.asin(min(half_w / r_in, 0.99))  # wings end on radial faces: the shell keeps its thickness
+    R = r_out + 5.0
+    keep = S.poly([(x_axis, 0.0)] + [(x_axis + R * math.cos(a), R * math.sin(a)) for a in np.linspace(-phi, phi, 9)])
     return S.extrude_y(ring ^ keep, y0, y1)
 
 
-def _strap_slots(x_axis, r_out, half_w, slot, strap, ys):
-    """Slots through both saddle wings near their tips, ``strap`` long along Y, centred at ``ys``."""
+def _strap_slots(x_axis, r_in, r_out, half_w, slot, strap, ys):
+    """Radial slots through both saddle wings near their tips, ``strap`` long along Y, centred at ``ys``."""
+    r_mid = 0.5 * (r_in + r_out)
+    phi = math.asin(min(half_w / r_in, 0.99))
+    a1 = phi - 2.0 / r_mid  # 2 mm of shell beyond the slot
+    a0 = a1 - slot / r_mid
+    R = r_out + 5.0
     out = []
     for yc in ys:
         for sgn in (-1.0, 1.0):
-            zc = sgn * (half_w - 2.0 - 0.5 * slot)
-            out.append(S.box((x_axis, yc - 0.5 * strap, zc - 0.5 * slot), (x_axis + r_out + 2, yc + 0.5 * strap,
-                                                                          zc + 0.5 * slot)))
+            sector = S.poly([(x_axis, 0.0)] + [(x_axis + R * math.cos(a), sgn * R * math.sin(a))
+                                               for a in np.linspace(a0, a1, 4)])
+            out.append(S.extrude_y(sector, yc - 0.5 * strap, yc + 0.5 * strap))
     return out
 
 
@@ -190,21 +197,30 @@ def calf_mount(chain, shin, mounts: MountGeometry, clearance_mm: float, tendon_d
     t_plate = 5.0
     y_bot = y_ch - run - t_plate
     x_b = x_axis + r_in + 0.5 * base
-    standoff = S.extrude_z(S.poly([(x_b, y_bot), (x_fl, y_bot), (x_fl, y_ch), (x_cf, y_g), (x_cf, y_top),
-                                   (x_b, y_top)]), -zc, zc)
+    # the cheeks and the tendon exit over the full width; below them, along the belt run, a rib, widening
+    # into the cheeks at 45 deg (no ledge to print)
+    rib = min(zc, 4.0)
+    y_rib = y_ch - 2.0
+    full = S.extrude_z(S.poly([(x_b, y_bot), (x_fl, y_bot), (x_fl, y_ch), (x_cf, y_g), (x_cf, y_top), (x_b, y_top)]),
+                       -zc, zc)
+    y_w = y_rib + (zc - rib)
+    taper = S.poly([(y_bot - 1.0, -rib), (y_rib, -rib), (y_w, -zc), (y_top + 1.0, -zc), (y_top + 1.0, zc), (y_w, zc),
+                    (y_rib, rib), (y_bot - 1.0, rib)])
+    cyc = np.array([[0.0, 0.0, 1.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])  # (a, b, c) -> (c, a, b)
+    standoff = full ^ taper.extrude(float(x_cf - x_b + 10.0)).transform(cyc).translate((float(x_b - 5.0), 0.0, 0.0))
     bw2 = 0.5 * g.belt_width_m * MM + 0.75
     slot_x1 = x_fl + g.belt_thickness_m * MM + 1.5
     plate = S.box((x_b, y_bot, -(bw2 + 4.0)), (slot_x1 + 5.0, y_bot + t_plate, bw2 + 4.0))
-    body = standoff + plate + _saddle(x_axis, r_in, r_out, half_w, y_bot, y_top)
     strap = g.strap_width_m * MM + 1.0
-    ys = [y_top - 6.0 - 0.5 * strap, y_bot + t_plate + 6.0 + 0.5 * strap]
+    body = standoff + plate + _saddle(x_axis, r_in, r_out, half_w, y_bot, y_top)
+    ys = [y_top - 6.0 - 0.5 * strap, y_bot + 6.0 + 0.5 * strap]
     holes = _to_local(chain.mount_holes, A, t)
     r_t = 0.5 * (tendon_d_mm + 1.0)
     cuts = [S.box((-core - c, y_pf, -(W2 + c)), (x_cf + 1.0, y_top + 1.0, W2 + c)),  # pocket of the fitting
             S.rod((0.5 * tendon_d_mm, 0.0), r_t, y_ch - 1.0, y_pf + 0.5),           # tendon exit
             S.box((x_fl - 0.01, y_bot - 1.0, -bw2), (slot_x1, y_bot + t_plate + 1.0, bw2))]  # belt slot
     cuts += _bolts(holes, 0.5 * g.bolt_diameter_m * MM, (0.0, 1.0), zc + 1.0)
-    cuts += _strap_slots(x_axis, r_out, half_w, g.strap_slot_m * MM, strap, ys)
+    cuts += _strap_slots(x_axis, r_in, r_out, half_w, g.strap_slot_m * MM, strap, ys)
     from manifold3d import Manifold, OpType
 
     solid = Manifold.batch_boolean([body] + cuts, OpType.Subtract)
@@ -267,7 +283,7 @@ def thigh_mount(D_mm, seat_dir, thigh, mounts: MountGeometry, clearance_mm: floa
     cuts = [along(rf, 0.0, fl + 0.01),                                          # ferrule seat, bottom at D
             along(0.5 * g.housing_diameter_m * MM + 0.5 * clearance_mm, fl, span),  # housing out of the top
             along(0.5 * (cable_d_mm + 1.0), -span, 0.01)]                       # cable towards the chain
-    cuts += _strap_slots(x_axis, r_out, half_w, g.strap_slot_m * MM, strap, [0.5 * (y0 + y1)])
+    cuts += _strap_slots(x_axis, r_in, r_out, half_w, g.strap_slot_m * MM, strap, [0.5 * (y0 + y1)])
     solid = Manifold.batch_boolean([body] + cuts, OpType.Subtract)
     avail = -(x_axis + r_t)  # D above the thigh surface
     need = pad + base + rf + wall
@@ -302,6 +318,7 @@ def end_cap(chain, mounts: MountGeometry, clearance_mm: float):
     body = S.extrude_z(S.poly([(xb, y0), (x_cf, y0), (x_cf, c), (xb, c)]) + front, -zc, zc)
     holes = _to_local(chain.cap_holes, C, t)
     cuts = _bolts(holes, 0.5 * g.bolt_diameter_m * MM, (1.0, 0.0), zc + 1.0)
+    cuts.append(S.box((-core - c, -2.0, -(W2 + c)), (x_cf + 1.0, c, W2 + c)))  # the straight last 2 mm before C
     placed = S.place(Manifold.batch_boolean([body] + cuts, OpType.Subtract), C, t)
     # the pocket follows element N's curved end (offset by the clearance) and opens outwards, the way
     # the cap is pushed on
