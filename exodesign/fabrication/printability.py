@@ -19,6 +19,8 @@ import numpy as np
 
 from .print_profile import PrintProfile
 
+_NOISE_MM2 = 1e-2  # unsupported slivers below this area are boolean noise, not overhangs [mm^2]
+
 __all__ = [
     "to_trimesh",
     "print_pose",
@@ -179,13 +181,14 @@ def overhang(solid, profile: PrintProfile | None = None, *, max_layers: int = 30
         if below is not None and not layer.is_empty():
             # 2D booleans in manifold3d (fast); shapely only for the rare unsupported pieces
             free = layer - below.offset(step, JoinType.Miter, 2.0)
-            if free.area() > 1e-4:
-                below_s = _shapely(below)
+            if free.area() > _NOISE_MM2:
+                below_s = None
                 layer_area = 0.0
                 for piece in free.decompose():
                     pa = piece.area()
-                    if pa < 1e-4:
+                    if pa < _NOISE_MM2:
                         continue
+                    below_s = _shapely(below) if below_s is None else below_s
                     # a bridge: every point within half a bridge of the layer below, resting on it along two
                     # separate edges
                     narrow = (piece - below.offset(step + 0.5 * bridge, JoinType.Miter, 2.0)).area() < 1e-6
