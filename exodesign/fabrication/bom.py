@@ -70,7 +70,8 @@ def bill_of_materials(*, n_elements, pin_diameter_mm, pin_length_mm, clamp_width
         BomItem("nylock nut", 4, "M3", "ISO 10511", "one per bolt"),
         BomItem("Bowden inner cable (tendon)", 1,
                 f"d {tendon_diameter_mm:.1f} x {math.ceil(tendon_length_mm / 10.0) * 10:.0f}",
-                "stainless 7x7", "longest path D-chain-A + belt run + 100 mm to crimp"),
+                "stainless 7x7",
+                "exposed run: longest path D-chain-A + belt connector + 100 mm to crimp; add the housing length"),
         BomItem("Bowden housing", 1, f"OD {housing_diameter_mm:.1f}, to the actuator", "lined, compressionless",
                 "length: from the thigh mount to the actuator (measure on the person)"),
         BomItem("housing end ferrule", 2, f"ID {housing_diameter_mm:.1f}, OD {ferrule_diameter_mm:.1f} x "
