@@ -227,7 +227,8 @@ def plane_section(solid, origin, normal):
 
 
 def exploded_outlines(kit_parts, chain, spread_mm: float = 30.0):
-    """Outlines (projections on the profile plane) of every part, pulled apart for an exploded view [mm].
+    """Outlines of every part (its section at mid-height, parallel to the profile plane), pulled apart for an
+    exploded view [mm].
 
     Elements move out along their mid-chord normal, the pins further out than their joint, the calf
     mount back along the tangent at A, the end cap on along the tangent at C, the thigh mount stays.
@@ -251,5 +252,6 @@ def exploded_outlines(kit_parts, chain, spread_mm: float = 30.0):
             shift = spread_mm * chain.tangents[-1] + spread_mm * nrm[-1]
         else:
             shift = np.zeros(2)
-        out[name] = [np.asarray(r) + shift for r in solid.project().to_polygons()]
+        bb = solid.bounding_box()
+        out[name] = [np.asarray(r) + shift for r in solid.slice(0.5 * (bb[2] + bb[5])).to_polygons()]
     return out

@@ -39,7 +39,7 @@ def kit_preview(kit, report=None, meshes=None, *, dpi: int = 110) -> bytes:
 
 
 def exploded_view(kit, report=None, meshes=None, *, spread_mm: float = 30.0, dpi: int = 110) -> bytes:
-    """Exploded view of every part of a kit on the profile plane (projections, mm), with the report's notes.
+    """Exploded view of every part of a kit on the profile plane (mid-height sections, mm) with the verdicts.
 
     Parameters
     ----------
@@ -100,7 +100,7 @@ def section_view(kit, report=None, meshes=None, *, dpi: int = 110) -> bytes:
             _rings(ax1, plane_section(solid, mid, chord), _COLOURS[_role_key(role)])
     ax1.set_aspect("equal")
     ax1.set_title(f"across element {i + 1} (mid-chord)", fontsize=9)
-    ax1.set_xlabel("w [mm] (towards the tendon side)")
+    ax1.set_xlabel("w [mm] (across the chain; the groove opens towards -w)")
     ax1.set_ylabel("z [mm]")
     q, t = chain.pins[0], chain.tangents[1]
     for name, (solid, role) in kit.parts.items():
