@@ -100,8 +100,9 @@ def test_fit_writes_design_report_and_meshes(fitted):
     assert np.sqrt(np.mean(err**2)) <= 0.5e-3 and np.max(np.abs(err)) <= 1.5e-3
     png = (d / "designs" / "exo-189cm-M_report.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 50_000
-    stls = sorted(p.name for p in (d / "cad" / "exo-189cm-M").glob("*.stl"))
-    assert stls == ["chain_assembly_locked.stl"] + [f"element_{i}.stl" for i in range(1, 6)]
+    from exodesign.fabrication import kit_file_names
+
+    assert sorted(p.name for p in (d / "cad" / "exo-189cm-M").iterdir()) == sorted(kit_file_names(5))
     # what it prints is what it wrote: the attachment and the maximum required force, parsed back
     c = dict(re.findall(r"(c[1-4])=([0-9.]+)", r.stdout))
     for k, v in c.items():
@@ -235,7 +236,7 @@ def test_fit_mesh_stage_failure_leaves_everything_as_it_was(workspace, monkeypat
     def broken(*a, **k):
         raise RuntimeError("the mesh kernel gave up")
 
-    monkeypatch.setattr(export_cmd, "write_meshes", broken)
+    monkeypatch.setattr(export_cmd, "write_kit", broken)
     before = snapshot(workspace)
     rc = main([*FIT, "--force", "--out", str(workspace / "designs"), "--cad", str(workspace / "cad_out")])
     err = capsys.readouterr().err
@@ -247,7 +248,7 @@ def test_fit_mesh_stage_failure_leaves_everything_as_it_was(workspace, monkeypat
 def test_fit_to_new_folders_failure_leaves_no_folder(tmp_path, monkeypatch, capsys):
     import exodesign.cli.export as export_cmd
 
-    monkeypatch.setattr(export_cmd, "write_meshes", lambda *a, **k: 1 / 0)
+    monkeypatch.setattr(export_cmd, "write_kit", lambda *a, **k: 1 / 0)
     rc = main([*FIT, "--out", str(tmp_path / "new" / "designs"), "--cad", str(tmp_path / "new" / "cad")])
     assert rc == 3 and "ZeroDivisionError" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
@@ -270,6 +271,8 @@ def test_debug_prints_the_traceback(tmp_path, monkeypatch, capsys):
 
 
 def test_export_force_removes_only_its_own_files(reference_design_path, tmp_path, capsys):
+    from exodesign.fabrication import kit_file_names
+
     out = tmp_path / "cad"
     assert main(["export", str(reference_design_path), "--out", str(out), "--elements", "6"]) == 0
     (out / "element_notes.stl").write_bytes(b"user's file")
@@ -278,9 +281,9 @@ def test_export_force_removes_only_its_own_files(reference_design_path, tmp_path
     assert f"{out} holds files of an earlier run" in capsys.readouterr().err
     assert main(["export", str(reference_design_path), "--out", str(out), "--elements", "5", "--force"]) == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == sorted([f"element_{i}.stl" for i in range(1, 6)]
-                           + ["chain_assembly_locked.stl", "preview.png", "element_notes.stl", "element_7.stl.bak"])
-    assert (out / "element_notes.stl").read_bytes() == b"user's file"  # and element_6.stl is gone
+    assert names == sorted(kit_file_names(5) + ["element_notes.stl", "element_7.stl.bak"])
+    assert "element_6.stl" not in names and "pin_10.stl" not in names  # the 6-element kit's extra parts are gone
+    assert (out / "element_notes.stl").read_bytes() == b"user's file"
 
 
 @pytest.mark.parametrize("field, value, match", [

@@ -320,15 +320,20 @@ def check_sizing(text: str):
 
 
 def check_fabrication(text: str):
-    assert number(text, rf"max deviation of eq\. 1 from the section boundary: {FLOAT} mm") <= 0.2
-    assert "all meshes watertight: True" in text
+    """The kit notebook: the section of the locked assembly against eq. 1, the files, the lock by bisection."""
+    # on eq. 1 everywhere but at the joints, which open by the 0.3 mm print clearance
+    mx, mean = (float(v) for v in re.search(rf"max deviation of eq\. 1 from the section boundary: {FLOAT} mm "
+                                            rf"\(mean {FLOAT} mm\)", text).groups())
+    assert mx <= 0.3 and mean <= 0.02
     assert number(text, rf"tendon side\): {FLOAT}") == 0
-    angles = [float(v) for v in re.search(r"locking angles \[deg\]: (.*)", text).group(1).split(",")]
-    assert len(angles) == 4 and all(a > 0 for a in angles)
-    assert number(text, rf"sum of locking angles: {FLOAT} deg") == pytest.approx(sum(angles), abs=0.01)
     # the assembly spans eq. 1 from A (x = 0) to C (x = -171 mm, Table I) plus the groove walls
-    span = number(text, rf"chain_assembly_locked\s+bbox\s+{FLOAT} x")
+    span = number(text, rf"chain_assembly_locked bbox\s+{FLOAT} x")
     assert 171.0 < span < 171.0 + 15.0
+    files, pins = (int(v) for v in re.search(r"(\d+) files, (\d+) pins", text).groups())
+    assert pins == 2 * (5 - 1) and files >= 5 + pins + 3  # elements, pins, two mounts and the end cap at least
+    assert re.search(r"plate\.3mf: \d+ parts, every one watertight and on z = 0", text)
+    brute, rep = (float(v) for v in re.search(rf"brute force {FLOAT} deg, report {FLOAT} deg", text).groups())
+    assert rep == pytest.approx(brute, rel=0.05)
 
 
 def check_control(text: str):
@@ -391,7 +396,7 @@ CHECKS = {
     "01_geometry": (check_geometry, 6),
     "02_human_model": (check_human, 3),
     "03_sizing": (check_sizing, 7),
-    "04_fabrication": (check_fabrication, 2),
+    "04_fabrication": (check_fabrication, 1),
     "05_control": (check_control, 1),
     "08_opensim": (check_opensim, 1),
     "09_population": (check_population, 1),

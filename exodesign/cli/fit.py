@@ -19,10 +19,9 @@ def _fit_paths(args, name):
 
 def _fit_outputs(design_path, report_path, cad_dir):
     from ..outputs import OutputSet
-    from .export import CAD_FILE_PATTERNS
+    from .export import kit_outputs
 
-    return OutputSet(files=[design_path, report_path],
-                     folders=[] if cad_dir is None else [(cad_dir, CAD_FILE_PATTERNS)])
+    return OutputSet(files=[design_path, report_path], folders=[] if cad_dir is None else [kit_outputs(cad_dir)])
 
 
 def cmd_fit(args) -> int:
@@ -81,7 +80,7 @@ def cmd_fit(args) -> int:
             f"the optimum fails the dense check (clearance {ev.min_clearance_m * 1e3:.1f} mm, protrusion "
             f"{ev.max_protrusion_m * 1e3:.1f} mm)", constraint="clearance")
     from ..plots import report_png
-    from .export import write_meshes
+    from .export import write_kit
 
     with staged(outputs, force=args.force) as st:  # all outputs or none
         save_design(design, st.file(design_path))
@@ -90,11 +89,11 @@ def cmd_fit(args) -> int:
                          capacity=(ev.theta_deg, ev.capacity_Nm, ev.demand_Nm / assist),
                          baseline=(base.theta_deg, base.moment_arm_m))
         st.file(report_path).write_bytes(png)
-        rep = None if cad_dir is None else write_meshes(design, st.folder(cad_dir))
+        rep = None if cad_dir is None else write_kit(design, st.folder(cad_dir))
     print(f"wrote {design_path}")
     print(f"wrote {report_path}")
     if rep is not None:
-        print(f"wrote {design.n_elements} elements, the locked assembly and a preview to {cad_dir}")
+        print(f"wrote the kit of {design.n_elements} elements ({len(rep.files)} files) to {cad_dir}")
         print(rep.summary())
     return 0
 

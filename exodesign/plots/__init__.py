@@ -18,6 +18,7 @@ from .design import (
 from .control import cycles_png, plot_cycles, plot_run, run_png
 from .device import device_pose, plot_device, plot_testbed
 from .population import plot_robustness, robustness_png, size_chart_png, sweep_png
+from .fabrication import KIT_FIGURES, exploded_view, kit_preview, section_view
 
 __all__ = [
     "chain_preview",
@@ -39,4 +40,8 @@ __all__ = [
     "plot_robustness",
     "sweep_png",
     "size_chart_png",
+    "kit_preview",
+    "exploded_view",
+    "section_view",
+    "KIT_FIGURES",
 ]
