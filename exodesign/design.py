@@ -166,8 +166,12 @@ _GROUPS = ("schema", "name", "units", "subject", "profile", "attachment", "momen
            "moment_arm_poly_deg", "elastic", "chain", "optimizer", "notes")
 #: Knee flexion the moment-arm table must cover [deg] (the working range).
 TABLE_RANGE_DEG = (0.0, 145.0)
-#: Chain element counts a record may hold (the fabrication checks the smallest chain that straightens).
-N_ELEMENTS_RANGE = (2, 30)
+#: Chain element counts a record may hold (``exodesign.fabrication`` also checks the smallest chain
+#: that straightens for the record's profile; its upper end is the same).
+N_ELEMENTS_RANGE = (2, 40)
+#: Longest design name [bytes, UTF-8]: the longest file made from it (``<name>_report.png``) fits a
+#: 255-byte file name.
+NAME_MAX_BYTES = 200
 
 
 def check_name(name, what: str = "name") -> str:
@@ -180,11 +184,15 @@ def check_name(name, what: str = "name") -> str:
     """
     if not isinstance(name, str):
         raise InputTypeError(f"{what} must be a string, got {name!r}")
-    bad = (not name or name in (".", "..") or ".." in name or "/" in name or "\\" in name or "\0" in name
-           or (os.altsep is not None and os.altsep in name) or name != name.strip())
+    bad = (not name or name in (".", "..") or ".." in name or "/" in name or "\\" in name
+           or (os.altsep is not None and os.altsep in name) or name != name.strip()
+           or any(ord(c) < 32 or ord(c) == 127 for c in name))
     if bad:
         raise InputError(f"{what} = {name!r} is not a valid design name: a non-empty file name without a path "
-                         "separator, '..' or surrounding spaces")
+                         "separator, '..', control characters or surrounding spaces")
+    n = len(name.encode("utf-8", "surrogatepass"))
+    if n > NAME_MAX_BYTES:
+        raise InputError(f"{what} is {n} bytes long; a design name has at most {NAME_MAX_BYTES} bytes")
     return name
 
 

@@ -13,6 +13,15 @@ when the ``with`` block ends without an exception are the files moved into
 place (one ``os.replace`` each); on any exception every staged file and every
 folder this run created is removed, so nothing new and nothing changed is left.
 
+Every staging folder lies in the folder its files end up in (a file's parent, or
+the output folder itself), so each final move is a rename on one file system:
+an output folder that is a mount point or a USB drive's root works, and the
+writability that :func:`preflight` checks is where the staging happens. Files
+replaced under ``force`` are first moved aside into the staging folder and put
+back if any later move fails. Paths are made absolute first: ``--out ..`` and
+``--out ./x`` name the folders they look like, and the same file given twice
+is refused.
+
 With ``force``, a folder's earlier tool-owned files (those matching its
 patterns) are removed before the new ones move in, so a re-export with fewer
 elements leaves no stale ``element_6.stl``; a file that matches no pattern
@@ -43,8 +52,8 @@ class OutputSet:
 
     Attributes
     ----------
-    files : tuple of Path, single output files
-    folders : tuple of (Path, tuple of str), output folders and the regular expressions
+    files : tuple of Path, single output files (absolute)
+    folders : tuple of (Path, tuple of str), output folders (absolute) and the regular expressions
         (full match on the file name) of the files the tool writes there
     """
 
@@ -52,8 +61,13 @@ class OutputSet:
     folders: tuple = field(default=())
 
     def __post_init__(self):
-        object.__setattr__(self, "files", tuple(Path(p) for p in self.files))
-        object.__setattr__(self, "folders", tuple((Path(d), tuple(pats)) for d, pats in self.folders))
+        object.__setattr__(self, "files", tuple(_absolute(p) for p in self.files))
+        object.__setattr__(self, "folders", tuple((_absolute(d), tuple(pats)) for d, pats in self.folders))
+
+
+def _absolute(p) -> Path:
+    """``p`` as an absolute, normalised path (``..`` and ``.`` resolved lexically, symlinks kept)."""
+    return Path(os.path.abspath(os.fspath(p)))
 
 
 def owned_files(folder, patterns) -> list[Path]:
@@ -92,6 +106,15 @@ def preflight(outputs: OutputSet, *, force: bool) -> None:
     outputs : OutputSet
     force : bool, existing outputs may be replaced (``--force``)
     """
+    seen = {}
+    for f in outputs.files:
+        if f in seen:
+            raise InputError(f"{f} is given twice as an output ({seen[f]} and again); give two different paths")
+        seen[f] = "a file"
+    for d, _ in outputs.folders:
+        if d in seen:
+            raise InputError(f"{d} is given twice as an output ({seen[d]} and a folder)")
+        seen[d] = "a folder"
     for f in outputs.files:
         if f.is_dir():
             raise InputError(f"{f} is a folder, but a file is expected there")
@@ -118,60 +141,80 @@ class Stage:
         self._outputs = outputs
         self._force = force
         self._created: list[Path] = []  # folders this run created (removed again on failure)
-        self._tmp: dict[Path, Path] = {}  # anchor folder -> its staging folder
+        self._tmp: dict[Path, Path] = {}  # folder the files end up in -> its staging folder (inside it)
         self.written: list[Path] = []  # the files moved into place, after a successful run
 
-    def _staging_dir(self, anchor: Path) -> Path:
-        if anchor not in self._tmp:
+    def _staging_dir(self, home: Path) -> Path:
+        """The staging folder inside ``home`` (created, with ``home`` and its missing parents, on first use)."""
+        if home not in self._tmp:
             missing = []
-            p = anchor
+            p = home
             while not p.exists():
                 missing.append(p)
                 p = p.parent
             for m in reversed(missing):
                 m.mkdir()
                 self._created.append(m)
-            self._tmp[anchor] = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=anchor))
-        return self._tmp[anchor]
+            self._tmp[home] = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=home))
+        return self._tmp[home]
 
     def file(self, target) -> Path:
         """Where to write the declared output file ``target`` during the run."""
-        target = Path(target)
+        target = _absolute(target)
         if target not in self._outputs.files:
             raise KeyError(f"{target} is not a declared output file")
         return self._staging_dir(target.parent) / target.name
 
     def folder(self, target_dir) -> Path:
-        """The (empty) staging folder that becomes the declared output folder ``target_dir``."""
-        target_dir = Path(target_dir)
+        """The (empty) staging folder whose files become the declared output folder ``target_dir``'s."""
+        target_dir = _absolute(target_dir)
         if target_dir not in [d for d, _ in self._outputs.folders]:
             raise KeyError(f"{target_dir} is not a declared output folder")
-        out = self._staging_dir(target_dir.parent) / (target_dir.name or "out")
+        out = self._staging_dir(target_dir) / "new"
         out.mkdir(exist_ok=True)
         return out
 
-    def _commit(self) -> list[Path]:
-        written = []
+    def _moves(self) -> list:
+        """(staged file, final path, tool-owned files to replace) of the whole run."""
+        moves = []
         for d, pats in self._outputs.folders:
-            staged_dir = self._tmp.get(d.parent, None)
-            src = None if staged_dir is None else staged_dir / (d.name or "out")
+            src = self._tmp[d] / "new" if d in self._tmp else None
             if src is None or not src.is_dir():
                 continue  # the command wrote nothing there
-            if not d.exists():
-                d.mkdir()
-                self._created.append(d)
-            if self._force:
-                for old in owned_files(d, pats):
-                    old.unlink()
-            for f in sorted(src.iterdir()):
-                os.replace(f, d / f.name)
-                written.append(d / f.name)
+            old = owned_files(d, pats) if self._force else []
+            moves.append((sorted(src.iterdir()), d, old))
         for f in self._outputs.files:
-            src = self._tmp.get(f.parent, None)
+            src = self._tmp.get(f.parent)
             if src is not None and (src / f.name).exists():
-                os.replace(src / f.name, f)
-                written.append(f)
-        return written
+                moves.append(([src / f.name], f.parent, [f] if f.exists() else []))
+        return moves
+
+    def _commit(self) -> list[Path]:
+        aside, placed = [], []  # (moved-aside path, original path); final paths placed
+        try:
+            for files, home, old in self._moves():
+                trash = self._tmp[home] / "old"
+                trash.mkdir(exist_ok=True)
+                for o in old:
+                    os.replace(o, trash / o.name)
+                    aside.append((trash / o.name, o))
+                for f in files:
+                    dst = home / f.name
+                    os.replace(f, dst)
+                    placed.append(dst)
+        except BaseException:
+            for p in placed:  # undo: the new files out, the old ones back
+                try:
+                    p.unlink()
+                except OSError:
+                    pass
+            for a, o in aside:
+                try:
+                    os.replace(a, o)
+                except OSError:
+                    pass
+            raise
+        return placed
 
     def _cleanup(self, failed: bool) -> None:
         for t in self._tmp.values():
@@ -197,9 +240,22 @@ def staged(outputs: OutputSet, *, force: bool):
     stage = Stage(outputs, force)
     try:
         yield stage
-        preflight(outputs, force=force)  # nothing appeared meanwhile (another run, the user)
+        _check_nothing_appeared(outputs, stage, force)
         stage.written = stage._commit()
     except BaseException:
         stage._cleanup(failed=True)
         raise
     stage._cleanup(failed=False)
+
+
+def _check_nothing_appeared(outputs: OutputSet, stage: Stage, force: bool) -> None:
+    """Before the moves: no output appeared during the run (another run, the user), unless ``force``."""
+    if force:
+        return
+    for f in outputs.files:
+        if f.exists():
+            raise InputError(f"{f} exists; pass --force to overwrite it")
+    for d, pats in outputs.folders:
+        mine = owned_files(d, pats)
+        if mine:
+            raise InputError(f"{d} holds files of an earlier run ({mine[0].name}); pass --force to replace them")

@@ -320,3 +320,22 @@ def test_reference_checks_its_output_first(tmp_path, target, match):
     r = subprocess.run([sys.executable, "-c", code, "reference", "--out", t], capture_output=True, text=True)
     assert r.returncode == 2 and re.search(match, r.stderr) and r.stderr.count("\n") == 1
     assert r.stdout.strip() == "False"  # the calibration (CasADi) never started
+
+
+def test_sigterm_mid_run_leaves_nothing(reference_design_path, tmp_path):
+    """A kill (SIGTERM) during the mesh stage: exit 143, no file, no staging folder, no new folder."""
+    import signal
+    import time
+
+    out = tmp_path / "cad"
+    p = subprocess.Popen([sys.executable, "-m", "exodesign.cli", "export", str(reference_design_path), "--out", str(out)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not out.exists() and time.monotonic() < deadline and p.poll() is None:  # the staging has begun
+        time.sleep(0.05)
+    time.sleep(0.3)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 128 + signal.SIGTERM, err
+    assert "terminated by signal 15; nothing was written" in err
+    assert list(tmp_path.iterdir()) == []

@@ -92,7 +92,7 @@ BAD_RECORDS = [
     ("attachment.c3", DELETE, ex.InputError, r"attachment is missing fields \['c3'\]"),
     ("chain", None, ex.InputTypeError, r"chain must be an object, got null"),
     ("chain.n_elements", 4.9, ex.InputTypeError, r"chain.n_elements must be an integer"),
-    ("chain.n_elements", 1, ex.InputError, r"chain.n_elements = 1 is outside the valid range \[2, 30\]"),
+    ("chain.n_elements", 1, ex.InputError, r"chain.n_elements = 1 is outside the valid range \[2, 40\]"),
     ("moment_arm_table.moment_arm_m[7]", None, ex.InputTypeError, r"moment_arm_table.moment_arm_m\[7\] must be a number, got None"),
     ("moment_arm_table.moment_arm_m", [0.0] * N, ex.InputError, r"moment_arm_table.moment_arm_m\[0\] = 0 m must be > 0 \(at 0 deg\)"),
     ("moment_arm_table.moment_arm_m", [0.07] * 10, ex.InputError, r"moment_arm_table has 146 angles but 10 moment arms"),
@@ -114,6 +114,8 @@ BAD_RECORDS = [
     ("name", "../escaped", ex.InputError, r"name = '../escaped' is not a valid design name"),
     ("name", "a/b", ex.InputError, r"name = 'a/b' is not a valid design name"),
     ("name", 7, ex.InputTypeError, r"name must be a string, got 7"),
+    ("name", "a\nb", ex.InputError, r"name = 'a\\nb' is not a valid design name"),
+    ("name", "x" * 201, ex.InputError, r"name is 201 bytes long; a design name has at most 200 bytes"),
 ]
 
 

@@ -107,3 +107,60 @@ def test_undeclared_outputs_are_refused(tmp_path):
         with pytest.raises(KeyError, match="not a declared output folder"):
             st.folder(tmp_path / "cad")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_relative_and_dotdot_targets_name_the_folders_they_look_like(tmp_path, monkeypatch):
+    """``--out ..`` is the parent folder, not the working folder; the user's files there are not touched."""
+    work = tmp_path / "work"
+    work.mkdir()
+    for n in (".config", "#draft.txt"):
+        (work / n).write_text("mine")
+    monkeypatch.chdir(work)
+    with staged(OutputSet(folders=[("..", PATTERNS)]), force=False) as st:
+        (st.folder("..") / "element_1.stl").write_bytes(b"new")
+    assert (tmp_path / "element_1.stl").read_bytes() == b"new"
+    assert sorted(p.name for p in work.iterdir()) == ["#draft.txt", ".config"]
+    assert not any(p.name.startswith(STAGING_PREFIX) for p in tmp_path.rglob("*"))
+
+
+def test_the_same_output_twice_is_refused(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(InputError, match=r"s.png is given twice as an output"):
+        preflight(OutputSet(files=["s.png", tmp_path / "s.png"]), force=False)
+    with pytest.raises(InputError, match=r"cad is given twice as an output"):
+        preflight(OutputSet(files=[tmp_path / "cad"], folders=[("cad", PATTERNS)]), force=True)
+
+
+def test_staging_happens_inside_the_target_folder(tmp_path):
+    """One file system for every final move (a mount point as the output folder works)."""
+    cad = tmp_path / "cad"
+    with staged(OutputSet(folders=[(cad, PATTERNS)]), force=False) as st:
+        f = st.folder(cad)
+        assert f.parent.parent == cad and f.parent.name.startswith(STAGING_PREFIX)
+        assert f.stat().st_dev == cad.stat().st_dev
+
+
+def test_a_failed_move_puts_the_old_files_back(tmp_path, monkeypatch):
+    import exodesign.outputs as outputs
+
+    cad = tmp_path / "cad"
+    cad.mkdir()
+    (cad / "element_1.stl").write_bytes(b"old1")
+    (cad / "element_2.stl").write_bytes(b"old2")
+    before = tree(tmp_path)
+    real = outputs.os.replace
+    calls = []
+
+    def flaky(src, dst):
+        calls.append(dst)
+        if len(calls) == 4:  # two old files moved aside, one new file placed, then the disk fails
+            raise OSError(28, "No space left on device")
+        return real(src, dst)
+
+    monkeypatch.setattr(outputs.os, "replace", flaky)
+    with pytest.raises(OSError, match="No space left"):
+        with staged(OutputSet(folders=[(cad, PATTERNS)]), force=True) as st:
+            for n in ("element_1.stl", "element_2.stl", "preview.png"):
+                (st.folder(cad) / n).write_bytes(b"new")
+    monkeypatch.setattr(outputs.os, "replace", real)
+    assert tree(tmp_path) == before

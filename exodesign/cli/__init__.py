@@ -10,7 +10,9 @@ argument or the file and field), 3 an internal error.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import traceback
 
 from ..checks import InfeasibleDesignError, InputError, InputTypeError
@@ -47,6 +49,18 @@ def _one_line(exc: BaseException) -> str:
     return text.splitlines()[0]
 
 
+class _Terminated(BaseException):
+    """SIGTERM or SIGHUP, raised in the main thread so that the staging clean-up runs."""
+
+    def __init__(self, signum):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _raise_terminated(signum, frame):
+    raise _Terminated(signum)
+
+
 def main(argv=None) -> int:
     """Entry point of the ``exodesign`` console script; returns the exit status.
 
@@ -58,8 +72,15 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     debug = bool(getattr(args, "debug", False))
+    previous = {}
+    if threading.current_thread() is threading.main_thread():  # a kill or a closed terminal cleans up too
+        for sig in (signal.SIGTERM, signal.SIGHUP):
+            previous[sig] = signal.signal(sig, _raise_terminated)
     try:
         return int(args.func(args) or 0)
+    except _Terminated as exc:
+        print(f"exodesign: terminated by signal {exc.signum}; nothing was written", file=sys.stderr)
+        return 128 + exc.signum
     except InfeasibleDesignError as exc:
         if debug:
             traceback.print_exc()
@@ -82,3 +103,6 @@ def main(argv=None) -> int:
             print(f"exodesign: internal error: {type(exc).__name__}: {_one_line(exc)} "
                   "(rerun with --debug for the traceback)", file=sys.stderr)
         return 3
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

@@ -9,7 +9,7 @@ __all__ = ["register", "cmd_simulate", "cmd_tables"]
 
 def cmd_simulate(args) -> int:
     """Simulate a cycle on a design at an assistance level; print the metrics, write the figure and CSV."""
-    from ..checks import check_range
+    from ..checks import check_int, check_range
     from ..outputs import OutputSet, preflight, staged
 
     out = Path(args.out) if args.out else None
@@ -26,7 +26,8 @@ def cmd_simulate(args) -> int:
     faults = [parse_fault(f) for f in args.fault or ()]
     plant = Plant.ideal() if args.ideal_plant else None
     ctrl = {"stale_s": None} if args.ideal_plant else None  # noise-free sensors repeat legitimately
-    r = simulate(design, args.cycle, assist, payload, plant=plant, faults=faults, seed=args.seed,
+    seed = check_int("--seed", args.seed, 0, 2**32 - 1)
+    r = simulate(design, args.cycle, assist, payload, plant=plant, faults=faults, seed=seed,
                  duration_s=duration, controller=ctrl)
     m = r.metrics
     print(f"design {design.name}: cycle {args.cycle}, P = {assist * 100:g} %, payload {payload:g} kg, "
