@@ -58,7 +58,16 @@ def test_feedforward_eq17_and_pi_eq18_19(ctrl):
     ctrl.reset()
     out = ctrl.step(100.0, 60 * DEG, out.force_ref_N)  # on target: no feedback
     assert out.theta_fb == pytest.approx(0.0, abs=1e-15)
-    assert out.theta_ref == pytest.approx(out.theta_ff, abs=1e-15)
+    # eq. 16 would stretch the belt past 200 % here (without the path feedforward the path change at 60 deg
+    # adds to y_ref): the command stops at the 200 % position of the exact geometry instead, flagged
+    dL = float(ex.path_length(ctrl.design.profile, ctrl.design.attachment, 60 * DEG)
+               - ex.path_length(ctrl.design.profile, ctrl.design.attachment, 0.0))
+    assert out.theta_ff * ctrl.pulley_radius_m + dL > 2.0 * el.l0_m
+    assert out.saturated and out.theta_ref == pytest.approx((2.0 * el.l0_m - dL) / ctrl.pulley_radius_m, abs=2e-4)
+    ctrl.reset()
+    out = ctrl.step(30.0, 10 * DEG, 0.0)
+    out = ctrl.step(30.0, 10 * DEG, out.force_ref_N)  # a small force at 10 deg: eq. 16 as printed
+    assert not out.saturated and out.theta_ref == pytest.approx(out.theta_ff + out.theta_fb, abs=1e-15)
 
 
 def test_path_feedforward_pays_out_the_integral_of_the_moment_arm(reference_design):

@@ -113,7 +113,9 @@ def test_reset_clears_the_latch(reference_design):
     ((50.0, 160 * DEG, 10.0), "out_of_range"),
     ((50.0, 30 * DEG, 450.0), "over_force"),
     ((50.0, 30 * DEG, 10.0, math.inf), "out_of_range"),
-    ((50.0, 30 * DEG, 10.0, 20.0), "over_elongation"),
+    ((50.0, 30 * DEG, 10.0, 5.5), "over_elongation"),
+    ((50.0, 30 * DEG, 10.0, 20.0), "out_of_range"),  # past where the pulley can be: a broken encoder
+    ((50.0, 30 * DEG, 10.0, -1e308), "out_of_range"),
 ])
 def test_next_tick_after_a_bad_reading(reference_design, args, kind):
     c = TendonForceController(reference_design, assist=0.15)
@@ -166,3 +168,129 @@ def test_parse_fault():
         parse_fault("stale")
     with pytest.raises(ex.InputError, match=r"'soon' is not a time in seconds"):
         parse_fault("stale@soon")
+
+
+# ---------------------------------------------------------------- corrupted tables (review finding 1)
+TABLES = ("moment_arm", "path", "wrap", "theta", "belt")
+BAD = (math.nan, math.inf, -math.inf, -1e3, -1.0, 0.0, 1e3, 0.999, 1.001, 10.0)
+
+
+def _flexing(design, **kw):
+    """A controller on the path and friction feedforward with the knee flexing through 30-40 deg."""
+    c = TendonForceController(design, assist=0.15, path_feedforward=True, friction_compensation=True, **kw)
+    for i in range(50):
+        c.step(30.0, (30 + 0.2 * i) * DEG, 60.0 + 0.01 * i, None)
+    return c
+
+
+def _bounds(c, deg):
+    """The command's independent limits at ``deg``: the slack position and the belt's 200 % (exact geometry)."""
+    p, a = c.design.profile, c.design.attachment
+    dL = float(ex.path_length(p, a, deg * DEG) - ex.path_length(p, a, 0.0))
+    L_all = ex.path_length(p, a, np.radians(c.design.theta_deg))
+    lo = -(float(L_all.max()) - float(ex.path_length(p, a, 0.0)) + 2e-3) / c.pulley_radius_m
+    return lo, (2.0 * c.elastic.l0_m - dL) / c.pulley_radius_m
+
+
+@pytest.mark.parametrize("table", TABLES)
+@pytest.mark.parametrize("value", BAD)
+def test_every_corrupted_table_trips_in_the_next_tick(reference_design, table, value):
+    """Every table, every kind of bad value, all entries: the next tick is in the safe state and its command
+    pays out (no reel-in, nothing non-finite), as the reviewer's wrap -1e3, path -1 and belt x10 cases."""
+    c = _flexing(reference_design)
+    cmd0 = c._cmd
+    c.corrupt_table(value, table=table)
+    out = c.step(30.0, 40.2 * DEG, 60.6, cmd0)
+    assert (out.state, out.fault_kind, out.force_ref_N) == ("fault", "table_corrupt", 0.0)
+    assert math.isfinite(out.theta_ref) and out.theta_ref <= cmd0
+
+
+@pytest.mark.parametrize("table", ["moment_arm", "path", "wrap", "theta"])
+def test_one_corrupted_entry_far_from_the_knee_is_found_by_the_scan(reference_design, table):
+    """One entry at 120 deg while the knee is near 40 deg: not read, so harmless, and the checksum scan finds
+    it within one pass over the table (n - 1 ticks); the command meanwhile stays within its limits."""
+    c = _flexing(reference_design)
+    c.corrupt_table(-1e3, table=table, index=120)
+    n = len(reference_design.theta_deg)
+    states = []
+    for k in range(n):
+        out = c.step(30.0, 40.0 * DEG, 60.0 + 0.01 * k, c._cmd)
+        lo, hi = _bounds(c, 40.0)
+        assert lo - 1e-9 <= out.theta_ref <= hi + 1e-9
+        states.append(out.state)
+    assert "fault" in states and c.fault_kind == "table_corrupt"
+
+
+def test_the_command_never_asks_more_than_200_percent(reference_design):
+    """The integrator wound up against a load cell reading 0 (a cut belt): the command stops where the
+    belt would be at 200 % at this knee angle by the exact geometry, and says it is saturated."""
+    c = TendonForceController(reference_design, assist=1.0, ki=1e4, path_feedforward=True, stale_s=None)
+    for k in range(2000):
+        out = c.step(200.0, 60.0 * DEG, 0.0, None)
+    lo, hi = _bounds(c, 60.0)
+    assert out.state == "run" and out.saturated
+    assert out.theta_ref == pytest.approx(hi, abs=2e-4)  # the 1-deg path table against the exact path
+
+
+@pytest.mark.parametrize("table", TABLES)
+def test_table_corrupt_fault_of_every_table_in_the_loop(reference_design, table):
+    r = simulate(reference_design, "squat", duration_s=4.0, seed=1, faults=[Fault("table_corrupt", 1.2, table)])
+    j = _check_safe_and_latched(r, reference_design)
+    assert r.fault_kind == "table_corrupt" and j == 1200
+
+
+# ---------------------------------------------------------------- every input fuzzed (review findings 2 and 9)
+JUNK = (math.nan, math.inf, -math.inf, 1e308, -1e308, None, "1", np.array([1.0, 2.0]), True, [0.5])
+STEP_GOOD = (50.0, 30 * DEG, 60.0, 0.5)
+TICK_GOOD = (-0.2, 0.0, 0.6, 1000.0, 0.0, 0.05, 60.0, 0.5)
+
+
+def _fresh(design, est=None):
+    c = TendonForceController(design, assist=0.15, estimator=est, path_feedforward=True, friction_compensation=True)
+    return c
+
+
+@pytest.mark.parametrize("i", range(4))
+@pytest.mark.parametrize("junk", JUNK, ids=repr)
+def test_step_never_raises_and_trips_on_any_junk_input(reference_design, i, junk):
+    """The reviewer's fuzz: each argument of step() given NaN, +-inf, +-1e308, None, a string, an array, a
+    bool or a list. The tick trips (a TypeError inside is ``internal``), and the command is finite and no
+    further in than the last one: the last command never stands, nothing reels in."""
+    c = _fresh(reference_design)
+    prev = c.step(*STEP_GOOD)
+    assert prev.state == "run"
+    args = list(STEP_GOOD)
+    args[i] = junk
+    if i == 3 and junk is None:
+        return  # no encoder: a legal call
+    out = c.step(*args)
+    assert out.state == "fault" and c.state == "fault" and out.force_ref_N == 0.0
+    assert math.isfinite(out.theta_ref) and out.theta_ref < prev.theta_ref
+    if junk is None or isinstance(junk, (str, list, np.ndarray, bool)):
+        assert c.fault_kind == "internal" and "real number" in c.fault_detail
+
+
+@pytest.mark.parametrize("i", range(8))
+@pytest.mark.parametrize("junk", JUNK, ids=repr)
+def test_tick_never_raises_and_trips_on_any_junk_input(reference_design, i, junk):
+    est = ex.estimator.KneeTorqueEstimator(ex.Subject(1.89, 100.0, "M"), 0.22)
+    c = _fresh(reference_design, est)
+    prev = c.tick(*TICK_GOOD)
+    assert prev.state == "run"
+    args = list(TICK_GOOD)
+    args[i] = junk
+    if i == 7 and junk is None:
+        return  # no encoder: a legal call
+    out = c.tick(*args)
+    assert out.state == "fault" and out.force_ref_N == 0.0
+    assert math.isfinite(out.theta_ref) and out.theta_ref < prev.theta_ref
+
+
+def test_an_exception_inside_trips_internal(reference_design):
+    """An estimator that raises (here: a subject swapped for a wrong type in memory) trips, it does not escape."""
+    est = ex.estimator.KneeTorqueEstimator(ex.Subject(1.89, 100.0, "M"), 0.22)
+    c = _fresh(reference_design, est)
+    c.tick(*TICK_GOOD)
+    est._lc = None  # the estimator's arithmetic now raises inside the tick (memory corrupted)
+    out = c.tick(*TICK_GOOD)
+    assert (out.state, c.fault_kind) == ("fault", "internal") and "Error" in c.fault_detail

@@ -30,7 +30,7 @@ Faults. Every tick checks what it is given before using it: a non-finite or out-
 a sensor that repeats its value for ``stale_s``, the force above ``over_force_N``, the belt
 elongation (estimated from the pulley encoder and the path table) above ``Y_max``, the pulley not
 following its reference (far from it and not moving) for ``stall_s``, or a table value that is non-finite or outside the
-range the table had when it was checked. Then, in the same tick, the controller enters its safe
+range the table had when it was checked, or any exception inside the tick (``"internal"``). Then, in the same tick, the controller enters its safe
 state: zero force reference, the pulley driven towards the position where the belt is slack at
 every knee angle at ``safe_speed_rad_s`` (never reeling in). The state is latched, with the
 fault's kind, until :meth:`TendonForceController.reset`.
@@ -59,6 +59,13 @@ _SOURCES = ("table", "poly", "exact")
 _THETA_MARGIN_DEG = 5.0  # a knee reading this far outside the table is a sensor fault; closer, it is clamped
 _ADA_RANGE_DEG = (-55.0, 15.0)  # the human's -40..0 deg with room for IMU bias and soft tissue
 _AIA_RANGE_DEG = (-45.0, 45.0)
+
+
+def _real(v) -> float:
+    """``v`` as a float if it is a real number (int, float, numpy scalar; not a bool), else TypeError."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise TypeError(f"a sensor value must be a real number, got {type(v).__name__} {v!r:.40}")
+    return float(v)
 
 
 def _horner(coef, x: float) -> float:
@@ -240,12 +247,21 @@ class TendonForceController:
         self._i_max = (self.elastic.max_elongation * self._gain + travel) / max(self.ki, 1e-12)
         # the safe position: slack at every knee angle of the table, 2 mm to spare
         self._theta_safe = -(float(L.max()) - self._path0 + 2e-3) / self.pulley_radius_m
-        self._deg_lo = self._tab_t[0] - _THETA_MARGIN_DEG
-        self._deg_hi = self._tab_t[-1] + _THETA_MARGIN_DEG
+        # the stretch [m] the command may ask of the belt at most (its 200 %): theta_ref is clamped to it
+        self._stretch_max = self.elastic.max_elongation * self.elastic.l0_m
+        self._phi_max = max(self._tab_wrap)
+        # where the pulley can be: from 1 rad (22 mm of tendon) past the slack position to 1 rad past the
+        # belt's 200 % at the shortest path; an encoder outside is broken
+        self._enc_lo = self._theta_safe - 1.0
+        self._enc_hi = (self._stretch_max - (float(L.min()) - self._path0)) / self.pulley_radius_m + 1.0
+        self._t_lo, self._t_hi = self._tab_t[0], self._tab_t[-1]
+        self._deg_lo = self._t_lo - _THETA_MARGIN_DEG
+        self._deg_hi = self._t_hi + _THETA_MARGIN_DEG
         self._alpha = self.dt / (self.velocity_filter_s + self.dt)
         self._alpha_tau = self.dt / (self.torque_filter_s + self.dt)
         self._n_stale = math.inf if self.stale_s is None else max(1, round(self.stale_s / self.dt))
         self._n_stall = max(1, round(self.stall_s / self.dt))
+        self._seal()
         self.reset()
 
     # ------------------------------------------------------------------ tables
@@ -282,10 +298,61 @@ class TendonForceController:
         i, w = self._segment(deg) if seg is None else seg
         return values[i - 1] + w * (values[i] - values[i - 1])
 
-    def corrupt_table(self, value: float = math.nan) -> None:
-        """Overwrite the in-memory moment-arm table with ``value`` (fault injection: a memory or flash error)."""
-        self._tab_l = [float(value)] * len(self._tab_l)
-        self._pcoef = None if self._pcoef is None else (float(value),) * len(self._pcoef)
+    def _row_key(self, i: int):
+        """Everything one table segment (nodes i - 1 and i) holds: what a tick interpolating in it reads."""
+        return (self._tab_t[i - 1], self._tab_t[i], self._tab_l[i - 1], self._tab_l[i], self._tab_path[i - 1],
+                self._tab_path[i], self._tab_wrap[i - 1], self._tab_wrap[i])
+
+    def _const_key(self):
+        """The belt coefficients, the eq. 6 fit, the gains and the limits: read every tick."""
+        return (self._ycoef, self._pcoef, self.assist, self.kp, self.ki, self.force_limit_N, self._gain,
+                self._path0, self._theta_safe, self._i_max, self._stretch_max, self._la_lo, self._la_hi,
+                self._phi_max, self.chain_mu, self.over_force_N, self.pulley_radius_m, self._t_lo, self._t_hi,
+                self._enc_lo, self._enc_hi)
+
+    def _seal(self) -> None:
+        """Record the checksum of every table segment and of the constants (the tables as checked).
+
+        A table is checked against it at start, per tick for the segment the tick reads and for the
+        constants, and one further segment per tick in turn (the whole table every ``n - 1`` ticks), as a
+        firmware would check a CRC per row. Python's ``hash`` of the floats is the checksum here: any
+        change of a value changes it (but for a collision, 2**-61).
+        """
+        self._row_hash = [0] + [hash(self._row_key(i)) for i in range(1, len(self._tab_t))]
+        self._const_hash = hash(self._const_key())
+        self._scan = 1
+
+    def _tables_intact(self) -> bool:
+        """The whole-table check (start and on demand): every segment and the constants against the seal."""
+        try:
+            return (len(self._row_hash) == len(self._tab_t) and hash(self._const_key()) == self._const_hash
+                    and all(hash(self._row_key(i)) == self._row_hash[i] for i in range(1, len(self._tab_t))))
+        except (IndexError, TypeError):
+            return False
+
+    def corrupt_table(self, value: float = math.nan, table: str = "moment_arm", index: int | None = None) -> None:
+        """Overwrite an in-memory table with ``value`` (fault injection: a memory or flash error).
+
+        Parameters
+        ----------
+        value : float, the new entries (for ``"belt"``: a factor on the coefficients)
+        table : str, ``"moment_arm"`` (the table and the eq. 6 fit), ``"path"``, ``"wrap"``, ``"theta"``
+            (the knee grid) or ``"belt"`` (the eq. 8 coefficients)
+        index : int or None, one entry only; None for all
+        """
+        value = float(value)
+        if table == "belt":
+            self._ycoef = tuple(value * c for c in self._ycoef)
+            return
+        attr = {"moment_arm": "_tab_l", "path": "_tab_path", "wrap": "_tab_wrap", "theta": "_tab_t"}.get(table)
+        if attr is None:
+            raise InputError(f"table = {table!r} must be one of ('moment_arm', 'path', 'wrap', 'theta', 'belt')")
+        tab = list(getattr(self, attr))
+        for i in range(len(tab)) if index is None else (index,):
+            tab[i] = value
+        setattr(self, attr, tab)
+        if table == "moment_arm" and self._pcoef is not None and index is None:
+            self._pcoef = (value,) * len(self._pcoef)
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
@@ -315,6 +382,9 @@ class TendonForceController:
              force_lc_N: float, motor_rad: float | None = None) -> ControlOutput:
         """One period from the raw sensors: eqs. 9-14 (the ``estimator``), then :meth:`step`.
 
+        Never raises once built with an estimator: a value it cannot use (non-finite, out of range,
+        not a number) or any exception inside trips a fault; an exception is reported as ``"internal"``.
+
         Parameters
         ----------
         theta_ad, theta_ai, theta_kf : float, IMU ankle dorsiflexion, inversion, knee flexion [rad]
@@ -328,9 +398,18 @@ class TendonForceController:
         """
         if self.state == "fault":
             return self._safe()
-        est = self.estimator
-        if est is None:
+        if self.estimator is None:
             raise InputError("tick() needs the controller built with estimator=KneeTorqueEstimator(...)")
+        try:
+            return self._tick(theta_ad, theta_ai, theta_kf, F_gr, x_cop, y_cop, force_lc_N, motor_rad)
+        except Exception as e:  # noqa: BLE001 -- whatever went wrong, the actuator must not keep its command
+            return self._trip("internal", f"{type(e).__name__}: {e}")
+
+    def _tick(self, theta_ad, theta_ai, theta_kf, F_gr, x_cop, y_cop, force_lc_N, motor_rad) -> ControlOutput:
+        est = self.estimator
+        for v in (theta_ad, theta_ai, F_gr, x_cop, y_cop):
+            if type(v) is not float:
+                _real(v)
         if not (math.isfinite(theta_ad) and math.isfinite(theta_ai)):
             return self._trip("imu_nan", f"IMU theta_ad = {theta_ad!r}, theta_ai = {theta_ai!r} rad")
         if not (_ADA_RANGE_DEG[0] <= math.degrees(theta_ad) <= _ADA_RANGE_DEG[1]
@@ -342,12 +421,13 @@ class TendonForceController:
             return self._trip("out_of_range", f"force plate F_gr = {F_gr!r} N, CoP = ({x_cop!r}, {y_cop!r}) m outside "
                               f"[-50, {self.plate_max_N:g}] N, |x| <= {half:g} m, |y| <= 1 m")
         tau_k = est(theta_ad, theta_ai, max(F_gr, 0.0), x_cop, y_cop)
-        return self.step(tau_k, theta_kf, force_lc_N, motor_rad)
+        return self._step(tau_k, theta_kf, force_lc_N, motor_rad)
 
     def step(self, tau_k: float, theta_kf: float, force_lc_N: float, motor_rad: float | None = None) -> ControlOutput:
         """One control period from the torque estimate.
 
-        Never raises on a sensor value: anything it cannot use trips a fault (see the module).
+        Never raises: a value it cannot use (non-finite, out of range, not a number) trips a fault (see
+        the module), and any exception inside trips ``"internal"``; the safe state follows in the same tick.
 
         Parameters
         ----------
@@ -362,7 +442,18 @@ class TendonForceController:
         """
         if self.state == "fault":
             return self._safe()
-        # ---- the sensors, before anything uses them
+        try:
+            return self._step(tau_k, theta_kf, force_lc_N, motor_rad)
+        except Exception as e:  # noqa: BLE001 -- whatever went wrong, the actuator must not keep its command
+            return self._trip("internal", f"{type(e).__name__}: {e}")
+
+    def _step(self, tau_k, theta_kf, force_lc_N, motor_rad) -> ControlOutput:
+        # ---- the sensors, before anything uses them: numbers (a bool, a string, an array is a TypeError) ...
+        for v in (tau_k, theta_kf, force_lc_N):
+            if type(v) is not float:
+                _real(v)
+        if motor_rad is not None and type(motor_rad) is not float:
+            _real(motor_rad)
         if not math.isfinite(force_lc_N):
             return self._trip("load_cell_nan", f"load cell = {force_lc_N!r} N")
         if not math.isfinite(theta_kf):
@@ -375,8 +466,9 @@ class TendonForceController:
         deg = math.degrees(theta_kf)
         if not self._deg_lo <= deg <= self._deg_hi:
             return self._trip("out_of_range", f"IMU theta_kf = {deg:g} deg outside [{self._deg_lo:g}, {self._deg_hi:g}] deg")
-        if motor_rad is not None and not math.isfinite(motor_rad):
-            return self._trip("out_of_range", f"pulley encoder = {motor_rad!r} rad")
+        if motor_rad is not None and not (self._enc_lo <= motor_rad <= self._enc_hi):  # NaN fails too
+            return self._trip("out_of_range", f"pulley encoder = {motor_rad!r} rad outside "
+                              f"[{self._enc_lo:g}, {self._enc_hi:g}] rad")
         self._same_f = self._same_f + 1 if force_lc_N == self._last_f else 0
         self._same_k = self._same_k + 1 if theta_kf == self._last_k else 0
         self._last_f, self._last_k = force_lc_N, theta_kf
@@ -385,8 +477,18 @@ class TendonForceController:
             return self._trip("stale", f"{which} repeated its value for {self.stale_s:g} s")
         if force_lc_N > self.over_force_N:
             return self._trip("over_force", f"load cell = {force_lc_N:g} N above {self.over_force_N:g} N")
-        deg = min(max(deg, self._tab_t[0]), self._tab_t[-1])  # within the IMU's noise of the table: clamp
-        seg = self._segment(deg)  # one search for the three tables
+        deg = min(max(deg, self._t_lo), self._t_hi)  # within the IMU's noise of the table: clamp
+        tt = self._tab_t
+        i = min(max(bisect.bisect_right(tt, deg), 1), len(tt) - 1)  # one search for the three tables
+        # the tables: the segment this tick reads and the constants against their checksums, and one
+        # more segment in turn (the whole table every n - 1 ticks), before any value is used
+        j = self._scan
+        self._scan = j + 1 if j + 1 < len(self._row_hash) else 1
+        if (hash(self._row_key(i)) != self._row_hash[i] or hash(self._row_key(j)) != self._row_hash[j]
+                or hash(self._const_key()) != self._const_hash or not tt[i - 1] <= deg <= tt[i]):
+            return self._trip("table_corrupt", f"a table or constant differs from its checksum "
+                              f"(segment {i} at {deg:g} deg, or segment {j})")
+        seg = (i, (deg - tt[i - 1]) / (tt[i] - tt[i - 1]))
         path = self._interp(self._tab_path, deg, seg)
         if motor_rad is not None:
             y_est = (motor_rad * self.pulley_radius_m + path - self._path0) / self.elastic.l0_m
@@ -427,8 +529,15 @@ class TendonForceController:
         cmd = theta_ff + theta_fb  # eq. 16
         if not math.isfinite(cmd):  # belt coefficients: the last line of defence before the actuator
             return self._trip("table_corrupt", f"non-finite actuator command from the belt table (F_ref {f_ref!r} N)")
+        # never past the belt's 200 % at this knee angle (by the checked path table), never below the slack
+        # position: whatever a table or the integrator says, the command stays between the two
+        hi = (self._stretch_max - (path - self._path0)) / self.pulley_radius_m
+        sat = f_ref > self.force_limit_N
+        if cmd > hi or cmd < self._theta_safe:
+            cmd = min(max(cmd, self._theta_safe), hi)
+            sat = True
         self._cmd = cmd
-        return ControlOutput(cmd, theta_ff, theta_fb, f_clamped, la, f_ref > self.force_limit_N)
+        return ControlOutput(cmd, theta_ff, theta_fb, f_clamped, la, sat)
 
     def _capstan(self, theta_kf: float, deg: float, la: float, seg) -> float:
         """The chain's capstan factor ``exp(mu phi tanh(v / v0))`` from the filtered knee velocity."""
@@ -440,4 +549,5 @@ class TendonForceController:
         self._th_ff += a * (self._th_f - self._th_ff)
         self._omega = (self._th_ff - prev) / self.dt
         v = la * self._omega
-        return math.exp(self.chain_mu * self._interp(self._tab_wrap, deg, seg) * math.tanh(v / self.friction_velocity_m_s))
+        phi = min(max(self._interp(self._tab_wrap, deg, seg), 0.0), self._phi_max)  # bounded: exp(+-mu phi_max)
+        return math.exp(self.chain_mu * phi * math.tanh(v / self.friction_velocity_m_s))

@@ -16,7 +16,9 @@ kind                  what happens from ``at_s`` on
                       the loop stretches it past 200 % to keep the force
 ``actuator_stall``    the motor stops following its reference (it holds its position); the
                       simulation goes on physically, the belt following the path change
-``table_corrupt``     the controller's moment-arm table in memory is overwritten with NaN
+``table_corrupt``     a controller table in memory is overwritten with ``value`` (default NaN;
+                      ``sensor`` names the table: ``"moment_arm"`` default, ``"path"``, ``"wrap"``,
+                      ``"theta"``, or ``"belt"``, whose coefficients are multiplied by ``value``)
 ====================  =====================================================================
 
 The controller detects each within one tick of the condition appearing (``stale`` and
@@ -42,8 +44,9 @@ FAULT_SENSORS = {
     "imu_nan": ("kfa", "ada", "aia"),
     "out_of_range": ("load_cell", "kfa", "ada", "aia", "plate"),
     "stale": ("load_cell", "kfa"),
+    "table_corrupt": ("moment_arm", "path", "wrap", "theta", "belt"),
 }
-_DEFAULT_VALUE = {"out_of_range": -200.0, "over_force": 0.15, "over_elongation": 0.3}
+_DEFAULT_VALUE = {"out_of_range": -200.0, "over_force": 0.15, "over_elongation": 0.3, "table_corrupt": math.nan}
 
 
 @dataclass(frozen=True)
@@ -58,7 +61,8 @@ class Fault:
         :data:`FAULT_SENSORS`); None for the default
     value : float or None, the reading for ``out_of_range`` (SI: N, rad, or N for the plate's
         ground reaction), the pull [m] for ``over_force``, the remaining belt stiffness fraction
-        for ``over_elongation``; None for the default
+        for ``over_elongation``, the corrupt entry (or, for the belt, the factor) for
+        ``table_corrupt``; None for the default
 
     Raises
     ------
@@ -87,6 +91,8 @@ class Fault:
             raise InputError(f"fault value = {self.value!r} is not used by {self.kind!r}")
         elif isinstance(self.value, bool) or not isinstance(self.value, (int, float)):
             raise InputTypeError(f"fault value must be a number, got {self.value!r}")
+        elif self.kind == "table_corrupt":
+            object.__setattr__(self, "value", float(self.value))  # any bad value, NaN included
         elif self.kind == "over_force":
             object.__setattr__(self, "value", check_range("over_force value", self.value, 0.0, 0.3, "m"))
         elif self.kind == "over_elongation":

@@ -213,7 +213,7 @@ def simulate_signals(design: Design, cyc: Cycle, *, assist: float = 0.15, plant:
             elif f.kind == "over_elongation":
                 run.stiffness_scale *= f.value
             elif f.kind == "table_corrupt":
-                ctrl.corrupt_table()
+                ctrl.corrupt_table(f.value, table=f.sensor)
         if run.external_pull_m < pull_target:
             run.external_pull_m = min(run.external_pull_m + pull_rate * dt, pull_target)
         if lc_nan[k]:
