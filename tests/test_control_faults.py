@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import exodesign as ex
-from exodesign.control import FAULT_KINDS, Fault, TendonForceController, parse_fault, simulate
+from exodesign.control import FAULT_KINDS, Fault, Plant, TendonForceController, parse_fault, plant_belt_force, simulate
 
 DEG = math.pi / 180
 AT = 2.2  # s: the second squat of a 6 s run, knee at 50 deg and flexing
@@ -294,3 +294,36 @@ def test_an_exception_inside_trips_internal(reference_design):
     est._lc = None  # the estimator's arithmetic now raises inside the tick (memory corrupted)
     out = c.tick(*TICK_GOOD)
     assert (out.state, c.fault_kind) == ("fault", "internal") and "Error" in c.fault_detail
+
+
+# ---------------------------------------------------------------- the safe state outruns the knee (review finding 5)
+def test_safe_speed_outruns_the_path(runs, reference_design):
+    """The safe state pays out at least as fast as the knee lengthens the path in the run (exact geometry)."""
+    c = TendonForceController(reference_design)
+    r = runs[None]
+    rate = np.gradient(ex.path_length(reference_design.profile, reference_design.attachment, r.theta_kf_rad), 1e-3)
+    assert c.safe_speed_rad_s * c.pulley_radius_m > np.max(rate)
+    assert c.safe_speed_rad_s * c.pulley_radius_m >= 1.2 * max(reference_design.moment_arm_m) * 3.0 - 1e-12
+
+
+@pytest.mark.parametrize("kind", [k for k in FAULT_KINDS if k != "actuator_stall"])
+def test_the_belt_goes_slack_after_a_trip_as_fast_as_the_actuator_pays_out(runs, reference_design, kind):
+    """After the trip the belt force falls below 5 N within the time the actuator, at its speed limit, needs
+    to pay out the stretch above 5 N against the path lengthening, plus the 8 Hz position loop's ramp lag
+    (2 zeta / omega = 28 ms) and 20 ms: the safe state is limited by the actuator, not by its command."""
+    r = runs[kind]
+    j = _first_fault(r)
+    plant = Plant()
+    y_grid = np.linspace(0.0, 4.0, 40001)
+    f_grid = plant_belt_force(y_grid, plant.belt_stiffness_scale * (0.3 if kind == "over_elongation" else 1.0))
+    y5 = float(y_grid[np.argmax(f_grid >= 5.0 / (1 + plant.belt_hysteresis))])
+    L = ex.path_length(reference_design.profile, reference_design.attachment, r.theta_kf_rad)
+    rate = float(np.max(np.gradient(L, 1e-3)[j:j + 1000]))
+    v = plant.actuator_speed_rad_s * plant.pulley_radius_m
+    pull_left = 0.15 * (1.0 - min(1.0, (r.t[j] - AT) / 0.02)) if kind == "over_force" else 0.0
+    budget = ((r.belt_elongation[j] - y5) * plant.belt_l0_m + pull_left) / (v - rate) + 0.028 + 0.02
+    below = np.flatnonzero(r.force_N[j:] < 5.0)
+    assert below.size and below[0] * 1e-3 <= budget, f"{kind}: {below[:1] * 1e-3} s > {budget:.3f} s"
+    if kind != "over_force":  # stays slack; the stumble's 0.15 m pull stays applied and, past the safe
+        # position's 2 mm margin, loads the belt again as the knee flexes: only a fuse or the pull's end help
+        assert np.all(r.force_N[j + below[0]:] < 5.0 + 1e-9)

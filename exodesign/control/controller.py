@@ -32,7 +32,7 @@ elongation (estimated from the pulley encoder and the path table) above ``Y_max`
 following its reference (far from it and not moving) for ``stall_s``, or a table value that is non-finite or outside the
 range the table had when it was checked, or any exception inside the tick (``"internal"``). Then, in the same tick, the controller enters its safe
 state: zero force reference, the pulley driven towards the position where the belt is slack at
-every knee angle at ``safe_speed_rad_s`` (never reeling in). The state is latched, with the
+every knee angle at ``safe_speed_rad_s``, faster than the knee lengthens the path (never reeling in). The state is latched, with the
 fault's kind, until :meth:`TendonForceController.reset`.
 """
 
@@ -166,7 +166,12 @@ class TendonForceController:
         the check off (for noise-free simulated sensors, which repeat legitimately)
     stall_rad, stall_s : float, the pulley this far from its reference [rad] this long [s], moving
         less than a fifth of ``stall_rad`` meanwhile, trips ``actuator_stall``
-    safe_speed_rad_s : float, pulley speed towards the slack position in the fault state [rad/s]
+    safe_speed_rad_s : float or None, pulley speed towards the slack position in the fault state
+        [rad/s]; None (default): fast enough to pay out at least as fast as the knee lengthens the tendon
+        path, ``1.2 max(L_a) knee_speed_max_rad_s / R_p`` (19 rad/s for the paper's design). The actuator's
+        own speed limit caps it physically; a slower pulley lets the belt tighten while it pays out
+    knee_speed_max_rad_s : float, the fastest knee flexion the safe state must outrun [rad/s]; 3.0
+        (170 deg/s: an assumption, above the knee speeds of squats and sit-to-stand, the device's tasks)
     """
 
     design: Design
@@ -192,7 +197,8 @@ class TendonForceController:
     stale_s: float | None = 0.1
     stall_rad: float = 0.5
     stall_s: float = 0.05
-    safe_speed_rad_s: float = 6.0
+    safe_speed_rad_s: float | None = None
+    knee_speed_max_rad_s: float = 3.0
     state: str = field(default="run", init=False)
     fault_kind: str | None = field(default=None, init=False)
     fault_detail: str = field(default="", init=False)
@@ -213,7 +219,7 @@ class TendonForceController:
             self.stale_s = check_range("stale_s", self.stale_s, self.dt, 1e3, "s")
         self.stall_rad = check_positive("stall_rad", self.stall_rad, "rad")
         self.stall_s = check_range("stall_s", self.stall_s, 0.0, 10.0, "s")
-        self.safe_speed_rad_s = check_positive("safe_speed_rad_s", self.safe_speed_rad_s, "rad/s")
+        self.knee_speed_max_rad_s = check_range("knee_speed_max_rad_s", self.knee_speed_max_rad_s, 0.1, 50.0, "rad/s")
         lo, hi = (check_range("load_cell_range_N", v, -1e4, 1e5, "N") for v in self.load_cell_range_N)
         self.load_cell_range_N = (lo, hi)
         if self.moment_arm not in _SOURCES:
@@ -223,6 +229,10 @@ class TendonForceController:
         if self.estimator is not None and not isinstance(self.estimator, KneeTorqueEstimator):
             raise TypeError(f"estimator must be a KneeTorqueEstimator, got {type(self.estimator).__name__}")
         check_design_tables(self.design)
+        if self.safe_speed_rad_s is None:
+            la_max = float(np.max(self.design.moment_arm_m))  # the path rate is L_a times the knee speed
+            self.safe_speed_rad_s = 1.2 * la_max * self.knee_speed_max_rad_s / self.pulley_radius_m
+        self.safe_speed_rad_s = check_positive("safe_speed_rad_s", self.safe_speed_rad_s, "rad/s")
         if self.elastic is None:
             self.elastic = ElasticElement.from_dict(self.design.elastic) if self.design.elastic else type1_belt()
         cap = min(ACTUATOR_FORCE_N, self.elastic.force_max_N)
@@ -308,7 +318,7 @@ class TendonForceController:
         return (self._ycoef, self._pcoef, self.assist, self.kp, self.ki, self.force_limit_N, self._gain,
                 self._path0, self._theta_safe, self._i_max, self._stretch_max, self._la_lo, self._la_hi,
                 self._phi_max, self.chain_mu, self.over_force_N, self.pulley_radius_m, self._t_lo, self._t_hi,
-                self._enc_lo, self._enc_hi)
+                self._enc_lo, self._enc_hi, self.safe_speed_rad_s)
 
     def _seal(self) -> None:
         """Record the checksum of every table segment and of the constants (the tables as checked).
