@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import exodesign as ex
-from exodesign.control import FAULT_KINDS, Fault, Plant, TendonForceController, parse_fault, plant_belt_force, simulate
+from exodesign.control import CHAIN_MU, FAULT_KINDS, Fault, Plant, wrap_angle, TendonForceController, parse_fault, plant_belt_force, simulate
 
 DEG = math.pi / 180
 AT = 2.2  # s: the second squat of a 6 s run, knee at 50 deg and flexing
@@ -60,11 +60,15 @@ def test_stale_trips_after_stale_s(runs, reference_design):
     assert j - k == pytest.approx(100, abs=1)  # stale_s = 0.1 s
 
 
-def test_over_force_trips_the_tick_the_force_passes_the_limit(runs, reference_design):
+def test_over_force_trips_the_tick_the_knee_side_may_pass_the_limit(runs, reference_design):
+    """The knee side carries up to exp(mu phi) times the load cell (capstan, the paper's mu, the wrap from the
+    geometry): the trip comes the tick the load cell times that factor passes 400 N, before the load cell does."""
     r = runs["over_force"]
     j = _check_safe_and_latched(r, reference_design)
-    over = np.flatnonzero(r.force_lc_N > 400.0)
-    assert r.fault_kind == "over_force" and over.size and j == over[0]
+    phi = wrap_angle(reference_design.profile, reference_design.attachment, r.theta_kf_rad)
+    over = np.flatnonzero(r.force_lc_N * np.exp(CHAIN_MU * phi) > 400.0)
+    assert r.fault_kind == "over_force" and over.size and abs(j - over[0]) <= 1  # the IMU's 0.5 deg bias
+    assert r.force_lc_N[j] < 400.0 and "knee side" in r.fault_detail
 
 
 def test_over_elongation_trips_as_the_belt_passes_200_percent(runs, reference_design):
@@ -153,7 +157,7 @@ def test_imu_nan_through_the_estimator(reference_design):
 @pytest.mark.parametrize("kwargs, match", [
     (dict(kind="melt", at_s=1.0), r"fault kind = 'melt' is not one of"),
     (dict(kind="stale", at_s=-1.0), r"fault at_s = -1 s is outside the valid range"),
-    (dict(kind="stale", at_s=1.0, sensor="ada"), r"fault sensor = 'ada' is not valid for 'stale'"),
+    (dict(kind="stale", at_s=1.0, sensor="motor"), r"fault sensor = 'motor' is not valid for 'stale'"),
     (dict(kind="over_force", at_s=1.0, value=2.0), r"over_force value = 2 m is outside"),
     (dict(kind="imu_nan", at_s=1.0, value=2.0), r"fault value = 2.0 is not used by 'imu_nan'"),
 ])
@@ -327,3 +331,26 @@ def test_the_belt_goes_slack_after_a_trip_as_fast_as_the_actuator_pays_out(runs,
     if kind != "over_force":  # stays slack; the stumble's 0.15 m pull stays applied and, past the safe
         # position's 2 mm margin, loads the belt again as the knee flexes: only a fuse or the pull's end help
         assert np.all(r.force_N[j + below[0]:] < 5.0 + 1e-9)
+
+
+# ---------------------------------------------------------------- every sensor watched (review finding 9)
+@pytest.mark.parametrize("sensor", ["ada", "aia", "plate", "x_cop", "y_cop", "kfa", "load_cell"])
+def test_any_frozen_sensor_trips_stale(reference_design, sensor):
+    """A frozen force plate or ankle IMU froze the torque estimate unseen: now each sensor of the tick must
+    change within stale_s (0.1 s), and the trip comes 100 ticks after it froze."""
+    r = simulate(reference_design, "squat", duration_s=4.0, seed=2, faults=[Fault("stale", 1.5, sensor)])
+    j = _check_safe_and_latched(r, reference_design)
+    assert r.fault_kind == "stale" and abs(j - 1600) <= 1, (sensor, j, r.fault_detail)
+
+
+@pytest.mark.parametrize("i, name", [(0, "IMU theta_ad"), (1, "IMU theta_ai"), (3, "force plate F_gr"),
+                                     (4, "force plate x_cop"), (5, "force plate y_cop")])
+def test_stale_tick_sensor_by_the_controller(reference_design, i, name):
+    est = ex.estimator.KneeTorqueEstimator(ex.Subject(1.89, 100.0, "M"), 0.22)
+    c = TendonForceController(reference_design, assist=0.15, estimator=est, stale_s=0.01)
+    states = []
+    for k in range(12):
+        args = [-0.2 + 1e-4 * k, 1e-4 * k, 0.6 + 1e-4 * k, 1000.0 + k, 1e-4 * k, 0.05 + 1e-4 * k, 60.0 + 0.01 * k, None]
+        args[i] = TICK_GOOD[i]  # this one frozen
+        states.append(c.tick(*args).state)
+    assert states.index("fault") == 10 and c.fault_kind == "stale" and name in c.fault_detail

@@ -26,14 +26,25 @@ Two extensions beyond the paper, both off by default:
   ``mu``, the nominal geometry's wrap angle, and that the sliding follows the knee's velocity
   (filtered from the IMU).
 
-Faults. Every tick checks what it is given before using it: a non-finite or out-of-range sensor,
-a sensor that repeats its value for ``stale_s``, the force above ``over_force_N``, the belt
-elongation (estimated from the pulley encoder and the path table) above ``Y_max``, the pulley not
-following its reference (far from it and not moving) for ``stall_s``, or a table value that is non-finite or outside the
-range the table had when it was checked, or any exception inside the tick (``"internal"``). Then, in the same tick, the controller enters its safe
-state: zero force reference, the pulley driven towards the position where the belt is slack at
-every knee angle at ``safe_speed_rad_s``, faster than the knee lengthens the path (never reeling in). The state is latched, with the
-fault's kind, until :meth:`TendonForceController.reset`.
+Faults. Every tick checks what it is given before using it, and trips on:
+
+* a sensor value that is not a real number, non-finite or out of range, or the pulley encoder
+  outside where the pulley can be;
+* any sensor (load cell, each IMU angle, each force-plate signal) repeating its value for ``stale_s``;
+* the force above ``over_force_N`` on the load cell or, by the capstan bound ``exp(mu phi)``, on
+  the knee side of the chain;
+* the belt elongation (from the pulley encoder and the path table) above ``Y_max``;
+* the pulley not following its reference (far from it and not moving) for ``stall_s`` (a frozen
+  encoder looks the same);
+* a table segment, the belt coefficients, a gain or a limit that differs from its checksum (the
+  segment the tick reads, and one more in turn: the whole table every ``n - 1`` ticks);
+* any exception inside the tick (``"internal"``).
+
+Then, in the same tick, the controller enters its safe state: zero force reference, the pulley
+driven towards the position where the belt is slack at every knee angle at ``safe_speed_rad_s``,
+faster than the knee lengthens the path (never reeling in). The state is latched, with the fault's
+kind, until :meth:`TendonForceController.reset`. In the run state the command is clamped between
+that slack position and the position that would stretch the belt to ``Y_max`` at the knee angle.
 """
 
 from __future__ import annotations
@@ -59,6 +70,7 @@ _SOURCES = ("table", "poly", "exact")
 _THETA_MARGIN_DEG = 5.0  # a knee reading this far outside the table is a sensor fault; closer, it is clamped
 _ADA_RANGE_DEG = (-55.0, 15.0)  # the human's -40..0 deg with room for IMU bias and soft tissue
 _AIA_RANGE_DEG = (-45.0, 45.0)
+_TICK_SENSORS = ("IMU theta_ad", "IMU theta_ai", "force plate F_gr", "force plate x_cop", "force plate y_cop")
 
 
 def _real(v) -> float:
@@ -372,6 +384,7 @@ class TendonForceController:
         self._cmd = 0.0
         self._last_f = self._last_k = math.nan
         self._same_f = self._same_k = 0
+        self._last_s, self._same_s = (math.nan,) * 5, [0] * 5
         self._far, self._far_from = 0, 0.0
         self._th_f = self._th_ff = math.nan
         self._omega = 0.0
@@ -417,9 +430,17 @@ class TendonForceController:
 
     def _tick(self, theta_ad, theta_ai, theta_kf, F_gr, x_cop, y_cop, force_lc_N, motor_rad) -> ControlOutput:
         est = self.estimator
-        for v in (theta_ad, theta_ai, F_gr, x_cop, y_cop):
+        vals = (theta_ad, theta_ai, F_gr, x_cop, y_cop)
+        for v in vals:
             if type(v) is not float:
                 _real(v)
+        # a frozen IMU or force plate freezes the torque estimate: each must change within stale_s
+        same, last = self._same_s, self._last_s
+        for m in range(5):
+            same[m] = same[m] + 1 if vals[m] == last[m] else 0
+        self._last_s = vals
+        if max(same) >= self._n_stale:
+            return self._trip("stale", f"{_TICK_SENSORS[same.index(max(same))]} repeated its value for {self.stale_s:g} s")
         if not (math.isfinite(theta_ad) and math.isfinite(theta_ai)):
             return self._trip("imu_nan", f"IMU theta_ad = {theta_ad!r}, theta_ai = {theta_ai!r} rad")
         if not (_ADA_RANGE_DEG[0] <= math.degrees(theta_ad) <= _ADA_RANGE_DEG[1]
@@ -500,6 +521,12 @@ class TendonForceController:
                               f"(segment {i} at {deg:g} deg, or segment {j})")
         seg = (i, (deg - tt[i - 1]) / (tt[i] - tt[i - 1]))
         path = self._interp(self._tab_path, deg, seg)
+        # the knee side of the chain carries up to exp(mu phi) times the load cell's force (capstan, the
+        # tendon sliding towards the knee): the limit holds for the larger of the two
+        phi = min(max(self._interp(self._tab_wrap, deg, seg), 0.0), self._phi_max)
+        if force_lc_N * math.exp(self.chain_mu * phi) > self.over_force_N:
+            return self._trip("over_force", f"load cell = {force_lc_N:g} N, up to {force_lc_N * math.exp(self.chain_mu * phi):g} "
+                              f"N on the knee side (capstan, wrap {math.degrees(phi):.0f} deg), above {self.over_force_N:g} N")
         if motor_rad is not None:
             y_est = (motor_rad * self.pulley_radius_m + path - self._path0) / self.elastic.l0_m
             if y_est > self.elastic.max_elongation:
@@ -526,7 +553,7 @@ class TendonForceController:
             tau_k = self._tau_f
         f_ref = tau_k * self.assist / la  # eq. 15
         if self.friction_compensation:
-            f_ref /= self._capstan(theta_kf, deg, la, seg)
+            f_ref /= self._capstan(theta_kf, la, phi)
         f_clamped = min(max(f_ref, 0.0), self.force_limit_N)
         f_lc = min(max(force_lc_N, 0.0), self.elastic.force_max_N)
         y_ref = _horner(self._ycoef, f_clamped)
@@ -549,7 +576,7 @@ class TendonForceController:
         self._cmd = cmd
         return ControlOutput(cmd, theta_ff, theta_fb, f_clamped, la, sat)
 
-    def _capstan(self, theta_kf: float, deg: float, la: float, seg) -> float:
+    def _capstan(self, theta_kf: float, la: float, phi: float) -> float:
         """The chain's capstan factor ``exp(mu phi tanh(v / v0))`` from the filtered knee velocity."""
         if self._th_f != self._th_f:  # first sample (NaN): start the filters at rest
             self._th_f = self._th_ff = theta_kf
@@ -558,6 +585,5 @@ class TendonForceController:
         prev = self._th_ff
         self._th_ff += a * (self._th_f - self._th_ff)
         self._omega = (self._th_ff - prev) / self.dt
-        v = la * self._omega
-        phi = min(max(self._interp(self._tab_wrap, deg, seg), 0.0), self._phi_max)  # bounded: exp(+-mu phi_max)
+        v = la * self._omega  # phi within [0, phi_max]: the factor within exp(+-mu phi_max)
         return math.exp(self.chain_mu * phi * math.tanh(v / self.friction_velocity_m_s))

@@ -9,7 +9,8 @@ kind                  what happens from ``at_s`` on
 ``imu_nan``           an IMU angle reads NaN (``sensor``: ``"kfa"`` default, ``"ada"``, ``"aia"``)
 ``out_of_range``      a sensor reads ``value`` outside its range (``sensor``: ``"load_cell"``
                       default with ``value`` -200 N, ``"kfa"``, ``"ada"``, ``"aia"``, ``"plate"``)
-``stale``             a sensor repeats its last value (``sensor``: ``"load_cell"`` default, ``"kfa"``)
+``stale``             a sensor repeats its last value (``sensor``: ``"load_cell"`` default, ``"kfa"``,
+                      ``"ada"``, ``"aia"``, the force plate's ``"plate"``, ``"x_cop"``, ``"y_cop"``)
 ``over_force``        an external pull (a stumble: the knee side of the tendon is pulled by
                       ``value`` metres, default 0.15 m, within 20 ms) drives the force past the limit
 ``over_elongation``   the belt weakens to ``value`` of its stiffness (default 0.3, a torn belt):
@@ -43,7 +44,7 @@ FAULT_KINDS = ("load_cell_nan", "imu_nan", "out_of_range", "stale", "over_force"
 FAULT_SENSORS = {
     "imu_nan": ("kfa", "ada", "aia"),
     "out_of_range": ("load_cell", "kfa", "ada", "aia", "plate"),
-    "stale": ("load_cell", "kfa"),
+    "stale": ("load_cell", "kfa", "ada", "aia", "plate", "x_cop", "y_cop"),
     "table_corrupt": ("moment_arm", "path", "wrap", "theta", "belt"),
 }
 _DEFAULT_VALUE = {"out_of_range": -200.0, "over_force": 0.15, "over_elongation": 0.3, "table_corrupt": math.nan}

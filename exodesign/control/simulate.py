@@ -187,8 +187,8 @@ def simulate_signals(design: Design, cyc: Cycle, *, assist: float = 0.15, plant:
             else:
                 sens[f.sensor][k:] = f.value
         elif f.kind == "stale":
-            if f.sensor == "kfa":
-                sens["kfa"][k:] = sens["kfa"][k]
+            if f.sensor != "load_cell":
+                sens[f.sensor][k:] = sens[f.sensor][k]
             else:
                 lc_hold[k:] = True
         elif f.kind == "load_cell_nan":
