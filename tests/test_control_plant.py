@@ -94,7 +94,7 @@ def test_chain_friction_direction(reference_design):
 def test_actuator_is_second_order_and_limited(reference_design):
     """Small step: the position loop's overshoot is the second-order one for zeta 0.7 (4.6 %); a big step
     is speed limited."""
-    plant = Plant.ideal().replace(actuator_speed_rad_s=1e3, actuator_torque_Nm=1e3)
+    plant = Plant.ideal().replace(actuator_speed_rad_s=1e3, actuator_torque_Nm=1e3, actuator_integral_hz=0.0)
     th = np.zeros(3000)  # straight knee, belt slack
     run = PlantRun(plant, reference_design.profile, reference_design.attachment, th, 1e-4)
     pos = []
@@ -118,3 +118,39 @@ def test_actuator_is_second_order_and_limited(reference_design):
 def test_bad_plant(kwargs, match):
     with pytest.raises(ex.InputError, match=match):
         Plant(**kwargs)
+
+
+def _loaded(design, plant, pull_m, n=4000, dt=1e-3):
+    """Motor referenced at 0, knee straight, the tendon pulled by ``pull_m`` on the knee side: the belt loads the motor."""
+    run = PlantRun(plant, design.profile, design.attachment, np.zeros(n), dt)
+    run.external_pull_m = pull_m
+    pos = []
+    for k in range(n):
+        run.step(k, 0.0)
+        pos.append(run.theta_m)
+    return run, np.array(pos)
+
+
+def test_the_actuator_feels_its_load(reference_design):
+    """Review finding 4: the load acts on the motor. A PD servo (no integral) settles where its stiffness
+    J w^2 balances the tendon torque at rest (no sliding, so no Bowden friction): theta_m J w^2 = -F R_p,
+    F the belt's own settled tension (statics, independent of the integrator). With the integral the error
+    goes back to 0; and without load (slack belt) there is none."""
+    plant = Plant.ideal().replace(actuator_integral_hz=0.0)
+    run, pos = _loaded(reference_design, plant, 0.08)
+    k_servo = plant.actuator_inertia_kgm2 * (2 * math.pi * plant.actuator_bandwidth_hz) ** 2
+    assert run.force_N > 50.0
+    assert run.theta_m == pytest.approx(-run.force_N * plant.pulley_radius_m / k_servo, rel=1e-6)
+    run, pos = _loaded(reference_design, Plant.ideal(), 0.08, n=8000)
+    assert abs(run.theta_m) < 1e-3 and np.min(pos) < -0.1  # loaded: first pulled back, then restored
+    run, pos = _loaded(reference_design, Plant.ideal(), -0.05)
+    assert run.force_N == 0.0 and np.all(np.abs(pos) < 1e-12)
+
+
+def test_bowden_friction_now_shows_in_the_loop(reference_design):
+    """The reviewer's bow.py: Bowden mu 0 and 0.1 gave identical metrics with an ideal position source. Now
+    the sheath friction loads the motor and its position error is the force loop's to correct."""
+    from exodesign.control import simulate
+
+    m = {mu: simulate(reference_design, "squat", duration_s=5.0, plant=Plant(bowden_mu=mu)).metrics for mu in (0.0, 0.3)}
+    assert m[0.3]["force_rms_pct"] > 1.05 * m[0.0]["force_rms_pct"]

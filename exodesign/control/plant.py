@@ -3,10 +3,13 @@
 The plant is built from its own parameters (:class:`Plant`); nothing here uses the
 controller's :class:`~exodesign.elastic.ElasticElement` or its tables. Signal chain, per tick:
 
-1. **Actuator** (TREE Lime with the 45 mm pulley): a second-order position loop
-   ``theta_m'' = w^2 (theta_ref - theta_m) - 2 zeta w theta_m'``, its torque limited to
-   ``actuator_torque_Nm`` (including the tendon load seen through the Bowden friction) and its
-   speed to ``actuator_speed_rad_s``. A stalled actuator holds its position.
+1. **Actuator** (TREE Lime with the 45 mm pulley): a PID position servo on an inertia that
+   feels its load, ``J theta_m'' = tau_servo - T_m R_p``, with
+   ``tau_servo = J (w^2 e + w_i w^2 int e - 2 zeta w theta_m')`` (``e = theta_ref - theta_m``)
+   limited to ``actuator_torque_Nm`` and the speed to ``actuator_speed_rad_s``; ``T_m`` is the
+   tendon tension at the motor, the belt's raised or lowered by the Bowden friction. The load thus
+   shows as a position error (``T_m R_p / (J w^2)`` until the integral catches up) that only the
+   force loop can correct. A stalled actuator holds its position.
 2. **Bowden cable**: play (a dead band of ``bowden_play_m``), compliance (``F / k``) and
    capstan friction over its bends (seen by the motor only: the load cell sits after it).
 3. **Belt**: stretched by the cable travel ``theta_m R_p`` **plus** the tendon path lengthening
@@ -105,7 +108,11 @@ class Plant:
     actuator_speed_rad_s : float, output speed limit [rad/s]; 12: assumption
     actuator_torque_Nm : float, output torque limit [N m]; 9.0: the paper's 400 N continuous on the
         45 mm pulley (section IV)
-    actuator_inertia_kgm2 : float, output-side inertia [kg m^2]; 2e-3: assumption
+    actuator_inertia_kgm2 : float, output-side (reflected) inertia [kg m^2]; 0.01: assumption (a
+        geared BLDC: rotor ~1e-5 kg m^2 through a ~30:1 gear), giving a servo stiffness
+        ``J w^2`` = 25 N m/rad at 8 Hz: 0.36 rad of position error at the 9 N m of 400 N
+    actuator_integral_hz : float, corner of the servo's integral action ``w_i`` [Hz]; 1.0: assumption
+        (0: a PD servo, whose load error stays)
     pulley_radius_m : float, output pulley radius [m]; 0.0225: the paper's 45 mm pulley
     """
 
@@ -130,7 +137,8 @@ class Plant:
     actuator_damping: float = 0.7
     actuator_speed_rad_s: float = 12.0
     actuator_torque_Nm: float = ACTUATOR_FORCE_N * PULLEY_RADIUS_M
-    actuator_inertia_kgm2: float = 2e-3
+    actuator_inertia_kgm2: float = 0.01
+    actuator_integral_hz: float = 1.0
     pulley_radius_m: float = PULLEY_RADIUS_M
 
     def __post_init__(self):
@@ -142,7 +150,7 @@ class Plant:
             "imu_noise_rad": (0.0, 0.2), "imu_bias_rad": (-0.2, 0.2), "plate_noise_N": (0.0, 1e3),
             "cop_noise_m": (0.0, 0.1), "sensor_delay_s": (0.0, 0.5), "actuator_bandwidth_hz": (0.1, 1e3),
             "actuator_damping": (0.05, 10.0), "actuator_speed_rad_s": (0.01, 1e3), "actuator_torque_Nm": (0.01, 1e3),
-            "actuator_inertia_kgm2": (1e-7, 10.0), "pulley_radius_m": (1e-3, 0.5),
+            "actuator_inertia_kgm2": (1e-7, 10.0), "actuator_integral_hz": (0.0, 100.0), "pulley_radius_m": (1e-3, 0.5),
         }
         for f in fields(self):
             lo, hi = ranges[f.name]
@@ -185,6 +193,8 @@ class PlantRun:
         self.wrap = wrap_angle(profile, attachment, th)
         w = 2 * math.pi * p.actuator_bandwidth_hz
         self._w2, self._2zw = w * w, 2 * p.actuator_damping * w
+        self._wi = 2 * math.pi * p.actuator_integral_hz
+        self._int_e = 0.0  # the servo's integral of its position error [rad s]
         self._Yu, self._Fu, self._slope = _CURVE
         self._dy = self._Yu[1]
         self.stalled = False
@@ -216,12 +226,16 @@ class PlantRun:
         else:
             # tendon tension at the motor: the belt's, raised (reeling in) or lowered by the sheath friction
             t_m = self.force_N * math.exp(p.bowden_mu * p.bowden_wrap_rad * math.tanh(self.omega_m * rp / p.friction_velocity_m_s))
-            a = self._w2 * (theta_ref - self.theta_m) - self._2zw * self.omega_m
             load = t_m * rp
-            tau = p.actuator_inertia_kgm2 * a + load
+            J = p.actuator_inertia_kgm2
+            e = theta_ref - self.theta_m
+            tau = J * (self._w2 * (e + self._wi * self._int_e) - self._2zw * self.omega_m)
             if abs(tau) > p.actuator_torque_Nm:
-                a = (math.copysign(p.actuator_torque_Nm, tau) - load) / p.actuator_inertia_kgm2
+                tau = math.copysign(p.actuator_torque_Nm, tau)
                 sat = True
+            else:
+                self._int_e += e * dt  # conditional integration: no wind-up at the torque limit
+            a = (tau - load) / J  # the motor feels its load
             om = self.omega_m + a * dt
             if abs(om) > p.actuator_speed_rad_s:
                 om = math.copysign(p.actuator_speed_rad_s, om)
