@@ -92,7 +92,8 @@ def test_actuator_stall_is_seen_and_the_belt_follows_the_path(runs, reference_de
     assert np.all(flag[m - 50:m + 1]) and not flag[m - 51]
     # physically on: the belt elongation keeps following the path change from the geometry
     # (less the Bowden cable's compliance, 50 N/mm, which acts on the previous tick's tension)
-    L = ex.path_length(reference_design.profile, reference_design.attachment, r.theta_kf_rad[j:])
+    # (the plant's geometry: the design's with the plant's donning offset of D)
+    L = ex.path_length(reference_design.profile, Plant().attachment(reference_design.attachment), r.theta_kf_rad[j:])
     y, F = r.belt_elongation[j:], r.force_N[j - 1:-1]
     assert y - y[0] == pytest.approx((L - L[0] - (F - F[0]) / 50e3) / 0.055, abs=1e-6)
     assert np.max(y) > 1.5  # what the mechanical fuse must take

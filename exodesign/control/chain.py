@@ -1,7 +1,7 @@
 """The tendon on the chain, from the exact geometry: wrap angle and capstan friction (section III-C).
 
-Used by the plant (the true friction) and by the controller (its friction feedforward) alike: a
-property of the design, not of either's model.
+A function of a geometry: the controller evaluates it on the design's (its friction feedforward,
+with :data:`CHAIN_MU`), the plant on its own offset geometry with its own ``mu``.
 """
 
 from __future__ import annotations

@@ -154,7 +154,7 @@ class TendonForceController:
     design : Design, supplies the moment-arm table, its eq. 6 fit and the geometry
     assist : float, compensation level P as a fraction, in [0, 1]
     kp : float, proportional gain [rad/rad]; 0.5 (with ``ki``: about 80 deg of phase margin on the
-        plant's 8 Hz actuator position loop, crossover near 4 Hz)
+        device's 8 Hz actuator position loop, crossover near 4 Hz)
     ki : float, integral gain [1/s]; 20
     dt : float, control period [s] (1 kHz in the paper)
     elastic : ElasticElement or None, the belt (default: the design's, else Type 1)

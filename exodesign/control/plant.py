@@ -13,18 +13,23 @@ controller's :class:`~exodesign.elastic.ElasticElement` or its tables. Signal ch
 2. **Bowden cable**: play (a dead band of ``bowden_play_m``), compliance (``F / k``) and
    capstan friction over its bends (seen by the motor only: the load cell sits after it).
 3. **Belt**: stretched by the cable travel ``theta_m R_p`` **plus** the tendon path lengthening
-   ``L(theta_kf) - L(theta0)`` from the exact geometry (:func:`exodesign.routing.path_length`
+   ``L(theta_kf) - L(theta0)`` from the exact geometry of the device as strapped on (the design's
+   with D moved by ``attachment_offset_m``) (:func:`exodesign.routing.path_length`
    at every sample; flexing the knee lengthens the path, ``L_a = dL/dtheta``). Its force is its
    own curve: eq. 8 scaled by ``belt_stiffness_scale`` (a belt is not its datasheet), with a
    rate-independent hysteresis of +-``belt_hysteresis``; slack at negative stretch. The elongation
    is reported as it is, never clipped (a stalled motor takes the belt far past 200 %).
 4. **Chain friction** (capstan): the tendon slides over the chain as the path changes, so the
    tension that reaches the knee is ``F exp(mu phi tanh(dL/dt / v0))``, ``phi`` the wrap angle of
-   the tendon on the chain (:func:`wrap_angle`) and ``mu`` from the paper's 85 % at 100 deg
-   (:data:`~exodesign.control.chain.CHAIN_MU`, 0.093). The load cell, between the Bowden cable and the belt, does not see it.
+   the tendon on the chain (:func:`wrap_angle`, on the plant's offset geometry) and ``mu`` 1.2 times
+   the paper's 85 % at 100 deg (:data:`~exodesign.control.chain.CHAIN_MU`, 0.093, which the
+   controller assumes). The load cell, between the Bowden cable and the belt, does not see it.
 5. **Sensors**: load cell with noise and offset, IMU angles with noise and bias, the force plate
    with noise, all delayed by ``sensor_delay_s``.
 
+Where it differs from the controller's model (each an assumption, see :class:`Plant`): the belt's
+stiffness and hysteresis, the chain's ``mu``, the geometry (donning offset), the Bowden cable, the
+actuator's load-dependent position error, the sensors, and the subject the estimator is scaled from.
 Every default states its source or says it is an assumption.
 """
 
@@ -35,7 +40,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ..checks import check_range
+from ..checks import InputError, check_range
 from ..elastic import PAPER_EQ8_N, PULLEY_RADIUS_M, TYPE1_L0_M
 from ..paper import ACTUATOR_FORCE_N
 from ..routing import path_length, route
@@ -92,8 +97,17 @@ class Plant:
     bowden_stiffness_N_m : float, series stiffness of cable and sheath [N/m]; 50e3: assumption
     bowden_mu, bowden_wrap_rad : float, capstan friction of the cable in its sheath and the sheath's
         total bend [rad]; 0.10 and pi/2: assumption (lubricated sheath, actuator on the back)
-    chain_mu : float, capstan friction of the tendon on the chain; :data:`CHAIN_MU` = 0.093, from the
-        paper's 85 % efficiency at 100 deg of wrap (section III-C)
+    chain_mu : float, capstan friction of the tendon on the chain; 0.112: 1.2 x :data:`CHAIN_MU`
+        (0.093, the paper's 85 % efficiency at 100 deg of wrap, section III-C, which the controller's
+        friction feedforward assumes): an assumption, one device's measurement is not another's, and a
+        chain gets dirty and worn
+    attachment_offset_m : (float, float), donning offset of the Bowden termination D from the design's
+        (c3, c4) [m]: the device as strapped on, not as designed; (1e-3, -1e-3): assumption (a shell
+        settles by a millimetre or so on the thigh's soft tissue). The plant's tendon path, moment
+        arm and wrap angle come from the offset geometry; the controller's tables from the design's
+    estimator_stature_error_m : float, the stature the estimator's subject is scaled from minus the true
+        person's [m]; 0.01: assumption (a stature measured 1 cm off, or, the same to eqs. 9-14, a shank
+        1/2 % off de Leva's proportion). The cycles are synthesized with the true person
     friction_velocity_m_s : float, sliding speed over which friction reverses, ``tanh(v / v0)``
         [m/s]; 2e-3: assumption (a regularised Coulomb law)
     load_cell_noise_N, load_cell_offset_N : float, white noise (std) and offset [N]; 0.5 and 1.0:
@@ -124,7 +138,9 @@ class Plant:
     bowden_stiffness_N_m: float = 50e3
     bowden_mu: float = 0.10
     bowden_wrap_rad: float = math.pi / 2
-    chain_mu: float = CHAIN_MU
+    chain_mu: float = 1.2 * CHAIN_MU
+    attachment_offset_m: tuple = (1e-3, -1e-3)
+    estimator_stature_error_m: float = 0.01
     friction_velocity_m_s: float = 2e-3
     load_cell_noise_N: float = 0.5
     load_cell_offset_N: float = 1.0
@@ -149,19 +165,34 @@ class Plant:
             "friction_velocity_m_s": (1e-6, 1.0), "load_cell_noise_N": (0.0, 100.0), "load_cell_offset_N": (-100.0, 100.0),
             "imu_noise_rad": (0.0, 0.2), "imu_bias_rad": (-0.2, 0.2), "plate_noise_N": (0.0, 1e3),
             "cop_noise_m": (0.0, 0.1), "sensor_delay_s": (0.0, 0.5), "actuator_bandwidth_hz": (0.1, 1e3),
-            "actuator_damping": (0.05, 10.0), "actuator_speed_rad_s": (0.01, 1e3), "actuator_torque_Nm": (0.01, 1e3),
+            "actuator_damping": (0.05, 10.0), "estimator_stature_error_m": (-0.1, 0.1), "actuator_speed_rad_s": (0.01, 1e3), "actuator_torque_Nm": (0.01, 1e3),
             "actuator_inertia_kgm2": (1e-7, 10.0), "actuator_integral_hz": (0.0, 100.0), "pulley_radius_m": (1e-3, 0.5),
         }
+        off = tuple(self.attachment_offset_m)
+        if len(off) != 2:
+            raise InputError(f"plant.attachment_offset_m = {self.attachment_offset_m!r} must be (dc3, dc4) [m]")
+        object.__setattr__(self, "attachment_offset_m",
+                           tuple(check_range("plant.attachment_offset_m", v, -0.02, 0.02, "m") for v in off))
         for f in fields(self):
+            if f.name == "attachment_offset_m":
+                continue
             lo, hi = ranges[f.name]
             object.__setattr__(self, f.name, check_range(f"plant.{f.name}", getattr(self, f.name), lo, hi))
 
     @classmethod
     def ideal(cls) -> "Plant":
-        """The plant with every disturbance off: eq. 8 belt, no play, friction, noise, bias or delay."""
+        """The plant with every disturbance off: eq. 8 belt, the design's geometry and estimator, no play,
+        friction, noise, bias or delay."""
         return cls(belt_stiffness_scale=1.0, belt_hysteresis=0.0, bowden_play_m=0.0, bowden_stiffness_N_m=1e9,
-                   bowden_mu=0.0, chain_mu=0.0, load_cell_noise_N=0.0, load_cell_offset_N=0.0, imu_noise_rad=0.0,
+                   bowden_mu=0.0, chain_mu=0.0, attachment_offset_m=(0.0, 0.0), estimator_stature_error_m=0.0, load_cell_noise_N=0.0, load_cell_offset_N=0.0, imu_noise_rad=0.0,
                    imu_bias_rad=0.0, plate_noise_N=0.0, cop_noise_m=0.0, sensor_delay_s=0.0)
+
+    def attachment(self, attachment):
+        """The device as strapped on: ``attachment`` with D moved by :attr:`attachment_offset_m` [m]."""
+        from dataclasses import replace
+
+        d3, d4 = self.attachment_offset_m
+        return replace(attachment, c3=attachment.c3 + d3, c4=attachment.c4 + d4)
 
     def replace(self, **changes) -> "Plant":
         """A copy with some parameters changed."""
@@ -176,7 +207,8 @@ class PlantRun:
     Parameters
     ----------
     plant : Plant
-    profile, attachment : the design's geometry (the plant's path and moment arm come from it exactly)
+    profile, attachment : the design's geometry (the plant's path, moment arm and wrap come from it
+        exactly, with the plant's ``attachment_offset_m``: see :meth:`geometry`)
     theta_kf : (n,) float, true knee flexion at every tick [rad]
     dt : float, tick [s]
     theta0_rad : float, knee flexion at which the belt is slack with the motor at 0 [rad]
@@ -184,6 +216,8 @@ class PlantRun:
 
     def __init__(self, plant: Plant, profile, attachment, theta_kf, dt: float, theta0_rad: float = 0.0):
         self.plant = p = plant
+        attachment = plant.attachment(attachment)
+        self.attachment = attachment
         th = np.asarray(theta_kf, dtype=float)
         self.dt = dt
         L = path_length(profile, attachment, th)

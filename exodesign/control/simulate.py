@@ -28,7 +28,7 @@ import numpy as np
 from ..checks import InputError, check_range
 from ..design import Design
 from ..estimator import KneeTorqueEstimator, estimate_knee_torque
-from ..human import Subject
+from ..human import HEIGHT_RANGE_M, Subject
 from .controller import TendonForceController
 from .cycles import Cycle, synthesize_cycle
 from .faults import Fault
@@ -111,6 +111,16 @@ def _subject_of(design: Design) -> Subject:
     return Subject(*PAPER_SUBJECT)
 
 
+def _estimated_subject(true: Subject, plant: Plant) -> Subject:
+    """The subject the estimator is scaled from: the true one's stature off by the plant's error
+    (mirrored where it would leave ``HEIGHT_RANGE_M``)."""
+    e = plant.estimator_stature_error_m
+    h = true.height_m + e
+    if not HEIGHT_RANGE_M[0] <= h <= HEIGHT_RANGE_M[1]:
+        h = true.height_m - e
+    return Subject(h, true.mass_kg, true.sex, true.heel_to_ankle_fraction)
+
+
 def _delayed(x, d):
     if d <= 0:
         return x.copy()
@@ -156,7 +166,8 @@ def simulate_signals(design: Design, cyc: Cycle, *, assist: float = 0.15, plant:
     opts = dict(path_feedforward=True, friction_compensation=True)
     opts.update(controller or {})
     ctrl = TendonForceController(design, assist=assist, dt=dt,
-                                 estimator=KneeTorqueEstimator(cyc.subject, cyc.l_fs_m, device_mass_kg=0.0), **opts)
+                                 estimator=KneeTorqueEstimator(_estimated_subject(cyc.subject, plant), cyc.l_fs_m,
+                                                               device_mass_kg=0.0), **opts)
     rng = np.random.default_rng(seed)
     d = int(round(plant.sensor_delay_s / dt))
     b, s_imu = plant.imu_bias_rad, plant.imu_noise_rad
@@ -240,7 +251,7 @@ def simulate_signals(design: Design, cyc: Cycle, *, assist: float = 0.15, plant:
     ok &= (np.degrees(sens["ada"]) <= 0) & (np.abs(np.degrees(sens["aia"])) <= 45) & (sens["plate"] >= 0)
     ok &= np.abs(sens["y_cop"]) <= 1.0
     if np.any(ok):
-        tau_est[ok] = estimate_knee_torque(cyc.subject, sens["ada"][ok], sens["aia"][ok], sens["kfa"][ok],
+        tau_est[ok] = estimate_knee_torque(ctrl.estimator.subject, sens["ada"][ok], sens["aia"][ok], sens["kfa"][ok],
                                            sens["plate"][ok], sens["x_cop"][ok], sens["y_cop"][ok], cyc.l_fs_m,
                                            device_mass_kg=0.0).tau_k
     running = states == "run"
