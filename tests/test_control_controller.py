@@ -157,3 +157,26 @@ def test_knee_slightly_past_the_table_is_clamped_not_a_fault(ctrl, reference_des
     """IMU bias puts a straight knee at -0.5 deg: within 5 deg of the table the angle is clamped."""
     out = ctrl.step(50.0, -0.5 * DEG, 0.0)
     assert out.state == "run" and out.moment_arm_m == pytest.approx(reference_design.moment_arm_m[0])
+
+
+def test_lag_s_finds_a_known_delay_through_a_gain_and_an_offset():
+    from exodesign.control.simulate import lag_s
+
+    t = np.arange(0.0, 6.0, 1e-3)
+    ref = np.sin(2 * np.pi * t / 3.0) + 0.3 * np.sin(2 * np.pi * t / 0.7)
+    x = 1.3 * np.interp(t - 0.037, t, ref) + 2.0
+    assert lag_s(x, ref, 1e-3) == pytest.approx(0.037, abs=1e-12)
+    assert lag_s(ref, ref, 1e-3) == 0.0
+
+
+def test_delay_is_measured_against_the_true_reference(reference_design):
+    """Review finding 6: the sensors' delay shows in estimate_delay_s (eqs. 9-14 on the delayed sensors
+    against the true knee torque), and delay_s is the knee torque's lag behind P max(tau_k, 0), tau_k true."""
+    from exodesign.control.simulate import lag_s
+
+    d = {s: simulate(reference_design, "squat", duration_s=5.0, plant=Plant(sensor_delay_s=s)) for s in (0.0, 0.01)}
+    assert d[0.0].metrics["estimate_delay_s"] == pytest.approx(0.0, abs=1e-3)
+    assert d[0.01].metrics["estimate_delay_s"] == pytest.approx(0.01, abs=1e-3)
+    r = d[0.01]
+    ref = 0.15 * np.maximum(r.tau_k_Nm, 0.0)  # computed here from the cycle's true torque
+    assert r.metrics["delay_s"] == lag_s(r.torque_Nm, ref, 1e-3)

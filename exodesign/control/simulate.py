@@ -11,7 +11,11 @@ Metrics (``result.metrics``), over the time the controller ran (up to a fault):
   reference, as % of the peak reference;
 * ``torque_rms_pct``: RMS of the assistive torque that reaches the knee (after the chain friction)
   against ``P max(tau_k, 0)`` with the *true* knee torque (a tendon cannot push), % of its peak;
-* ``delay_s``: the lag that best aligns the tension with its reference (cross-correlation);
+* ``delay_s``: the lag of the torque at the knee behind ``P max(tau_k, 0)`` with the true knee
+  torque: the shift (0-200 ms) that minimises their RMS difference. Sensor delay, the estimator's
+  filter and the actuator's lag all show in it (largest correlation over 0-200 ms, :func:`lag_s`);
+* ``estimate_delay_s``: the lag of eqs. 9-14 on the (delayed, noisy) sensors behind the true knee
+  torque: the sensor delay itself;
 * ``saturated_s``: time with the force reference clamped at its limit or the actuator at its
   torque or speed limit;
 * ``max_belt_elongation``: the largest belt elongation (fraction of l0) over the whole run, faults
@@ -34,7 +38,7 @@ from .cycles import Cycle, synthesize_cycle
 from .faults import Fault
 from .plant import Plant, PlantRun
 
-__all__ = ["SimulationResult", "simulate", "simulate_signals", "PAPER_SUBJECT"]
+__all__ = ["SimulationResult", "simulate", "simulate_signals", "PAPER_SUBJECT", "lag_s"]
 
 #: The subject of the paper's human experiments (section IV-B): 1.89 m, 100 kg (sex: assumed male).
 PAPER_SUBJECT = (1.89, 100.0, "M")
@@ -127,13 +131,13 @@ def _delayed(x, d):
     return np.concatenate([np.full(d, x[0]), x[:-d]])
 
 
-def _metrics(r_ref, r_f, tq_ref, tq, sat, elong, running, dt):
+def _metrics(r_ref, r_f, tq_ref, tq, sat, elong, running, dt, tau_est, tau_k):
     run = np.asarray(running)
     n = int(run.sum())
     out = {"max_belt_elongation": float(np.max(elong)), "saturated_s": float(np.sum(sat & run) * dt),
            "run_s": n * dt}
     if n < 2:
-        return out | {"force_rms_pct": math.nan, "torque_rms_pct": math.nan, "delay_s": math.nan,
+        return out | {"force_rms_pct": math.nan, "torque_rms_pct": math.nan, "delay_s": math.nan, "estimate_delay_s": math.nan,
                       "force_rms_N": math.nan, "torque_rms_Nm": math.nan}
     fr, f = r_ref[run], r_f[run]
     tr, t = tq_ref[run], tq[run]
@@ -141,11 +145,32 @@ def _metrics(r_ref, r_f, tq_ref, tq, sat, elong, running, dt):
     out["torque_rms_Nm"] = float(np.sqrt(np.mean((t - tr) ** 2)))
     out["force_rms_pct"] = 100.0 * out["force_rms_N"] / max(float(fr.max()), 1e-9)
     out["torque_rms_pct"] = 100.0 * out["torque_rms_Nm"] / max(float(tr.max()), 1e-9)
-    # the lag of the tension behind its reference: the shift that minimises the RMS difference
-    m = min(int(0.2 / dt), n // 2)
-    score = [float(np.mean((f[k:] - fr[: n - k]) ** 2)) for k in range(m)]
-    out["delay_s"] = float(np.argmin(score) * dt) if score else math.nan
+    out["delay_s"] = lag_s(t, tr, dt)
+    ok = run & np.isfinite(tau_est)
+    out["estimate_delay_s"] = lag_s(tau_est[ok], tau_k[ok], dt) if ok.sum() > 2 else math.nan
     return out
+
+
+def lag_s(x, ref, dt: float, max_s: float = 0.2) -> float:
+    """How late ``x`` follows ``ref`` [s]: the shift in [0, ``max_s``] that maximises their correlation
+    coefficient (insensitive to a gain or an offset between them).
+
+    Parameters
+    ----------
+    x, ref : (n,) float, on the same time grid
+    dt : float, sample period [s]
+    """
+    x, ref = np.asarray(x, dtype=float), np.asarray(ref, dtype=float)
+    n = x.size
+    m = min(int(round(max_s / dt)) + 1, n // 2)
+    best, k_best = -math.inf, 0
+    for k in range(m):
+        a, b = x[k:] - x[k:].mean(), ref[: n - k] - ref[: n - k].mean()
+        den = math.sqrt(float(a @ a) * float(b @ b))
+        c = float(a @ b) / den if den > 0 else -math.inf
+        if c > best:
+            best, k_best = c, k
+    return k_best * dt if m > 0 else math.nan
 
 
 def simulate_signals(design: Design, cyc: Cycle, *, assist: float = 0.15, plant: Plant | None = None, faults=(),
@@ -256,7 +281,7 @@ def simulate_signals(design: Design, cyc: Cycle, *, assist: float = 0.15, plant:
                                            device_mass_kg=0.0).tau_k
     running = states == "run"
     fault_t = None if running.all() else float(t[int(np.argmax(~running))])
-    metrics = _metrics(rec[:, 0], rec[:, 1], torque_ref, rec[:, 3], sat, rec[:, 6], running, dt)
+    metrics = _metrics(rec[:, 0], rec[:, 1], torque_ref, rec[:, 3], sat, rec[:, 6], running, dt, tau_est, cyc.tau_k_Nm)
     return SimulationResult(
         t=t, force_ref_N=rec[:, 0], force_N=rec[:, 1], force_lc_N=rec[:, 2], torque_ref_Nm=torque_ref,
         torque_Nm=rec[:, 3], tau_k_Nm=cyc.tau_k_Nm, tau_est_Nm=tau_est, theta_kf_rad=cyc.theta_kf,
