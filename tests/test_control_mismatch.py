@@ -13,14 +13,14 @@ from exodesign.control import CHAIN_MU, Plant, TendonForceController, simulate
 
 
 def test_the_plants_defaults_differ_from_the_controllers(reference_design):
-    """Friction, geometry (the donning offset of D), belt stiffness and the estimator's subject all differ."""
+    """Friction, geometry (the donning offset of the chain), belt stiffness and the estimator's subject all differ."""
     p = Plant()
     c = TendonForceController(reference_design)
     assert p.chain_mu == pytest.approx(1.2 * c.chain_mu) and c.chain_mu == CHAIN_MU
     th = np.radians(reference_design.theta_deg)
     la_plant = ex.moment_arm(reference_design.profile, p.attachment(reference_design.attachment), th)
     dev = np.abs(la_plant / np.asarray(reference_design.moment_arm_m) - 1.0)
-    assert 1e-3 < dev.max() < 0.2  # a real, moderate geometry error
+    assert 0.005 < dev.max() < 0.05  # a real, moderate geometry error
     assert p.belt_stiffness_scale != 1.0 and p.estimator_stature_error_m != 0.0
     r = simulate(reference_design, "squat", duration_s=4.0)
     assert np.nanmax(np.abs(r.tau_est_Nm - r.tau_k_Nm)) > 0.05  # the estimator is not the cycles' inverse
@@ -32,8 +32,8 @@ def test_the_controller_reads_nothing_of_the_plant():
     assert not any(getattr(v, "__module__", "").endswith(".plant") for v in vars(controller_module).values())
 
 
-MISMATCH = [dict(chain_mu=0.8 * CHAIN_MU), dict(chain_mu=1.4 * CHAIN_MU), dict(attachment_offset_m=(2e-3, 2e-3)),
-            dict(attachment_offset_m=(-2e-3, -2e-3)), dict(estimator_stature_error_m=0.03),
+MISMATCH = [dict(chain_mu=0.8 * CHAIN_MU), dict(chain_mu=1.4 * CHAIN_MU), dict(attachment_offset_m=(2e-3, 0.0)),
+            dict(attachment_offset_m=(-1e-3, -1e-3)), dict(estimator_stature_error_m=0.03),
             dict(estimator_stature_error_m=-0.03), dict(belt_stiffness_scale=0.9), dict(belt_stiffness_scale=1.25),
             dict(sensor_delay_s=0.005), dict(bowden_mu=0.2)]
 

@@ -24,13 +24,15 @@ def _held(design, plant, th, dt=1e-3):
 
 def test_motor_held_knee_flexing_stretches_the_belt_by_the_path_change(reference_design):
     """First principles: flexing lengthens the tendon path (L_a = dL/dtheta > 0); with the motor held the
-    belt elongation grows by dL / l0, dL from routing.path_length (not from the controller's table)."""
+    belt elongation grows by dL / l0. dL by virtual work, the integral of the exact moment arm (trapezoids on
+    0.1 deg), not the path_length the plant calls."""
     plant = Plant.ideal()
     th = np.linspace(0.0, 145.0, 1451) * DEG
     run, y, f = _held(reference_design, plant, th)
-    L = ex.path_length(reference_design.profile, reference_design.attachment, th)
-    # the ideal plant keeps a 1e9 N/m Bowden cable: 0.4 um at 400 N, 1e-5 of elongation
-    np.testing.assert_allclose(y, (L - L[0]) / plant.belt_l0_m, rtol=0, atol=1e-5)
+    la = ex.moment_arm(reference_design.profile, reference_design.attachment, th)
+    L = np.concatenate([[0.0], np.cumsum(0.5 * (la[1:] + la[:-1]) * np.diff(th))])
+    # the ideal plant keeps a 1e9 N/m Bowden cable (0.4 um at 400 N) and the trapezoids err by ~1e-7 m
+    np.testing.assert_allclose(y, (L - L[0]) / plant.belt_l0_m, rtol=0, atol=2e-5)
     assert np.all(np.diff(y) > 0)
     # never clipped: the issue's 209 % at 90 deg and 399 % at 145 deg
     assert y[900] == pytest.approx(2.09, abs=0.01) and y[-1] == pytest.approx(3.99, abs=0.01)
@@ -154,3 +156,18 @@ def test_bowden_friction_now_shows_in_the_loop(reference_design):
 
     m = {mu: simulate(reference_design, "squat", duration_s=5.0, plant=Plant(bowden_mu=mu)).metrics for mu in (0.0, 0.3)}
     assert m[0.3]["force_rms_pct"] > 1.05 * m[0.0]["force_rms_pct"]
+
+
+def test_the_plants_offset_geometry_by_virtual_work(reference_design):
+    """The default plant's path (its donning offset of the chain) against the integral of its own exact moment arm,
+    and not against the design's: the geometry error is real and the plant's path is consistent with it."""
+    plant = Plant.ideal().replace(attachment_offset_m=Plant().attachment_offset_m)
+    th = np.linspace(0.0, 145.0, 1451) * DEG
+    run, y, f = _held(reference_design, plant, th)
+    att = plant.attachment(reference_design.attachment)
+    la = ex.moment_arm(reference_design.profile, att, th)
+    L = np.concatenate([[0.0], np.cumsum(0.5 * (la[1:] + la[:-1]) * np.diff(th))])
+    np.testing.assert_allclose(y, L / plant.belt_l0_m, rtol=0, atol=2e-5)
+    la0 = ex.moment_arm(reference_design.profile, reference_design.attachment, th)
+    L0 = np.concatenate([[0.0], np.cumsum(0.5 * (la0[1:] + la0[:-1]) * np.diff(th))])
+    assert np.max(np.abs(L - L0)) > 1e-3  # millimetres of path the controller's tables do not know

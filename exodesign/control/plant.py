@@ -14,7 +14,7 @@ controller's :class:`~exodesign.elastic.ElasticElement` or its tables. Signal ch
    capstan friction over its bends (seen by the motor only: the load cell sits after it).
 3. **Belt**: stretched by the cable travel ``theta_m R_p`` **plus** the tendon path lengthening
    ``L(theta_kf) - L(theta0)`` from the exact geometry of the device as strapped on (the design's
-   with D moved by ``attachment_offset_m``) (:func:`exodesign.routing.path_length`
+   with the chain moved by ``attachment_offset_m`` relative to the knee) (:func:`exodesign.routing.path_length`
    at every sample; flexing the knee lengthens the path, ``L_a = dL/dtheta``). Its force is its
    own curve: eq. 8 scaled by ``belt_stiffness_scale`` (a belt is not its datasheet), with a
    rate-independent hysteresis of +-``belt_hysteresis``; slack at negative stretch. The elongation
@@ -101,9 +101,10 @@ class Plant:
         (0.093, the paper's 85 % efficiency at 100 deg of wrap, section III-C, which the controller's
         friction feedforward assumes): an assumption, one device's measurement is not another's, and a
         chain gets dirty and worn
-    attachment_offset_m : (float, float), donning offset of the Bowden termination D from the design's
-        (c3, c4) [m]: the device as strapped on, not as designed; (1e-3, -1e-3): assumption (a shell
-        settles by a millimetre or so on the thigh's soft tissue). The plant's tendon path, moment
+    attachment_offset_m : (float, float), donning offset of the chain from the design's place relative
+        to the knee axis, added to (c1, c2) [m]: the device as strapped on, not as designed; (1e-3, 1e-3):
+        assumption (a shell settles by a millimetre or so on soft tissue, and the knee's axis is not a
+        fixed pin): up to 1.3 % of moment arm on the paper's design. The plant's tendon path, moment
         arm and wrap angle come from the offset geometry; the controller's tables from the design's
     estimator_stature_error_m : float, the stature the estimator's subject is scaled from minus the true
         person's [m]; 0.01: assumption (a stature measured 1 cm off, or, the same to eqs. 9-14, a shank
@@ -139,7 +140,7 @@ class Plant:
     bowden_mu: float = 0.10
     bowden_wrap_rad: float = math.pi / 2
     chain_mu: float = 1.2 * CHAIN_MU
-    attachment_offset_m: tuple = (1e-3, -1e-3)
+    attachment_offset_m: tuple = (1e-3, 1e-3)
     estimator_stature_error_m: float = 0.01
     friction_velocity_m_s: float = 2e-3
     load_cell_noise_N: float = 0.5
@@ -170,7 +171,7 @@ class Plant:
         }
         off = tuple(self.attachment_offset_m)
         if len(off) != 2:
-            raise InputError(f"plant.attachment_offset_m = {self.attachment_offset_m!r} must be (dc3, dc4) [m]")
+            raise InputError(f"plant.attachment_offset_m = {self.attachment_offset_m!r} must be (dc1, dc2) [m]")
         object.__setattr__(self, "attachment_offset_m",
                            tuple(check_range("plant.attachment_offset_m", v, -0.02, 0.02, "m") for v in off))
         for f in fields(self):
@@ -188,11 +189,11 @@ class Plant:
                    imu_bias_rad=0.0, plate_noise_N=0.0, cop_noise_m=0.0, sensor_delay_s=0.0)
 
     def attachment(self, attachment):
-        """The device as strapped on: ``attachment`` with D moved by :attr:`attachment_offset_m` [m]."""
+        """The device as strapped on: ``attachment`` with the chain moved by :attr:`attachment_offset_m` [m]."""
         from dataclasses import replace
 
-        d3, d4 = self.attachment_offset_m
-        return replace(attachment, c3=attachment.c3 + d3, c4=attachment.c4 + d4)
+        d1, d2 = self.attachment_offset_m
+        return replace(attachment, c1=attachment.c1 + d1, c2=attachment.c2 + d2)
 
     def replace(self, **changes) -> "Plant":
         """A copy with some parameters changed."""
