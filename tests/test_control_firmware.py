@@ -112,3 +112,63 @@ def test_bad_design_tables_are_refused(reference_design):
     la[7] = np.nan
     with pytest.raises(ex.InputError, match=r"moment_arm_m\[7\] = nan is not finite"):
         firmware_tables(reference_design.replace(moment_arm_m=la))
+
+
+C_CRC = r"""
+#include <stdio.h>
+#include <string.h>
+#include "exo_tables.h"
+int main(int argc, char **argv) {
+    printf("%08X %08X\n", (unsigned)exo_tables_crc32(), (unsigned)EXO_TABLES_CRC32);
+    double nan_in = exo_interp(EXO_MOMENT_ARM_M, EXO_N_THETA, EXO_THETA0_DEG, EXO_DTHETA_DEG, NAN);
+    double inf_in = exo_interp(EXO_MOMENT_ARM_M, EXO_N_THETA, EXO_THETA0_DEG, EXO_DTHETA_DEG, INFINITY);
+    printf("%d %d\n", isnan(nan_in) != 0, isnan(inf_in) != 0);
+    printf("%d\n", argc > 1 && strcmp(EXO_DESIGN_NAME, argv[1]) == 0);
+    return 0;
+}
+"""
+
+
+def _build(tables, tmp_path, cc_flags=()):
+    write_tables(tables, tmp_path, "c", force=True)
+    (tmp_path / "crc.c").write_text(C_CRC)
+    exe = tmp_path / "crc"
+    subprocess.run([CC, "-std=c99", "-O2", "-Wall", "-Werror", *cc_flags, "-o", str(exe), str(tmp_path / "crc.c"), "-lm"],
+                   check=True, cwd=tmp_path, capture_output=True)
+    return exe
+
+
+@pytest.mark.skipif(CC is None, reason="no system C compiler")
+def test_c_crc_nan_guard_and_escaped_name(reference_design, tmp_path):
+    """Review finding 11: the header's CRC-32 over every table, the limits and the gains equals zlib's over the
+    same doubles (an independent implementation), and changes when one table value is corrupted in the
+    header; exo_interp returns NaN for NaN and inf (no undefined cast of NaN to int);
+    a design name with quotes, a backslash, a comment end and a newline is escaped, and reads back equal."""
+    import zlib
+    from exodesign.control.firmware import tables_crc32
+
+    name = 'my "knee" \\ */ v2\nx'
+    bad = reference_design.replace(name="exo")
+    object.__setattr__(bad, "name", name)  # past the record's own name rules: the header must still be safe
+    t = firmware_tables(bad)
+    raw = b"".join(np.asarray(a, dtype="<f8").tobytes() for a in (
+        t.moment_arm_m, t.path_m, t.wrap_rad, t.belt_force_N, t.belt_elongation, list(t.limits.values()), t.eq6_deg))
+    assert tables_crc32(t) == zlib.crc32(raw)
+    exe = _build(t, tmp_path)
+    out = subprocess.run([str(exe), name], capture_output=True, text=True, check=True).stdout.split("\n")
+    got, want = out[0].split()
+    assert got == want == f"{tables_crc32(t):08X}"
+    assert out[1] == "1 1" and out[2] == "1"
+    # one corrupted value in the generated header: the firmware's CRC no longer matches
+    h = (tmp_path / "exo_tables.h").read_text()
+    first = f"{float(t.moment_arm_m[3]):.17g}"
+    (tmp_path / "exo_tables.h").write_text(h.replace(first, f"{float(t.moment_arm_m[3]) * 1.001:.17g}", 1))
+    (tmp_path / "crc.c").write_text(C_CRC)
+    subprocess.run([CC, "-std=c99", "-O2", "-o", str(exe), str(tmp_path / "crc.c"), "-lm"], check=True, cwd=tmp_path)
+    got, want = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split("\n")[0].split()
+    assert got != want
+
+
+def test_interp_uniform_of_a_non_finite_argument_is_nan(tables):
+    for x in (math.nan, math.inf, -math.inf):
+        assert math.isnan(interp_uniform(tables.moment_arm_m, 0.0, 0.5, x))

@@ -8,7 +8,12 @@ On fixed, uniform grids (a C loop indexes them without a search):
 * the belt: ``Y -> F`` (elongation fraction to force [N], eq. 8 inverted) and ``F -> Y`` (eq. 8);
 * the limits and gains of :class:`~exodesign.control.TendonForceController`;
 * a format version and the SHA-256 of the design record, so the firmware can refuse tables that are
-  not its design's.
+  not its design's; and a CRC-32 over every table, the limits and the gains (their IEEE-754 doubles,
+  little-endian, in the header's order), which the C header recomputes in ``exo_tables_crc32()``, so
+  the firmware can detect corrupted tables at start and periodically.
+
+``exo_interp`` returns NaN for a non-finite argument (no undefined cast of NaN to int): the caller
+must treat a NaN as a fault, as the Python controller does.
 
 Every table is read with the same clamped linear interpolation, :func:`interp_uniform` here and
 ``exo_interp`` in the C header; both do the same floating-point operations in the same order.
@@ -21,6 +26,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import struct
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,7 +40,7 @@ from .chain import wrap_angle
 from .controller import TendonForceController
 
 __all__ = ["FirmwareTables", "firmware_tables", "write_tables", "render_tables", "interp_uniform", "design_hash",
-           "TABLES_VERSION", "FORMATS"]
+           "tables_crc32", "TABLES_VERSION", "FORMATS"]
 
 #: Version of the table layout; the firmware checks it.
 TABLES_VERSION = 1
@@ -58,6 +65,8 @@ def interp_uniform(table, x0: float, dx: float, x: float) -> float:
     """
     n = len(table)
     u = (x - x0) / dx
+    if not math.isfinite(u):
+        return math.nan  # the C header's defined return, instead of an undefined cast
     if u <= 0.0:
         return float(table[0])
     if u >= n - 1:
@@ -65,6 +74,30 @@ def interp_uniform(table, x0: float, dx: float, x: float) -> float:
     i = int(math.floor(u))
     w = u - i
     return float(table[i] + w * (table[i + 1] - table[i]))
+
+
+def tables_crc32(tables: "FirmwareTables") -> int:
+    """CRC-32 (zlib's, the IEEE 802.3 polynomial) of every table, the limits and the eq. 6 coefficients as
+    little-endian IEEE-754 doubles, in the order the C header declares them."""
+    crc = 0
+    for arr in _crc_arrays(tables):
+        crc = zlib.crc32(struct.pack(f"<{len(arr)}d", *map(float, arr)), crc)
+    return crc
+
+
+def _crc_arrays(t):
+    arrs = [t.moment_arm_m, t.path_m, t.wrap_rad, t.belt_force_N, t.belt_elongation, list(t.limits.values())]
+    return arrs + ([t.eq6_deg] if t.eq6_deg is not None else [])
+
+
+def _c_string(text: str) -> str:
+    """``text`` as the body of a C string literal: printable ASCII kept, everything else (quotes and
+    backslashes included) as 3-digit octal escapes of its UTF-8 bytes."""
+    out = []
+    for b in text.encode("utf-8"):
+        ch = chr(b)
+        out.append(ch if 32 <= b < 127 and ch not in '"\\?' else f"\\{b:03o}")
+    return "".join(out)
 
 
 def design_hash(design: Design) -> str:
@@ -118,7 +151,7 @@ class FirmwareTables:
                 "eq6_deg": None if self.eq6_deg is None else list(self.eq6_deg),
                 "belt_dy": self.belt_dy, "belt_force_N": [float(v) for v in self.belt_force_N],
                 "belt_df_N": self.belt_df_N, "belt_elongation": [float(v) for v in self.belt_elongation],
-                "limits": dict(self.limits)}
+                "limits": dict(self.limits), "tables_crc32": tables_crc32(self)}
 
 
 def firmware_tables(design: Design, controller: TendonForceController | None = None) -> FirmwareTables:
@@ -169,15 +202,18 @@ def _c_array(name: str, values) -> str:
 
 
 def _c_header(t: FirmwareTables) -> str:
-    ident = "".join(ch if ch.isalnum() else "_" for ch in t.design_name)
+    ident = "".join(ch if ch.isascii() and ch.isalnum() else "_" for ch in t.design_name)
+    comment_name = _c_string(t.design_name).replace("*/", "*\\057")  # a name must not end the comment
     lines = [
-        f"/* Exo-Muscle firmware tables for design '{t.design_name}' (exodesign, tables version {t.version}).",
+        f"/* Exo-Muscle firmware tables for design '{comment_name}' (exodesign, tables version {t.version}).",
         "   Generated: do not edit. SI units (m, N, rad, s); knee angles in degrees where named _deg.",
         "   Read every table with exo_interp(table, n, x0, dx, x): clamped linear interpolation. */",
         f"#ifndef EXO_TABLES_{ident.upper()}_H", f"#define EXO_TABLES_{ident.upper()}_H", "",
+        "#include <math.h>", "#include <stdint.h>", "#include <stddef.h>", "#include <string.h>", "",
         f"#define EXO_TABLES_VERSION {t.version}",
-        f'#define EXO_DESIGN_NAME "{t.design_name}"',
-        f'#define EXO_DESIGN_SHA256 "{t.design_hash}"', "",
+        f'#define EXO_DESIGN_NAME "{_c_string(t.design_name)}"',
+        f'#define EXO_DESIGN_SHA256 "{t.design_hash}"',
+        f"#define EXO_TABLES_CRC32 0x{tables_crc32(t):08X}u", "",
         f"#define EXO_THETA0_DEG {t.theta0_deg:.17g}", f"#define EXO_DTHETA_DEG {t.dtheta_deg:.17g}",
         f"#define EXO_N_THETA {len(t.moment_arm_m)}",
         f"#define EXO_BELT_DY {t.belt_dy:.17g}", f"#define EXO_BELT_DF_N {t.belt_df_N:.17g}",
@@ -190,14 +226,43 @@ def _c_header(t: FirmwareTables) -> str:
     text += _c_array("EXO_MOMENT_ARM_M", t.moment_arm_m) + _c_array("EXO_PATH_M", t.path_m)
     text += _c_array("EXO_WRAP_RAD", t.wrap_rad) + _c_array("EXO_BELT_FORCE_N", t.belt_force_N)
     text += _c_array("EXO_BELT_ELONGATION", t.belt_elongation)
+    text += "/* the limits above, in this order, for the CRC: " + ", ".join(t.limits) + " */\n"
+    text += _c_array("EXO_LIMITS", list(t.limits.values()))
     if t.eq6_deg is not None:
         text += _c_array("EXO_EQ6_DEG", t.eq6_deg)
+    crc_calls = "\n".join(f"    crc = exo_crc32_update(crc, {name}, sizeof {name} / sizeof {name}[0]);" for name in
+                          ["EXO_MOMENT_ARM_M", "EXO_PATH_M", "EXO_WRAP_RAD", "EXO_BELT_FORCE_N", "EXO_BELT_ELONGATION",
+                           "EXO_LIMITS"] + (["EXO_EQ6_DEG"] if t.eq6_deg is not None else []))
     text += """
+/* CRC-32 (IEEE 802.3, reflected 0xEDB88320) of the doubles' bytes, little-endian: compare
+   exo_tables_crc32() with EXO_TABLES_CRC32 at start and periodically; a mismatch is a fault. */
+static inline uint32_t exo_crc32_update(uint32_t crc, const double *v, size_t n)
+{
+    crc = ~crc;
+    for (size_t k = 0; k < n; k++) {
+        uint64_t bits;
+        memcpy(&bits, &v[k], sizeof bits);
+        for (int b = 0; b < 8; b++) {
+            crc ^= (uint32_t)((bits >> (8 * b)) & 0xFFu);
+            for (int j = 0; j < 8; j++) crc = (crc >> 1) ^ (0xEDB88320u & (0u - (crc & 1u)));
+        }
+    }
+    return ~crc;
+}
+
+static inline uint32_t exo_tables_crc32(void)
+{
+    uint32_t crc = 0;
+""" + crc_calls + """
+    return crc;
+}
+
 /* Clamped linear interpolation on the uniform grid x0 + i dx (the same operations as exodesign's
-   interp_uniform). */
+   interp_uniform). A non-finite x gives NaN (never an undefined cast): treat it as a fault. */
 static inline double exo_interp(const double *table, int n, double x0, double dx, double x)
 {
     double u = (x - x0) / dx;
+    if (!isfinite(u)) return NAN;
     if (u <= 0.0) return table[0];
     if (u >= (double)(n - 1)) return table[n - 1];
     int i = (int)u;
@@ -227,7 +292,8 @@ def render_tables(tables: FirmwareTables, fmt: str) -> dict:
     if fmt == "json":
         return {"exo_tables.json": json.dumps(t.to_json_dict(), indent=1) + "\n"}
     th = t.theta0_deg + t.dtheta_deg * np.arange(len(t.moment_arm_m))
-    meta = [("version", t.version, "-"), ("design_name", t.design_name, "-"), ("design_sha256", t.design_hash, "-")]
+    meta = [("version", t.version, "-"), ("design_name", t.design_name, "-"), ("design_sha256", t.design_hash, "-"),
+            ("tables_crc32", f"0x{tables_crc32(t):08X}", "-")]
     lim = "name,value\n" + "".join(f"{k},{v}\n" for k, v, _ in meta)
     lim += "".join(f"{k},{float(v)!r}\n" for k, v in t.limits.items())
     out = {
