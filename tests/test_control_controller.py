@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import exodesign as ex
-from exodesign.control import Plant, TendonForceController, simulate
+from exodesign.control import CHAIN_MU, Plant, TendonForceController, simulate, wrap_angle
 from exodesign.control.controller import check_design_tables
 
 DEG = math.pi / 180
@@ -35,7 +35,10 @@ def test_force_reference_eq15(ctrl, reference_design):
         out = ctrl.step(100.0 + deg, deg * DEG, 0.0)
         la = ex.moment_arm(reference_design.profile, reference_design.attachment, deg * DEG)
         assert out.moment_arm_m == pytest.approx(la, abs=1e-15)
-        assert out.force_ref_N == pytest.approx((100.0 + deg) * 0.15 / la, rel=1e-12)
+        # eq. 15, below the cap that keeps the knee side under 90 % of over_force (capstan, exact wrap)
+        cap = 0.9 * 400.0 / math.exp(CHAIN_MU * float(wrap_angle(reference_design.profile, reference_design.attachment,
+                                                                 deg * DEG)))
+        assert out.force_ref_N == pytest.approx(min((100.0 + deg) * 0.15 / la, cap), rel=1e-12)
         assert out.state == "run" and out.fault_kind is None
 
 
@@ -87,8 +90,12 @@ def test_path_feedforward_pays_out_the_integral_of_the_moment_arm(reference_desi
 def test_clamps_force_reference(reference_design):
     c = TendonForceController(reference_design, assist=1.0, torque_filter_s=0.0)
     out = c.step(1e3, 60 * DEG, 0.0)
-    assert out.saturated and out.force_ref_N == pytest.approx(c.force_limit_N)
+    cap = 0.9 * 400.0 / math.exp(CHAIN_MU * float(wrap_angle(reference_design.profile, reference_design.attachment,
+                                                             60 * DEG)))
+    assert out.saturated and out.force_ref_N == pytest.approx(min(c.force_limit_N, cap))
     assert c.force_limit_N == pytest.approx(min(400.0, c.elastic.force_max_N))
+    out = c.step(1e3, 0.0, 0.0)  # straight knee: no wrap, the force limit itself
+    assert out.saturated and out.force_ref_N == pytest.approx(min(c.force_limit_N, 360.0))
     out = c.step(-50.0, 60 * DEG, 0.0)  # the knee needs flexion: a tendon cannot push
     assert not out.saturated and out.force_ref_N == 0.0 and out.theta_ff == 0.0
 
@@ -131,7 +138,7 @@ def test_a_bad_table_is_refused_before_any_force_reference(reference_design, fie
     """Issue 8 sec. 4: a NaN in the moment-arm table must never give force_ref = nan."""
     arr = np.array(getattr(reference_design, field), dtype=float)
     arr[index] = value
-    with pytest.raises(ex.InputError):  # the record itself refuses it (issue 8 sec. 4) ...
+    with pytest.raises(ex.InputError, match=rf"design '.*': moment_arm_table\.{field}"):  # the record refuses it ...
         reference_design.replace(**{field: arr})
     bad = copy.copy(reference_design)  # ... and the controller too, for a record corrupted in memory
     object.__setattr__(bad, field, arr)

@@ -7,9 +7,25 @@ from pathlib import Path
 __all__ = ["register", "cmd_simulate", "cmd_tables"]
 
 
+def _arg(name: str, value, lo: float, hi: float, unit: str) -> float:
+    """``value`` in ``[lo, hi]``, else InputError naming ``name``, the value and the range (NaN and inf too)."""
+    import math
+
+    from ..checks import InputError, check_range
+
+    if isinstance(value, float) and not math.isfinite(value):
+        raise InputError(f"{name} = {value} {unit} is outside the valid range [{lo:g}, {hi:g}] {unit} (not finite)")
+    return check_range(name, value, lo, hi, unit)
+
+
 def cmd_simulate(args) -> int:
-    """Simulate a cycle on a design at an assistance level; print the metrics, write the figure and CSV."""
-    from ..checks import check_range
+    """Simulate a cycle on a design at an assistance level; print the metrics, write the figure and CSV.
+
+    Exit 0 for a run that ends as planned (no trip, or the trip of an injected fault); exit 1 naming the
+    fault for a run whose controller tripped with no fault injected (the figure and CSV are still written:
+    they show what tripped it); exit 2 for bad input, a fault time outside the run included.
+    """
+    from ..checks import InfeasibleDesignError, InputError
     from ..outputs import OutputSet, preflight, staged
 
     out = Path(args.out) if args.out else None
@@ -20,10 +36,13 @@ def cmd_simulate(args) -> int:
     from ..design import load_design
 
     design = load_design(args.design)
-    assist = check_range("--assist", args.assist, 0.0, 100.0, "%") / 100.0
-    payload = check_range("--payload", args.payload, 0.0, 60.0, "kg")
-    duration = check_range("--duration", args.duration, 4.0, 120.0, "s")
+    assist = _arg("--assist", args.assist, 0.0, 100.0, "%") / 100.0
+    payload = _arg("--payload", args.payload, 0.0, 60.0, "kg")
+    duration = _arg("--duration", args.duration, 4.0, 120.0, "s")
     faults = [parse_fault(f) for f in args.fault or ()]
+    for text, f in zip(args.fault or (), faults):
+        if f.at_s > duration:
+            raise InputError(f"--fault = {text!r}: {f.at_s:g} s is outside the run [0, {duration:g}] s")
     plant = Plant.ideal() if args.ideal_plant else None
     ctrl = {"stale_s": None} if args.ideal_plant else None  # noise-free sensors repeat legitimately
     r = simulate(design, args.cycle, assist, payload, plant=plant, faults=faults, seed=args.seed,
@@ -33,7 +52,8 @@ def cmd_simulate(args) -> int:
           f"{'ideal' if args.ideal_plant else 'realistic'} plant, {duration:g} s at 1 kHz")
     print(f"  force RMS        {m['force_rms_pct']:7.2f} % of the peak reference ({m['force_rms_N']:.2f} N)")
     print(f"  torque RMS       {m['torque_rms_pct']:7.2f} % of the peak P tau_k ({m['torque_rms_Nm']:.2f} N m, at the knee)")
-    print(f"  delay            {m['delay_s'] * 1e3:7.1f} ms")
+    print(f"  delay            {m['delay_s'] * 1e3:7.1f} ms (knee torque behind P tau_k)")
+    print(f"  estimate delay   {m['estimate_delay_s'] * 1e3:7.1f} ms (eqs. 9-14 on the sensors behind tau_k)")
     print(f"  saturated        {m['saturated_s']:7.3f} s")
     print(f"  max belt         {m['max_belt_elongation'] * 100:7.0f} % elongation")
     if r.fault_kind:
@@ -49,6 +69,9 @@ def cmd_simulate(args) -> int:
             st.file(csv).write_text(r.to_csv())
     for p in outputs.files:
         print(f"wrote {p}")
+    if r.fault_kind and not faults:
+        raise InfeasibleDesignError(f"the controller tripped {r.fault_kind} at {r.fault_time_s:.3f} s with no fault "
+                                    f"injected: {r.fault_detail}", constraint=r.fault_kind)
     return 0
 
 

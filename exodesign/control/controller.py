@@ -130,7 +130,8 @@ class ControlOutput(NamedTuple):
     force_ref_N : float, the load-cell force the loop tracks after clamping [N] (eq. 15, divided by
         the capstan factor when ``friction_compensation`` is on); 0 in the fault state
     moment_arm_m : float, L_a used [m] (0 in the fault state)
-    saturated : bool, the force reference was clamped at its upper limit
+    saturated : bool, the force reference was clamped at its upper limit (the force limit, or 90 % of
+        ``over_force_N`` on the knee side by the capstan bound), or the command at its 200 % or slack bound
     state : str, ``"run"`` or ``"fault"``
     fault_kind : str or None, the latched fault's kind
     """
@@ -524,8 +525,9 @@ class TendonForceController:
         # the knee side of the chain carries up to exp(mu phi) times the load cell's force (capstan, the
         # tendon sliding towards the knee): the limit holds for the larger of the two
         phi = min(max(self._interp(self._tab_wrap, deg, seg), 0.0), self._phi_max)
-        if force_lc_N * math.exp(self.chain_mu * phi) > self.over_force_N:
-            return self._trip("over_force", f"load cell = {force_lc_N:g} N, up to {force_lc_N * math.exp(self.chain_mu * phi):g} "
+        knee_side = math.exp(self.chain_mu * phi)
+        if force_lc_N * knee_side > self.over_force_N:
+            return self._trip("over_force", f"load cell = {force_lc_N:g} N, up to {force_lc_N * knee_side:g} "
                               f"N on the knee side (capstan, wrap {math.degrees(phi):.0f} deg), above {self.over_force_N:g} N")
         if motor_rad is not None:
             y_est = (motor_rad * self.pulley_radius_m + path - self._path0) / self.elastic.l0_m
@@ -554,7 +556,9 @@ class TendonForceController:
         f_ref = tau_k * self.assist / la  # eq. 15
         if self.friction_compensation:
             f_ref /= self._capstan(theta_kf, la, phi)
-        f_clamped = min(max(f_ref, 0.0), self.force_limit_N)
+        # the reference never asks what would trip over_force on the knee side: 90 % of it at most
+        cap = min(self.force_limit_N, 0.9 * self.over_force_N / knee_side)
+        f_clamped = min(max(f_ref, 0.0), cap)
         f_lc = min(max(force_lc_N, 0.0), self.elastic.force_max_N)
         y_ref = _horner(self._ycoef, f_clamped)
         theta_ff = y_ref * self._gain  # eq. 17
@@ -569,7 +573,7 @@ class TendonForceController:
         # never past the belt's 200 % at this knee angle (by the checked path table), never below the slack
         # position: whatever a table or the integrator says, the command stays between the two
         hi = (self._stretch_max - (path - self._path0)) / self.pulley_radius_m
-        sat = f_ref > self.force_limit_N
+        sat = f_ref > cap
         if cmd > hi or cmd < self._theta_safe:
             cmd = min(max(cmd, self._theta_safe), hi)
             sat = True

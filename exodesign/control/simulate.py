@@ -214,7 +214,7 @@ def simulate_signals(design: Design, cyc: Cycle, *, assist: float = 0.15, plant:
     for f in faults:
         k = int(math.ceil(f.at_s / dt - 1e-9))
         if k >= n:
-            continue
+            raise InputError(f"fault {f.kind}@{f.at_s:g}: at_s = {f.at_s:g} s is outside the run [0, {t[-1]:g}] s")
         if f.kind == "imu_nan":
             sens[f.sensor][k:] = np.nan
         elif f.kind == "out_of_range":
