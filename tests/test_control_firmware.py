@@ -172,3 +172,25 @@ def test_c_crc_nan_guard_and_escaped_name(reference_design, tmp_path):
 def test_interp_uniform_of_a_non_finite_argument_is_nan(tables):
     for x in (math.nan, math.inf, -math.inf):
         assert math.isnan(interp_uniform(tables.moment_arm_m, 0.0, 0.5, x))
+
+
+def test_write_tables_is_all_or_nothing(tables, tmp_path, monkeypatch):
+    """Review finding 13: a failure while writing the third of five CSV files leaves no file and no staging
+    folder behind (write_tables used directly, not only through the CLI)."""
+    from pathlib import Path
+
+    real = Path.write_text
+    calls = []
+
+    def failing(self, *a, **k):
+        calls.append(self.name)
+        if len(calls) == 3:
+            raise OSError("disk full (injected)")
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(Path, "write_text", failing)
+    with pytest.raises(OSError, match="disk full"):
+        write_tables(tables, tmp_path / "out", "csv")
+    monkeypatch.undo()
+    assert len(calls) == 3 and not (tmp_path / "out").exists() and list(tmp_path.iterdir()) == []
+    assert len(write_tables(tables, tmp_path / "out", "csv")) == 5

@@ -77,21 +77,17 @@ def cmd_simulate(args) -> int:
 
 def cmd_tables(args) -> int:
     """Write a design's firmware tables (C header, CSV or JSON) into a directory."""
-    import re
-
     from ..control.firmware import firmware_tables, render_tables, write_tables
     from ..design import load_design
-    from ..outputs import OutputSet, staged
+    from ..outputs import OutputSet, preflight
 
+    out = Path(args.out)
     design = load_design(args.design)
     tables = firmware_tables(design)
-    out = Path(args.out)
     names = list(render_tables(tables, args.format))
-    outputs = OutputSet(folders=[(out, [re.escape(n) for n in names])])  # --force replaces just these files
-    with staged(outputs, force=args.force) as st:
-        write_tables(tables, st.folder(out), args.format)
-    for n in names:
-        print(f"wrote {out / n}")
+    preflight(OutputSet(files=[out / n for n in names]), force=args.force)
+    for p in write_tables(tables, out, args.format, force=args.force):  # all files or none (staged)
+        print(f"wrote {p}")
     print(f"design {design.name}: sha256 {tables.design_hash}, tables version {tables.version}, "
           f"{len(tables.moment_arm_m)} knee nodes every {tables.dtheta_deg:g} deg, {len(tables.belt_force_N)} belt nodes")
     return 0

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ..checks import InputError
-from ..design import Design, atomic_write
+from ..design import Design
 from ..routing import moment_arm, path_length
 from .chain import wrap_angle
 from .controller import TendonForceController
@@ -309,7 +309,11 @@ def render_tables(tables: FirmwareTables, fmt: str) -> dict:
 
 
 def write_tables(tables: FirmwareTables, out_dir, fmt: str, *, force: bool = False) -> list:
-    """Write ``tables`` into ``out_dir`` in ``fmt``; every path is checked before anything is written.
+    """Write ``tables`` into ``out_dir`` in ``fmt``, all files or none.
+
+    Every path is checked before anything is written; the files are written into a staging folder
+    beside them (:func:`exodesign.outputs.staged`) and moved into place only when all are written, so a
+    failure part-way leaves nothing new and nothing changed.
 
     Returns
     -------
@@ -320,14 +324,12 @@ def write_tables(tables: FirmwareTables, out_dir, fmt: str, *, force: bool = Fal
     InputError
         For an unknown format, or (without ``force``) a file that exists, named.
     """
+    from ..outputs import OutputSet, staged
+
     files = render_tables(tables, fmt)
     out = Path(out_dir)
     paths = [out / name for name in files]
-    if not force:
-        for p in paths:
-            if p.exists():
-                raise InputError(f"{p} exists; pass --force to overwrite it")
-    out.mkdir(parents=True, exist_ok=True)
-    for p, text in zip(paths, files.values()):
-        atomic_write(p, text, force=force)
+    with staged(OutputSet(files=paths), force=force) as st:
+        for p, text in zip(paths, files.values()):
+            st.file(p).write_text(text, encoding="utf-8")
     return paths
