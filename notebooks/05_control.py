@@ -18,10 +18,12 @@
 # (eq. 15, $F_{ref} = \tau_k P / L_a(\theta_{kf})$), converts it into a pulley angle through the belt
 # model (eq. 17) and closes a PI loop on the belt elongation (eqs. 18-19). Here it runs against a
 # simulated device that is **not** its own model (`exodesign.control.Plant`): a belt 10 % stiffer than
-# eq. 8 with hysteresis, Bowden play and friction, the chain's capstan friction (the paper's 85 % at
-# 100°), sensor noise, bias and delay, and a speed- and torque-limited actuator. The knee torque comes
-# from the estimator (eqs. 9-14) fed with the IMU and force-plate signals of the paper's three motion
-# cycles, synthesized with the human model for the paper's subject (1.89 m, 100 kg).
+# eq. 8 with hysteresis, Bowden play and friction, the chain's capstan friction 1.2 times the paper's
+# (85 % at 100°, which the controller assumes), the chain strapped on 1 mm off its designed place,
+# sensor noise, bias and delay, and a speed- and torque-limited actuator that feels its load. The knee
+# torque comes from the estimator (eqs. 9-14), scaled from a stature 1 cm off the person's, fed with the
+# IMU and force-plate signals of the paper's three motion cycles, synthesized with the human model for
+# the paper's subject (1.89 m, 100 kg).
 #
 # Runs as a notebook or as `python notebooks/05_control.py`.
 
@@ -55,7 +57,8 @@ for k in range(th.size):
 L = ex.path_length(design.profile, design.attachment, np.array([0.0, 90 * DEG]))
 print(f"path change 0 -> 90 deg: {(L[1] - L[0]) * 1e3:.2f} mm; belt elongation with the pulley held: "
       f"{run.elongation * 100:.1f} % (l0 = {Plant().belt_l0_m * 1e3:.0f} mm)")
-print(f"chain friction: mu = {CHAIN_MU:.4f} from the paper's 85 % at 100 deg of wrap")
+print(f"chain friction: mu = {CHAIN_MU:.4f} from the paper's 85 % at 100 deg of wrap "
+      f"(the controller's; the simulated device has {Plant().chain_mu:.4f})")
 
 # %% [markdown]
 # ## The squat at 15 %, three controllers
@@ -108,7 +111,8 @@ fig
 #
 # Each fault is injected at 2.2 s of a squat (knee at 50°, flexing). The controller drops to its safe
 # state within one tick of the condition (a stale sensor and a stall need it to last 0.1 s and 50 ms):
-# zero force reference, the pulley paying out to the slack position at a bounded speed, latched. A
+# zero force reference, the pulley paying out to the slack position faster than the knee lengthens the
+# path (at a bounded speed), latched. A
 # stalled motor cannot pay out: the belt then follows the path change, which is what the mechanical
 # fuse has to take.
 

@@ -53,7 +53,8 @@ def test_controllers_and_the_capstan_loss(text, reference_design):
     c = synthesize_cycle(ex.Subject(1.89, 100.0, "M"), "squat", 0.0, dt=0.005)
     phi = wrap_angle(reference_design.profile, reference_design.attachment, c.theta_kf)
     ref = 0.15 * np.maximum(c.tau_k_Nm, 0)
-    loss = ref * (np.exp(CHAIN_MU * phi * np.sign(np.gradient(c.theta_kf))) - 1.0)
+    mu = 1.2 * CHAIN_MU  # the simulated device's chain (Plant's default: 1.2 x the paper's)
+    loss = ref * (np.exp(mu * phi * np.sign(np.gradient(c.theta_kf))) - 1.0)
     predicted = 100 * np.sqrt(np.mean(loss ** 2)) / ref.max()
     assert path[1] == pytest.approx(predicted, abs=1.5)
     assert full[1] < path[1] / 2
