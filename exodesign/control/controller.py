@@ -70,6 +70,8 @@ _SOURCES = ("table", "poly", "exact")
 _THETA_MARGIN_DEG = 5.0  # a knee reading this far outside the table is a sensor fault; closer, it is clamped
 _ADA_RANGE_DEG = (-55.0, 15.0)  # the human's -40..0 deg with room for IMU bias and soft tissue
 _AIA_RANGE_DEG = (-45.0, 45.0)
+#: The force reference keeps the knee side (load cell times the capstan bound) below this fraction of over_force.
+KNEE_SIDE_CAP = 0.9
 _TICK_SENSORS = ("IMU theta_ad", "IMU theta_ai", "force plate F_gr", "force plate x_cop", "force plate y_cop")
 
 
@@ -557,7 +559,7 @@ class TendonForceController:
         if self.friction_compensation:
             f_ref /= self._capstan(theta_kf, la, phi)
         # the reference never asks what would trip over_force on the knee side: 90 % of it at most
-        cap = min(self.force_limit_N, 0.9 * self.over_force_N / knee_side)
+        cap = min(self.force_limit_N, KNEE_SIDE_CAP * self.over_force_N / knee_side)
         f_clamped = min(max(f_ref, 0.0), cap)
         f_lc = min(max(force_lc_N, 0.0), self.elastic.force_max_N)
         y_ref = _horner(self._ycoef, f_clamped)

@@ -37,7 +37,7 @@ from ..checks import InputError
 from ..design import Design
 from ..routing import moment_arm, path_length
 from .chain import wrap_angle
-from .controller import TendonForceController
+from .controller import KNEE_SIDE_CAP, TendonForceController
 
 __all__ = ["FirmwareTables", "firmware_tables", "write_tables", "render_tables", "interp_uniform", "design_hash",
            "tables_crc32", "TABLES_VERSION", "FORMATS"]
@@ -186,6 +186,11 @@ def firmware_tables(design: Design, controller: TendonForceController | None = N
         "safe_speed_rad_s": c.safe_speed_rad_s, "kp": c.kp, "ki_per_s": c.ki, "dt_s": c.dt,
         "chain_mu": c.chain_mu, "moment_arm_min_m": float(la.min()), "moment_arm_max_m": float(la.max()),
         "safe_position_rad": -(float(L.max()) - L0 + 2e-3) / c.pulley_radius_m,
+        # the controller's other run-time bounds: the encoder's valid range, the command's 200 % clamp
+        # (stretch at most max_elongation l0), and the reference cap on the knee side (90 % of over_force
+        # divided by exp(chain_mu wrap))
+        "encoder_min_rad": c._enc_lo, "encoder_max_rad": c._enc_hi, "knee_side_cap_fraction": KNEE_SIDE_CAP,
+        "knee_speed_max_rad_s": c.knee_speed_max_rad_s,
     }
     for name, arr in (("moment_arm_m", la), ("path_m", L - L0), ("wrap_rad", wrap), ("belt_force_N", fy),
                       ("belt_elongation", yf), ("limits", np.array(list(limits.values())))):
