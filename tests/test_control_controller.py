@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import exodesign as ex
-from exodesign.control import Plant, TendonForceController, simulate
+from exodesign.control import CHAIN_MU, Plant, TendonForceController, simulate, wrap_angle
 from exodesign.control.controller import check_design_tables
 
 DEG = math.pi / 180
@@ -35,7 +35,10 @@ def test_force_reference_eq15(ctrl, reference_design):
         out = ctrl.step(100.0 + deg, deg * DEG, 0.0)
         la = ex.moment_arm(reference_design.profile, reference_design.attachment, deg * DEG)
         assert out.moment_arm_m == pytest.approx(la, abs=1e-15)
-        assert out.force_ref_N == pytest.approx((100.0 + deg) * 0.15 / la, rel=1e-12)
+        # eq. 15, below the cap that keeps the knee side under 90 % of over_force (capstan, exact wrap)
+        cap = 0.9 * 400.0 / math.exp(CHAIN_MU * float(wrap_angle(reference_design.profile, reference_design.attachment,
+                                                                 deg * DEG)))
+        assert out.force_ref_N == pytest.approx(min((100.0 + deg) * 0.15 / la, cap), rel=1e-12)
         assert out.state == "run" and out.fault_kind is None
 
 
@@ -58,7 +61,16 @@ def test_feedforward_eq17_and_pi_eq18_19(ctrl):
     ctrl.reset()
     out = ctrl.step(100.0, 60 * DEG, out.force_ref_N)  # on target: no feedback
     assert out.theta_fb == pytest.approx(0.0, abs=1e-15)
-    assert out.theta_ref == pytest.approx(out.theta_ff, abs=1e-15)
+    # eq. 16 would stretch the belt past 200 % here (without the path feedforward the path change at 60 deg
+    # adds to y_ref): the command stops at the 200 % position of the exact geometry instead, flagged
+    dL = float(ex.path_length(ctrl.design.profile, ctrl.design.attachment, 60 * DEG)
+               - ex.path_length(ctrl.design.profile, ctrl.design.attachment, 0.0))
+    assert out.theta_ff * ctrl.pulley_radius_m + dL > 2.0 * el.l0_m
+    assert out.saturated and out.theta_ref == pytest.approx((2.0 * el.l0_m - dL) / ctrl.pulley_radius_m, abs=2e-4)
+    ctrl.reset()
+    out = ctrl.step(30.0, 10 * DEG, 0.0)
+    out = ctrl.step(30.0, 10 * DEG, out.force_ref_N)  # a small force at 10 deg: eq. 16 as printed
+    assert not out.saturated and out.theta_ref == pytest.approx(out.theta_ff + out.theta_fb, abs=1e-15)
 
 
 def test_path_feedforward_pays_out_the_integral_of_the_moment_arm(reference_design):
@@ -78,8 +90,12 @@ def test_path_feedforward_pays_out_the_integral_of_the_moment_arm(reference_desi
 def test_clamps_force_reference(reference_design):
     c = TendonForceController(reference_design, assist=1.0, torque_filter_s=0.0)
     out = c.step(1e3, 60 * DEG, 0.0)
-    assert out.saturated and out.force_ref_N == pytest.approx(c.force_limit_N)
+    cap = 0.9 * 400.0 / math.exp(CHAIN_MU * float(wrap_angle(reference_design.profile, reference_design.attachment,
+                                                             60 * DEG)))
+    assert out.saturated and out.force_ref_N == pytest.approx(min(c.force_limit_N, cap))
     assert c.force_limit_N == pytest.approx(min(400.0, c.elastic.force_max_N))
+    out = c.step(1e3, 0.0, 0.0)  # straight knee: no wrap, the force limit itself
+    assert out.saturated and out.force_ref_N == pytest.approx(min(c.force_limit_N, 360.0))
     out = c.step(-50.0, 60 * DEG, 0.0)  # the knee needs flexion: a tendon cannot push
     assert not out.saturated and out.force_ref_N == 0.0 and out.theta_ff == 0.0
 
@@ -122,7 +138,7 @@ def test_a_bad_table_is_refused_before_any_force_reference(reference_design, fie
     """Issue 8 sec. 4: a NaN in the moment-arm table must never give force_ref = nan."""
     arr = np.array(getattr(reference_design, field), dtype=float)
     arr[index] = value
-    with pytest.raises(ex.InputError):  # the record itself refuses it (issue 8 sec. 4) ...
+    with pytest.raises(ex.InputError, match=rf"design '.*': moment_arm_table\.{field}"):  # the record refuses it ...
         reference_design.replace(**{field: arr})
     bad = copy.copy(reference_design)  # ... and the controller too, for a record corrupted in memory
     object.__setattr__(bad, field, arr)
@@ -148,3 +164,26 @@ def test_knee_slightly_past_the_table_is_clamped_not_a_fault(ctrl, reference_des
     """IMU bias puts a straight knee at -0.5 deg: within 5 deg of the table the angle is clamped."""
     out = ctrl.step(50.0, -0.5 * DEG, 0.0)
     assert out.state == "run" and out.moment_arm_m == pytest.approx(reference_design.moment_arm_m[0])
+
+
+def test_lag_s_finds_a_known_delay_through_a_gain_and_an_offset():
+    from exodesign.control.simulate import lag_s
+
+    t = np.arange(0.0, 6.0, 1e-3)
+    ref = np.sin(2 * np.pi * t / 3.0) + 0.3 * np.sin(2 * np.pi * t / 0.7)
+    x = 1.3 * np.interp(t - 0.037, t, ref) + 2.0
+    assert lag_s(x, ref, 1e-3) == pytest.approx(0.037, abs=1e-12)
+    assert lag_s(ref, ref, 1e-3) == 0.0
+
+
+def test_delay_is_measured_against_the_true_reference(reference_design):
+    """Review finding 6: the sensors' delay shows in estimate_delay_s (eqs. 9-14 on the delayed sensors
+    against the true knee torque), and delay_s is the knee torque's lag behind P max(tau_k, 0), tau_k true."""
+    from exodesign.control.simulate import lag_s
+
+    d = {s: simulate(reference_design, "squat", duration_s=5.0, plant=Plant(sensor_delay_s=s)) for s in (0.0, 0.01)}
+    assert d[0.0].metrics["estimate_delay_s"] == pytest.approx(0.0, abs=1e-3)
+    assert d[0.01].metrics["estimate_delay_s"] == pytest.approx(0.01, abs=1e-3)
+    r = d[0.01]
+    ref = 0.15 * np.maximum(r.tau_k_Nm, 0.0)  # computed here from the cycle's true torque
+    assert r.metrics["delay_s"] == lag_s(r.torque_Nm, ref, 1e-3)
