@@ -17,6 +17,8 @@ from .elastic import ElasticElement, load_tensile_csv, max_assist_torque, tendon
 from .estimator import estimate_knee_torque
 from .fitting import fit_elastic, fit_moment_arm_poly
 from .human import Subject, knee_torque, posture_to_q, scan_workspace, statics, to_urdf
+from .body.postures import PostureLimits, posture_limits
+from .sizing.evaluate import ChainSection, evaluate_design
 from .optimize import optimize_design, pareto_protrusion
 from .profile import ChainProfile
 from .routing import (
@@ -52,6 +54,10 @@ __all__ = [
     "posture_to_q",
     "to_urdf",
     "scan_workspace",
+    "PostureLimits",
+    "posture_limits",
+    "ChainSection",
+    "evaluate_design",
     "estimate_knee_torque",
     "KneeTissue",
     "knee_tissue",

@@ -53,7 +53,10 @@ UNITS = {
     "max_assist_fraction": "fraction of the knee torque demand (1.0 = 100 %)",
     "min_clearance_m": "m",
     "max_assist_torque_Nm": "N m",
-    "optimizer": {"seconds": "s"},
+    "optimizer": {"seconds": "s", "on_bounds": "value in m or rad", "active": "value in its unit; multiplier in "
+                  "N of objective per unit of the constraint", "objective_terms": "N"},
+    "postures": "deg (angles), fractions of the foot length (CoP margins), kg (masses)",
+    "assist_torque_at_145_deg_Nm": "N m",
 }
 
 
@@ -76,6 +79,8 @@ class Design:
         ``max_assist_fraction``, ``min_clearance_m``, ``max_assist_torque_Nm``, ...)
     optimizer : dict or None, ``{status, iterations, seconds}``
     notes : dict, free-form provenance (e.g. the calibration error)
+    postures : dict or None, the posture envelope of the demand
+        (:meth:`exodesign.body.postures.PostureLimits.to_dict`; None in records before it existed)
     """
 
     name: str
@@ -90,6 +95,7 @@ class Design:
     metrics: dict = field(default_factory=dict)
     optimizer: dict | None = None
     notes: dict = field(default_factory=dict)
+    postures: dict | None = None
 
     def replace(self, **changes) -> "Design":
         """A copy with some fields changed."""
@@ -113,6 +119,7 @@ class Design:
             "chain": {"n_elements": int(self.n_elements)},
             "optimizer": self.optimizer,
             "notes": self.notes,
+            "postures": self.postures,
         }
         d.update(self.metrics)
         return d
@@ -125,7 +132,7 @@ class Design:
         try:
             tab = d["moment_arm_table"]
             known = {"schema", "name", "units", "subject", "profile", "attachment", "moment_arm_table",
-                     "moment_arm_poly_deg", "elastic", "chain", "optimizer", "notes"}
+                     "moment_arm_poly_deg", "elastic", "chain", "optimizer", "notes", "postures"}
             poly = d.get("moment_arm_poly_deg")
             return cls(
                 name=str(d["name"]),
@@ -140,6 +147,7 @@ class Design:
                 metrics={k: v for k, v in d.items() if k not in known},
                 optimizer=d.get("optimizer"),
                 notes=d.get("notes") or {},
+                postures=d.get("postures"),
             )
         except KeyError as exc:
             raise InputError(f"design record is missing the field {exc.args[0]!r}") from None
@@ -266,17 +274,20 @@ def default_mass_kg(height_m: float) -> float:
     return DEFAULT_BMI * float(height_m) ** 2
 
 
-def design_from_optimization(result, subject, *, name: str, payload_kg: float = DEFAULT_PAYLOAD_KG, elastic=None,
-                             n_elements: int = 5) -> Design:
+def design_from_optimization(result, subject, *, name: str, payload_kg: float | None = None, elastic=None,
+                             n_elements: int = 5, postures=None) -> Design:
     """The design record of an :class:`exodesign.optimize.OptimizationResult`.
 
     Computes the exact moment-arm table (0-145 deg every 1 deg), its eq. 6 fit,
-    the workspace scan at 100 % assistance (the maximum required force and its
-    pose), the belt's torque capacity and the tendon travel.
+    the workspace scan at 100 % assistance over the posture envelope (the
+    maximum required force and its pose; ``postures`` default: the one the
+    optimization used), the belt's torque capacity and the tendon travel.
     """
+    from .body.postures import posture_limits
     from .elastic import max_assist_torque, tendon_travel, type1_belt
     from .fitting import fit_moment_arm_poly
     from .human import scan_workspace
+    from .paper import PAPER_MAX_FORCE_N
     from .routing import path_length
 
     el = elastic or type1_belt()
@@ -285,7 +296,9 @@ def design_from_optimization(result, subject, *, name: str, payload_kg: float = 
     th = np.radians(theta_deg)
     la = moment_arm(prof, att, th)
     fit = fit_moment_arm_poly(theta_deg, la, degree=5)
-    scan = scan_workspace(subject, la, payload_kg, kfa=th)
+    lim = posture_limits(postures if postures is not None else result.options.get("postures"), payload_kg=payload_kg)
+    payload_kg = lim.payload_kg
+    scan = scan_workspace(subject, la, postures=lim, kfa=th)
     travel = tendon_travel(path_length(prof, att, th), el)
     ev, base = result.evaluation, result.baseline
     ada, kfa, hfa = scan.worst_pose_deg
@@ -298,6 +311,10 @@ def design_from_optimization(result, subject, *, name: str, payload_kg: float = 
         "max_protrusion_m": float(ev.max_protrusion_m),
         "tendon_travel_m": float(travel.total_m),
         "pulley_rotation_deg": float(travel.pulley_rotation_deg),
+        # the paper's "up to 38 N m", both readings: the belt at 200 % and its 323.9 N, at L_a(145 deg)
+        "assist_torque_at_145_deg_Nm": {"belt_max_elongation": float(max_assist_torque(el, la[-1])),
+                                        "paper_max_force_323.9_N": float(PAPER_MAX_FORCE_N * la[-1])},
+        "worst_trunk_inclination_deg": float(scan.worst_trunk_inclination_deg),
     }
     return Design(
         name=name,
@@ -312,7 +329,11 @@ def design_from_optimization(result, subject, *, name: str, payload_kg: float = 
         metrics=metrics,
         optimizer={"status": result.status, "iterations": int(result.iterations), "seconds": float(result.seconds),
                    "n_starts": len(result.starts),
-                   "spread_peak_force_N": [float(v) for v in result.spread_peak_force_N]},
+                   "spread_peak_force_N": [float(v) for v in result.spread_peak_force_N],
+                   "on_bounds": list(getattr(result, "on_bounds", [])),
+                   "active": list(getattr(result, "active", [])),
+                   "objective_terms": dict(getattr(result, "objective_terms", {}))},
+        postures=lim.to_dict(),
         notes={
             "payload_kg": float(payload_kg),
             "options": {k: v for k, v in result.options.items() if isinstance(v, (int, float, str, type(None)))},

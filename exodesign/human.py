@@ -63,14 +63,18 @@ standing symmetrically, eq. 14 otherwise, see :func:`foot_load_fraction`),
 extensors must act (the body above the knee is behind it). With ``w = 1/2``
 this equals half the weight moment of everything above the knee, which is
 what the URDF chain of :func:`to_urdf` gives at its knee joint. The device's
-own mass is not in this model (it enters only the online estimator, eq. 10).
+own mass is not in :func:`statics` (the envelope of :func:`scan_workspace` can put
+it on the assisted shank, as eq. 10 of the online estimator does).
 
 Required tendon force
 ---------------------
 :func:`scan_workspace` reproduces the paper's workspace study: ADA x KFA on a
-grid, HFA swept from 125 to -15 deg, only postures whose CoP lies in the
-support kept, ``F = tau_k / L_a(KFA)``. See :func:`scan_workspace` for the
-comparison with the paper's 323.9 N.
+grid, HFA swept, only postures inside a posture envelope
+(:class:`PostureLimits`: CoP margins in the support, trunk inclination, the
+share of the weight on the assisted leg, device mass, payload; presets
+``"paper"``, ``"lifting"`` (default), ``"extreme"``) kept,
+``F = tau_k / L_a(KFA)``. See :func:`scan_workspace` for the comparison with
+the paper's 323.9 N.
 """
 
 from __future__ import annotations
@@ -84,6 +88,7 @@ from importlib import resources
 
 import numpy as np
 
+from .body.postures import PostureLimits, posture_limits
 from .checks import InputError, check_array_range, check_range, check_real
 
 __all__ = [
@@ -110,6 +115,8 @@ __all__ = [
     "scan_workspace",
     "default_grids",
     "SEGMENT_ROWS",
+    "PostureLimits",
+    "posture_limits",
 ]
 
 GRAVITY = 9.81  # [m/s^2], also Pinocchio's default
@@ -504,23 +511,45 @@ def _link_moments(model: _Model):
     return out
 
 
-def _statics_x(model: _Model, phis, load_fraction):
-    """CoP x and per-leg knee torque, vectorised; returns (cop_x, tau)."""
+def _statics_x(model: _Model, phis, load_fraction, device_kg: float = 0.0):
+    """CoP x and per-leg knee torque, vectorised; returns (cop_x, tau).
+
+    ``device_kg`` sits at the shank CoM of the assisted leg (eq. 10): it adds to the
+    weight and the CoP, and to the assisted leg's free body below the knee.
+    """
     (ax, _), (kx, _), (hx, _) = _joints(model, phis)
     mom = _link_moments(model)
     first = mom[0][2]  # foot: b is x
     for link, jx in zip(range(3), (ax, kx, hx)):
         m, ma, mb = mom[link + 1]
         first = first + m * jx + ma * np.sin(phis[link]) + mb * np.cos(phis[link])
-    mtot = model.total_mass
-    cop = first / mtot
     foot = model.bodies[0]
     shank = model.bodies[1]
     xs = ax + shank.a * np.sin(phis[0])
+    mtot = model.total_mass + device_kg
+    cop = (first + device_kg * xs) / mtot
     tau = GRAVITY * (
-        load_fraction * mtot * (kx - cop) + 0.5 * shank.mass * (xs - kx) + 0.5 * foot.mass * (foot.b - kx)
+        load_fraction * mtot * (kx - cop) + (0.5 * shank.mass + device_kg) * (xs - kx)
+        + 0.5 * foot.mass * (foot.b - kx)
     )
     return cop, tau
+
+
+def _envelope_statics(model: _Model, limits, ada, kfa, hfa):
+    """CoP, per-leg knee torque, trunk inclination and the envelope mask of postures (broadcast).
+
+    ``hfa`` is read as ``limits.hfa_reading`` says (hip joint angle or trunk inclination).
+    """
+    phi_s = -ada
+    phi_t = phi_s - kfa
+    phi_tr = phi_t + hfa if limits.hfa_reading == "hip" else hfa + 0.0 * phi_t
+    cop, tau = _statics_x(model, (phi_s, phi_t, phi_tr), limits.load_fraction, limits.device_mass_kg)
+    foot = model.x_toe - model.x_heel
+    lo, hi = limits.trunk_inclination_rad
+    tol = math.radians(_ANGLE_TOL_DEG)
+    ok = ((cop >= model.x_heel + limits.cop_heel_margin * foot) & (cop <= model.x_toe - limits.cop_toe_margin * foot)
+          & (phi_tr >= lo - tol) & (phi_tr <= hi + tol))
+    return cop, tau, phi_tr, ok
 
 
 def foot_load_fraction(x_cop, l_fs):
@@ -664,17 +693,19 @@ class WorkspaceScan:
 
     Attributes
     ----------
-    ada, kfa, hfa : (na,), (nk,), (nh,) float, the grids [rad]
+    ada, kfa, hfa : (na,), (nk,), (nh,) float, the grids [rad] (``hfa`` read as ``postures.hfa_reading``)
     moment_arm_m : (nk,) float, L_a at the KFA grid [m]
-    tau_max_Nm : (nk,) float, largest per-leg knee torque over ADA and HFA with the CoP in
-        the support [N m] (NaN where no posture of that KFA is balanced, see ``feasible``)
+    tau_max_Nm : (nk,) float, largest per-leg knee torque over ADA and HFA inside the envelope [N m]
+        (NaN where no posture of that KFA is in it, see ``feasible``)
     force_N : (nk,) float, ``tau_max_Nm / moment_arm_m`` [N]
     argmax_pose_rad : (nk, 3) float, (ADA, KFA, HFA) of ``tau_max_Nm`` per KFA [rad]
-    feasible : (nk,) bool, some balanced posture exists at that KFA
+    feasible : (nk,) bool, some posture of that KFA is inside the envelope
     max_force_N : float, largest required tendon force [N]
     worst_pose_rad : (3,) float, (ADA, KFA, HFA) where it occurs [rad]
-    n_balanced : int, number of postures with the CoP in the support
+    n_balanced : int, number of postures inside the envelope
     payload_kg : float [kg]
+    postures : PostureLimits, the envelope
+    worst_trunk_inclination_deg : float, trunk inclination from vertical at the worst pose [deg]
     """
 
     ada: np.ndarray
@@ -689,6 +720,8 @@ class WorkspaceScan:
     worst_pose_rad: tuple
     n_balanced: int
     payload_kg: float = field(default=DEFAULT_PAYLOAD_KG)
+    postures: PostureLimits | None = None
+    worst_trunk_inclination_deg: float = float("nan")
 
     @property
     def worst_pose_deg(self) -> tuple:
@@ -696,16 +729,20 @@ class WorkspaceScan:
         return tuple(math.degrees(v) for v in self.worst_pose_rad)
 
 
-def default_grids():
-    """The paper's scan grids [rad]: ADA -40..0 (41), KFA 0..145 (146), HFA 125..-15 (141), 1 deg steps."""
+def default_grids(postures=None):
+    """The scan grids [rad], 1 deg steps: ADA -40..0 (41), KFA 0..145 (146), HFA from the top of the
+    envelope's ``hfa_range_deg`` down to its bottom (125..-15, 141, by default)."""
+    lim = posture_limits(postures)
+    lo, hi = lim.hfa_range_deg
+    n = max(int(round(hi - lo)) + 1, 2)
     return (np.deg2rad(np.linspace(-40.0, 0.0, 41)), np.deg2rad(np.linspace(0.0, 145.0, 146)),
-            np.deg2rad(np.linspace(125.0, -15.0, 141)))
+            np.deg2rad(np.linspace(hi, lo, n)))
 
 
-def _scan_grids(ada, kfa, hfa):
+def _scan_grids(ada, kfa, hfa, postures=None):
     """The three scan grids [rad] (defaults where None), checked 1-D, non-empty and in range."""
     grids = []
-    for name, g, d in zip(("ada", "kfa", "hfa"), (ada, kfa, hfa), default_grids()):
+    for name, g, d in zip(("ada", "kfa", "hfa"), (ada, kfa, hfa), default_grids(postures)):
         g = d if g is None else np.asarray(g, dtype=float)
         if g.ndim != 1 or g.size == 0:
             raise InputError(f"{name} grid must be a non-empty 1-D array, got shape {g.shape}")
@@ -716,56 +753,48 @@ def _scan_grids(ada, kfa, hfa):
     return grids
 
 
-def scan_workspace(subject: Subject, moment_arm, payload_kg: float = DEFAULT_PAYLOAD_KG, *,
-                   ada=None, kfa=None, hfa=None) -> WorkspaceScan:
-    """Required tendon force over the squat workspace (section II-B).
+def _envelope_grid(subject, lim, ada_g, kfa_g, hfa_g):
+    """(tau, ok, trunk) on the (na, nk, nh) grid of the envelope ``lim``."""
+    model = _model(subject, _check_payload(lim.payload_kg))
+    _, tau, trunk, ok = _envelope_statics(model, lim, ada_g[:, None, None], kfa_g[None, :, None],
+                                          hfa_g[None, None, :])
+    return tau, ok, trunk
 
-    For every (ADA, KFA) of the grid, HFA is swept (125 to -15 deg by default)
-    so that the CoP moves between the toe and the heel; only postures whose
-    CoP lies in the support count. The per-leg knee torque is maximised per
+
+def scan_workspace(subject: Subject, moment_arm, payload_kg: float | None = None, *, postures=None,
+                   ada=None, kfa=None, hfa=None) -> WorkspaceScan:
+    """Required tendon force over the posture envelope (section II-B).
+
+    For every (ADA, KFA) of the grid, HFA is swept over the envelope's range;
+    only postures inside the envelope (:class:`exodesign.body.postures.PostureLimits`:
+    CoP margins, trunk inclination) count. The per-leg knee torque is maximised per
     KFA and divided by the device moment arm: ``F = tau_k / L_a(KFA)``.
 
-    Comparison with the paper (323.9 N at ADA -30, KFA 50, HFA 14 deg; 20 kg
-    payload; subject not described). With the reference design
-    ``designs/exo-muscle-paper.json`` (L_a 62-118 mm) this model needs
-    about 1740 N at ADA -40, KFA 78, HFA -14 deg for de Leva's reference man
-    (1.741 m, 73 kg) and about 2460 N at ADA -40, KFA 77, HFA -15 deg for
-    the 1.89 m, 100 kg subject of the experiments, 5-8 times the paper
-    (``bench/bench_human.py`` prints the figures). At the paper's own worst
-    pose it needs 28 N m per leg, 400 N (reference man) and 49 N m, 690 N
-    (1.89 m, 100 kg), close to the 323.9 N x 70.8 mm = 23 N m the paper
-    implies. So the two models agree where the paper looked; they differ in
-    where the maximum is:
-
-    * here the maximum is always at the heel limit of the CoP with the knee
-      as far forward as the ankle range allows (ADA -40 deg) and the trunk
-      leaning back (HFA near -15 deg, i.e. the trunk extended 15 deg past the
-      thigh line): the torque is then ``~W/2 (x_K - x_heel)`` = 150-210 N m
-      per leg, a value in line with measured loaded-squat knee moments.
-      The paper's maximum at HFA 14 deg puts the CoP near the toes in this
-      model, so the paper's search cannot have reached the heel-limit
-      postures at KFA 60-90 deg: its hip angle convention or its set of
-      postures differs. Its Fig. 10 quotes HFA -40 and -70 deg, outside its
-      own -15..125 deg range, which suggests a trunk inclination rather
-      than the thigh-trunk angle used here; reading HFA as the trunk
-      inclination does not lower the maximum (the trunk can then lean back
-      even further).
-    * the heel position under the ankle (``heel_to_ankle_fraction``, 0.25 of
-      the foot length, an assumption): 0.15-0.30 changes the maximum by
-      -5 % to +2 %;
-    * whether the torque is halved for one leg (we report one leg; a lumped
-      Pinocchio chain gives both legs' torque, which would double ours);
-    * the fixed upper-body posture and where the payload is held (0 kg
-      payload still needs 2070 N for the 1.89 m subject).
-
-    The model is not tuned to 323.9 N.
+    Comparison with the paper (323.9 N at ADA -30, KFA 50, HFA 14 deg, 20 kg; subject
+    not described). At the paper's own pose the model gives 23.4 N m per leg for de
+    Leva's reference stature at 65 kg (1.741 m), where the paper's 323.9 N x 70.5 mm
+    (eq. 6 at 50 deg) is 22.8 N m: the two models agree where the paper looked
+    (``bench/bench_human.py``). They differ in where the maximum is. Under the
+    ``"extreme"`` envelope (the paper's text taken literally) the maximum sits on the
+    heel limit with the knee as far forward as the ankle allows (ADA -40 deg) and the
+    trunk reclined far behind the vertical; reading HFA as the trunk inclination
+    (``"paper"``) lowers it by about 22 % (1738 -> 1342 N for the reference man with
+    the paper design's moment arm); the default ``"lifting"`` envelope (trunk not
+    reclined, CoP >= 20 % of the foot inside the heel and the toe) lowers it further.
+    The paper's maximum at HFA 14 deg puts the CoP near the toes here, so its search
+    cannot have reached the heel-limit postures at KFA 60-90 deg. Other choices that
+    move the numbers: the heel position under the ankle (``heel_to_ankle_fraction``,
+    0.15-0.30 changes the maximum by -5 % to +2 %), one leg vs both (we report one
+    leg; a lumped Pinocchio chain gives both legs' torque), the fixed upper-body
+    posture and where the payload is held.
 
     Parameters
     ----------
     subject : Subject
     moment_arm : (nk,) float or callable
         L_a at the KFA grid [m], or a function ``kfa [rad] (nk,) -> (nk,) [m]``; must be > 0.
-    payload_kg : float, payload in the hands [kg], >= 0
+    payload_kg : float or None, payload in the hands [kg], >= 0; None: the envelope's
+    postures : str, PostureLimits or None, the envelope (default ``"lifting"``)
     ada, kfa, hfa : (na,), (nk,), (nh,) float or None, grids [rad]; default :func:`default_grids`
 
     Returns
@@ -775,9 +804,11 @@ def scan_workspace(subject: Subject, moment_arm, payload_kg: float = DEFAULT_PAY
     Raises
     ------
     InputError
-        For a grid angle outside its range, a moment arm of the wrong shape or not > 0.
+        For a grid angle outside its range, a moment arm of the wrong shape or not > 0, or an
+        envelope with no posture on the grid.
     """
-    ada_g, kfa_g, hfa_g = _scan_grids(ada, kfa, hfa)
+    lim = posture_limits(postures, payload_kg=payload_kg)
+    ada_g, kfa_g, hfa_g = _scan_grids(ada, kfa, hfa, lim)
     la = moment_arm(kfa_g) if callable(moment_arm) else moment_arm
     la = np.asarray(la, dtype=float)
     if la.shape != kfa_g.shape:
@@ -788,17 +819,14 @@ def scan_workspace(subject: Subject, moment_arm, payload_kg: float = DEFAULT_PAY
         raise InputError(
             f"moment_arm = {la[i]:g} m at KFA {math.degrees(kfa_g[i]):g} deg is outside the valid range (0, inf) m"
         )
-    model = _model(subject, _check_payload(payload_kg))
-    phis = _link_angles(ada_g[:, None, None], kfa_g[None, :, None], hfa_g[None, None, :])
-    cop, tau = _statics_x(model, phis, 0.5)
-    ok = (cop >= model.x_heel) & (cop <= model.x_toe)
+    tau, ok, trunk = _envelope_grid(subject, lim, ada_g, kfa_g, hfa_g)
     tau_m = np.where(ok, tau, -np.inf)
     flat = tau_m.transpose(1, 0, 2).reshape(kfa_g.size, -1)  # (nk, na*nh)
     arg = np.argmax(flat, axis=1)
     best = flat[np.arange(kfa_g.size), arg]
     feasible = np.isfinite(best)
     if not np.any(feasible):
-        raise InputError("no posture of the grid has its centre of pressure inside the support")
+        raise InputError(f"no posture of the grid lies inside the posture envelope {lim.name!r}")
     tau_max = np.where(feasible, best, np.nan)
     force = tau_max / la
     ia, ih = np.unravel_index(arg, (ada_g.size, hfa_g.size))
@@ -807,29 +835,30 @@ def scan_workspace(subject: Subject, moment_arm, payload_kg: float = DEFAULT_PAY
     return WorkspaceScan(
         ada=ada_g, kfa=kfa_g, hfa=hfa_g, moment_arm_m=la, tau_max_Nm=tau_max, force_N=force,
         argmax_pose_rad=poses, feasible=feasible, max_force_N=float(force[k]),
-        worst_pose_rad=tuple(float(v) for v in poses[k]), n_balanced=int(ok.sum()), payload_kg=model.payload_kg,
+        worst_pose_rad=tuple(float(v) for v in poses[k]), n_balanced=int(ok.sum()), payload_kg=lim.payload_kg,
+        postures=lim, worst_trunk_inclination_deg=math.degrees(float(trunk[ia[k], k, ih[k]])),
     )
 
 
-def torque_map(subject: Subject, ada, kfa, hfa=None, payload_kg: float = DEFAULT_PAYLOAD_KG):
-    """Largest balanced per-leg knee torque over HFA for every (ADA, KFA) [N m].
+def torque_map(subject: Subject, ada, kfa, hfa=None, payload_kg: float | None = None, *, postures=None):
+    """Largest per-leg knee torque over HFA inside the envelope for every (ADA, KFA) [N m].
 
     Parameters
     ----------
     ada : (na,) float, ankle dorsiflexion [rad]
     kfa : (nk,) float, knee flexion [rad]
-    hfa : (nh,) float or None, hip flexion swept for the CoP [rad]; default 125..-15 deg, 1 deg steps
+    hfa : (nh,) float or None, HFA swept [rad]; default the envelope's range, 1 deg steps
+    payload_kg : float or None, payload [kg]; None: the envelope's
+    postures : str, PostureLimits or None, the envelope (default ``"lifting"``)
 
     Returns
     -------
-    tau : (na, nk) float [N m], 0 where no posture of the pair is balanced
-    balanced : (na, nk) bool, some HFA puts the CoP inside the support
+    tau : (na, nk) float [N m], 0 where no posture of the pair is inside the envelope
+    balanced : (na, nk) bool, some HFA puts the posture inside the envelope
     """
-    ada, kfa, hfa = _scan_grids(ada, kfa, hfa)
-    model = _model(subject, _check_payload(payload_kg))
-    phis = _link_angles(ada[:, None, None], kfa[None, :, None], hfa[None, None, :])
-    cop, tau = _statics_x(model, phis, 0.5)
-    ok = (cop >= model.x_heel) & (cop <= model.x_toe)
+    lim = posture_limits(postures, payload_kg=payload_kg)
+    ada, kfa, hfa = _scan_grids(ada, kfa, hfa, lim)
+    tau, ok, _ = _envelope_grid(subject, lim, ada, kfa, hfa)
     best = np.max(np.where(ok, tau, -np.inf), axis=2)
     balanced = np.isfinite(best)
     return np.where(balanced, best, 0.0), balanced

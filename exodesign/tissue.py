@@ -77,8 +77,10 @@ __all__ = [
     "signed_distance",
     "segment_distance",
     "polyline_distance",
+    "skin_distance_along",
     "signed_distance_ca",
     "primitive_distances_ca",
+    "skin_distance_along_ca",
     "segment_distance_ca",
     "polyline_distance_ca",
     "tissue_polygon",
@@ -431,6 +433,57 @@ def polyline_distance(tissue: KneeTissue, points, theta, *, return_index: bool =
     return (d.min(axis=-1), d.argmin(axis=-1)) if return_index else d.min(axis=-1)
 
 
+def skin_distance_along(tissue: KneeTissue, points, directions, theta):
+    """Distance from points to the skin along given directions (a ray cast) [m].
+
+    The skin *under* a point: the first tissue boundary the ray ``p + t d`` (t >= 0)
+    meets. A point inside the tissue gets its (negative) :func:`signed_distance`; a
+    ray that meets no tissue gets ``inf``.
+
+    Parameters
+    ----------
+    points : (..., 2) float, knee frame [m]
+    directions : (..., 2) float, ray directions (normalised here), broadcastable with ``points``
+    theta : (...) float, knee flexion [rad], broadcastable with ``points[..., 0]``
+
+    Returns
+    -------
+    (...) float [m]
+    """
+    p = _check_points("points", points)
+    d = _check_points("directions", directions)
+    nd = np.linalg.norm(d, axis=-1, keepdims=True)
+    if np.any(nd <= 0):
+        raise InputError("directions must be non-zero vectors")
+    d = d / nd
+    th = np.asarray(theta, dtype=float)
+    shape = np.broadcast_shapes(p.shape[:-1], d.shape[:-1], th.shape)
+    p, d = np.broadcast_to(p, shape + (2,)), np.broadcast_to(d, shape + (2,))
+    P0, P1, R = primitive_positions(tissue, np.broadcast_to(th, shape))  # (..., k, 2)
+    px, py, dx, dy = p[..., None, 0], p[..., None, 1], d[..., None, 0], d[..., None, 1]
+    best = np.full(shape + (len(R),), np.inf)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for c in (P0, P1):  # the end discs
+            wx, wy = px - c[..., 0], py - c[..., 1]
+            b = wx * dx + wy * dy
+            disc = b * b - (wx * wx + wy * wy - R * R)
+            t = -b - np.sqrt(disc)
+            best = np.where((disc >= 0) & (t >= 0) & (t < best), t, best)
+        ax, ay = P1[..., 0] - P0[..., 0], P1[..., 1] - P0[..., 1]
+        L = np.hypot(ax, ay)
+        ux, uy = ax / np.where(L > 0, L, 1.0), ay / np.where(L > 0, L, 1.0)
+        mx, my = -uy, ux
+        for sgn in (1.0, -1.0):  # the two sides of a capsule
+            dm = dx * mx + dy * my
+            t = (sgn * R - ((px - P0[..., 0]) * mx + (py - P0[..., 1]) * my)) / dm
+            s = (px + t * dx - P0[..., 0]) * ux + (py + t * dy - P0[..., 1]) * uy
+            hit = (L > 0) & (np.abs(dm) > 1e-12) & (t >= 0) & (s >= 0) & (s <= L) & (t < best)
+            best = np.where(hit, t, best)
+    out = best.min(axis=-1)
+    inside = signed_distance(tissue, p, th)
+    return np.where(inside < 0, inside, out)
+
+
 # ---------------------------------------------------------------------------- CasADi twins
 def _ca_prims(tissue, theta):
     import casadi as ca
@@ -490,6 +543,51 @@ def primitive_distances_ca(tissue: KneeTissue, p, theta) -> list:
     px, py = _xy(p)
     op = _ca_ops()
     return [_pt_seg(px, py, a[0], a[1], b[0], b[1], op) - r for (a, b, r) in _ca_prims(tissue, theta)]
+
+
+def skin_distance_along_ca(tissue: KneeTissue, p, d, theta, *, miss_m: float = 0.3) -> list:
+    """CasADi twin of :func:`skin_distance_along` for one point, per primitive [m].
+
+    Parameters
+    ----------
+    p, d : (2,) symbolic or numeric, the point and a *unit* ray direction, knee frame
+    theta : casadi scalar or float, knee flexion [rad]
+    miss_m : float, the value of a primitive the ray misses [m]
+
+    Returns
+    -------
+    list of casadi scalars, the ray distance to each primitive (``miss_m`` if missed); their
+    minimum is the ray distance to the skin (outside the tissue)
+    """
+    import casadi as ca
+
+    px, py = _xy(p)
+    dx, dy = _xy(d)
+    out = []
+    for pr, (a, b, r) in zip(tissue.primitives, _ca_prims(tissue, theta)):
+        cands = []
+        for c in (a, b):  # the end discs
+            wx, wy = px - c[0], py - c[1]
+            bb = wx * dx + wy * dy
+            disc = bb * bb - (wx * wx + wy * wy - r * r)
+            t = -bb - ca.sqrt(ca.fmax(disc, 0.0))
+            cands.append(ca.if_else(ca.logic_and(disc >= 0, t >= 0), t, miss_m))
+        if pr.kind == "capsule":
+            ax, ay = b[0] - a[0], b[1] - a[1]
+            L = math.hypot(pr.p1[0] - pr.p0[0], pr.p1[1] - pr.p0[1])  # rotation keeps the length
+            ux, uy = ax / L, ay / L
+            mx, my = -uy, ux
+            dm = dx * mx + dy * my
+            for sgn in (1.0, -1.0):
+                t = (sgn * r - ((px - a[0]) * mx + (py - a[1]) * my)) / dm
+                s = (px + t * dx - a[0]) * ux + (py + t * dy - a[1]) * uy
+                ok = ca.logic_and(ca.logic_and(t >= 0, s >= 0), s <= L)
+                cands.append(ca.if_else(ok, t, miss_m))
+        d_min = cands[0]
+        for c in cands[1:]:
+            d_min = ca.fmin(d_min, c)
+        out.append(d_min)
+    return out
 
 
 def segment_distance_ca(tissue: KneeTissue, p, q, theta):
@@ -635,7 +733,7 @@ class ClearanceReport:
 
 
 def clearance_check(tissue: KneeTissue, theta, D, E, chain, *, use_shapely: bool = True,
-                    quad_segs: int = 64) -> ClearanceReport:
+                    quad_segs: int = 64, chain_offset_m: float = 0.0) -> ClearanceReport:
     """Clearance of the tendon D-E and the formed chain A..E to the tissue at every angle.
 
     Parameters
@@ -647,11 +745,14 @@ def clearance_check(tissue: KneeTissue, theta, D, E, chain, *, use_shapely: bool
     use_shapely : bool, also compute the shapely clearance (else ``shapely_m`` is NaN-free zeros
         and ``max_shapely_diff_m`` is 0)
     quad_segs : int, shapely buffer resolution
+    chain_offset_m : float, subtracted from the chain's distances: the depth of a chain body
+        inside the polyline (its inner face), 0-0.05 [m]
 
     Returns
     -------
     ClearanceReport
     """
+    off = check_range("chain_offset_m", chain_offset_m, 0.0, 0.05, "m")
     th = _check_theta(theta)
     D, E, chain = _check_points("D", D), _check_points("E", E), _check_points("chain", chain)
     n = th.size
@@ -660,6 +761,7 @@ def clearance_check(tissue: KneeTissue, theta, D, E, chain, *, use_shapely: bool
                          f"{E.shape}, {chain.shape}")
     dt, it = segment_distance(tissue, D, E, th, return_index=True)
     dc, ic = polyline_distance(tissue, chain, th, return_index=True)
+    dc = dc - off
     clear = np.minimum(dt, dc)
     names = np.asarray(tissue.names)
     nearest = np.where(dt <= dc, np.char.add("tendon:", names[it]), np.char.add("chain:", names[ic]))
@@ -671,7 +773,7 @@ def clearance_check(tissue: KneeTissue, theta, D, E, chain, *, use_shapely: bool
         for i in range(n):
             poly = tissue_polygon(tissue, float(th[i]), quad_segs=quad_segs)
             tendon = LineString([D[i], E[i]])
-            shp[i] = min(tendon.distance(poly), _shapely_line(chain[i]).distance(poly))
+            shp[i] = min(tendon.distance(poly), _shapely_line(chain[i]).distance(poly) - off)
         pos = clear > 0
         diff = float(np.max(np.abs(clear[pos] - shp[pos]), initial=0.0))
     k = int(np.argmin(clear))
@@ -683,12 +785,13 @@ def clearance_check(tissue: KneeTissue, theta, D, E, chain, *, use_shapely: bool
 
 
 def check_design_clearance(tissue: KneeTissue, profile: ChainProfile, attachment: Attachment, theta=None, *,
-                           use_shapely: bool = True) -> ClearanceReport:
+                           use_shapely: bool = True, chain_offset_m: float = 0.0) -> ClearanceReport:
     """Route a design densely in knee flexion and check its clearance (NumPy + shapely).
 
     Parameters
     ----------
     theta : (n,) float or None, knee flexion [rad]; default 0-145 deg in 1 deg steps
+    chain_offset_m : float, depth of the chain body below the groove bottom [m] (see :func:`clearance_check`)
 
     Returns
     -------
@@ -698,4 +801,4 @@ def check_design_clearance(tissue: KneeTissue, profile: ChainProfile, attachment
         theta = np.radians(np.arange(0.0, 146.0, 1.0))
     r = route(profile, attachment, np.asarray(theta, dtype=float))
     chain = formed_chain(profile, attachment, r.E)
-    return clearance_check(tissue, r.theta, r.D, r.E, chain, use_shapely=use_shapely)
+    return clearance_check(tissue, r.theta, r.D, r.E, chain, use_shapely=use_shapely, chain_offset_m=chain_offset_m)

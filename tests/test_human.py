@@ -209,7 +209,7 @@ def test_scan_matches_brute_force(man, reference_design):
     kfa_g = np.radians(np.linspace(0, 145, 8))
     hfa_g = np.radians(np.linspace(125, -15, 15))
     la = moment_arm(reference_design.profile, reference_design.attachment, kfa_g)
-    scan = h.scan_workspace(man, la, ada=ada_g, kfa=kfa_g, hfa=hfa_g)
+    scan = h.scan_workspace(man, la, postures="extreme", ada=ada_g, kfa=kfa_g, hfa=hfa_g)
     tau, (fmax, pose) = brute_force_scan(man, lambda k: la[list(kfa_g).index(k)], ada_g, kfa_g, hfa_g)
     assert scan.tau_max_Nm == pytest.approx(tau, abs=1e-9)
     assert scan.force_N == pytest.approx(tau / la, abs=1e-9)
@@ -218,13 +218,13 @@ def test_scan_matches_brute_force(man, reference_design):
     assert scan.feasible.all()
     # callable moment arm gives the same result
     call = h.scan_workspace(man, lambda k: moment_arm(reference_design.profile, reference_design.attachment, k),
-                            ada=ada_g, kfa=kfa_g, hfa=hfa_g)
+                            postures="extreme", ada=ada_g, kfa=kfa_g, hfa=hfa_g)
     assert call.max_force_N == scan.max_force_N
 
 
 def test_scan_default_grid(man):
     la = np.full(146, 0.05)
-    scan = h.scan_workspace(man, la)
+    scan = h.scan_workspace(man, la, postures="extreme")
     assert (scan.ada.size, scan.kfa.size, scan.hfa.size) == (41, 146, 141)
     assert scan.worst_pose_deg[0] == pytest.approx(-40.0)  # the knee as far forward as the ankle allows
     assert scan.max_force_N == pytest.approx(np.nanmax(scan.tau_max_Nm) / 0.05)
@@ -309,3 +309,104 @@ def test_torque_map_grids_are_checked():
     # the map's maximum over ADA is the scan's maximum torque per KFA
     scan = h.scan_workspace(s, np.ones(2), ada=np.radians([-30.0, -10.0]), kfa=np.radians([40.0, 90.0]))
     np.testing.assert_allclose(tau.max(axis=0), scan.tau_max_Nm, rtol=1e-12)
+
+
+# ---------------------------------------------------------------------------- posture envelopes
+def hand_demand(subject, lim, ada, kfa):
+    """Largest per-leg knee torque at one (ADA, KFA) under ``lim``, from segment_points (no scan code).
+
+    The torque is the weight moment of everything above the knee (half for one leg, w of the total
+    reaction in general) plus the device on the shank; the CoP is the whole-body CoM's x.
+    """
+    ls = subject.segment("shank")
+    best = -math.inf
+    for hf in np.arange(lim.hfa_range_deg[1], lim.hfa_range_deg[0] - 0.5, -1.0):
+        phi_t = -ada - kfa
+        hip = hf if lim.hfa_reading == "hip" else hf - phi_t  # the URDF's hip joint angle [deg]
+        if not -15.0 <= hip <= 125.0:
+            continue  # outside the hip range of segment_points; such postures are scored separately below
+        p = h.segment_points(subject, R(ada), R(kfa), R(hip), lim.payload_kg)
+        trunk = math.degrees(math.atan2(p["shoulder"][0] - p["hip"][0], p["shoulder"][1] - p["hip"][1]))
+        m_body = subject.model_mass_kg + lim.payload_kg
+        x_dev = p["ankle"][0] + (ls.length_m - ls.com_m) * math.sin(R(-ada))  # shank CoM, from the ankle
+        cop = (m_body * p["com"][0] + lim.device_mass_kg * x_dev) / (m_body + lim.device_mass_kg)
+        foot = subject.segment("foot").length_m
+        if not (subject.heel_x_m + lim.cop_heel_margin * foot <= cop <= subject.toe_x_m - lim.cop_toe_margin * foot):
+            continue
+        if not lim.trunk_inclination_deg[0] - 1e-9 <= trunk <= lim.trunk_inclination_deg[1] + 1e-9:
+            continue
+        # the assisted leg's shank-and-foot free body: its share of the reaction at the CoP, its own weights
+        m_s, m_f = ls.mass_kg, subject.segment("foot").mass_kg
+        xk = p["knee"][0]
+        tau = G * (lim.load_fraction * (m_body + lim.device_mass_kg) * (xk - cop)
+                   + (m_s + lim.device_mass_kg) * (p["com_shank"][0] - xk) + m_f * (p["com_foot"][0] - xk))
+        best = max(best, tau)
+    return best
+
+
+@pytest.mark.parametrize("ada, kfa", [(-35.0, 100.0), (-40.0, 80.0), (-30.0, 120.0)])
+def test_presets_change_the_demand_as_documented(man, ada, kfa):
+    """Each preset against the hand calculation; lifting <= extreme at every posture (a subset plus a
+    small device term), and the preset values are what the hand calculation gives."""
+    got = {}
+    for name in ("paper", "lifting", "extreme"):
+        lim = h.posture_limits(name)
+        if lim.hfa_reading == "trunk":
+            # the trunk reading may need hip angles beyond segment_points' -15..125 deg range
+            hfa = np.radians(np.arange(125.0, -15.5, -1.0))
+            scan = h.scan_workspace(man, np.ones(1), postures=lim, ada=np.radians([ada]), kfa=np.radians([kfa]),
+                                    hfa=hfa)
+            phi_t = -ada - kfa
+            usable = all(-15.0 <= v - phi_t <= 125.0 for v in np.degrees(scan.argmax_pose_rad[:, 2]))
+            if usable:
+                assert scan.tau_max_Nm[0] == pytest.approx(hand_demand(man, lim, ada, kfa), rel=1e-9)
+            got[name] = float(scan.tau_max_Nm[0])
+            continue
+        scan = h.scan_workspace(man, np.ones(1), postures=lim, ada=np.radians([ada]), kfa=np.radians([kfa]))
+        assert scan.tau_max_Nm[0] == pytest.approx(hand_demand(man, lim, ada, kfa), rel=1e-9)
+        got[name] = float(scan.tau_max_Nm[0])
+    assert got["lifting"] < got["extreme"]
+    # the paper reading keeps the trunk within -15 deg of vertical: never more than the extreme envelope here
+    assert got["paper"] <= got["extreme"] + 1e-9
+
+
+def test_preset_maxima_order(reference_design):
+    """Over the whole workspace: extreme > paper > lifting for the reference man (1738 -> 1342 N: the
+    trunk reading lowers the maximum by about 22 %, contrary to the old docstring)."""
+    la = lambda k: moment_arm(reference_design.profile, reference_design.attachment, k)  # noqa: E731
+    man = h.Subject(1.741, 73.0, "M")
+    f = {n: h.scan_workspace(man, la, postures=n).max_force_N for n in ("paper", "lifting", "extreme")}
+    assert f["extreme"] > f["paper"] > f["lifting"]
+    assert 1 - f["paper"] / f["extreme"] == pytest.approx(0.22, abs=0.02)
+    ext = h.scan_workspace(man, la, postures="extreme")
+    assert ext.worst_trunk_inclination_deg < -30  # the extreme maximum reclines the trunk
+    lift = h.scan_workspace(man, la, postures="lifting")
+    assert lift.worst_trunk_inclination_deg >= -1e-6
+
+
+def test_paper_pose_reproduces_the_paper():
+    """1.741 m / 65 kg at ADA -30, KFA 50, HFA 14 deg: within 5 % of the paper's 323.9 N x L_a(50) of eq. 6."""
+    from exodesign.calibration import paper_eq6
+
+    s = h.Subject(1.741, 65.0, "M")
+    paper = 323.9 * float(paper_eq6(50.0))
+    assert paper == pytest.approx(22.8, abs=0.05)
+    tau = float(h.knee_torque(s, R(-30), R(50), R(14), 20.0))
+    assert tau == pytest.approx(paper, rel=0.05)
+    assert bool(h.statics(s, R(-30), R(50), R(14), 20.0).cop_inside)
+
+
+def test_posture_limits_errors_and_round_trip():
+    lim = h.posture_limits("paper")
+    assert h.PostureLimits.from_dict(lim.to_dict()) == lim
+    with pytest.raises(InputError, match=r"postures = 'squat' is not one of \['extreme', 'lifting', 'paper'\]"):
+        h.posture_limits("squat")
+    with pytest.raises(InputError, match=r"PostureLimits.cop_heel_margin = 0.5 is outside the valid range \[0, 0.45\]"):
+        h.PostureLimits(cop_heel_margin=0.5)
+    with pytest.raises(InputError, match=r"hfa_reading = 'knee' must be 'hip' or 'trunk'"):
+        h.PostureLimits(hfa_reading="knee")
+    with pytest.raises(InputError, match=r"has lo > hi"):
+        h.PostureLimits(trunk_inclination_deg=(10.0, 0.0))
+    with pytest.raises(InputError, match=r"postures has unknown fields \['foo'\]"):
+        h.PostureLimits.from_dict({"foo": 1})
+    assert h.posture_limits(None, payload_kg=5.0).payload_kg == 5.0

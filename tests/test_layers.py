@@ -13,15 +13,16 @@ import pytest
 PKG = Path(__file__).resolve().parent.parent / "exodesign"
 # rank within the design card's layers: a unit may import only units of strictly lower rank
 LAYERS = {
-    "checks": 0, "paper": 0, "manifold_compat": 0,
+    "checks": 0, "paper": 0, "manifold_compat": 0, "body": 0.5,  # body: postures (PostureLimits)
     "conic": 1, "profile": 2, "routing": 3, "routing_casadi": 4,               # geometry
     "human": 5, "estimator": 6, "tissue": 6, "elastic": 6,                     # body, tissue, belt
     "fitting": 7, "calibration": 7, "optimize": 8,                             # fits, optimization
+    "sizing": 7.5,                                                             # sizing: evaluate (a design on a body)
     "design": 9,                                                               # the record
     "mesh": 10, "control": 10,                                                 # parts, controller
     "plots": 11, "cli": 12,                                                    # figures, CLI
 }
-MATH = ("checks", "conic", "profile", "routing", "human", "estimator", "tissue", "elastic")
+MATH = ("checks", "conic", "profile", "routing", "human", "estimator", "tissue", "elastic", "body", "sizing")
 
 
 def _files():

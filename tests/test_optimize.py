@@ -8,6 +8,7 @@ import exodesign as ex
 from exodesign.checks import InfeasibleDesignError, InputError
 from exodesign.human import Subject
 from exodesign.optimize import (
+    ChainSection,
     DesignSpace,
     _profile_to_vector,
     _sym_hull,
@@ -58,21 +59,71 @@ def test_symbolic_hull_equals_numpy_routing(rng):
             np.testing.assert_allclose(np.array(E).ravel(), ref.E[k], atol=1e-12)
 
 
-@pytest.mark.parametrize("height, sex, mass", [(1.55, "F", 55.0), (1.75, "M", 75.0), (1.95, "M", 95.0)])
-def test_converges_across_heights(height, sex, mass):
-    s = Subject(height, mass, sex)
-    r = optimize_design(s, n_starts=2)
+def virtual_work_force(subject, profile, attachment, theta_deg, postures="lifting"):
+    """Tendon force at one knee angle from first principles: the demand by brute force over the
+    posture grid (statics per posture) and the moment arm as dL/dtheta of the path length
+    (virtual work), not the routing's moment arm."""
+    lim = ex.human.posture_limits(postures)
+    best = -np.inf
+    for a in np.arange(-40.0, 0.5, 1.0):
+        for hf in np.arange(125.0, -15.5, -1.0):
+            st = ex.statics(subject, a * DEG, theta_deg * DEG, hf * DEG, lim.payload_kg, load_fraction=0.5)
+            trunk = -a - theta_deg + hf
+            foot = subject.segment("foot").length_m
+            if lim.device_mass_kg == 0 and lim.trunk_inclination_deg[0] <= trunk <= lim.trunk_inclination_deg[1] \
+                    and st.x_heel + lim.cop_heel_margin * foot <= st.cop_x <= st.x_toe - lim.cop_toe_margin * foot:
+                best = max(best, float(st.knee_torque))
+    h = 1e-5
+    dL = ex.path_length(profile, attachment, np.radians([theta_deg + h, theta_deg - h]))
+    return best / ((dL[0] - dL[1]) / (2 * np.radians(h)))
+
+
+@pytest.mark.parametrize("height, sex", [(1.50, "F"), (1.75, "M"), (2.00, "M"), (1.70, "F")])
+def test_converges_on_anatomical_space(height, sex):
+    """1.50-2.00 m, both sexes: converges, passes the dense check, no variable on a non-anatomical bound."""
+    s = Subject(height, 25.0 * height**2, sex)
+    r = optimize_design(s, n_starts=1)
     ev, base = r.evaluation, r.baseline
     assert r.success and r.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert [b for b in r.on_bounds if b["kind"] == "search"] == []
+    lo, hi = r.space.lower, r.space.upper
+    assert hi[7] == pytest.approx(0.55 * s.segment("thigh").length_m) and lo[7] <= r.attachment.c3 <= hi[7]
     # dense NumPy/shapely check of the optimum meets the NLP's constraints
     assert ev.min_clearance_m >= 0.010 - 5e-4
     assert ev.max_protrusion_m <= 0.050 + 5e-4
     assert abs(ev.shapely_clearance_m - ev.min_clearance_m) < 5e-4
-    # feasible where the scaled Table I is not, or less force at the same clearance
-    assert base.min_clearance_m < 0.010 or ev.peak_force_N < base.peak_force_N
-    # the reported peak force is the dense maximum of demand / moment arm
-    np.testing.assert_allclose(ev.force_N, ev.demand_Nm / ev.moment_arm_m)
-    assert ev.peak_force_N == pytest.approx(ev.force_N.max())
+    assert ev.groove_clearance_m >= ev.min_clearance_m + 0.0095 - 1e-9 or "tendon" in ev.part_at_min
+    # the active set is reported with names, angles and multipliers
+    assert r.active and all(a["multiplier"] > 0 for a in r.active)
+    assert any(a["name"].startswith("protrusion") for a in r.active)
+    # the reported force at 100 % and 60 deg by first principles (lifting has a device mass, so use extreme)
+    ev_x = evaluate_design(r.profile, r.attachment, s, postures="extreme", use_shapely=False)
+    k = 60
+    assert ev_x.force_N[k] == pytest.approx(virtual_work_force(s, r.profile, r.attachment, 60.0, "extreme"),
+                                            rel=1e-4)
+
+
+def test_chain_section_is_the_mesh_geometry():
+    from exodesign.mesh import ChainGeometry
+
+    got, want = ChainSection.from_geometry(ChainGeometry()), ChainSection()
+    assert (got.groove_depth_m, got.body_depth_m) == pytest.approx((want.groove_depth_m, want.body_depth_m), abs=1e-15)
+    assert ChainSection().body_depth_m == pytest.approx(0.0095)
+
+
+def test_felt_protrusion_at_A_is_the_shin_distance():
+    """At A the chain runs straight down the shank: its outer surface is c2 + flange - shin front away."""
+    s = Subject(1.75, 75.0, "M")
+    t = ex.knee_tissue(1.75, "M")
+    prof, att = scaled_baseline(s)
+    r = ex.route(prof, att, np.radians([0.0]))
+    from exodesign.tissue import formed_chain, skin_distance_along
+
+    chain = formed_chain(prof, att, r.E, n_hull=120)
+    A = chain[0, 0]
+    shin = t.primitive("shank")
+    d = skin_distance_along(t, A, np.array([-1.0, 0.0]), 0.0)
+    assert float(d) == pytest.approx(A[0] - (shin.p0[0] + shin.radius), abs=1e-12)
 
 
 def test_eight_starts_report_spread():
@@ -86,15 +137,23 @@ def test_eight_starts_report_spread():
 
 
 def test_require_assist_infeasible_names_constraint():
-    with pytest.raises(InfeasibleDesignError, match=r"required assistance 100 %") as info:
-        optimize_design(Subject(1.75, 75.0, "M"), n_starts=1, require_assist=1.0)
+    with pytest.raises(InfeasibleDesignError, match=r"required assistance 100 %.*best of 2 starts") as info:
+        optimize_design(Subject(1.75, 75.0, "M"), n_starts=2, require_assist=1.0)
     assert info.value.constraint == "require_assist"
 
 
-def test_require_assist_feasible_level_is_met():
+def test_require_assist_binds_between_free_optimum_and_maximum():
+    """A heavy mean-force weight gives a free optimum below the deliverable maximum; requiring a level
+    between the two must make the capacity constraint active and deliver exactly that level."""
     s = Subject(1.75, 75.0, "M")
-    r = optimize_design(s, n_starts=1, require_assist=0.15)
-    assert r.evaluation.max_assist_fraction >= 0.15 - 0.01
+    free = optimize_design(s, n_starts=1, mean_weight=5.0)
+    best = optimize_design(s, n_starts=1, mean_weight=0.0)
+    p0, pmax = free.evaluation.max_assist_fraction, best.evaluation.max_assist_fraction
+    assert p0 < pmax - 0.005
+    want = 0.5 * (p0 + pmax)
+    r = optimize_design(s, n_starts=1, mean_weight=5.0, require_assist=want)
+    assert any(a["name"] == "drive capacity (require_assist)" for a in r.active)
+    assert r.evaluation.max_assist_fraction == pytest.approx(want, abs=0.005)
 
 
 def test_pareto_trade_off_is_monotone():
@@ -111,7 +170,10 @@ def test_reference_design_infeasible_for_tall_subject(reference_design):
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    (dict(margin_m=-0.01), r"margin_m = -0\.01 m is outside the valid range \[0, 0\.05\] m"),
+    (dict(margin_m=-0.01), r"margin_m = -0\.01 m is outside the valid range \[0, 0\.03\] m"),
+    (dict(margin_m=0.04, standoff_max_m=0.03), r"margin_m = 0\.04 m is outside the valid range \[0, 0\.03\] m"),
+    (dict(travel_max_m=0.01), r"travel_max_m = 0\.01 m is outside the valid range \[0\.05, 2\] m"),
+    (dict(postures="squat"), r"postures = 'squat' is not one of"),
     (dict(protrusion_max_m=0.5), r"protrusion_max_m = 0\.5 m is outside"),
     (dict(assist=1.5), r"assist = 1\.5 is outside the valid range"),
     (dict(n_starts=0), r"n_starts = 0 is outside"),
@@ -130,7 +192,7 @@ def test_scaled_baseline_uses_the_reference_calibration(reference_design):
     prof, att = scaled_baseline(Subject(1.75, 75.0, "M"))
     ref = reference_design.attachment
     np.testing.assert_allclose([att.c1, att.c2, att.c4], [ref.c1, ref.c2, ref.c4], atol=1e-6)
-    assert att.c3 == pytest.approx(min(ref.c3, 0.45), abs=1e-6)
+    assert att.c3 == pytest.approx(min(ref.c3, 0.55 * Subject(1.75, 75.0, "M").segment("thigh").length_m), abs=1e-6)
     assert prof == ex.ChainProfile.paper().scaled(1.0)
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..checks import InfeasibleDesignError
+from ..checks import InfeasibleDesignError, InputError
 
 __all__ = ["register", "cmd_fit", "cmd_check"]
 
@@ -19,6 +19,7 @@ def _fit_paths(args, name):
 
 def cmd_fit(args) -> int:
     """Size a design for one person: optimize, record, report figure, chain meshes."""
+    from ..body.postures import posture_limits
     from ..checks import check_range
     from ..design import atomic_write, design_from_optimization, save_design
     from ..optimize import optimize_design, required_force_map
@@ -26,8 +27,13 @@ def cmd_fit(args) -> int:
     subject, mass_note = _subject_from_args(args)
     height, mass = subject.height_m, subject.mass_kg
     payload = check_range("--payload", args.payload, 0.0, 60.0, "kg")
-    margin = check_range("--margin", args.margin, 0.0, 0.05, "m")
+    standoff = check_range("--standoff-max", args.standoff_max, 0.01, 0.10, "m")
+    margin = check_range("--margin", args.margin, 0.0, 0.10, "m")
+    if margin > standoff:
+        raise InputError(f"--margin = {margin:g} m is outside the valid range [0, {standoff:g}] m: it may not exceed "
+                         "--standoff-max (D, on the thigh cuff, must clear the thigh by the margin)")
     protrusion = check_range("--protrusion", args.protrusion, 0.01, 0.15, "m")
+    travel_max = None if args.travel_max is None else check_range("--travel-max", args.travel_max, 0.05, 2.0, "m")
     assist = check_range("--assist", args.assist, 0.1, 100.0, "%") / 100.0
     require = None if args.require_assist is None else check_range("--require-assist", args.require_assist, 0.1, 100.0, "%") / 100.0
     starts = int(check_range("--starts", args.starts, 1, 64))
@@ -39,15 +45,17 @@ def cmd_fit(args) -> int:
                 raise FileExistsError(f"{p} exists; pass --force to overwrite it")
         if cad_dir is not None and cad_dir.exists() and any(cad_dir.iterdir()):
             raise FileExistsError(f"{cad_dir} is not empty; pass --force to overwrite its files")
+    postures = posture_limits(args.postures, payload_kg=payload)
     print(f"subject: {height:.2f} m, {mass:.1f} kg{mass_note}, sex {args.sex}; payload {payload:g} kg; "
-          f"assistance {assist * 100:.0f} %", flush=True)
+          f"assistance {assist * 100:.0f} %; postures {postures.name!r}", flush=True)
 
     def progress(line):
         print("  " + line, file=sys.stderr, flush=True)
 
     res = optimize_design(subject, margin_m=margin, protrusion_max_m=protrusion, assist=assist,
-                          require_assist=require, payload_kg=payload, n_starts=starts, progress=progress)
-    design = design_from_optimization(res, subject, name=name, payload_kg=payload)
+                          require_assist=require, postures=postures, n_starts=starts, standoff_max_m=standoff,
+                          travel_max_m=travel_max, progress=progress)
+    design = design_from_optimization(res, subject, name=name, postures=postures)
     ev, base = res.evaluation, res.baseline
     print(design.profile.summary())
     a = design.attachment
@@ -65,11 +73,19 @@ def cmd_fit(args) -> int:
     wp = m["worst_pose_deg"]
     print(f"max required force at 100 % assistance: {m['max_required_force_N']:.0f} N at ADA {wp['ada']:.0f}, "
           f"KFA {wp['kfa']:.0f}, HFA {wp['hfa']:.0f} deg (paper: 323.9 N at -30, 50, 14 deg)")
-    print(f"max assistive torque (belt at 200 %): {m['max_assist_torque_Nm']:.1f} N m; tendon travel "
+    t145 = m["assist_torque_at_145_deg_Nm"]
+    print(f"max assistive torque (belt at 200 %): {m['max_assist_torque_Nm']:.1f} N m; at 145 deg "
+          f"{t145['belt_max_elongation']:.1f} N m (belt at 200 %) or {t145['paper_max_force_323.9_N']:.1f} N m "
+          f"(323.9 N), the two readings of the paper's 38 N m; tendon travel "
           f"{m['tendon_travel_m'] * 1e3:.0f} mm = {m['pulley_rotation_deg']:.0f} deg of pulley")
     lo, hi = res.spread_peak_force_N
     print(f"optimizer: {res.status}, {len(res.starts)} solves, peak-force spread {lo:.1f}-{hi:.1f} N, "
           f"{res.seconds:.1f} s")
+    print("  on a bound: " + (", ".join(f"{b['name']} ({b['bound']}, {b['kind']})" for b in res.on_bounds)
+                              or "none"))
+    print("  active constraints (multiplier [N per unit]): " + ("; ".join(
+        f"{a['name']}" + ("" if a["theta_deg"] is None else f" at {a['theta_deg']:.0f} deg")
+        + f" ({a['multiplier']:.3g} N/{a['unit']})" for a in res.active[:8]) or "none"))
     if not res.success:
         raise InfeasibleDesignError(
             f"the optimum fails the dense check (clearance {ev.min_clearance_m * 1e3:.1f} mm, protrusion "
@@ -78,7 +94,7 @@ def cmd_fit(args) -> int:
     print(f"wrote {design_path}")
     from ..plots import report_png
 
-    fmap = required_force_map(subject, design.profile, design.attachment, payload)
+    fmap = required_force_map(subject, design.profile, design.attachment, postures=postures)
     png = report_png(design, res.tissue, force_map=fmap, capacity=(ev.theta_deg, ev.capacity_Nm, ev.demand_Nm / assist),
                      baseline=(base.theta_deg, base.moment_arm_m))
     atomic_write(report_path, png, force=args.force)
@@ -107,21 +123,29 @@ def _subject_from_args(args):
 
 def cmd_check(args) -> int:
     """Check an existing design for a person: clearance, protrusion, force, deliverable assistance."""
+    from ..body.postures import PostureLimits, posture_limits
     from ..checks import check_range
     from ..design import load_design
-    from ..optimize import evaluate_design
+    from ..elastic import ElasticElement
+    from ..sizing.evaluate import evaluate_design
 
     design = load_design(args.design)
     subject, note = _subject_from_args(args)
     payload = check_range("--payload", args.payload, 0.0, 60.0, "kg")
-    margin = check_range("--margin", args.margin, 0.0, 0.05, "m")
+    margin = check_range("--margin", args.margin, 0.0, 0.10, "m")
     protrusion = check_range("--protrusion", args.protrusion, 0.01, 0.15, "m")
-    ev = evaluate_design(design.profile, design.attachment, subject, payload_kg=payload)
+    if args.postures is None and design.postures is not None:  # the envelope the design was sized for
+        postures = posture_limits(PostureLimits.from_dict(design.postures), payload_kg=payload)
+    else:
+        postures = posture_limits(args.postures, payload_kg=payload)
+    belt = ElasticElement.from_dict(design.elastic) if design.elastic else None  # the design's own belt
+    ev = evaluate_design(design.profile, design.attachment, subject, postures=postures, elastic=belt)
     print(f"design {design.name} on {subject.height_m:.2f} m, {subject.mass_kg:.1f} kg{note}, sex {subject.sex}; "
-          f"payload {payload:g} kg (checked every 1 deg, NumPy and shapely)")
-    print(f"  min clearance      {ev.min_clearance_m * 1e3:7.1f} mm at {ev.clearance_at_deg:.0f} deg ({ev.part_at_min}); "
+          f"payload {payload:g} kg; postures {postures.name!r}; belt {belt.name if belt else 'Type 1'} "
+          "(checked every 1 deg, NumPy and shapely)")
+    print(f"  min clearance      {ev.min_clearance_m * 1e3:7.1f} mm (chain body and tendon) at {ev.clearance_at_deg:.0f} deg ({ev.part_at_min}); "
           f"shapely {ev.shapely_clearance_m * 1e3:.1f} mm; margin {margin * 1e3:.0f} mm")
-    print(f"  max protrusion     {ev.max_protrusion_m * 1e3:7.1f} mm; limit {protrusion * 1e3:.0f} mm")
+    print(f"  max protrusion     {ev.max_protrusion_m * 1e3:7.1f} mm (outer surface from the skin under it); limit {protrusion * 1e3:.0f} mm")
     print(f"  peak force (100 %) {ev.peak_force_N:7.0f} N; deliverable assistance {ev.max_assist_fraction * 100:.1f} %")
     failed = [name for name, bad in (("clearance", ev.min_clearance_m < margin),
                                      ("protrusion", ev.max_protrusion_m > protrusion)) if bad]
@@ -139,9 +163,16 @@ def register(sub) -> None:
     f.add_argument("--mass", type=float, help="body mass [kg], 30-250 (default: BMI 25 for the height)")
     f.add_argument("--sex", choices=("M", "F"), default="M", help="sex for the anthropometry (default M)")
     f.add_argument("--payload", type=float, default=20.0, help="payload in the hands [kg] (default 20)")
-    f.add_argument("--margin", type=float, default=0.010, help="tissue clearance margin [m] (default 0.010)")
+    f.add_argument("--margin", type=float, default=0.010,
+                   help="clearance of the chain body and tendon from the tissue [m], 0 to --standoff-max (default 0.010)")
     f.add_argument("--protrusion", type=float, default=0.050,
                    help="largest distance of the chain from the skin [m] (default 0.050)")
+    f.add_argument("--standoff-max", type=float, default=0.03,
+                   help="largest distance of the Bowden termination D from the thigh [m], 0.01-0.10 (default 0.03)")
+    f.add_argument("--travel-max", type=float,
+                   help="largest tendon travel (path change 0-145 deg + belt stretch) [m], 0.05-2 (default: free)")
+    f.add_argument("--postures", choices=("paper", "lifting", "extreme"), default="lifting",
+                   help="posture envelope of the demand (default lifting; see exodesign.body.postures)")
     f.add_argument("--assist", type=float, default=100.0, help="assistance level P [%%] (default 100)")
     f.add_argument("--require-assist", type=float, help="require the drive to deliver this assistance [%%]")
     f.add_argument("--starts", type=int, default=8, help="optimizer multistart count (default 8)")
@@ -160,4 +191,6 @@ def register(sub) -> None:
     k.add_argument("--payload", type=float, default=20.0, help="payload in the hands [kg] (default 20)")
     k.add_argument("--margin", type=float, default=0.010, help="tissue clearance margin [m] (default 0.010)")
     k.add_argument("--protrusion", type=float, default=0.050, help="protrusion limit [m] (default 0.050)")
+    k.add_argument("--postures", choices=("paper", "lifting", "extreme"),
+                   help="posture envelope of the demand (default: the design's own, else lifting)")
     k.set_defaults(func=cmd_check)

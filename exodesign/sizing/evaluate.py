@@ -1,0 +1,258 @@
+"""A design on a body: demand, clearance and protrusion as the wearer feels them, drive capacity.
+
+Demand. :func:`demand_curve` is the largest per-leg knee torque over the posture
+envelope (:class:`exodesign.body.postures.PostureLimits`, default ``"lifting"``) at
+each knee flexion, the workspace scan of :func:`exodesign.human.scan_workspace`.
+
+The chain's section. The tendon runs in a groove whose bottom is the profile
+curve (eq. 1). The element's flanges stand ``groove_depth_m`` outside it and its
+body reaches ``body_depth_m`` inside it, towards the leg (:class:`ChainSection`,
+the defaults of :class:`exodesign.mesh.ChainGeometry`: 4.5 mm and 14 - 4.5 = 9.5 mm).
+
+Clearance counts the chain's body: the formed chain's clearance is its groove
+bottom's distance from the tissue minus ``body_depth_m``; the free tendon D-E
+counts as a line. The design's clearance is the smaller of the two.
+
+Protrusion is the chain's outer surface distance from the skin under it: from each
+formed-chain point, the ray along the groove's inward normal (towards the leg) is
+cast to the tissue (:func:`exodesign.tissue.skin_distance_along`), and the flange
+height is added. Over the shank this is the distance to the shin (A is mounted
+over the calf), over the knee in flexion the distance to the kneecap and the
+femoral condyles in front of it: not the distance to the nearest tissue in any
+direction, which near A is the femur circle centred on the knee axis.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..body.postures import PostureLimits, posture_limits
+from ..checks import InputError, check_range
+from ..elastic import ElasticElement, type1_belt
+from ..human import Subject, scan_workspace
+from ..paper import ACTUATOR_FORCE_N
+from ..profile import ChainProfile
+from ..routing import Attachment, moment_arm, route
+from ..tissue import check_design_clearance, formed_chain, knee_tissue, skin_distance_along
+
+__all__ = [
+    "ChainSection",
+    "DesignEvaluation",
+    "demand_curve",
+    "evaluate_design",
+    "force_capacity_N",
+    "felt_protrusion",
+    "chain_normals",
+]
+
+
+@dataclass(frozen=True)
+class ChainSection:
+    """The chain element's section around the groove bottom (the profile curve) [m].
+
+    Attributes
+    ----------
+    groove_depth_m : float, flange top above the groove bottom (the outer surface) [m]
+    body_depth_m : float, the element body's inner face below the groove bottom [m]
+
+    The defaults are those of :class:`exodesign.mesh.ChainGeometry` (``groove_depth_m``
+    and ``block_height_m - groove_depth_m``); :meth:`from_geometry` reads any other one
+    (``tests/test_optimize.py`` checks that the defaults agree).
+    """
+
+    groove_depth_m: float = 4.5e-3
+    body_depth_m: float = 9.5e-3
+
+    def __post_init__(self):
+        for k in ("groove_depth_m", "body_depth_m"):
+            object.__setattr__(self, k, check_range(f"ChainSection.{k}", getattr(self, k), 0.0, 0.05, "m"))
+
+    @classmethod
+    def from_geometry(cls, geometry) -> "ChainSection":
+        """The section of a :class:`exodesign.mesh.ChainGeometry` (read by attribute)."""
+        return cls(float(geometry.groove_depth_m), float(geometry.block_height_m - geometry.groove_depth_m))
+
+
+def demand_curve(subject: Subject, kfa, payload_kg: float | None = None, *, postures=None):
+    """Largest per-leg knee torque over the posture envelope at each KFA (the workspace scan) [N m].
+
+    Parameters
+    ----------
+    kfa : (n,) float, knee flexion [rad]
+    payload_kg : float or None, payload [kg]; None: the envelope's
+    postures : str, PostureLimits or None (default ``"lifting"``)
+
+    Returns
+    -------
+    tau : (n,) float [N m] (0 where no posture is in the envelope or no extension torque is needed)
+    poses : (n, 3) float, (ADA, KFA, HFA) of the maximum [rad]
+    """
+    scan = scan_workspace(subject, np.ones(np.size(kfa)), payload_kg, postures=postures,
+                          kfa=np.asarray(kfa, dtype=float))
+    tau = np.where(scan.feasible, scan.tau_max_Nm, 0.0)
+    return np.maximum(np.nan_to_num(tau, nan=0.0), 0.0), scan.argmax_pose_rad
+
+
+def force_capacity_N(elastic: ElasticElement | None = None) -> float:
+    """Largest tendon force the drive can give: min(actuator, belt at its max elongation) [N]."""
+    el = elastic or type1_belt()
+    return float(min(ACTUATOR_FORCE_N, el.force(el.max_elongation)))
+
+
+def chain_normals(chain):
+    """Unit inward normals (towards the leg) of formed-chain polylines.
+
+    The chain runs from A over the knee front, turning about the knee, so the
+    inside is on its left: the normal is the tangent turned +90 deg.
+
+    Parameters
+    ----------
+    chain : (n, m, 2) float, polylines A..E (:func:`exodesign.tissue.formed_chain`) [m]
+
+    Returns
+    -------
+    (n, m, 2) float, per vertex (central differences; repeated end points get the last
+    segment's normal) [m/m]
+    """
+    c = np.asarray(chain, dtype=float)
+    t = np.gradient(c, axis=1)
+    norm = np.linalg.norm(t, axis=-1, keepdims=True)
+    # padded repeats of E have a zero or half tangent: carry the last good one forward
+    good = norm[..., 0] > 1e-12
+    t = np.where(good[..., None], t / np.where(norm > 0, norm, 1.0), np.nan)
+    for i in range(1, t.shape[1]):
+        t[:, i] = np.where(np.isnan(t[:, i]), t[:, i - 1], t[:, i])
+    return np.stack([-t[..., 1], t[..., 0]], axis=-1)
+
+
+def felt_protrusion(tissue, profile: ChainProfile, attachment: Attachment, theta, section: ChainSection | None = None,
+                    *, n_hull: int = 120):
+    """The chain's outer surface distance from the skin under it, per knee angle [m] (module docstring).
+
+    Parameters
+    ----------
+    tissue : KneeTissue
+    profile, attachment : the design
+    theta : (n,) float, knee flexion [rad]
+    section : ChainSection or None (default :class:`ChainSection`)
+    n_hull : int, hull samples of the formed chain
+
+    Returns
+    -------
+    (n,) float, largest over the formed chain A..E [m] (its groove bottom's ray distance to the skin
+    plus the flange height); points with no skin under them are skipped
+    """
+    sec = section or ChainSection()
+    th = np.asarray(theta, dtype=float)
+    r = route(profile, attachment, th)
+    chain = formed_chain(profile, attachment, r.E, n_hull=n_hull)
+    nrm = chain_normals(chain)
+    ok = np.all(np.isfinite(nrm), axis=-1)
+    nrm = np.where(ok[..., None], nrm, 1.0)
+    d = skin_distance_along(tissue, chain, nrm, np.broadcast_to(th[:, None], chain.shape[:2]))
+    d = np.where(ok & np.isfinite(d), d, -np.inf)
+    return d.max(axis=1) + sec.groove_depth_m
+
+
+@dataclass(frozen=True)
+class DesignEvaluation:
+    """Dense NumPy/shapely check of one design (1 deg steps over 0-145 deg).
+
+    Attributes
+    ----------
+    theta_deg : (n,) float [deg]
+    moment_arm_m : (n,) float [m]
+    demand_Nm : (n,) float, assisted torque demand P tau_max [N m]
+    force_N : (n,) float, required tendon force [N]
+    peak_force_N, mean_force_N : float [N]
+    min_clearance_m : float, clearance of the chain's body and the free tendon [m] (module docstring)
+    shapely_clearance_m : float, the same by shapely [m]
+    groove_clearance_m : float, the groove bottom's clearance (the body not counted) [m]
+    clearance_at_deg : float [deg], part_at_min : str
+    max_protrusion_m : float, largest outer-surface distance from the skin under the chain [m]
+    protrusion_m : (n,) float, the same per angle [m]
+    capacity_Nm : (n,) float, torque the drive can give, F_cap L_a [N m]
+    max_assist_fraction : float, largest P with P tau <= capacity at every KFA
+    max_shapely_diff_m : float, largest |analytic - shapely| clearance where it is > 0 [m]
+    postures : PostureLimits, the envelope of the demand
+    section : ChainSection, the chain section used
+    """
+
+    theta_deg: np.ndarray
+    moment_arm_m: np.ndarray
+    demand_Nm: np.ndarray
+    force_N: np.ndarray
+    peak_force_N: float
+    mean_force_N: float
+    min_clearance_m: float
+    shapely_clearance_m: float
+    clearance_at_deg: float
+    part_at_min: str
+    max_protrusion_m: float
+    capacity_Nm: np.ndarray
+    max_assist_fraction: float
+    max_shapely_diff_m: float
+    groove_clearance_m: float = float("nan")
+    protrusion_m: np.ndarray | None = None
+    postures: PostureLimits | None = None
+    section: ChainSection | None = None
+
+
+def evaluate_design(profile: ChainProfile, attachment: Attachment, subject: Subject, *, tissue=None,
+                    assist: float = 1.0, payload_kg: float | None = None, postures=None, elastic=None,
+                    section: ChainSection | None = None, use_shapely: bool = True) -> DesignEvaluation:
+    """Check a design densely (every 1 deg of knee flexion) with the NumPy geometry and shapely.
+
+    Parameters
+    ----------
+    profile, attachment : the design (eqs. 1-3) [m]
+    subject : Subject, the person it is checked for
+    tissue : KneeTissue or None, default :func:`exodesign.tissue.knee_tissue` of the subject
+    assist : float, assistance level P as a fraction of the knee torque, in (0, 1]
+    payload_kg : float or None, payload in the hands [kg]; None: the envelope's
+    postures : str, PostureLimits or None, the posture envelope (default ``"lifting"``)
+    elastic : ElasticElement or None, the belt for the capacity (default Type 1)
+    section : ChainSection or None, the chain section (default :class:`ChainSection`)
+    use_shapely : bool, also compute the shapely clearance (slower)
+
+    Returns
+    -------
+    DesignEvaluation
+
+    Raises
+    ------
+    InputError
+        For an assistance level out of range, or a subject who needs no extension torque anywhere.
+    """
+    assist = check_range("assist", assist, 1e-3, 1.0)
+    lim = posture_limits(postures, payload_kg=payload_kg)
+    sec = section or ChainSection()
+    tissue = tissue or knee_tissue(subject.height_m, subject.sex)
+    thd = np.arange(0.0, 146.0, 1.0)
+    th = np.radians(thd)
+    la = moment_arm(profile, attachment, th)
+    tau, _ = demand_curve(subject, th, postures=lim)
+    if not np.any(tau > 0):
+        raise InputError("no knee flexion of the workspace needs extension torque: nothing to assist")
+    demand = assist * tau
+    force = demand / la
+    rep = check_design_clearance(tissue, profile, attachment, th, use_shapely=use_shapely,
+                                 chain_offset_m=sec.body_depth_m)
+    groove = check_design_clearance(tissue, profile, attachment, th, use_shapely=False)
+    cap = force_capacity_N(elastic) * la
+    with np.errstate(divide="ignore"):
+        ratio = np.where(tau > 0, cap / np.where(tau > 0, tau, 1.0), np.inf)
+    protr = felt_protrusion(tissue, profile, attachment, th, sec)
+    return DesignEvaluation(
+        theta_deg=thd, moment_arm_m=la, demand_Nm=demand, force_N=force,
+        peak_force_N=float(force.max()), mean_force_N=float(force[tau > 0].mean()),
+        min_clearance_m=rep.min_clearance_m,
+        shapely_clearance_m=float(rep.shapely_m.min()) if use_shapely else rep.min_clearance_m,
+        clearance_at_deg=rep.theta_at_min_deg, part_at_min=rep.part_at_min,
+        max_protrusion_m=float(protr.max()), capacity_Nm=cap, max_assist_fraction=float(min(ratio.min(), 10.0)),
+        max_shapely_diff_m=rep.max_shapely_diff_m, groove_clearance_m=groove.min_clearance_m,
+        protrusion_m=protr, postures=lim, section=sec,
+    )
