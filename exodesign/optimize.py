@@ -530,8 +530,8 @@ def warm_start_vector(subject: Subject):
     """A start from the shipped table of optima (``data/fit_warm_starts.csv``), or None.
 
     The table holds the design vector of 8-start optima (default options, ``"lifting"``
-    postures, BMI 25) over stature for each sex; the start is the linear interpolation in
-    stature (clamped at the ends). ``bench/bench_fit.py --table`` rebuilds it.
+    postures, BMI 25) over stature for each sex; the start is the optimum of the nearest
+    tabulated stature. ``bench/make_warm_starts.py`` rebuilds it.
     """
     from importlib import resources
 
@@ -546,9 +546,9 @@ def warm_start_vector(subject: Subject):
         return None
     h = np.array([float(r[head.index("height_m")]) for r in rows])
     Z = np.array([[float(r[head.index(n)]) for n in DESIGN_VARIABLES] for r in rows])
-    order = np.argsort(h)
-    h, Z = h[order], Z[order]
-    return np.array([np.interp(subject.height_m, h, Z[:, j]) for j in range(9)])
+    # the nearest tabulated stature: neighbouring optima can be different shape families, whose
+    # average is no design at all
+    return Z[int(np.argmin(np.abs(h - subject.height_m)))]
 
 
 def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margin_m: float = 0.010,
@@ -556,7 +556,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
                     payload_kg: float | None = None, postures=None, n_starts: int = 8, seed: int = 0,
                     kfa_step_deg: float = 5.0, mean_weight: float = 0.5, travel_weight: float = 0.0,
                     travel_max_m: float | None = None, elastic: ElasticElement | None = None, max_iter: int = 300,
-                    n_chain_samples: int = 14, standoff_max_m: float = 0.03, section: ChainSection | None = None,
+                    n_chain_samples: int = 28, standoff_max_m: float = 0.03, section: ChainSection | None = None,
                     warm_start: bool = True, workers: int = 2, progress=None) -> OptimizationResult:
     """Choose the profile and attachment for one subject (see the module docstring).
 

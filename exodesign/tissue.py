@@ -22,6 +22,7 @@ NumPy and from the CasADi twins (``*_ca``)::
            ------O--(-F-)--------> x (anterior)
                  |   ( T )   femur         circle about O, r = 0.36 d_k  (distal femur,
                  |   |  o    condyles + soft tissue, the knee front in flexion)
+                 |   |  |    patellar tendon    the tuberosity's capsule up to the joint line, calf-fixed
                  |   |   |   tibial tuberosity  r = 0.08 d_k at y = -0.35 d_k, 0.05 d_k proud
         shank    |   |   |   shank         r = calf circ / 2 pi, calf-fixed,
                  |   |   |   anterior (shin) surface at x_s = 0.32 d_c
@@ -40,6 +41,13 @@ given sex (``fit_intercept_mm + fit_slope * stature``, file
 The ``ratio_*`` columns would scale girths in proportion to stature, which
 overstates their change (girths correlate weakly with stature, r ~ 0.3).
 Measured girths can be passed instead.
+
+The patellar tendon fills the front of the joint between the tuberosity and
+the patella's lower pole (Insall-Salvati: tendon length ~ patella length, so the
+pole sits at about the joint line in extension); without it the skin under a chain
+would show a notch there that no knee has. It is calf-fixed: in deep flexion its
+upper end really follows the patella backwards, so the model keeps a little more
+tissue in front of the tibial plateau than there is.
 
 Limits. The patella is rigidly thigh-fixed (it really slides distally into the
 trochlea in flexion, so it protrudes slightly less than modelled at 90-145
@@ -81,6 +89,7 @@ __all__ = [
     "signed_distance_ca",
     "primitive_distances_ca",
     "skin_distance_along_ca",
+    "SKIN_BRIDGES",
     "segment_distance_ca",
     "polyline_distance_ca",
     "tissue_polygon",
@@ -267,6 +276,9 @@ def knee_tissue(height_m, sex: str = "M", *, lower_thigh_circumference_m=None, c
         Primitive("upper_thigh", "thigh", (x_ut, 0.55 * L_t), (x_ut, L_t), r_t),
         Primitive("tibial_tuberosity", "shank", (x_s + _TUB_PROUD * dk - r_tt, y_tt),
                   (x_s + _TUB_PROUD * dk - r_tt, y_tt), r_tt),
+        # the patellar tendon, from the tuberosity up to the patella's lower pole at the joint line
+        Primitive("patellar_tendon", "shank", (x_s + _TUB_PROUD * dk - r_tt, y_tt),
+                  (x_s + _TUB_PROUD * dk - r_tt, 0.0), r_tt),
         Primitive("shank", "shank", (x_s - r_c, y_tt), (x_s - r_c, -0.6 * h_k), r_c),
     )
     return KneeTissue(prims, h, sex, {"lower_thigh_circumference": c_lt, "calf_circumference": c_c,
@@ -433,12 +445,58 @@ def polyline_distance(tissue: KneeTissue, points, theta, *, return_index: bool =
     return (d.min(axis=-1), d.argmin(axis=-1)) if return_index else d.min(axis=-1)
 
 
+#: Pairs of thigh-fixed discs whose gap the skin bridges: (primitive, end, primitive, end). The skin is
+#: taut over the knee front, so between the kneecap and the femoral condyles (and the lower thigh above
+#: the kneecap, the quadriceps tendon) it runs along the discs' outer common tangents, not into the
+#: notch a union of circles leaves there.
+SKIN_BRIDGES = (("patella", "p0", "femur", "p0"), ("patella", "p0", "lower_thigh", "p0"))
+
+
+def _bridge_segments(tissue: KneeTissue, theta):
+    """The skin bridges' tangent segments at ``theta`` (...): list of (q0 (..., 2), q1 (..., 2))."""
+    th = np.asarray(theta, dtype=float)
+    c, s = np.cos(th)[..., None], np.sin(th)[..., None]
+    out = []
+    for n1, e1, n2, e2 in SKIN_BRIDGES:
+        try:
+            p1, p2 = tissue.primitive(n1), tissue.primitive(n2)
+        except InputError:
+            continue
+        a, b = np.array(getattr(p1, e1)), np.array(getattr(p2, e2))
+        r1, r2 = p1.radius, p2.radius
+        d = float(np.hypot(*(b - a)))
+        if d <= abs(r1 - r2) + 1e-12:
+            continue  # one disc inside the other: nothing to bridge
+        u = (b - a) / d
+        w = np.array([-u[1], u[0]])
+        k = (r1 - r2) / d
+        for sgn in (1.0, -1.0):
+            nrm = k * u + sgn * math.sqrt(1.0 - k * k) * w
+            q0, q1 = a + r1 * nrm, b + r2 * nrm
+            rot = [np.stack([c[..., 0] * q[0] - s[..., 0] * q[1], s[..., 0] * q[0] + c[..., 0] * q[1]], axis=-1)
+                   for q in (q0, q1)]
+            out.append((rot[0], rot[1]))
+    return out
+
+
+def _ray_segment(px, py, dx, dy, q0, q1, op=None):
+    """Ray ``p + t d`` against segment q0-q1: (t, hit) with numpy; t >= 0 and inside the segment."""
+    ex, ey = q1[..., 0] - q0[..., 0], q1[..., 1] - q0[..., 1]
+    den = dx * ey - dy * ex
+    wx, wy = q0[..., 0] - px, q0[..., 1] - py
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = (wx * ey - wy * ex) / den
+        v = (wx * dy - wy * dx) / den
+    return t, (np.abs(den) > 1e-15) & (t >= 0) & (v >= 0) & (v <= 1)
+
+
 def skin_distance_along(tissue: KneeTissue, points, directions, theta):
     """Distance from points to the skin along given directions (a ray cast) [m].
 
     The skin *under* a point: the first tissue boundary the ray ``p + t d`` (t >= 0)
-    meets. A point inside the tissue gets its (negative) :func:`signed_distance`; a
-    ray that meets no tissue gets ``inf``.
+    meets, with the skin bridging the notches of :data:`SKIN_BRIDGES`. A point inside
+    the tissue gets its (negative) :func:`signed_distance`; a ray that meets no tissue
+    gets ``inf``.
 
     Parameters
     ----------
@@ -480,6 +538,9 @@ def skin_distance_along(tissue: KneeTissue, points, directions, theta):
             hit = (L > 0) & (np.abs(dm) > 1e-12) & (t >= 0) & (s >= 0) & (s <= L) & (t < best)
             best = np.where(hit, t, best)
     out = best.min(axis=-1)
+    for q0, q1 in _bridge_segments(tissue, np.broadcast_to(th, shape)):
+        t, hit = _ray_segment(p[..., 0], p[..., 1], d[..., 0], d[..., 1], q0, q1)
+        out = np.where(hit & (t < out), t, out)
     inside = signed_distance(tissue, p, th)
     return np.where(inside < 0, inside, out)
 
@@ -556,8 +617,8 @@ def skin_distance_along_ca(tissue: KneeTissue, p, d, theta, *, miss_m: float = 0
 
     Returns
     -------
-    list of casadi scalars, the ray distance to each primitive (``miss_m`` if missed); their
-    minimum is the ray distance to the skin (outside the tissue)
+    list of casadi scalars, the ray distance to each primitive, then to each skin bridge segment
+    (``miss_m`` if missed); their minimum is the ray distance to the skin (outside the tissue)
     """
     import casadi as ca
 
@@ -587,6 +648,17 @@ def skin_distance_along_ca(tissue: KneeTissue, p, d, theta, *, miss_m: float = 0
         for c in cands[1:]:
             d_min = ca.fmin(d_min, c)
         out.append(d_min)
+    if not isinstance(theta, (int, float)):
+        raise InputError("skin_distance_along_ca needs a numeric theta (the bridges are built numerically)")
+    for q0, q1 in _bridge_segments(tissue, float(theta)):
+        ex, ey = float(q1[0] - q0[0]), float(q1[1] - q0[1])
+        wx, wy = float(q0[0]) - px, float(q0[1]) - py
+        den = dx * ey - dy * ex
+        den_safe = ca.if_else(ca.fabs(den) > 1e-12, den, 1e-12)
+        t = (wx * ey - wy * ex) / den_safe
+        v = (wx * dy - wy * dx) / den_safe
+        ok = ca.logic_and(ca.logic_and(ca.fabs(den) > 1e-12, t >= 0), ca.logic_and(v >= 0, v <= 1))
+        out.append(ca.if_else(ok, t, miss_m))
     return out
 
 

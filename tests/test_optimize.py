@@ -92,7 +92,8 @@ def test_converges_on_anatomical_space(height, sex):
     assert ev.min_clearance_m >= 0.010 - 5e-4
     assert ev.max_protrusion_m <= 0.050 + 5e-4
     assert abs(ev.shapely_clearance_m - ev.min_clearance_m) < 5e-4
-    assert ev.groove_clearance_m >= ev.min_clearance_m + 0.0095 - 1e-9 or "tendon" in ev.part_at_min
+    # the chain body's 9.5 mm counts: the groove bottom clears by up to that much more
+    assert ev.min_clearance_m <= ev.groove_clearance_m <= ev.min_clearance_m + 0.0095 + 1e-9
     # the active set is reported with names, angles and multipliers
     assert r.active and all(a["multiplier"] > 0 for a in r.active)
     assert any(a["name"].startswith("protrusion") for a in r.active)

@@ -23,6 +23,8 @@ from exodesign.tissue import (
     segment_distance_ca,
     signed_distance,
     signed_distance_ca,
+    skin_distance_along,
+    skin_distance_along_ca,
     tissue_polygon,
 )
 
@@ -254,3 +256,65 @@ def test_per_primitive_casadi_distances_match_numpy(rng):
         got = np.array([float(d) for d in primitive_distances_ca(TISSUE, (ca.DM(p[0]), ca.DM(p[1])), th)])
         np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
         assert float(signed_distance_ca(TISSUE, p, th)) == pytest.approx(ref.min(), abs=1e-12)
+
+
+# ---------------------------------------------------------------------------- skin under a point (ray cast)
+def skin_polygon(tissue, theta):
+    """The tissue outline with the skin bridges, by shapely: the union of the primitives and of the
+    convex hull of each bridged pair of discs (independent of the ray-cast code)."""
+    from shapely.geometry import Point
+    from shapely.ops import unary_union
+
+    from exodesign.tissue import SKIN_BRIDGES
+
+    poly = tissue_polygon(tissue, theta, quad_segs=256)
+    c, s = math.cos(theta), math.sin(theta)
+    hulls = []
+    for n1, e1, n2, e2 in SKIN_BRIDGES:
+        discs = []
+        for n, e in ((n1, e1), (n2, e2)):
+            pr = TISSUE.primitive(n)
+            x, y = getattr(pr, e)
+            discs.append(Point(c * x - s * y, s * x + c * y).buffer(pr.radius, quad_segs=256))
+        hulls.append(unary_union(discs).convex_hull)
+    return unary_union([poly] + hulls)
+
+
+@pytest.mark.parametrize("theta_deg", [0.0, 70.0, 145.0])
+def test_skin_distance_along_vs_shapely(theta_deg, rng):
+    from shapely.geometry import LineString
+
+    th = math.radians(theta_deg)
+    poly = skin_polygon(TISSUE, th)
+    p = rng.uniform(-0.15, 0.15, (150, 2))
+    ang = rng.uniform(0, 2 * np.pi, 150)
+    d = np.stack([np.cos(ang), np.sin(ang)], 1)
+    got = skin_distance_along(TISSUE, p, d, th)
+    checked = 0
+    for i in range(150):
+        if got[i] < 0:
+            assert signed_distance(TISSUE, p[i], th) < 0
+            continue
+        ray = LineString([p[i], p[i] + 0.6 * d[i]])
+        hit = ray.intersection(poly.boundary)
+        if hit.is_empty:
+            assert got[i] == np.inf
+            continue
+        pts = [hit] if hit.geom_type == "Point" else list(getattr(hit, "geoms", [hit]))
+        t = min(np.hypot(*(np.asarray(g.coords[0]) - p[i])) for g in pts)
+        assert got[i] == pytest.approx(t, abs=2e-5)
+        checked += 1
+    assert checked > 20
+
+
+def test_skin_distance_along_ca_matches_numpy(rng):
+    p = rng.uniform(-0.15, 0.15, (60, 2))
+    ang = rng.uniform(0, 2 * np.pi, 60)
+    d = np.stack([np.cos(ang), np.sin(ang)], 1)
+    th = rng.uniform(0, 2.5, 60)
+    ref = skin_distance_along(TISSUE, p, d, th)
+    for i in range(60):
+        if ref[i] < 0:
+            continue
+        got = min(float(v) for v in skin_distance_along_ca(TISSUE, p[i], d[i], float(th[i])))
+        assert got == pytest.approx(min(ref[i], 0.3), abs=1e-12)

@@ -37,6 +37,7 @@ def cmd_fit(args) -> int:
     assist = check_range("--assist", args.assist, 0.1, 100.0, "%") / 100.0
     require = None if args.require_assist is None else check_range("--require-assist", args.require_assist, 0.1, 100.0, "%") / 100.0
     starts = int(check_range("--starts", args.starts, 1, 64))
+    check_range("--dpi", args.dpi, 50, 300, "dpi")
     name = args.name or f"exo-{round(height * 100):d}cm-{args.sex}"
     design_path, report_path, cad_dir = _fit_paths(args, name)
     if not args.force:  # refuse before any work, so nothing is half-written
@@ -54,7 +55,7 @@ def cmd_fit(args) -> int:
 
     res = optimize_design(subject, margin_m=margin, protrusion_max_m=protrusion, assist=assist,
                           require_assist=require, postures=postures, n_starts=starts, standoff_max_m=standoff,
-                          travel_max_m=travel_max, progress=progress)
+                          travel_max_m=travel_max, warm_start=not args.cold, progress=progress)
     design = design_from_optimization(res, subject, name=name, postures=postures)
     ev, base = res.evaluation, res.baseline
     print(design.profile.summary())
@@ -92,22 +93,49 @@ def cmd_fit(args) -> int:
             f"{ev.max_protrusion_m * 1e3:.1f} mm)", constraint="clearance")
     save_design(design, design_path, force=args.force)
     print(f"wrote {design_path}")
+    # the meshes (in a forked process) and the report (here) are built at the same time
+    mesh_job, pool = None, None
+    if cad_dir is not None:
+        pool = _mesh_pool()
+        if pool is not None:
+            mesh_job = pool.submit(_export_meshes, design.profile, design.n_elements, str(cad_dir), args.force)
     from ..plots import report_png
 
     fmap = required_force_map(subject, design.profile, design.attachment, postures=postures)
     png = report_png(design, res.tissue, force_map=fmap, capacity=(ev.theta_deg, ev.capacity_Nm, ev.demand_Nm / assist),
-                     baseline=(base.theta_deg, base.moment_arm_m))
+                     baseline=(base.theta_deg, base.moment_arm_m), dpi=args.dpi)
     atomic_write(report_path, png, force=args.force)
     print(f"wrote {report_path}")
     if cad_dir is not None:
-        from ..mesh import ChainGeometry, export_chain
-        from ..plots import chain_preview
-
-        rep = export_chain(design.profile, cad_dir, ChainGeometry(n_elements=design.n_elements), force=args.force,
-                           preview=chain_preview)
+        try:
+            summary = (mesh_job.result() if mesh_job is not None
+                       else _export_meshes(design.profile, design.n_elements, str(cad_dir), args.force))
+        finally:
+            if pool is not None:
+                pool.shutdown()
         print(f"wrote {design.n_elements} elements, the locked assembly and a preview to {cad_dir}")
-        print(rep.summary())
+        print(summary)
     return 0
+
+
+def _mesh_pool():
+    """A one-process pool (forked, so nothing is re-imported) for the meshes, or None without fork."""
+    import multiprocessing as mp
+
+    if "fork" not in mp.get_all_start_methods():
+        return None
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("fork"))
+
+
+def _export_meshes(profile, n_elements, cad_dir, force):
+    """Write the chain's meshes and preview; returns the report's summary text."""
+    from ..mesh import ChainGeometry, export_chain
+    from ..plots import chain_preview
+
+    return export_chain(profile, cad_dir, ChainGeometry(n_elements=n_elements), force=force,
+                        preview=chain_preview).summary()
 
 
 def _subject_from_args(args):
@@ -175,7 +203,10 @@ def register(sub) -> None:
                    help="posture envelope of the demand (default lifting; see exodesign.body.postures)")
     f.add_argument("--assist", type=float, default=100.0, help="assistance level P [%%] (default 100)")
     f.add_argument("--require-assist", type=float, help="require the drive to deliver this assistance [%%]")
-    f.add_argument("--starts", type=int, default=8, help="optimizer multistart count (default 8)")
+    f.add_argument("--starts", type=int, default=2,
+                   help="optimizer multistart count (default 2: the shipped table of optima gives the first start)")
+    f.add_argument("--cold", action="store_true", help="start from the scaled Table I, not the table of optima")
+    f.add_argument("--dpi", type=int, default=72, help="report figure resolution [dpi], 50-300 (default 72)")
     f.add_argument("--name", help="design name (default exo-<height cm>cm-<sex>)")
     f.add_argument("--out", default="designs", help="directory for the design JSON and report (default designs)")
     f.add_argument("--cad", default="cad_out", help="directory for the meshes (default cad_out)")

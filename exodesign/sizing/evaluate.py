@@ -115,7 +115,7 @@ def chain_normals(chain):
     Returns
     -------
     (n, m, 2) float, per vertex (central differences; repeated end points get the last
-    segment's normal) [m/m]
+    segment's normal; a polyline that is only A gets A's normal, -x) [m/m]
     """
     c = np.asarray(chain, dtype=float)
     t = np.gradient(c, axis=1)
@@ -123,6 +123,8 @@ def chain_normals(chain):
     # padded repeats of E have a zero or half tangent: carry the last good one forward
     good = norm[..., 0] > 1e-12
     t = np.where(good[..., None], t / np.where(norm > 0, norm, 1.0), np.nan)
+    # a chain formed only at A (E = A) runs straight down the shank there: tangent +y
+    t[:, 0] = np.where(np.isnan(t[:, 0]), np.array([0.0, 1.0]), t[:, 0])
     for i in range(1, t.shape[1]):
         t[:, i] = np.where(np.isnan(t[:, i]), t[:, i - 1], t[:, i])
     return np.stack([-t[..., 1], t[..., 0]], axis=-1)
