@@ -777,9 +777,9 @@ def scan_workspace(subject: Subject, moment_arm, payload_kg: float | None = None
     (``bench/bench_human.py``). They differ in where the maximum is. Under the
     ``"extreme"`` envelope (the paper's text taken literally) the maximum sits on the
     heel limit with the knee as far forward as the ankle allows (ADA -40 deg) and the
-    trunk reclined far behind the vertical; reading HFA as the trunk inclination
-    (``"paper"``) lowers it by about 22 % (1738 -> 1342 N for the reference man with
-    the paper design's moment arm); the default ``"lifting"`` envelope (trunk not
+    trunk reclined far behind the vertical; reading HFA as the trunk inclination, or
+    keeping the trunk within the paper's -15 deg of it (``"paper"``), lowers it by about
+    22 % (1736 -> 1342 N for the reference man with the paper design's moment arm); the default ``"lifting"`` envelope (trunk not
     reclined, CoP >= 20 % of the foot inside the heel and the toe) lowers it further.
     The paper's maximum at HFA 14 deg puts the CoP near the toes here, so its search
     cannot have reached the heel-limit postures at KFA 60-90 deg. Other choices that

@@ -349,8 +349,10 @@ def test_presets_change_the_demand_as_documented(man, ada, kfa):
     """Each preset against the hand calculation; lifting <= extreme at every posture (a subset plus a
     small device term), and the preset values are what the hand calculation gives."""
     got = {}
-    for name in ("paper", "lifting", "extreme"):
-        lim = h.posture_limits(name)
+    trunk_reading = h.PostureLimits(name="trunk reading", hfa_reading="trunk", trunk_inclination_deg=(-15.0, 125.0),
+                                    cop_heel_margin=0.0, cop_toe_margin=0.0, device_mass_kg=0.0)
+    for name in ("paper", "lifting", "extreme", "trunk"):
+        lim = trunk_reading if name == "trunk" else h.posture_limits(name)
         if lim.hfa_reading == "trunk":
             # the trunk reading may need hip angles beyond segment_points' -15..125 deg range
             hfa = np.radians(np.arange(125.0, -15.5, -1.0))
@@ -366,7 +368,7 @@ def test_presets_change_the_demand_as_documented(man, ada, kfa):
         assert scan.tau_max_Nm[0] == pytest.approx(hand_demand(man, lim, ada, kfa), rel=1e-9)
         got[name] = float(scan.tau_max_Nm[0])
     assert got["lifting"] < got["extreme"]
-    # the paper reading keeps the trunk within -15 deg of vertical: never more than the extreme envelope here
+    # the paper envelope is the extreme one with the trunk within -15 deg of vertical: a subset
     assert got["paper"] <= got["extreme"] + 1e-9
 
 
@@ -378,6 +380,10 @@ def test_preset_maxima_order(reference_design):
     f = {n: h.scan_workspace(man, la, postures=n).max_force_N for n in ("paper", "lifting", "extreme")}
     assert f["extreme"] > f["paper"] > f["lifting"]
     assert 1 - f["paper"] / f["extreme"] == pytest.approx(0.22, abs=0.02)
+    # the pure trunk reading of HFA lowers the maximum just as much (the old docstring said it did not)
+    trunk = h.PostureLimits(name="trunk", hfa_reading="trunk", trunk_inclination_deg=(-180.0, 180.0),
+                            cop_heel_margin=0.0, cop_toe_margin=0.0, device_mass_kg=0.0)
+    assert h.scan_workspace(man, la, postures=trunk).max_force_N == pytest.approx(f["paper"], rel=0.01)
     ext = h.scan_workspace(man, la, postures="extreme")
     assert ext.worst_trunk_inclination_deg < -30  # the extreme maximum reclines the trunk
     lift = h.scan_workspace(man, la, postures="lifting")
@@ -394,6 +400,12 @@ def test_paper_pose_reproduces_the_paper():
     tau = float(h.knee_torque(s, R(-30), R(50), R(14), 20.0))
     assert tau == pytest.approx(paper, rel=0.05)
     assert bool(h.statics(s, R(-30), R(50), R(14), 20.0).cop_inside)
+    # the pose is inside the paper envelope; read as a trunk inclination its HFA gives a flexion torque
+    lim = h.posture_limits("paper")
+    scan = h.scan_workspace(s, np.ones(1), postures=lim, ada=np.radians([-30.0]), kfa=np.radians([50.0]),
+                            hfa=np.radians([14.0]))
+    assert scan.tau_max_Nm[0] == pytest.approx(tau, rel=1e-12)
+    assert float(h.knee_torque(s, R(-30), R(50), R(14 + 20), 20.0)) < 0  # trunk at 14 deg: hip 34 deg
 
 
 def test_posture_limits_errors_and_round_trip():

@@ -40,8 +40,17 @@ Fields
 Presets (:data:`PRESETS`, :func:`posture_limits`)
 -------------------------------------------------
 ``"paper"``
-    the paper's ranges with HFA read as the trunk inclination (-15..125 deg),
-    CoP anywhere in the support, 20 kg, no device mass.
+    the paper's ranges, its -15..125 deg HFA range holding both for the hip joint
+    angle and for the trunk inclination, the CoP anywhere in the support, 20 kg, no
+    device mass. Why both: at the paper's own pose (ADA -30, KFA 50, HFA 14 deg) the
+    hip reading gives 23.4 N m for 1.741 m / 65 kg, the paper's 323.9 N x 70.5 mm is
+    22.8 N m, while reading HFA 14 deg as the trunk inclination gives -6.3 N m (a
+    flexion torque): the paper's HFA is the hip angle. But the paper's Fig. 10 quotes
+    HFA -40 and -70 deg, outside its hip range, and its maximum is far below the
+    heel-limit postures with the trunk reclined 50 deg: the envelope also keeps the
+    trunk within -15 deg of the vertical. Its maximum equals that of the pure trunk
+    reading (``hfa_reading="trunk"``), 22 % below ``"extreme"`` for de Leva's
+    reference man.
 ``"lifting"`` (the default)
     HFA the hip joint angle (-15..125 deg), the trunk not reclined (0-90 deg
     from vertical: the NIOSH lifting postures lean forward, never back), the
@@ -152,7 +161,7 @@ class PostureLimits:
 
 #: The named envelopes (see the module docstring).
 PRESETS = {
-    "paper": PostureLimits(name="paper", hfa_reading="trunk", trunk_inclination_deg=(-180.0, 180.0),
+    "paper": PostureLimits(name="paper", hfa_reading="hip", trunk_inclination_deg=(-15.0, 125.0),
                            cop_heel_margin=0.0, cop_toe_margin=0.0, device_mass_kg=0.0),
     "lifting": PostureLimits(),
     "extreme": PostureLimits(name="extreme", hfa_reading="hip", trunk_inclination_deg=(-180.0, 180.0),
