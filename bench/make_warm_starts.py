@@ -1,4 +1,4 @@
-"""Rebuild ``exodesign/data/fit_warm_starts.csv``: 8-start optima over stature for each sex.
+"""Rebuild ``exodesign/data/fit_warm_starts.csv``: multistart optima over stature for each sex.
 
 Run: python bench/make_warm_starts.py [n_starts]   (default options, "lifting" postures, BMI 25,
 no warm start, so the table does not feed on itself). About 15 min on the 2-core machine.
@@ -16,7 +16,7 @@ from exodesign.optimize import DESIGN_VARIABLES, optimize_design
 if __name__ == "__main__":
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 8
     out = Path(__file__).resolve().parent.parent / "exodesign" / "data" / "fit_warm_starts.csv"
-    lines = [f"# 8-start optima of exodesign.optimize.optimize_design (n_starts={n}, default options, lifting "
+    lines = [f"# {n}-start optima of exodesign.optimize.optimize_design (default options, lifting "
              "postures, BMI 25, warm_start=False); made by bench/make_warm_starts.py",
              "sex,height_m,peak_force_N," + ",".join(DESIGN_VARIABLES)]
     for sex in ("M", "F"):

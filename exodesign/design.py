@@ -313,7 +313,7 @@ def design_from_optimization(result, subject, *, name: str, payload_kg: float | 
         "pulley_rotation_deg": float(travel.pulley_rotation_deg),
         # the paper's "up to 38 N m", both readings: the belt at 200 % and its 323.9 N, at L_a(145 deg)
         "assist_torque_at_145_deg_Nm": {"belt_max_elongation": float(max_assist_torque(el, la[-1])),
-                                        "paper_max_force_323.9_N": float(PAPER_MAX_FORCE_N * la[-1])},
+                                        "paper_force_323_9_N": float(PAPER_MAX_FORCE_N * la[-1])},
         "worst_trunk_inclination_deg": float(scan.worst_trunk_inclination_deg),
     }
     return Design(

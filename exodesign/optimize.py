@@ -116,6 +116,7 @@ __all__ = [
 
 _YE = -0.015  # fixed ellipse offset [m] (Table I); only ye + c1 matters
 _NO_CAP = 1e9  # [N] force cap when no assistance level is required
+_STRAIGHT_RADIUS_M = 1.0  # [m] the ellipse's radius at A beyond which the start counts as straight
 
 
 #: Names of the design vector's entries (see the module docstring).
@@ -162,8 +163,12 @@ class DesignSpace:
     def for_subject(cls, subject: Subject, tissue: KneeTissue, section: ChainSection | None = None) -> "DesignSpace":
         """The anatomical design space of ``subject`` (bounds and sources in the module constants).
 
-        * ``a, b, t_B, R, dt_C`` (the profile's shape): a search box around Table I's size
-          scaled to the subject; the clearance, protrusion and moment-arm constraints decide the shape.
+        * ``a, b, t_B, R, dt_C`` (the profile's shape): a search box (``a`` 0.0005-0.40 m, ``b``
+          0.03-0.40 m, ``R`` 0.02-0.20 m, times stature / 1.75 m; ``t_B`` 0.02-1.50 rad, ``dt_C``
+          0.05-3.10 rad); the clearance, protrusion and moment-arm constraints decide the shape, with
+          two mechanical ones: the bend radius at B and the circle's radius >= the chain body's depth
+          + 5 mm, and C within the circle's upper half (``t_C <= pi``); ``a`` -> 0 is a straight
+          start up the shin, stopped by the constraint radius at A (``b^2 / a``) <= 1 m.
         * ``c1`` (A below the knee centre): :data:`A_SHANK_FRACTION` of the shank length (anatomical).
         * ``c2`` (A in front of the knee centre): the element body on the shin, so at least the shin's
           front (tissue model) plus the chain's ``body_depth_m`` (mechanical); at most 0.15 m in front of
@@ -177,9 +182,9 @@ class DesignSpace:
         ls, lt = subject.segment("shank").length_m, subject.segment("thigh").length_m
         shin = tissue.primitive("shank")
         x_shin = shin.p0[0] + shin.radius
-        lo = [0.005 * k, 0.03 * k, 0.02, 0.02 * k, 0.05,
+        lo = [0.0005 * k, 0.03 * k, 0.02, 0.02 * k, 0.05,
               -_YE + A_SHANK_FRACTION[0] * ls, x_shin + sec.body_depth_m, D_CUFF_FRACTION[0] * lt, 0.0]
-        hi = [0.30 * k, 0.35 * k, 1.45, 0.20 * k, 2.60,
+        hi = [0.40 * k, 0.40 * k, 1.50, 0.20 * k, 3.10,
               -_YE + A_SHANK_FRACTION[1] * ls, x_shin + 0.15, D_CUFF_FRACTION[1] * lt, 0.25]
         kinds = (("search", "search"),) * 5 + (("anatomical", "anatomical"), ("mechanical", "search"),
                                                ("anatomical", "anatomical"), ("search", "search"))
@@ -391,6 +396,9 @@ def _constraints(tissue: KneeTissue, kfa, tau, opts):
     rho_B = (a_ * a_ * ca.sin(tB) ** 2 + b_ * b_ * ca.cos(tB) ** 2) ** 1.5 / (a_ * b_)
     add(rho_B - (sec.body_depth_m + 0.005), "bend radius at B >= body depth + 5 mm")
     add(z[3] - (sec.body_depth_m + 0.005), "circle radius >= body depth + 5 mm")
+    # a -> 0 is a straight start up the shin (the radius at A, b^2 / a, grows without bound); a 1 m
+    # radius is straight for any practical purpose (0.8 mm off a line over 40 mm), so stop there
+    add(a_ - b_ * b_ / _STRAIGHT_RADIUS_M, "straight start (radius at A <= 1 m)")
     add(-0.01 - (-_YE - z[5]), "A below the knee centre")
     # D sits on the thigh cuff: its standoff from the thigh surface at theta = 0 is bounded
     d_thigh = None
@@ -529,7 +537,7 @@ def _run_parallel(solve, inits, labels, *, workers):
 def warm_start_vector(subject: Subject):
     """A start from the shipped table of optima (``data/fit_warm_starts.csv``), or None.
 
-    The table holds the design vector of 8-start optima (default options, ``"lifting"``
+    The table holds the design vector of multistart optima (default options, ``"lifting"``
     postures, BMI 25) over stature for each sex; the start is the optimum of the nearest
     tabulated stature. ``bench/make_warm_starts.py`` rebuilds it.
     """

@@ -76,7 +76,7 @@ def cmd_fit(args) -> int:
           f"KFA {wp['kfa']:.0f}, HFA {wp['hfa']:.0f} deg (paper: 323.9 N at -30, 50, 14 deg)")
     t145 = m["assist_torque_at_145_deg_Nm"]
     print(f"max assistive torque (belt at 200 %): {m['max_assist_torque_Nm']:.1f} N m; at 145 deg "
-          f"{t145['belt_max_elongation']:.1f} N m (belt at 200 %) or {t145['paper_max_force_323.9_N']:.1f} N m "
+          f"{t145['belt_max_elongation']:.1f} N m (belt at 200 %) or {t145['paper_force_323_9_N']:.1f} N m "
           f"(323.9 N), the two readings of the paper's 38 N m; tendon travel "
           f"{m['tendon_travel_m'] * 1e3:.0f} mm = {m['pulley_rotation_deg']:.0f} deg of pulley")
     lo, hi = res.spread_peak_force_N
