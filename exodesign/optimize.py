@@ -361,7 +361,7 @@ def _soft_min(values, width=0.002):
 
 
 #: Limits passed as Opti parameters (cheap re-solves): name -> index in ``lim``.
-_LIM = {"margin": 0, "protrusion": 1, "force_cap": 2, "travel": 3}
+_LIM = {"margin": 0, "protrusion": 1, "force_cap": 2, "travel": 3, "mean_weight": 4}
 
 
 def _constraints(tissue: KneeTissue, kfa, tau, opts):
@@ -464,15 +464,16 @@ def _constraints(tissue: KneeTissue, kfa, tau, opts):
     add(lim[_LIM["travel"]] - travel, "tendon travel <= travel_max", unit="m")
     fvec = ca.vertcat(*forces)
     mean = ca.sum1(fvec) / fvec.numel() / fs
-    terms = ca.vertcat(peak, opts["mean_weight"] * mean, opts["travel_weight"] * travel / PULLEY_RADIUS_M)
+    terms = ca.vertcat(peak, lim[_LIM["mean_weight"]] * mean, opts["travel_weight"] * travel / PULLEY_RADIUS_M)
     obj = ca.sum1(terms)
     fun = ca.Function("design_nlp", [z, peak, lim], [obj, ca.vertcat(*cons), fvec, terms, travel],
                       ["z", "peak", "lim"], ["f", "g", "force", "terms", "travel"])
     return fun, info
 
 
-def _lim_values(opts, margin_m, protrusion_m, force_cap_N=None, travel_m=None):
+def _lim_values(opts, margin_m, protrusion_m, force_cap_N=None, travel_m=None, mean_weight=None):
     v = [0.0] * len(_LIM)
+    v[_LIM["mean_weight"]] = opts["mean_weight"] if mean_weight is None else mean_weight
     v[_LIM["margin"]], v[_LIM["protrusion"]] = margin_m, protrusion_m
     v[_LIM["force_cap"]] = _NO_CAP if force_cap_N is None else force_cap_N
     v[_LIM["travel"]] = _NO_CAP if travel_m is None else travel_m
@@ -677,11 +678,17 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     inits = [z0] + [np.clip(z0 * (1 + 0.15 * rng.standard_normal(9)), lo, hi) for _ in range(n_starts - 1)]
     labels = [f"start {i + 1}/{n_starts}" for i in range(n_starts)]
     # The first solve expands the NLP to SX; forked workers then inherit the expanded solver.
+    if require_assist is not None:  # screen by the peak force alone (see below)
+        opti.set_value(nlp["lim"], _lim_values(opts, margin_m, protrusion_max_m, None, travel_max_m, 0.0))
     starts = [solve(inits[0], labels[0])]
     starts += _run_parallel(solve, inits[1:], labels[1:], workers=workers)
+    if z_table is not None and not any(s.success for s in starts):
+        # the nearest tabulated optimum can be a poor start for this subject: fall back on Table I
+        z_cold = np.clip(_profile_to_vector(base_prof, base_att), lo, hi)
+        starts.append(solve(z_cold, "start from the scaled Table I"))
     if require_assist is not None:
-        # Minimising the peak force maximises the deliverable assistance F_cap / max(tau / L_a):
-        # if no start's unconstrained optimum can deliver the level, no design of this space can.
+        # Minimising the peak force alone maximises the deliverable assistance F_cap / max(tau / L_a):
+        # if no start's peak-only optimum can deliver the level, no design of this space can.
         good = [s for s in starts if s.success]
         best_p = max((cap / s.peak_force_N * assist for s in good), default=0.0)
         if best_p < require_assist - 1e-3:
@@ -691,10 +698,10 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
                 f"protrusion limit {protrusion_max_m * 1e3:.0f} mm)", constraint="require_assist")
         opti.set_value(nlp["lim"], _lim_values(opts, margin_m, protrusion_max_m, opts["require_force_cap_N"],
                                                travel_max_m))
-        # re-solve with the capacity constraint from each start's unconstrained optimum
-        warm = [s.z if s.success else zi for s, zi in zip(starts, inits)]
-        starts = [solve(warm[0], labels[0])]
-        starts += _run_parallel(solve, warm[1:], labels[1:], workers=workers)
+        # solve with the capacity constraint and the full objective from the same starts (the
+        # screening optima maximise the assistance: from there the constraint would rarely bind)
+        starts = [solve(inits[0], labels[0])]
+        starts += _run_parallel(solve, inits[1:], labels[1:], workers=workers)
     good = [s for s in starts if s.success]
     if not good:
         worst = starts[0]
