@@ -420,10 +420,20 @@ def _constraints(tissue: KneeTissue, kfa, tau, opts):
     margin, protr = lim[_LIM["margin"]], lim[_LIM["protrusion"]]
     body, flange = sec.body_depth_m, sec.groove_depth_m
     forces, las = [], []
+    # the tissue queries as Functions of a point and the angle, built once and called per use (the
+    # SX graph is then assembled in C++, not op by op from Python)
+    ps, nv, ths = ca.SX.sym("p", 2), ca.SX.sym("n", 2), ca.SX.sym("theta")
+    dist_f = ca.Function("tissue_distances", [ps, ths], [ca.vertcat(*primitive_distances_ca(tissue, ps, ths))])
+    # protrusion as felt: the ray from the groove bottom along the inward normal, plus the flange
+    felt_f = ca.Function("felt", [ps, nv, ths], [_soft_min(skin_distance_along_ca(tissue, ps, nv, ths), 2e-4) + flange])
+    names = [pr.name for pr in tissue.primitives]
 
     def felt(p, nrm, th):
-        # protrusion as felt: the ray from the groove bottom along the inward normal, plus the flange
-        return _soft_min(skin_distance_along_ca(tissue, p, nrm, th), 2e-4) + flange
+        return felt_f(ca.vertcat(*p), ca.vertcat(*nrm), th)
+
+    def dists(p, th):
+        v = dist_f(ca.vertcat(*p), th)
+        return [v[i] for i in range(len(names))]
 
     for th, tq in zip(kfa, tau):
         thd = math.degrees(float(th))
@@ -441,9 +451,9 @@ def _constraints(tissue: KneeTissue, kfa, tau, opts):
         for u in np.linspace(0.0, 1.0, opts["n_tendon_samples"]):
             p = (E[0] + u * (D[0] - E[0]), E[1] + u * (D[1] - E[1]))
             extra = body if u == 0.0 else 0.0
-            for pr, d in zip(tissue.primitives, primitive_distances_ca(tissue, p, float(th))):
+            for name, d in zip(names, dists(p, float(th))):
                 add(d - extra - margin, f"clearance {'chain body at E' if u == 0.0 else f'tendon u={u:.1f}'}"
-                    f" to {pr.name}", thd)
+                    f" to {name}", thd)
         # protrusion: the chain's leading point E, its inward normal across the tendon
         ux, uy = D[0] - E[0], D[1] - E[1]
         un = ca.sqrt(ux * ux + uy * uy)
@@ -454,8 +464,8 @@ def _constraints(tissue: KneeTissue, kfa, tau, opts):
             add(tCx * (D[1] - (Cy + oy)) - tCy * (D[0] - (Cx + ox)), "chain fully formed", thd)
             # the whole chain, now formed, clears the tissue with its body and stays within the limit
             for k, (p, nrm) in enumerate(samples):
-                for pr, d in zip(tissue.primitives, primitive_distances_ca(tissue, p, float(th))):
-                    add(d - body - margin, f"clearance chain body sample {k} to {pr.name}", thd)
+                for name, d in zip(names, dists(p, float(th))):
+                    add(d - body - margin, f"clearance chain body sample {k} to {name}", thd)
                 add(protr - felt(p, nrm, float(th)), f"protrusion chain sample {k}", thd)
     # tendon travel over the knee range: the integral of the moment arm (dL/dtheta = L_a)
     la_v = ca.vertcat(*las)

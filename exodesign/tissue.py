@@ -648,11 +648,12 @@ def skin_distance_along_ca(tissue: KneeTissue, p, d, theta, *, miss_m: float = 0
         for c in cands[1:]:
             d_min = ca.fmin(d_min, c)
         out.append(d_min)
-    if not isinstance(theta, (int, float)):
-        raise InputError("skin_distance_along_ca needs a numeric theta (the bridges are built numerically)")
-    for q0, q1 in _bridge_segments(tissue, float(theta)):
-        ex, ey = float(q1[0] - q0[0]), float(q1[1] - q0[1])
-        wx, wy = float(q0[0]) - px, float(q0[1]) - py
+    c, s = ca.cos(theta), ca.sin(theta)
+    for q0, q1 in _bridge_segments(tissue, 0.0):  # thigh-fixed: the segments at 0, rotated by theta
+        q0 = (c * float(q0[0]) - s * float(q0[1]), s * float(q0[0]) + c * float(q0[1]))
+        q1 = (c * float(q1[0]) - s * float(q1[1]), s * float(q1[0]) + c * float(q1[1]))
+        ex, ey = q1[0] - q0[0], q1[1] - q0[1]
+        wx, wy = q0[0] - px, q0[1] - py
         den = dx * ey - dy * ex
         den_safe = ca.if_else(ca.fabs(den) > 1e-12, den, 1e-12)
         t = (wx * ey - wy * ex) / den_safe
