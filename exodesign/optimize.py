@@ -89,7 +89,8 @@ from .paper import ACTUATOR_FORCE_N
 from .profile import ChainProfile
 from .routing import Attachment, moment_arm
 from .routing_casadi import SymArc, SymHull, route_on_hull
-from .sizing.evaluate import ChainSection, DesignEvaluation, demand_curve, evaluate_design, force_capacity_N
+from .sizing.evaluate import (DENSE_TOL_M, ChainSection, DesignEvaluation, demand_curve, evaluate_design,
+                              force_capacity_N)
 from .tissue import KneeTissue, knee_tissue, primitive_distances_ca, skin_distance_along_ca
 
 __all__ = [
@@ -746,7 +747,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         prof, att = design_vector_to_profile(best.z)
         ev = evaluate_design(prof, att, subject, use_shapely=False, **common)
     ev = evaluate_design(prof, att, subject, **common)
-    dense_ok = ev.min_clearance_m >= margin_m - 5e-4 and ev.max_protrusion_m <= protrusion_max_m + 5e-4
+    dense_ok = ev.min_clearance_m >= margin_m - DENSE_TOL_M and ev.max_protrusion_m <= protrusion_max_m + DENSE_TOL_M
     if not dense_ok:
         warnings.warn(f"dense check of the optimum: clearance {ev.min_clearance_m * 1e3:.2f} mm (margin "
                       f"{margin_m * 1e3:.1f} mm), protrusion {ev.max_protrusion_m * 1e3:.2f} mm (limit "

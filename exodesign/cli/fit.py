@@ -155,7 +155,7 @@ def cmd_check(args) -> int:
     from ..checks import check_range
     from ..design import load_design
     from ..elastic import ElasticElement
-    from ..sizing.evaluate import evaluate_design
+    from ..sizing.evaluate import DENSE_TOL_M, evaluate_design
 
     design = load_design(args.design)
     subject, note = _subject_from_args(args)
@@ -172,11 +172,12 @@ def cmd_check(args) -> int:
           f"payload {payload:g} kg; postures {postures.name!r}; belt {belt.name if belt else 'Type 1'} "
           "(checked every 1 deg, NumPy and shapely)")
     print(f"  min clearance      {ev.min_clearance_m * 1e3:7.1f} mm (chain body and tendon) at {ev.clearance_at_deg:.0f} deg ({ev.part_at_min}); "
-          f"shapely {ev.shapely_clearance_m * 1e3:.1f} mm; margin {margin * 1e3:.0f} mm")
+          f"shapely {ev.shapely_clearance_m * 1e3:.1f} mm; margin {margin * 1e3:.0f} mm (tolerance 0.5 mm)")
     print(f"  max protrusion     {ev.max_protrusion_m * 1e3:7.1f} mm (outer surface from the skin under it); limit {protrusion * 1e3:.0f} mm")
     print(f"  peak force (100 %) {ev.peak_force_N:7.0f} N; deliverable assistance {ev.max_assist_fraction * 100:.1f} %")
-    failed = [name for name, bad in (("clearance", ev.min_clearance_m < margin),
-                                     ("protrusion", ev.max_protrusion_m > protrusion)) if bad]
+    tol = DENSE_TOL_M  # the same tolerance as fit's dense check: what fit writes, check passes
+    failed = [name for name, bad in (("clearance", ev.min_clearance_m < margin - tol),
+                                     ("protrusion", ev.max_protrusion_m > protrusion + tol)) if bad]
     if failed:
         raise InfeasibleDesignError(f"design {design.name} fails the {' and '.join(failed)} check for this subject",
                                     constraint=failed[0])

@@ -39,6 +39,7 @@ from ..routing import Attachment, moment_arm, route
 from ..tissue import check_design_clearance, formed_chain, knee_tissue, skin_distance_along
 
 __all__ = [
+    "DENSE_TOL_M",
     "ChainSection",
     "DesignEvaluation",
     "demand_curve",
@@ -47,6 +48,12 @@ __all__ = [
     "felt_protrusion",
     "chain_normals",
 ]
+
+
+#: Tolerance of the dense check against a limit [m]: the optimizer's NLP sees a 5 deg grid and
+#: sampled chain points, so ``fit`` and ``check`` both accept a design within 0.5 mm of its
+#: clearance margin and protrusion limit (one number, so that what ``fit`` writes ``check`` passes).
+DENSE_TOL_M = 5e-4
 
 
 @dataclass(frozen=True)
