@@ -22,7 +22,7 @@ if __name__ == "__main__":
     bad = 0
     print(f"{'sex':>3s} {'H [m]':>6s} {'peak [N]':>9s} {'clear [mm]':>10s} {'protr [mm]':>10s} {'ok':>3s}  on a bound")
     for sex in ("M", "F"):
-        for h in np.arange(1.50, 2.001, 0.05):
+        for h in np.round(np.arange(1.50, 2.001, 0.05), 2):
             t0 = time.perf_counter()
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
