@@ -13,6 +13,7 @@ import warnings
 
 import numpy as np
 
+from exodesign.checks import InfeasibleDesignError
 from exodesign.design import default_mass_kg
 from exodesign.human import Subject
 from exodesign.optimize import optimize_design
@@ -26,7 +27,12 @@ if __name__ == "__main__":
             t0 = time.perf_counter()
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                r = optimize_design(Subject(float(h), default_mass_kg(float(h)), sex), n_starts=n)
+                try:
+                    r = optimize_design(Subject(float(h), default_mass_kg(float(h)), sex), n_starts=n)
+                except InfeasibleDesignError as exc:
+                    bad += 1
+                    print(f"{sex:>3s} {h:6.2f}  FAILED: {exc}", flush=True)
+                    continue
             e = r.evaluation
             search = [b["name"] for b in r.on_bounds if b["kind"] == "search"]
             ok = r.success and not search
