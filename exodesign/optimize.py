@@ -575,7 +575,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
                     protrusion_max_m: float = 0.050, assist: float = 1.0, require_assist: float | None = None,
                     payload_kg: float | None = None, postures=None, n_starts: int = 8, seed: int = 0,
                     kfa_step_deg: float = 5.0, mean_weight: float = 0.5, travel_weight: float = 0.0,
-                    travel_max_m: float | None = None, elastic: ElasticElement | None = None, max_iter: int = 300,
+                    travel_max_m: float | None = None, elastic: ElasticElement | None = None, max_iter: int = 1000,
                     n_chain_samples: int = 28, standoff_max_m: float = 0.03, section: ChainSection | None = None,
                     warm_start: bool = True, workers: int = 2, progress=None) -> OptimizationResult:
     """Choose the profile and attachment for one subject (see the module docstring).
@@ -605,6 +605,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     section : ChainSection or None, the chain section (body depth and flange height)
     warm_start : bool, start from the shipped table of optima (:func:`warm_start_vector`) when it
         covers the subject's sex, else from the scaled Table I
+    max_iter : int, IPOPT iteration limit per solve (1000: a few subjects need 400-600 iterations)
     workers : int, processes for the multistart (forked; 1 runs serially)
     progress : callable(str) or None, called with a line per start
 
