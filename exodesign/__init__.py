@@ -53,6 +53,10 @@ _EXPORTS = {
     "KneeTissue": "tissue",
     "check_design_clearance": "tissue",
     "knee_tissue": "tissue",
+    "PostureLimits": "body.postures",
+    "posture_limits": "body.postures",
+    "ChainSection": "sizing.evaluate",
+    "evaluate_design": "sizing.evaluate",
     "sizes": "population",
 }
 
@@ -76,6 +80,10 @@ __all__ = [
     "posture_to_q",
     "to_urdf",
     "scan_workspace",
+    "PostureLimits",
+    "posture_limits",
+    "ChainSection",
+    "evaluate_design",
     "estimate_knee_torque",
     "KneeTissue",
     "knee_tissue",

@@ -20,7 +20,6 @@ from pathlib import Path
 import numpy as np
 
 from .checks import InputError, InputTypeError, check_int, check_range
-from .human import DEFAULT_PAYLOAD_KG
 from .profile import ChainProfile
 from .routing import Attachment, moment_arm
 
@@ -57,7 +56,10 @@ UNITS = {
     "max_assist_fraction": "fraction of the knee torque demand (1.0 = 100 %)",
     "min_clearance_m": "m",
     "max_assist_torque_Nm": "N m",
-    "optimizer": {"seconds": "s"},
+    "optimizer": {"seconds": "s", "on_bounds": "value in m or rad", "active": "value in its unit; multiplier in "
+                  "N of objective per unit of the constraint", "objective_terms": "N"},
+    "postures": "deg (angles), fractions of the foot length (CoP margins), kg (masses)",
+    "assist_torque_at_145_deg_Nm": "N m",
 }
 
 
@@ -80,6 +82,8 @@ class Design:
         ``max_assist_fraction``, ``min_clearance_m``, ``max_assist_torque_Nm``, ...)
     optimizer : dict or None, ``{status, iterations, seconds}``
     notes : dict, free-form provenance (e.g. the calibration error)
+    postures : dict or None, the posture envelope of the demand
+        (:meth:`exodesign.body.postures.PostureLimits.to_dict`; None in records before it existed)
     """
 
     name: str
@@ -94,6 +98,7 @@ class Design:
     metrics: dict = field(default_factory=dict)
     optimizer: dict | None = None
     notes: dict = field(default_factory=dict)
+    postures: dict | None = None
 
     def __post_init__(self):
         check_name(self.name, "design name")
@@ -125,6 +130,7 @@ class Design:
             "chain": {"n_elements": int(self.n_elements)},
             "optimizer": self.optimizer,
             "notes": self.notes,
+            "postures": self.postures,
         }
         d.update(self.metrics)
         return d
@@ -156,6 +162,7 @@ class Design:
                 metrics={k: v for k, v in d.items() if k not in _GROUPS},
                 optimizer=d.get("optimizer"),
                 notes=d.get("notes") or {},
+                postures=d.get("postures"),
             )
         except (InputError, InputTypeError) as exc:  # a profile/attachment check: say which file
             raise type(exc)(f"{source}: {exc}") from None
@@ -163,7 +170,7 @@ class Design:
 
 # ---------------------------------------------------------------------------- validation
 _GROUPS = ("schema", "name", "units", "subject", "profile", "attachment", "moment_arm_table",
-           "moment_arm_poly_deg", "elastic", "chain", "optimizer", "notes")
+           "moment_arm_poly_deg", "elastic", "chain", "optimizer", "notes", "postures")
 #: Knee flexion the moment-arm table must cover [deg] (the working range).
 TABLE_RANGE_DEG = (0.0, 145.0)
 #: Chain element counts a record may hold (``exodesign.fabrication`` also checks the smallest chain
@@ -345,6 +352,7 @@ def validate_record(d, *, source: str = "design record") -> None:
         raise InputError(f"{where}: chain is missing the field n_elements")
     check_int(f"{where}: chain.n_elements", chain["n_elements"], *N_ELEMENTS_RANGE)
     _object(d, "optimizer", where, optional=True)
+    _object(d, "postures", where, optional=True)
     notes = _object(d, "notes", where, optional=True)
     if notes is not None and "calibration" in notes:
         cal = _object(notes, "calibration", where, prefix="notes.")
@@ -477,17 +485,20 @@ def default_mass_kg(height_m: float) -> float:
     return DEFAULT_BMI * float(height_m) ** 2
 
 
-def design_from_optimization(result, subject, *, name: str, payload_kg: float = DEFAULT_PAYLOAD_KG, elastic=None,
-                             n_elements: int = 5) -> Design:
+def design_from_optimization(result, subject, *, name: str, payload_kg: float | None = None, elastic=None,
+                             n_elements: int = 5, postures=None) -> Design:
     """The design record of an :class:`exodesign.optimize.OptimizationResult`.
 
     Computes the exact moment-arm table (0-145 deg every 1 deg), its eq. 6 fit,
-    the workspace scan at 100 % assistance (the maximum required force and its
-    pose), the belt's torque capacity and the tendon travel.
+    the workspace scan at 100 % assistance over the posture envelope (the
+    maximum required force and its pose; ``postures`` default: the one the
+    optimization used), the belt's torque capacity and the tendon travel.
     """
+    from .body.postures import posture_limits
     from .elastic import max_assist_torque, tendon_travel, type1_belt
     from .fitting import fit_moment_arm_poly
     from .human import scan_workspace
+    from .paper import PAPER_MAX_FORCE_N
     from .routing import path_length
 
     el = elastic or type1_belt()
@@ -496,7 +507,9 @@ def design_from_optimization(result, subject, *, name: str, payload_kg: float = 
     th = np.radians(theta_deg)
     la = moment_arm(prof, att, th)
     fit = fit_moment_arm_poly(theta_deg, la, degree=5)
-    scan = scan_workspace(subject, la, payload_kg, kfa=th)
+    lim = posture_limits(postures if postures is not None else result.options.get("postures"), payload_kg=payload_kg)
+    payload_kg = lim.payload_kg
+    scan = scan_workspace(subject, la, postures=lim, kfa=th)
     travel = tendon_travel(path_length(prof, att, th), el)
     ev, base = result.evaluation, result.baseline
     ada, kfa, hfa = scan.worst_pose_deg
@@ -509,6 +522,10 @@ def design_from_optimization(result, subject, *, name: str, payload_kg: float = 
         "max_protrusion_m": float(ev.max_protrusion_m),
         "tendon_travel_m": float(travel.total_m),
         "pulley_rotation_deg": float(travel.pulley_rotation_deg),
+        # the paper's "up to 38 N m", both readings: the belt at 200 % and its 323.9 N, at L_a(145 deg)
+        "assist_torque_at_145_deg_Nm": {"belt_max_elongation": float(max_assist_torque(el, la[-1])),
+                                        "paper_force_323_9_N": float(PAPER_MAX_FORCE_N * la[-1])},
+        "worst_trunk_inclination_deg": float(scan.worst_trunk_inclination_deg),
     }
     return Design(
         name=name,
@@ -523,7 +540,11 @@ def design_from_optimization(result, subject, *, name: str, payload_kg: float = 
         metrics=metrics,
         optimizer={"status": result.status, "iterations": int(result.iterations), "seconds": float(result.seconds),
                    "n_starts": len(result.starts),
-                   "spread_peak_force_N": [float(v) for v in result.spread_peak_force_N]},
+                   "spread_peak_force_N": [float(v) for v in result.spread_peak_force_N],
+                   "on_bounds": list(getattr(result, "on_bounds", [])),
+                   "active": list(getattr(result, "active", [])),
+                   "objective_terms": dict(getattr(result, "objective_terms", {}))},
+        postures=lim.to_dict(),
         notes={
             "payload_kg": float(payload_kg),
             "options": {k: v for k, v in result.options.items() if isinstance(v, (int, float, str, type(None)))},

@@ -11,7 +11,7 @@ from importlib.metadata import version as _dist_version
 
 __all__ = ["SUPPORTED_MAJORS", "segments_keyword", "cylinder"]
 
-SUPPORTED_MAJORS = (3, 4)  # the majors the test suite has been run with (pyproject: >=3.5,<5)
+SUPPORTED_MAJORS = (3, 4)  # the keyword of both; the kit needs 4.x (3.5 builds non-watertight mounts): pyproject >=4.0,<5
 
 
 def segments_keyword(version: str) -> str:

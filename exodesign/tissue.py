@@ -22,6 +22,7 @@ NumPy and from the CasADi twins (``*_ca``)::
            ------O--(-F-)--------> x (anterior)
                  |   ( T )   femur         circle about O, r = 0.36 d_k  (distal femur,
                  |   |  o    condyles + soft tissue, the knee front in flexion)
+                 |   |  |    patellar tendon    the tuberosity's capsule up to the joint line, calf-fixed
                  |   |   |   tibial tuberosity  r = 0.08 d_k at y = -0.35 d_k, 0.05 d_k proud
         shank    |   |   |   shank         r = calf circ / 2 pi, calf-fixed,
                  |   |   |   anterior (shin) surface at x_s = 0.32 d_c
@@ -40,6 +41,13 @@ given sex (``fit_intercept_mm + fit_slope * stature``, file
 The ``ratio_*`` columns would scale girths in proportion to stature, which
 overstates their change (girths correlate weakly with stature, r ~ 0.3).
 Measured girths can be passed instead.
+
+The patellar tendon fills the front of the joint between the tuberosity and
+the patella's lower pole (Insall-Salvati: tendon length ~ patella length, so the
+pole sits at about the joint line in extension); without it the skin under a chain
+would show a notch there that no knee has. It is calf-fixed: in deep flexion its
+upper end really follows the patella backwards, so the model keeps a little more
+tissue in front of the tibial plateau than there is.
 
 Limits. The patella is rigidly thigh-fixed (it really slides distally into the
 trochlea in flexion, so it protrudes slightly less than modelled at 90-145
@@ -77,8 +85,11 @@ __all__ = [
     "signed_distance",
     "segment_distance",
     "polyline_distance",
+    "skin_distance_along",
     "signed_distance_ca",
     "primitive_distances_ca",
+    "skin_distance_along_ca",
+    "SKIN_BRIDGES",
     "segment_distance_ca",
     "polyline_distance_ca",
     "tissue_polygon",
@@ -265,6 +276,9 @@ def knee_tissue(height_m, sex: str = "M", *, lower_thigh_circumference_m=None, c
         Primitive("upper_thigh", "thigh", (x_ut, 0.55 * L_t), (x_ut, L_t), r_t),
         Primitive("tibial_tuberosity", "shank", (x_s + _TUB_PROUD * dk - r_tt, y_tt),
                   (x_s + _TUB_PROUD * dk - r_tt, y_tt), r_tt),
+        # the patellar tendon, from the tuberosity up to the patella's lower pole at the joint line
+        Primitive("patellar_tendon", "shank", (x_s + _TUB_PROUD * dk - r_tt, y_tt),
+                  (x_s + _TUB_PROUD * dk - r_tt, 0.0), r_tt),
         Primitive("shank", "shank", (x_s - r_c, y_tt), (x_s - r_c, -0.6 * h_k), r_c),
     )
     return KneeTissue(prims, h, sex, {"lower_thigh_circumference": c_lt, "calf_circumference": c_c,
@@ -431,6 +445,106 @@ def polyline_distance(tissue: KneeTissue, points, theta, *, return_index: bool =
     return (d.min(axis=-1), d.argmin(axis=-1)) if return_index else d.min(axis=-1)
 
 
+#: Pairs of thigh-fixed discs whose gap the skin bridges: (primitive, end, primitive, end). The skin is
+#: taut over the knee front, so between the kneecap and the femoral condyles (and the lower thigh above
+#: the kneecap, the quadriceps tendon) it runs along the discs' outer common tangents, not into the
+#: notch a union of circles leaves there.
+SKIN_BRIDGES = (("patella", "p0", "femur", "p0"), ("patella", "p0", "lower_thigh", "p0"))
+
+
+def _bridge_segments(tissue: KneeTissue, theta):
+    """The skin bridges' tangent segments at ``theta`` (...): list of (q0 (..., 2), q1 (..., 2))."""
+    th = np.asarray(theta, dtype=float)
+    c, s = np.cos(th)[..., None], np.sin(th)[..., None]
+    out = []
+    for n1, e1, n2, e2 in SKIN_BRIDGES:
+        try:
+            p1, p2 = tissue.primitive(n1), tissue.primitive(n2)
+        except InputError:
+            continue
+        a, b = np.array(getattr(p1, e1)), np.array(getattr(p2, e2))
+        r1, r2 = p1.radius, p2.radius
+        d = float(np.hypot(*(b - a)))
+        if d <= abs(r1 - r2) + 1e-12:
+            continue  # one disc inside the other: nothing to bridge
+        u = (b - a) / d
+        w = np.array([-u[1], u[0]])
+        k = (r1 - r2) / d
+        for sgn in (1.0, -1.0):
+            nrm = k * u + sgn * math.sqrt(1.0 - k * k) * w
+            q0, q1 = a + r1 * nrm, b + r2 * nrm
+            rot = [np.stack([c[..., 0] * q[0] - s[..., 0] * q[1], s[..., 0] * q[0] + c[..., 0] * q[1]], axis=-1)
+                   for q in (q0, q1)]
+            out.append((rot[0], rot[1]))
+    return out
+
+
+def _ray_segment(px, py, dx, dy, q0, q1, op=None):
+    """Ray ``p + t d`` against segment q0-q1: (t, hit) with numpy; t >= 0 and inside the segment."""
+    ex, ey = q1[..., 0] - q0[..., 0], q1[..., 1] - q0[..., 1]
+    den = dx * ey - dy * ex
+    wx, wy = q0[..., 0] - px, q0[..., 1] - py
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = (wx * ey - wy * ex) / den
+        v = (wx * dy - wy * dx) / den
+    return t, (np.abs(den) > 1e-15) & (t >= 0) & (v >= 0) & (v <= 1)
+
+
+def skin_distance_along(tissue: KneeTissue, points, directions, theta):
+    """Distance from points to the skin along given directions (a ray cast) [m].
+
+    The skin *under* a point: the first tissue boundary the ray ``p + t d`` (t >= 0)
+    meets, with the skin bridging the notches of :data:`SKIN_BRIDGES`. A point inside
+    the tissue gets its (negative) :func:`signed_distance`; a ray that meets no tissue
+    gets ``inf``.
+
+    Parameters
+    ----------
+    points : (..., 2) float, knee frame [m]
+    directions : (..., 2) float, ray directions (normalised here), broadcastable with ``points``
+    theta : (...) float, knee flexion [rad], broadcastable with ``points[..., 0]``
+
+    Returns
+    -------
+    (...) float [m]
+    """
+    p = _check_points("points", points)
+    d = _check_points("directions", directions)
+    nd = np.linalg.norm(d, axis=-1, keepdims=True)
+    if np.any(nd <= 0):
+        raise InputError("directions must be non-zero vectors")
+    d = d / nd
+    th = np.asarray(theta, dtype=float)
+    shape = np.broadcast_shapes(p.shape[:-1], d.shape[:-1], th.shape)
+    p, d = np.broadcast_to(p, shape + (2,)), np.broadcast_to(d, shape + (2,))
+    P0, P1, R = primitive_positions(tissue, np.broadcast_to(th, shape))  # (..., k, 2)
+    px, py, dx, dy = p[..., None, 0], p[..., None, 1], d[..., None, 0], d[..., None, 1]
+    best = np.full(shape + (len(R),), np.inf)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for c in (P0, P1):  # the end discs
+            wx, wy = px - c[..., 0], py - c[..., 1]
+            b = wx * dx + wy * dy
+            disc = b * b - (wx * wx + wy * wy - R * R)
+            t = -b - np.sqrt(disc)
+            best = np.where((disc >= 0) & (t >= 0) & (t < best), t, best)
+        ax, ay = P1[..., 0] - P0[..., 0], P1[..., 1] - P0[..., 1]
+        L = np.hypot(ax, ay)
+        ux, uy = ax / np.where(L > 0, L, 1.0), ay / np.where(L > 0, L, 1.0)
+        mx, my = -uy, ux
+        for sgn in (1.0, -1.0):  # the two sides of a capsule
+            dm = dx * mx + dy * my
+            t = (sgn * R - ((px - P0[..., 0]) * mx + (py - P0[..., 1]) * my)) / dm
+            s = (px + t * dx - P0[..., 0]) * ux + (py + t * dy - P0[..., 1]) * uy
+            hit = (L > 0) & (np.abs(dm) > 1e-12) & (t >= 0) & (s >= 0) & (s <= L) & (t < best)
+            best = np.where(hit, t, best)
+    out = best.min(axis=-1)
+    for q0, q1 in _bridge_segments(tissue, np.broadcast_to(th, shape)):
+        t, hit = _ray_segment(p[..., 0], p[..., 1], d[..., 0], d[..., 1], q0, q1)
+        out = np.where(hit & (t < out), t, out)
+    inside = signed_distance(tissue, p, th)
+    return np.where(inside < 0, inside, out)
+
+
 # ---------------------------------------------------------------------------- CasADi twins
 def _ca_prims(tissue, theta):
     import casadi as ca
@@ -490,6 +604,63 @@ def primitive_distances_ca(tissue: KneeTissue, p, theta) -> list:
     px, py = _xy(p)
     op = _ca_ops()
     return [_pt_seg(px, py, a[0], a[1], b[0], b[1], op) - r for (a, b, r) in _ca_prims(tissue, theta)]
+
+
+def skin_distance_along_ca(tissue: KneeTissue, p, d, theta, *, miss_m: float = 0.3) -> list:
+    """CasADi twin of :func:`skin_distance_along` for one point, per primitive [m].
+
+    Parameters
+    ----------
+    p, d : (2,) symbolic or numeric, the point and a *unit* ray direction, knee frame
+    theta : casadi scalar or float, knee flexion [rad]
+    miss_m : float, the value of a primitive the ray misses [m]
+
+    Returns
+    -------
+    list of casadi scalars, the ray distance to each primitive, then to each skin bridge segment
+    (``miss_m`` if missed); their minimum is the ray distance to the skin (outside the tissue)
+    """
+    import casadi as ca
+
+    px, py = _xy(p)
+    dx, dy = _xy(d)
+    out = []
+    for pr, (a, b, r) in zip(tissue.primitives, _ca_prims(tissue, theta)):
+        cands = []
+        for c in (a, b):  # the end discs
+            wx, wy = px - c[0], py - c[1]
+            bb = wx * dx + wy * dy
+            disc = bb * bb - (wx * wx + wy * wy - r * r)
+            t = -bb - ca.sqrt(ca.fmax(disc, 0.0))
+            cands.append(ca.if_else(ca.logic_and(disc >= 0, t >= 0), t, miss_m))
+        if pr.kind == "capsule":
+            ax, ay = b[0] - a[0], b[1] - a[1]
+            L = math.hypot(pr.p1[0] - pr.p0[0], pr.p1[1] - pr.p0[1])  # rotation keeps the length
+            ux, uy = ax / L, ay / L
+            mx, my = -uy, ux
+            dm = dx * mx + dy * my
+            for sgn in (1.0, -1.0):
+                t = (sgn * r - ((px - a[0]) * mx + (py - a[1]) * my)) / dm
+                s = (px + t * dx - a[0]) * ux + (py + t * dy - a[1]) * uy
+                ok = ca.logic_and(ca.logic_and(t >= 0, s >= 0), s <= L)
+                cands.append(ca.if_else(ok, t, miss_m))
+        d_min = cands[0]
+        for c in cands[1:]:
+            d_min = ca.fmin(d_min, c)
+        out.append(d_min)
+    c, s = ca.cos(theta), ca.sin(theta)
+    for q0, q1 in _bridge_segments(tissue, 0.0):  # thigh-fixed: the segments at 0, rotated by theta
+        q0 = (c * float(q0[0]) - s * float(q0[1]), s * float(q0[0]) + c * float(q0[1]))
+        q1 = (c * float(q1[0]) - s * float(q1[1]), s * float(q1[0]) + c * float(q1[1]))
+        ex, ey = q1[0] - q0[0], q1[1] - q0[1]
+        wx, wy = q0[0] - px, q0[1] - py
+        den = dx * ey - dy * ex
+        den_safe = ca.if_else(ca.fabs(den) > 1e-12, den, 1e-12)
+        t = (wx * ey - wy * ex) / den_safe
+        v = (wx * dy - wy * dx) / den_safe
+        ok = ca.logic_and(ca.logic_and(ca.fabs(den) > 1e-12, t >= 0), ca.logic_and(v >= 0, v <= 1))
+        out.append(ca.if_else(ok, t, miss_m))
+    return out
 
 
 def segment_distance_ca(tissue: KneeTissue, p, q, theta):
@@ -635,7 +806,7 @@ class ClearanceReport:
 
 
 def clearance_check(tissue: KneeTissue, theta, D, E, chain, *, use_shapely: bool = True,
-                    quad_segs: int = 64) -> ClearanceReport:
+                    quad_segs: int = 64, chain_offset_m: float = 0.0) -> ClearanceReport:
     """Clearance of the tendon D-E and the formed chain A..E to the tissue at every angle.
 
     Parameters
@@ -647,11 +818,14 @@ def clearance_check(tissue: KneeTissue, theta, D, E, chain, *, use_shapely: bool
     use_shapely : bool, also compute the shapely clearance (else ``shapely_m`` is NaN-free zeros
         and ``max_shapely_diff_m`` is 0)
     quad_segs : int, shapely buffer resolution
+    chain_offset_m : float, subtracted from the chain's distances: the depth of a chain body
+        inside the polyline (its inner face), 0-0.05 [m]
 
     Returns
     -------
     ClearanceReport
     """
+    off = check_range("chain_offset_m", chain_offset_m, 0.0, 0.05, "m")
     th = _check_theta(theta)
     D, E, chain = _check_points("D", D), _check_points("E", E), _check_points("chain", chain)
     n = th.size
@@ -660,6 +834,7 @@ def clearance_check(tissue: KneeTissue, theta, D, E, chain, *, use_shapely: bool
                          f"{E.shape}, {chain.shape}")
     dt, it = segment_distance(tissue, D, E, th, return_index=True)
     dc, ic = polyline_distance(tissue, chain, th, return_index=True)
+    dc = dc - off
     clear = np.minimum(dt, dc)
     names = np.asarray(tissue.names)
     nearest = np.where(dt <= dc, np.char.add("tendon:", names[it]), np.char.add("chain:", names[ic]))
@@ -671,7 +846,7 @@ def clearance_check(tissue: KneeTissue, theta, D, E, chain, *, use_shapely: bool
         for i in range(n):
             poly = tissue_polygon(tissue, float(th[i]), quad_segs=quad_segs)
             tendon = LineString([D[i], E[i]])
-            shp[i] = min(tendon.distance(poly), _shapely_line(chain[i]).distance(poly))
+            shp[i] = min(tendon.distance(poly), _shapely_line(chain[i]).distance(poly) - off)
         pos = clear > 0
         diff = float(np.max(np.abs(clear[pos] - shp[pos]), initial=0.0))
     k = int(np.argmin(clear))
@@ -683,12 +858,13 @@ def clearance_check(tissue: KneeTissue, theta, D, E, chain, *, use_shapely: bool
 
 
 def check_design_clearance(tissue: KneeTissue, profile: ChainProfile, attachment: Attachment, theta=None, *,
-                           use_shapely: bool = True) -> ClearanceReport:
+                           use_shapely: bool = True, chain_offset_m: float = 0.0) -> ClearanceReport:
     """Route a design densely in knee flexion and check its clearance (NumPy + shapely).
 
     Parameters
     ----------
     theta : (n,) float or None, knee flexion [rad]; default 0-145 deg in 1 deg steps
+    chain_offset_m : float, depth of the chain body below the groove bottom [m] (see :func:`clearance_check`)
 
     Returns
     -------
@@ -698,4 +874,4 @@ def check_design_clearance(tissue: KneeTissue, profile: ChainProfile, attachment
         theta = np.radians(np.arange(0.0, 146.0, 1.0))
     r = route(profile, attachment, np.asarray(theta, dtype=float))
     chain = formed_chain(profile, attachment, r.E)
-    return clearance_check(tissue, r.theta, r.D, r.E, chain, use_shapely=use_shapely)
+    return clearance_check(tissue, r.theta, r.D, r.E, chain, use_shapely=use_shapely, chain_offset_m=chain_offset_m)

@@ -96,7 +96,7 @@ def test_a_failure_is_a_row_with_its_reason():
 @pytest.fixture(scope="module")
 def local_sweep(pop_file, tmp_path_factory):
     out = tmp_path_factory.mktemp("sw") / "sweep"
-    rc = main(["sweep", "--population", str(pop_file), "--out", str(out), "--plain-progress", "--max-iter", "150"])
+    rc = main(["sweep", "--population", str(pop_file), "--out", str(out), "--plain-progress", "--max-iter", "1000"])
     assert rc == 0
     return out
 
@@ -116,7 +116,7 @@ def test_sweep_writes_rows_summary_and_plot(local_sweep):
 
 
 def test_sweep_resumes_and_refuses_foreign_folders(local_sweep, pop_file, capsys, tmp_path):
-    args = ["sweep", "--population", str(pop_file), "--out", str(local_sweep), "--plain-progress", "--max-iter", "150"]
+    args = ["sweep", "--population", str(pop_file), "--out", str(local_sweep), "--plain-progress", "--max-iter", "1000"]
     before = _rows(local_sweep)
     assert main(args) == 0
     assert "(0 now, 2 resumed)" in capsys.readouterr().out and _rows(local_sweep) == before
@@ -143,7 +143,7 @@ def test_dask_cluster_gives_the_same_designs(local_sweep, pop_file, tmp_path):
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
         ex = DaskExecutor(cl.scheduler_address)
         try:
-            res = run_sweep(pop, [0, 1], tmp_path / "dask", ex, max_iter=150)
+            res = run_sweep(pop, [0, 1], tmp_path / "dask", ex, max_iter=1000)
         finally:
             ex.close()
     local = _rows(local_sweep)
@@ -181,7 +181,7 @@ def test_cli_bad_population_input(tmp_path, capsys):
 def chart_dir(pop_file, tmp_path_factory):
     out = tmp_path_factory.mktemp("sizes") / "sizes"
     rc = main(["sizes", "--population", str(pop_file), "--max-sizes", "2", "--grid-stature", "1", "--grid-girth", "1",
-               "--target-assist", "0", "--folds", "2", "--max-iter", "150", "--slack", "2", "--out", str(out)])
+               "--target-assist", "0", "--folds", "2", "--max-iter", "1000", "--slack", "2", "--out", str(out)])
     assert rc == 0
     return out
 

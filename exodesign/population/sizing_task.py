@@ -22,9 +22,8 @@ import numpy as np
 from ..checks import InfeasibleDesignError, InputError, InputTypeError
 from ..design import Design, design_from_optimization
 from ..human import DEFAULT_PAYLOAD_KG, Subject
-from ..optimize import demand_curve, evaluate_design, force_capacity_N, optimize_design
-from ..routing import moment_arm, route
-from ..tissue import KneeTissue, formed_chain, segment_distance, signed_distance
+from ..optimize import evaluate_design, optimize_design
+from ..tissue import KneeTissue
 from .anthropometry import Person, person_from_measures
 
 __all__ = [
@@ -133,63 +132,25 @@ def check_design(design: Design, subject: Subject, tissue: KneeTissue, *, margin
             "max_protrusion_m": ev.max_protrusion_m, "max_assist_fraction": ev.max_assist_fraction}
 
 
-_GEOM_CACHE: dict = {}
-
-
-def _design_geometry(design: Design, th):
-    """Routing and the formed chain of a design (subject-independent), cached per process.
-
-    The chain polylines of :func:`exodesign.tissue.formed_chain` are padded with repeated E
-    points; their zero-length segments add nothing to a minimum distance and their repeated
-    points nothing to a maximum, so only the distinct segments and points are kept (flattened,
-    with their angle), and each angle keeps at least its first segment.
-    """
-    key = (design.name, tuple(design.profile.to_dict().values()), tuple(design.attachment.to_dict().values()))
-    g = _GEOM_CACHE.get(key)
-    if g is None:
-        r = route(design.profile, design.attachment, th)
-        chain = formed_chain(design.profile, design.attachment, r.E, n_hull=120)
-        a, b = chain[:, :-1], chain[:, 1:]
-        keep = np.any(a != b, axis=-1)
-        keep[:, 0] = True
-        ia, ja = np.nonzero(keep)  # row-major: grouped by angle
-        starts = np.r_[0, np.flatnonzero(np.diff(ia)) + 1]
-        pk = np.concatenate([np.ones((len(th), 1), bool), np.any(chain[:, 1:] != chain[:, :-1], axis=-1)], axis=1)
-        ip, jp = np.nonzero(pk)
-        g = (r.D, r.E, (a[ia, ja], b[ia, ja], th[ia], starts), (chain[ip, jp], th[ip]),
-             moment_arm(design.profile, design.attachment, th))
-        if len(_GEOM_CACHE) > 256:
-            _GEOM_CACHE.clear()
-        _GEOM_CACHE[key] = g
-    return g
-
-
 def check_matrix(designs, subject: Subject, tissue: KneeTissue, *, payload_kg: float = DEFAULT_PAYLOAD_KG):
     """Clearance, protrusion and deliverable assistance of several designs on one person.
 
-    The quantities of :func:`exodesign.optimize.evaluate_design` (every 1 deg, NumPy, no
-    shapely), with the routing and the formed chain computed once per design and the
-    demand once per person. The formed chain is sampled with 120 hull points for the
-    clearance as well (``evaluate_design`` uses 400 there: a chord sagitta of ~2 um).
+    Exactly the checks of ``exodesign check`` (:func:`exodesign.sizing.evaluate.evaluate_design`,
+    every 1 deg, NumPy, without the shapely cross-check), each design with its own belt.
 
     Returns
     -------
     (m, 3) float: min clearance [m], max protrusion [m], max assist fraction, one row per design
     """
-    th = np.radians(np.arange(0.0, 146.0, 1.0))
-    tau, _ = demand_curve(subject, th, payload_kg)
-    if not np.any(tau > 0):
-        raise InputError("no knee flexion of the workspace needs extension torque: nothing to assist")
-    cap = force_capacity_N()
+    from ..elastic import ElasticElement
+    from ..sizing.evaluate import evaluate_design
+
     out = np.empty((len(designs), 3))
     for i, d in enumerate(designs):
-        D, E, (sa, sb, sth, starts), (pts, pth), la = _design_geometry(d, th)
-        chain_clear = np.minimum.reduceat(segment_distance(tissue, sa, sb, sth), starts)
-        clear = np.minimum(segment_distance(tissue, D, E, th), chain_clear)
-        protr = np.max(signed_distance(tissue, pts, pth))
-        with np.errstate(divide="ignore"):
-            ratio = np.where(tau > 0, cap * la / np.where(tau > 0, tau, 1.0), np.inf)
-        out[i] = (clear.min(), protr, min(ratio.min(), 10.0))
+        belt = ElasticElement.from_dict(d.elastic) if d.elastic else None
+        ev = evaluate_design(d.profile, d.attachment, subject, tissue=tissue, payload_kg=payload_kg, elastic=belt,
+                             use_shapely=False)
+        out[i] = (ev.min_clearance_m, ev.max_protrusion_m, min(ev.max_assist_fraction, 10.0))
     return out
 
 
