@@ -214,6 +214,10 @@ def test_bad_input(reference_design, tmp_path, minimal_export):
         xo.export_opensim(reference_design, tmp_path / "exo.xml")
     with pytest.raises(InputError, match="--model .* is not a file"):
         xo.export_opensim(reference_design, tmp_path / "a.osim", model=tmp_path / "none.osim")
+    bad = tmp_path / "bad.osim"
+    bad.write_text("this is not XML <")
+    with pytest.raises(InputError, match="--model .* not a readable OpenSim model: .+"):
+        xo.export_opensim(reference_design, tmp_path / "a.osim", model=bad)
     with pytest.raises(InputError, match="--coordinate = 'knee' is not a coordinate"):
         xo.export_opensim(reference_design, tmp_path / "a.osim", model=minimal_export.path, coordinate="knee")
     with pytest.raises(InputError, match="--shank = 'shin' is not a body"):
@@ -234,6 +238,11 @@ def test_cli(tmp_path, capsys):
     assert "positive in flexion" in text and "max error" in text and out.exists()
     assert main(["opensim", design, "--out", str(out)]) == 2
     assert "exists" in capsys.readouterr().err
+    bad = tmp_path / "bad.osim"
+    bad.write_text("<OpenSimDocument><Model")  # a cut-off file: the user's input, exit 2 (not 3)
+    assert main(["opensim", design, "--out", str(tmp_path / "b.osim"), "--model", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert f"--model {bad.resolve()} is not a readable OpenSim model" in err and not (tmp_path / "b.osim").exists()
 
 
 def test_without_opensim_the_command_says_how_to_install_it(reference_design, tmp_path, monkeypatch):

@@ -132,9 +132,19 @@ def _check_values(model, state, act, coord, qs):
     return out_ma, out_len
 
 
+def _load(path):
+    """``osim.Model(path)``; a file OpenSim cannot read is the user's input (TaskError), not a crash."""
+    try:
+        return osim.Model(path)
+    except Exception as exc:  # SimTK/OpenSim exceptions arrive as RuntimeError with a multi-line message
+        lines = [ln.strip() for ln in str(exc).strip().splitlines() if ln.strip()]
+        raise TaskError(f"--model {path} is not a readable OpenSim model: {lines[-1] if lines else type(exc).__name__}") \
+            from None
+
+
 def task_export(t):
     if t.get("model"):
-        model = osim.Model(t["model"])
+        model = _load(t["model"])
         kind = "given"
     else:
         model = _minimal_leg(t["leg"])
@@ -182,7 +192,7 @@ def task_export(t):
 
 
 def task_inspect(t):
-    model = osim.Model(t["model"])
+    model = _load(t["model"])
     state = model.initSystem()
     act = osim.PathActuator.safeDownCast(model.getForceSet().get(t["actuator"]))
     coord = model.getCoordinateSet().get(t["coordinate"])
