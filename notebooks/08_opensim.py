@@ -20,10 +20,11 @@
 # `PathActuator` named `exo_tendon` on a `FunctionBasedPath` of the knee coordinate:
 #
 # * its **length** is the exact path length D..A of the design (eqs. 2-5), a spline through exact
-#   values every 0.5°;
+#   values near every 0.5°: OpenSim writes spline knots with 6 significant digits, and the
+#   derivative of a spline through rounded lengths misses the moment arm by up to 0.2 mm, so each
+#   knot sits at an angle whose exact length has 6 digits (nothing is rounded);
 # * its **moment arm** is a spline of the exact moment arm itself, not the derivative of the length
-#   spline: OpenSim writes spline knots with 6 significant digits, and the derivative of a rounded
-#   length spline misses the moment arm by a tenth of a millimetre or more;
+#   spline (`computeMomentArm` returns it); the two agree (the summary prints by how much);
 # * its **optimal force** is the actuator limit, the control is in [0, 1] (a tendon only pulls).
 #
 # The knee coordinate may be positive in flexion (Rajagopal 2016) or negative (gait2392's

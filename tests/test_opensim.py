@@ -119,6 +119,13 @@ def _check_moment_arm(reference_design, path, sign):
     assert np.max(np.abs(got - (-sign) * want)) <= 0.05e-3
     # a pulling tendon extends the knee: its generalised force (tension x OpenSim moment arm) opposes flexion
     assert np.all(sign * got < 0)
+    # the stored length and the stored moment arm agree: -dL/dq by central differences of OpenSim's
+    # getLength every 0.1 deg (truncation h^2/6 x the third derivative: nanometres) against
+    # computeMomentArm over 0-145 deg
+    q = sign * np.radians(np.arange(0.0, 145.0001, 0.1))
+    fine = xo.inspect_opensim(path, q_rad=q)
+    slope = -np.gradient(np.asarray(fine["length_m"]), q)[1:-1]
+    assert np.max(np.abs(slope - np.asarray(fine["moment_arm_m"])[1:-1])) <= 0.02e-3
     return res
 
 
@@ -128,6 +135,7 @@ def test_minimal_leg_moment_arm_init_and_simulation(reference_design, minimal_ex
     assert r.model_kind == "minimal planar leg" and r.flexion_sign == 1
     assert "positive in flexion" in r.convention
     assert r.max_error_m <= xo.MOMENT_ARM_TOL_M and r.optimal_force_N == 400.0
+    assert r.length_slope_error_m <= 0.02e-3 and "-dL/dq of the stored length" in r.summary()
     res = _check_moment_arm(reference_design, r.path, +1)
     assert res["init_system"] is True and res["optimal_force_N"] == 400.0
     # the length function is the exact path length (6 significant digits in the file: ~1 um)

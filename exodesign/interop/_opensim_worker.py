@@ -122,14 +122,22 @@ def _coordinate_path(coord):
     return coord.getAbsolutePathString()
 
 
-def _check_values(model, state, act, coord, qs):
-    out_ma, out_len = [], []
-    for q in qs:
+def _check_values(model, state, act, coord, qs, *, slope_step_rad=1e-5):
+    """computeMomentArm, getLength and the length's slope -dL/dq (central difference, step
+    ``slope_step_rad``: 1e-10 m/rad of truncation) at each ``qs`` [rad]; lists [m, m, m]."""
+    out_ma, out_len, out_slope = [], [], []
+
+    def length(q):
         coord.setValue(state, float(q), True)
         model.realizePosition(state)
+        return act.getLength(state)
+
+    for q in qs:
+        lp, lm = length(q + slope_step_rad), length(q - slope_step_rad)
+        out_slope.append(-(lp - lm) / (2.0 * slope_step_rad))
+        out_len.append(length(q))
         out_ma.append(act.computeMomentArm(state, coord))
-        out_len.append(act.getLength(state))
-    return out_ma, out_len
+    return out_ma, out_len, out_slope
 
 
 def _load(path):
@@ -162,13 +170,14 @@ def task_export(t):
     if t["actuator"] in names:
         raise TaskError(f"the model already has a force named {t['actuator']!r}")
     # knots in the coordinate: q = sign * theta, ascending; moment arm of OpenSim = -dL/dq = -sign * l_a
-    th, L, la = t["theta_rad"], t["length_m"], t["moment_arm_m"]
-    knots = sorted(zip((sign * v for v in th), L, (-sign * v for v in la)))
+    # (the length has knots of its own, coarser: see exodesign.interop.opensim.LENGTH_KNOT_STEP_DEG)
+    len_knots = sorted(zip((sign * v for v in t["length_theta_rad"]), t["length_m"]))
+    ma_knots = sorted(zip((sign * v for v in t["theta_rad"]), (-sign * v for v in t["moment_arm_m"])))
     path = osim.FunctionBasedPath()
     path.setName("path")
     path.appendCoordinatePath(_coordinate_path(coord))
-    path.setLengthFunction(_spline([k[0] for k in knots], [k[1] for k in knots], "length_m"))
-    path.appendMomentArmFunction(_spline([k[0] for k in knots], [k[2] for k in knots], "moment_arm_m"))
+    path.setLengthFunction(_spline([k[0] for k in len_knots], [k[1] for k in len_knots], "length_m"))
+    path.appendMomentArmFunction(_spline([k[0] for k in ma_knots], [k[1] for k in ma_knots], "moment_arm_m"))
     act = osim.PathActuator()
     act.setName(t["actuator"])
     act.set_path(path)
@@ -185,8 +194,9 @@ def task_export(t):
     a2 = osim.PathActuator.safeDownCast(m2.getForceSet().get(t["actuator"]))
     c2 = m2.getCoordinateSet().get(t["coordinate"])
     qs = [sign * v for v in t["check_theta_rad"]]
-    ma, ln = _check_values(m2, s2, a2, c2, qs)
+    ma, ln, slope = _check_values(m2, s2, a2, c2, qs)
     return {"flexion_sign": sign, "detection": detail, "model_kind": kind, "moment_arm_m": ma, "length_m": ln,
+            "length_slope_m": slope,
             "optimal_force_N": a2.getOptimalForce(), "coordinate_path": _coordinate_path(c2),
             "opensim_version": osim.GetVersion()}
 
@@ -198,7 +208,7 @@ def task_inspect(t):
     coord = model.getCoordinateSet().get(t["coordinate"])
     out = {"init_system": True, "optimal_force_N": act.getOptimalForce(),
            "range_rad": [coord.getRangeMin(), coord.getRangeMax()]}
-    out["moment_arm_m"], out["length_m"] = _check_values(model, state, act, coord, t.get("q_rad", []))
+    out["moment_arm_m"], out["length_m"], out["length_slope_m"] = _check_values(model, state, act, coord, t.get("q_rad", []))
     sim = t.get("simulate")
     if sim:
         ctrl = osim.PrescribedController()

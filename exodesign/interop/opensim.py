@@ -5,11 +5,17 @@ from de Leva for the design's subject) a ``PathActuator`` named ``exo_tendon`` o
 ``FunctionBasedPath`` of the knee coordinate:
 
 * ``length_function``: the exact path length D..A (:func:`exodesign.routing.path_length`) as a
-  natural cubic spline (``SimmSpline``) through the exact values every 0.5 deg [m];
+  natural cubic spline (``SimmSpline``) through exact values near every 0.5 deg [m];
 * ``moment_arm_functions``: the exact moment arm (:func:`exodesign.routing.moment_arm`) as a spline
-  through the same knots [m]. OpenSim writes spline knots with 6 significant digits; a moment arm
-  taken as the derivative of a length spline read back from the file misses by about 0.1-0.5 mm,
-  a spline of the moment arm itself by < 0.01 mm (1e-7 m rounding, 0.5 deg knots);
+  through knots every 0.5 deg [m].
+
+  OpenSim writes spline knots with 6 significant digits (a length near 0.5 m to 1 um, an angle
+  near 2 rad to 1e-5 rad). A moment arm taken as the derivative of a length spline through
+  rounded knots misses by up to 0.22 mm; so each length knot is moved (by <= 0.23 deg) to an angle
+  whose exact length is a 6-digit number (:func:`_length_knots`): nothing is rounded, and -dL/dq
+  of the stored length agrees with the stored moment arm within 0.01 mm (at the 34 deg kink of
+  the moment arm, where the tendon reaches B; 0.001 mm elsewhere). The moment-arm spline itself
+  is what ``computeMomentArm`` returns: within 0.01 mm of the design;
 * ``optimal_force``: the actuator limit (400 N, :data:`exodesign.paper.ACTUATOR_FORCE_N`), with the
   control in [0, 1] (a tendon only pulls).
 
@@ -62,6 +68,7 @@ KNOT_STEP_DEG = 0.5
 #: Largest moment-arm error accepted after a save and a reload [m].
 MOMENT_ARM_TOL_M = 0.05e-3
 ACTUATOR_NAME = "exo_tendon"
+_KNOT_MISS_M = 1e-8  # a length knot this close to the exact length is good enough (0.01 um)
 _WORKER = Path(__file__).with_name("_opensim_worker.py")
 _TIMEOUT_S = 300.0
 _ENV_KEEP = ("PATH", "HOME", "LANG", "LC_ALL", "TMPDIR", "SYSTEMROOT", "USER")
@@ -103,17 +110,61 @@ def _run(task: dict, *, timeout_s: float = _TIMEOUT_S) -> dict:
     return res
 
 
-def path_tables(profile, attachment, *, step_deg: float = KNOT_STEP_DEG, lo_deg: float = -10.0,
-                hi_deg: float = 160.0) -> dict:
-    """Knots of the length and moment-arm splines: exact values every ``step_deg``.
+def _g6(x) -> np.ndarray:
+    """``x`` rounded to 6 significant digits, as OpenSim writes a spline's knots (``%g``)."""
+    return np.array([float(f"{v:.6g}") for v in np.ravel(x)])
 
-    The knots run over ``lo_deg..hi_deg`` (beyond the 0-145 deg working range, so that a model whose
-    coordinate range is wider still sees the exact geometry near its ends); where the geometry has
-    no tendon line (D inside the chain) the range shrinks to 0-145 deg.
+
+def _length_knots(profile, attachment, theta_rad, *, window: int = 400) -> tuple[np.ndarray, np.ndarray]:
+    """Knots (theta [rad], L [m]) of the length spline that OpenSim stores without rounding them.
+
+    OpenSim writes a spline's knots with 6 significant digits: a path length near 0.5 m is stored
+    to 1 um, an angle near 2 rad to 1e-5 rad, and the derivative of a spline through knots rounded
+    so is noisy (0.22 mm of moment arm with 0.5 deg knots). So each knot is moved, by at most
+    ``window`` steps of the angle's last stored digit (<= 4e-3 rad), to the nearest 6-digit angle
+    whose exact path length lies within 10 nm of a 6-digit length (or closest to one): both numbers are stored as they are, and
+    the knot misses the exact curve by nanometres.
+
+    Parameters
+    ----------
+    theta_rad : (n,) float, the nominal knot angles [rad]
 
     Returns
     -------
-    dict with ``theta_rad`` (n,), ``length_m`` (n,), ``moment_arm_m`` (n,) [rad, m, m], lists
+    theta (n,) [rad], L (n,) [m]: both exactly representable with 6 significant digits
+    """
+    from ..routing import path_length
+
+    th = np.asarray(theta_rad, dtype=float)
+    ulp = 10.0 ** (np.floor(np.log10(np.maximum(np.abs(th), 0.1))) - 5)  # the last stored digit [rad]
+    k = np.arange(-window, window + 1)
+    cand = _g6(np.round(th / ulp)[:, None] * ulp[:, None] + k[None, :] * ulp[:, None]).reshape(len(th), -1)
+    inside = (cand >= th.min()) & (cand <= th.max())  # the end knots move only inwards
+    L = path_length(profile, attachment, np.where(inside, cand, th[:, None]).ravel()).reshape(cand.shape)
+    miss = np.where(inside, np.abs(L - _g6(L).reshape(L.shape)), np.inf)
+    # the candidate nearest the nominal angle among those within 10 nm, else the closest miss
+    good = miss <= _KNOT_MISS_M
+    j = np.where(good.any(axis=1), np.argmin(np.where(good, np.abs(k)[None, :], np.inf), axis=1),
+                 np.argmin(miss, axis=1))
+    i = np.arange(len(th))
+    return cand[i, j], _g6(L[i, j])
+
+
+def path_tables(profile, attachment, *, step_deg: float = KNOT_STEP_DEG, lo_deg: float = -10.0,
+                hi_deg: float = 160.0) -> dict:
+    """Knots of the length and moment-arm splines, near every ``step_deg``.
+
+    The moment-arm knots are the exact moment arm every ``step_deg``. The length knots are exact
+    path lengths that OpenSim's 6-digit format stores exactly, at angles within 4e-3 rad (0.23 deg) of
+    the same grid (:func:`_length_knots`), so that ``-dL/dq`` of the stored length agrees with the
+    stored moment arm. The knots run over ``lo_deg..hi_deg`` (beyond the 0-145 deg working range,
+    so that a model whose coordinate range is wider still sees the exact geometry near its ends);
+    where the geometry has no tendon line (D inside the chain) the range shrinks to 0-145 deg.
+
+    Returns
+    -------
+    dict of lists: ``theta_rad`` (n,), ``moment_arm_m`` (n,) [rad, m]; ``length_theta_rad`` (n,),
+    ``length_m`` (n,) [rad, m]
     """
     from ..routing import route
 
@@ -123,7 +174,9 @@ def path_tables(profile, attachment, *, step_deg: float = KNOT_STEP_DEG, lo_deg:
             r = route(profile, attachment, th, with_length=True)
         except InputError:
             continue
-        return {"theta_rad": th.tolist(), "length_m": r.path_length.tolist(), "moment_arm_m": r.moment_arm.tolist()}
+        th_L, L = _length_knots(profile, attachment, th)
+        return {"theta_rad": th.tolist(), "moment_arm_m": r.moment_arm.tolist(), "length_theta_rad": th_L.tolist(),
+                "length_m": L.tolist()}
     raise InputError("the design has no tendon line over 0-145 deg: D lies inside the chain")  # pragma: no cover
 
 
@@ -177,6 +230,9 @@ class OpenSimExport:
     moment_arm_m : (n,) float, OpenSim's ``computeMomentArm`` on the reloaded file [m] (sign: OpenSim's)
     expected_m : (n,) float, ``-flexion_sign x`` the design's table [m]
     max_error_m : float, ``max |moment_arm_m - expected_m|`` [m]
+    length_slope_error_m : float, ``max |-dL/dq - moment_arm_m|`` [m]: how far the derivative of the
+        stored length function is from the stored moment-arm function (what a finite-difference moment
+        arm or a work integral of F dL sees)
     optimal_force_N : float [N]
     seconds : float, wall time of the export, child process included [s]
     """
@@ -191,6 +247,7 @@ class OpenSimExport:
     moment_arm_m: np.ndarray
     expected_m: np.ndarray
     max_error_m: float
+    length_slope_error_m: float
     optimal_force_N: float
     seconds: float
     opensim_version: str = ""
@@ -204,6 +261,8 @@ class OpenSimExport:
             f"sign convention: {self.convention}",
             f"moment arm after a save and a reload: max error {self.max_error_m * 1e3:.4f} mm over "
             f"{self.theta_deg[0]:.0f}-{self.theta_deg[-1]:.0f} deg (limit {MOMENT_ARM_TOL_M * 1e3:.2f} mm)",
+            f"-dL/dq of the stored length against the stored moment arm: max {self.length_slope_error_m * 1e3:.4f} mm "
+            f"(limit {MOMENT_ARM_TOL_M * 1e3:.2f} mm)",
         ])
 
 
@@ -244,8 +303,8 @@ def export_opensim(design, out, *, model=None, coordinate: str = "knee_angle_r",
         opensim not installed; ``out`` exists without ``force``; ``model`` missing; a name not in
         the model.
     RuntimeError
-        The reloaded model misses the design's moment arm by more than ``MOMENT_ARM_TOL_M``
-        (nothing is written).
+        The reloaded model misses the design's moment arm, or the slope of its length function misses
+        its moment-arm function, by more than ``MOMENT_ARM_TOL_M`` (nothing is written).
     """
     from ..design import atomic_write
     from ..human import Subject
@@ -278,16 +337,20 @@ def export_opensim(design, out, *, model=None, coordinate: str = "knee_angle_r",
         got = np.asarray(res["moment_arm_m"], dtype=float)
         want = -sign * np.asarray(design.moment_arm_m, dtype=float)
         err = float(np.max(np.abs(got - want)))
+        slope_err = float(np.max(np.abs(np.asarray(res["length_slope_m"], dtype=float) - got)))
         if not err <= MOMENT_ARM_TOL_M:
             raise RuntimeError(f"the exported model misses the design's moment arm by {err * 1e3:.3f} mm "
                                f"(limit {MOMENT_ARM_TOL_M * 1e3:.2f} mm); nothing written")
+        if not slope_err <= MOMENT_ARM_TOL_M:
+            raise RuntimeError(f"the exported length function's slope misses its moment arm by {slope_err * 1e3:.3f} "
+                               f"mm (limit {MOMENT_ARM_TOL_M * 1e3:.2f} mm); nothing written")
         data = Path(task["out"]).read_bytes()
     atomic_write(out, data, force=force)
     kind = res["model_kind"]
     return OpenSimExport(
         path=out, model_kind=kind, coordinate=coordinate, coordinate_path=res["coordinate_path"], flexion_sign=sign,
         convention=_convention(sign, coordinate, res["detection"], kind), theta_deg=np.asarray(design.theta_deg),
-        moment_arm_m=got, expected_m=want, max_error_m=err, optimal_force_N=float(res["optimal_force_N"]),
+        moment_arm_m=got, expected_m=want, max_error_m=err, length_slope_error_m=slope_err, optimal_force_N=float(res["optimal_force_N"]),
         seconds=time.perf_counter() - t0, opensim_version=res.get("opensim_version", ""), detection=res["detection"])
 
 
@@ -307,8 +370,9 @@ def inspect_opensim(path, *, coordinate: str = "knee_angle_r", actuator: str = A
 
     Returns
     -------
-    dict: ``init_system`` (bool), ``optimal_force_N``, ``range_rad``, ``moment_arm_m`` and ``length_m``
-    (lists at ``q_rad``; OpenSim's sign), and with ``simulate_s`` a ``simulation`` dict
+    dict: ``init_system`` (bool), ``optimal_force_N``, ``range_rad``, ``moment_arm_m``, ``length_m`` and
+    ``length_slope_m`` (-dL/dq of the stored length, a central difference) (lists at ``q_rad``; OpenSim's
+    sign) [m], and with ``simulate_s`` a ``simulation`` dict
     (``final_time_s``, ``q_start_rad``, ``udot_start_rad_s2`` the coordinate's acceleration at the start,
     ``q_end_rad``, ``u_end_rad_s``, ``tension_end_N``, ``wall_s``)
     """
