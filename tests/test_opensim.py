@@ -136,6 +136,17 @@ def test_minimal_leg_moment_arm_init_and_simulation(reference_design, minimal_ex
     assert "positive in flexion" in r.convention
     assert r.max_error_m <= xo.MOMENT_ARM_TOL_M and r.optimal_force_N == 400.0
     assert r.length_slope_error_m <= 0.02e-3 and "-dL/dq of the stored length" in r.summary()
+    # the self-check's figure is the true maximum, between the spline knots too: OpenSim read here at
+    # the table's angles and midway between the 0.5-deg knots, against the table and the exact routing
+    from exodesign.routing import moment_arm
+
+    th_mid = np.arange(0.25, 145.0, 0.5)
+    th_all = np.r_[reference_design.theta_deg, th_mid]
+    got = np.asarray(xo.inspect_opensim(r.path, q_rad=np.radians(th_all))["moment_arm_m"])
+    want = np.r_[reference_design.moment_arm_m,
+                 moment_arm(reference_design.profile, reference_design.attachment, np.radians(th_mid))]
+    assert r.max_error_m == pytest.approx(float(np.max(np.abs(got + want))), rel=1e-6)
+    assert f"at {len(th_all)} angles" in r.summary()
     res = _check_moment_arm(reference_design, r.path, +1)
     assert res["init_system"] is True and res["optimal_force_N"] == 400.0
     # the length function is the exact path length (6 significant digits in the file: ~1 um)

@@ -226,9 +226,11 @@ class OpenSimExport:
     coordinate : str, the knee coordinate's name; ``coordinate_path`` its path in the model
     flexion_sign : int, +1 if the coordinate grows in flexion (Rajagopal 2016), -1 if it falls (gait2392)
     convention : str, a sentence saying which convention was detected and how
-    theta_deg : (n,) float, the design's table angles [deg]
+    theta_deg : (n,) float, the checked angles [deg]: the design's table angles (spline knots) and the
+        midpoints between the spline knots, ascending
     moment_arm_m : (n,) float, OpenSim's ``computeMomentArm`` on the reloaded file [m] (sign: OpenSim's)
-    expected_m : (n,) float, ``-flexion_sign x`` the design's table [m]
+    expected_m : (n,) float, ``-flexion_sign x`` the design's table at its angles and the exact
+        moment arm (:func:`exodesign.routing.moment_arm`) between the knots [m]
     max_error_m : float, ``max |moment_arm_m - expected_m|`` [m]
     length_slope_error_m : float, ``max |-dL/dq - moment_arm_m|`` [m]: how far the derivative of the
         stored length function is from the stored moment-arm function (what a finite-difference moment
@@ -259,8 +261,9 @@ class OpenSimExport:
             f"model: {self.model_kind}; actuator {ACTUATOR_NAME!r}: PathActuator on a FunctionBasedPath of "
             f"{self.coordinate_path}, optimal force {self.optimal_force_N:.0f} N",
             f"sign convention: {self.convention}",
-            f"moment arm after a save and a reload: max error {self.max_error_m * 1e3:.4f} mm over "
-            f"{self.theta_deg[0]:.0f}-{self.theta_deg[-1]:.0f} deg (limit {MOMENT_ARM_TOL_M * 1e3:.2f} mm)",
+            f"moment arm after a save and a reload: max error {self.max_error_m * 1e3:.4f} mm at "
+            f"{len(self.theta_deg)} angles over {self.theta_deg[0]:.0f}-{self.theta_deg[-1]:.0f} deg, knots and "
+            f"between them (limit {MOMENT_ARM_TOL_M * 1e3:.2f} mm)",
             f"-dL/dq of the stored length against the stored moment arm: max {self.length_slope_error_m * 1e3:.4f} mm "
             f"(limit {MOMENT_ARM_TOL_M * 1e3:.2f} mm)",
         ])
@@ -309,6 +312,7 @@ def export_opensim(design, out, *, model=None, coordinate: str = "knee_angle_r",
     from ..design import atomic_write
     from ..human import Subject
     from ..paper import ACTUATOR_FORCE_N
+    from ..routing import moment_arm
 
     t0 = time.perf_counter()
     out = Path(out)
@@ -321,10 +325,20 @@ def export_opensim(design, out, *, model=None, coordinate: str = "knee_angle_r",
     if flexion_sign not in (None, 1, -1):
         raise InputError(f"flexion_sign = {flexion_sign!r} must be +1, -1 or None")
     subj = design.subject or {"height_m": 1.89, "mass_kg": 100.0, "sex": "M"}
+    tables = path_tables(design.profile, design.attachment)
+    # the check: at the table's angles (spline knots) against the table, and midway between the knots
+    # (where a spline misses most) against the exact routing
+    th_tab = np.radians(np.asarray(design.theta_deg, dtype=float))
+    knots = np.asarray(tables["theta_rad"])
+    mids = 0.5 * (knots[:-1] + knots[1:])
+    mids = mids[(mids > th_tab.min()) & (mids < th_tab.max())]
+    check_th = np.r_[th_tab, mids]
+    want_la = np.r_[np.asarray(design.moment_arm_m, dtype=float), moment_arm(design.profile, design.attachment, mids)]
+    order = np.argsort(check_th, kind="stable")
+    check_th, want_la = check_th[order], want_la[order]
     task = {"task": "export", "coordinate": coordinate, "thigh": thigh, "shank": shank, "actuator": ACTUATOR_NAME,
             "optimal_force_N": float(ACTUATOR_FORCE_N), "flexion_sign": flexion_sign,
-            "check_theta_rad": np.radians(design.theta_deg).tolist(),
-            **path_tables(design.profile, design.attachment)}
+            "check_theta_rad": check_th.tolist(), **tables}
     if model is not None:
         task["model"] = str(Path(model).resolve())
     else:
@@ -335,7 +349,7 @@ def export_opensim(design, out, *, model=None, coordinate: str = "knee_angle_r",
         res = _run(task, timeout_s=timeout_s)
         sign = int(res["flexion_sign"])
         got = np.asarray(res["moment_arm_m"], dtype=float)
-        want = -sign * np.asarray(design.moment_arm_m, dtype=float)
+        want = -sign * want_la
         err = float(np.max(np.abs(got - want)))
         slope_err = float(np.max(np.abs(np.asarray(res["length_slope_m"], dtype=float) - got)))
         if not err <= MOMENT_ARM_TOL_M:
@@ -349,7 +363,7 @@ def export_opensim(design, out, *, model=None, coordinate: str = "knee_angle_r",
     kind = res["model_kind"]
     return OpenSimExport(
         path=out, model_kind=kind, coordinate=coordinate, coordinate_path=res["coordinate_path"], flexion_sign=sign,
-        convention=_convention(sign, coordinate, res["detection"], kind), theta_deg=np.asarray(design.theta_deg),
+        convention=_convention(sign, coordinate, res["detection"], kind), theta_deg=np.degrees(check_th),
         moment_arm_m=got, expected_m=want, max_error_m=err, length_slope_error_m=slope_err, optimal_force_N=float(res["optimal_force_N"]),
         seconds=time.perf_counter() - t0, opensim_version=res.get("opensim_version", ""), detection=res["detection"])
 
