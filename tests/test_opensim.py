@@ -276,3 +276,13 @@ def test_clean_env_drops_the_library_path(monkeypatch):
     monkeypatch.setenv("PYTHONPATH", "/elsewhere")
     env = xo.clean_env()
     assert "LD_LIBRARY_PATH" not in env and "PYTHONPATH" not in env and env.get("PATH") == os.environ["PATH"]
+
+
+def test_cli_names_the_users_out_path(tmp_path, capsys):
+    """The suffix is checked on the path the user typed, not on the staging file (no opensim needed)."""
+    from exodesign.cli import main
+
+    out = tmp_path / "a.xml"
+    assert main(["opensim", str(ROOT / "designs" / "exo-muscle-paper.json"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"--out {out} must end in .osim" in err and "staging" not in err and not out.exists()

@@ -9,11 +9,14 @@ def cmd_opensim(args) -> int:
     """Write an .osim with the design's tendon (PathActuator on a FunctionBasedPath of the knee) and check it."""
     from pathlib import Path
 
+    from ..checks import InputError
     from ..design import load_design
     from ..interop.opensim import export_opensim
     from ..outputs import OutputSet, preflight, staged
 
     out = Path(args.out)
+    if out.suffix.lower() != ".osim":  # checked on the user's path, before staging renames it
+        raise InputError(f"--out {out} must end in .osim")
     outputs = OutputSet(files=[out])
     preflight(outputs, force=args.force)
     design = load_design(args.design)
