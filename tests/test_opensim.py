@@ -31,6 +31,13 @@ ROOT = Path(__file__).resolve().parent.parent
 # of gait2392, Delp 1990). gait2392: rotation about +z, coordinate range -120..10 deg (negative in
 # flexion). Rajagopal 2016: the same joint with the rotation's function -q (range 0..120 deg,
 # positive in flexion). Both have a femur fixed to the ground and a tibia with a mass.
+#
+# Built, not the published files: gait2392_simbody.osim and Rajagopal2016.osim do not ship in the
+# opensim 4.6 wheel (it holds no .osim at all), there is no internet here beyond the package
+# registries, and the reference library has neither file. What these stand-ins leave untested is
+# the rest of a published model (other joints and coordinates named knee_*, muscles, the patella's
+# coupled coordinate): a trimmed leg of the real files should replace them as fixtures when they can
+# be copied in (with their licence note) under tests/data/.
 _BUILD = r'''
 import json, math, sys
 import opensim as osim
