@@ -6,8 +6,8 @@ The printed figures are then compared with values got another way: the paper's p
 numbers and equations (typed here from the paper, not imported), brute force (a dense polyline
 for the tangent point, a numerical arc length), a second engine (Pinocchio on the URDF), or
 first principles. A notebook that runs but shows a wrong number fails; a notebook without checks
-here fails too. A committed ``.ipynb`` without a ``.py`` twin (notebook 05 until it is converted) is
-run the same way; no ``.ipynb`` may carry outputs.
+here fails too; so does one that takes longer than 60 s. No committed ``.ipynb`` may carry outputs
+(local, gitignored pairs are the user's own).
 """
 
 from __future__ import annotations
@@ -17,7 +17,9 @@ import json
 import math
 import os
 import re
+import subprocess
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -30,17 +32,24 @@ jupytext = pytest.importorskip("jupytext")
 ROOT = Path(__file__).resolve().parent.parent
 NB_DIR = ROOT / "notebooks"
 CELL_TIMEOUT_S = 180
+#: each notebook runs in under this (the issue's budget) [s]
+NOTEBOOK_BUDGET_S = 60.0
 _IGNORED = {".git", "__pycache__", ".pytest_cache", ".hypothesis", ".ipynb_checkpoints"}
 
 
-def _notebooks() -> list[Path]:
-    scripts = sorted(NB_DIR.glob("[0-9][0-9]_*.py"))
-    stems = {p.stem for p in scripts}
-    legacy = [p for p in sorted(NB_DIR.glob("[0-9][0-9]_*.ipynb")) if p.stem not in stems]
-    return scripts + legacy
+NOTEBOOKS = sorted(NB_DIR.glob("[0-9][0-9]_*.py"))
 
 
-NOTEBOOKS = _notebooks()
+def committed_ipynbs(root: Path) -> list[Path] | None:
+    """The ``notebooks/*.ipynb`` files git tracks under ``root`` (None if ``root`` is not a git checkout)."""
+    try:
+        proc = subprocess.run(["git", "-C", str(root), "ls-files", "-z", "--", "notebooks/*.ipynb"],
+                              capture_output=True, text=True, timeout=30)
+    except FileNotFoundError:  # no git
+        return None
+    if proc.returncode != 0:
+        return None
+    return [root / f for f in proc.stdout.split("\0") if f]
 
 
 def _repo_files() -> dict:
@@ -63,19 +72,20 @@ def _repo_files() -> dict:
 
 
 _RUNS: dict = {}
+_SECONDS: dict = {}  # wall time of client.execute() per notebook [s]
 
 
 def run_notebook(path: Path):
     """Execute a notebook once per session; returns (stdout text, number of images, files changed)."""
     if path.name not in _RUNS:
-        nb = jupytext.read(path) if path.suffix == ".py" else nbformat.read(path, as_version=4)
+        nb = jupytext.read(path)
         before = _repo_files()
         with tempfile.TemporaryDirectory(prefix="exodesign_nb_") as tmp:
-            # a legacy .ipynb finds the repository from its working directory only: run it in notebooks/
-            cwd = tmp if path.suffix == ".py" else str(NB_DIR)
             client = nbclient.NotebookClient(nb, timeout=CELL_TIMEOUT_S, kernel_name="python3", allow_errors=False,
-                                             resources={"metadata": {"path": cwd}})
+                                             resources={"metadata": {"path": tmp}})
+            t0 = time.perf_counter()
             client.execute()
+            _SECONDS[path.name] = time.perf_counter() - t0
         after = _repo_files()
         changed = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
         text, images = [], 0
@@ -237,17 +247,24 @@ def check_human(text: str):
     # at the paper's own pose and at the worst poses: the notebook's torque against Pinocchio on the URDF
     tab = _record("exo-muscle-paper.json")["moment_arm_table"]
     la = dict(zip(np.asarray(tab["theta_deg"]).round().astype(int), tab["moment_arm_m"]))
+    pin_force = {}
     for label, subj in (("de Leva ref\\. 1\\.741 m", (1.741, 73.0, "M")), ("1\\.89 m, 100 kg", (1.89, 100.0, "M"))):
         m = re.search(rf"{label}\s+{FLOAT}\s+\((-?\d+), (-?\d+), (-?\d+)\).*\n\s+at the paper's pose: {FLOAT} N m per leg"
                       rf" -> {FLOAT} N", text)
         assert m is not None, label
         force, a, k, hh, tau_p, f_p = (float(v) for v in m.groups())
-        assert force == pytest.approx(_pinocchio_knee(subj, (a, k, hh)) / la[int(k)], abs=0.1)
+        pin_force[subj] = _pinocchio_knee(subj, (a, k, hh)) / la[int(k)]
+        assert force == pytest.approx(pin_force[subj], abs=0.1)
         assert tau_p == pytest.approx(_pinocchio_knee(subj, (-30, 50, 14)), abs=0.05)
         assert f_p == pytest.approx(tau_p / float(np.interp(50.0, tab["theta_deg"], tab["moment_arm_m"])), rel=2e-3)
         assert force > 323.9  # the paper's number; the notebook explains the difference
+    # the ratios to the paper's 323.9 N against Pinocchio's forces (not against the printed force)
     big = number(text, rf"1\.89 m subject: max required force {FLOAT} N")
-    assert number(text, rf"= {FLOAT} x the paper's 323\.9 N") == pytest.approx(big / 323.9, abs=0.05)
+    assert big == pytest.approx(pin_force[(1.89, 100.0, "M")], abs=0.5)
+    assert number(text, rf"max required force [\d.]+ N = {FLOAT} x the paper's 323\.9 N") == pytest.approx(
+        pin_force[(1.89, 100.0, "M")] / 323.9, abs=0.051)
+    assert number(text, rf"de Leva reference man: {FLOAT} x the paper's 323\.9 N") == pytest.approx(
+        pin_force[(1.741, 73.0, "M")] / 323.9, abs=0.051)
     assert number(text, rf"implies {FLOAT} N m per leg") == pytest.approx(323.9 * np.polyval(EQ6, 50.0), abs=0.05)
     # the heel position and the payload: the worst case is at the heel, so a heel further back needs more
     f15 = number(text, rf"heel 15 % of the foot behind the ankle: max force {FLOAT} N")
@@ -299,11 +316,17 @@ def check_sizing(text: str):
     t38 = number(text, rf"max assist torque at 145 deg, eq\. 6 moment arm: {FLOAT} N m")
     assert t38 == pytest.approx(np.polyval(EQ6, 145.0) * eq8_force(2.0), abs=0.06)
     assert t38 == pytest.approx(38.0, rel=0.05)
-    travel = number(text, rf"reference \(Table I\)\s*: path change [\d.]+ mm \+ belt [\d.]+ mm = {FLOAT} mm")
-    assert number(text, rf"reference \(Table I\)\s*: path change [\d.]+ mm \+ belt {FLOAT} mm") == pytest.approx(
-        2.0 * 55.0, abs=0.05)  # 200 % of l0 = 55 mm
-    rot = number(text, rf"reference \(Table I\)\s*:.*pulley {FLOAT} deg")
-    assert rot == pytest.approx(math.degrees(travel / PULLEY_RADIUS_MM), abs=1.0)
+    # the travel from the brute-force path lengths at 0 and 145 deg (|DE| + the taut string E..A) and
+    # 200 % of l0 = 55 mm, not from the printed sum
+    L0, L145 = ((float(np.hypot(*(D - E))) + s_E) * 1e3
+                for E, _, s_E, D in (brute_route(_reference_constants(), a) for a in (0.0, 145.0)))
+    ref_travel = re.search(rf"reference \(Table I\)\s*: path change {FLOAT} mm \+ belt {FLOAT} mm = {FLOAT} mm "
+                           rf"tendon travel -> pulley {FLOAT} deg", text)
+    assert ref_travel is not None
+    change, belt_mm, travel, rot = (float(v) for v in ref_travel.groups())
+    assert change == pytest.approx(L145 - L0, abs=0.1) and belt_mm == pytest.approx(2.0 * 55.0, abs=0.05)
+    assert travel == pytest.approx(L145 - L0 + 110.0, abs=0.15)
+    assert rot == pytest.approx(math.degrees((L145 - L0 + 110.0) / PULLEY_RADIUS_MM), abs=0.6)
     # the test bed: belt force from eq. 8 times the reference design's moment-arm table
     ref = _record("exo-muscle-paper.json")["moment_arm_table"]
     la_t = np.asarray(ref["moment_arm_m"])
@@ -368,8 +391,9 @@ def check_population(text: str):
     import csv
 
     data = ROOT / "exodesign" / "data"
-    k, c, d = re.search(rf"kneecap front {FLOAT} mm; {FLOAT} x {FLOAT} / pi = {FLOAT} mm", text).groups()[:3]
-    assert float(k) == pytest.approx(float(c) * float(d) / math.pi, abs=0.01)
+    # the tissue model's kneecap front, 0.42 d_k, d_k = the measured 420 mm circumference / pi (typed here)
+    k = number(text, rf"kneecap front {FLOAT} mm;")
+    assert k == pytest.approx(0.42 * 420.0 / math.pi, abs=0.006)
     calf, near = (float(v) for v in re.search(
         rf"calf circumference predicted {FLOAT} mm; the \d+ surveyed women within 10 mm of 1650 mm: {FLOAT} mm",
         text).groups())
@@ -411,6 +435,9 @@ def test_notebook_runs_and_shows_the_numbers(path):
     check(text)
     assert images >= n_images, f"{path.name}: {images} figures, expected at least {n_images}"
     assert changed == [], f"{path.name} wrote inside the repository: {changed[:5]}"
+    assert _SECONDS[path.name] < NOTEBOOK_BUDGET_S, (
+        f"{path.name} ran {_SECONDS[path.name]:.1f} s, over the {NOTEBOOK_BUDGET_S:.0f} s budget (kernel start and "
+        "all cells; the machine may be loaded by other work: rerun it alone before trimming the notebook)")
 
 
 def test_notebooks_are_plain_text_without_outputs():
@@ -420,6 +447,24 @@ def test_notebooks_are_plain_text_without_outputs():
         nb = jupytext.read(p)
         assert nb.metadata["jupytext"]["text_representation"]["format_name"] == "percent", p.name
         assert sum(c.cell_type == "code" for c in nb.cells) >= 2 and any(c.cell_type == "markdown" for c in nb.cells)
-    for p in sorted(NB_DIR.glob("*.ipynb")):
+    committed = committed_ipynbs(ROOT)
+    if committed is None:
+        pytest.skip("not a git checkout: which .ipynb files are committed is unknown")
+    for p in committed:
         nb = nbformat.read(p, as_version=4)
         assert all(c.get("outputs", []) == [] for c in nb.cells if c.cell_type == "code"), f"{p.name} has outputs"
+
+
+def test_only_committed_ipynbs_are_checked(tmp_path):
+    """A gitignored local pair (with outputs) is the user's; a committed .ipynb is checked."""
+    if committed_ipynbs(ROOT) is None:
+        pytest.skip("not a git checkout")
+    run = lambda *a: subprocess.run(["git", "-C", str(tmp_path), *a], check=True, capture_output=True)  # noqa: E731
+    run("init", "-q")
+    (tmp_path / "notebooks").mkdir()
+    (tmp_path / ".gitignore").write_text("notebooks/local_*.ipynb\n")
+    for name in ("kept.ipynb", "local_pair.ipynb"):
+        (tmp_path / "notebooks" / name).write_text("{}")
+    run("add", ".gitignore", "notebooks/kept.ipynb")
+    assert committed_ipynbs(tmp_path) == [tmp_path / "notebooks" / "kept.ipynb"]
+    assert committed_ipynbs(tmp_path / "notebooks" / "kept.ipynb") is None  # not a directory: not a checkout
