@@ -122,15 +122,14 @@ for a, E, la in zip(angles, r.E, r.moment_arm):
 # the thigh cuff.
 
 # %%
-from exodesign.plots import plot_device, device_pose
+from exodesign.plots import plot_device_poses, device_pose
 from exodesign.tissue import knee_tissue
 
 leg = knee_tissue(1.89, "M")
 fig2_angles = (0, 60, 100, 145)
 fig, axs = plt.subplots(1, 4, figsize=(16, 6.2))
-for ax, a in zip(axs, fig2_angles):
-    plot_device(leg, prof, att, rad(a), ax, n_elements=design.n_elements, legend=False)
-handles, labels = axs[0].get_legend_handles_labels()
+# one scale for the four poses; each title names where E lies, the shared legend what the marks are
+handles, labels = plot_device_poses(leg, prof, att, rad(np.array(fig2_angles)), axs, n_elements=design.n_elements)
 fig.legend(handles, labels, loc="lower center", ncol=5, fontsize="small")
 fig.suptitle("Fig. 2: the chain locked from A to E, loose beyond E (reference design, 1.89 m leg)")
 plt.tight_layout(rect=(0, 0.08, 1, 0.95))

@@ -153,9 +153,7 @@ print(f"optimized worst pose: ADA {w[0]:.0f}, KFA {w[1]:.0f}, HFA {w[2]:.0f} deg
 # full precision, for anyone (and the tests) to rebuild the design independently
 print("optimized constants [um]: " + ", ".join(f"{k} {v*1e6:.3f}" for k, v in {**res.profile.to_dict(), **res.attachment.to_dict()}.items()))
 fig, axs = plt.subplots(1, 4, figsize=(16, 6.2))
-for ax, a in zip(axs, (0, 60, 100, 145)):
-    plots.plot_device(tissue, res.profile, res.attachment, rad(a), ax, legend=False)
-handles, labels = axs[0].get_legend_handles_labels()
+handles, labels = plots.plot_device_poses(tissue, res.profile, res.attachment, rad(np.array([0, 60, 100, 145])), axs)
 fig.legend(handles, labels, loc="lower center", ncol=5, fontsize="small")
 fig.suptitle("optimized design on the 1.89 m leg (as the paper's Fig. 2)")
 plt.tight_layout(rect=(0, 0.08, 1, 0.95))

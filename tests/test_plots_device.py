@@ -109,9 +109,37 @@ def test_report_png_is_legible(reference_design):
     png = plot_report(d, fm, ev)
     w, h = _png_size(png)
     assert w >= 16 * 100 and h >= 10 * 100  # >= 100 dpi even when asked for less
+    from exodesign.plots import report_png
+
+    w, _ = _png_size(report_png(d, _tissue(), force_map=fm, capacity=(ev.theta_deg, ev.capacity_Nm, ev.demand_Nm)))
+    assert w == 16 * 110  # the default
 
 
 def plot_report(d, fm, ev):
     from exodesign.plots import report_png
 
     return report_png(d, _tissue(), force_map=fm, capacity=(ev.theta_deg, ev.capacity_Nm, ev.demand_Nm), dpi=72)
+
+
+def test_fig2_poses_share_a_scale_and_name_their_own_contact_state(reference_design):
+    """Fig. 2's legend is shared by the four poses: it names no pose's contact state; each title names
+    its own (checked against route()), and the four panels have one scale."""
+    from exodesign.plots import plot_device_poses
+    from exodesign.routing import route
+
+    angles = (0, 60, 100, 145)
+    fig = canvas.figure((16, 6))
+    axs = [fig.add_subplot(1, 4, i + 1) for i in range(4)]
+    handles, labels = plot_device_poses(_tissue(), reference_design.profile, reference_design.attachment,
+                                        np.radians(angles), axs)
+    states = route(reference_design.profile, reference_design.attachment, np.radians(angles)).state_names
+    assert len(set(states)) >= 3  # the poses differ: a legend taken from one of them would be wrong elsewhere
+    assert "E (tangent point)" in labels and not any(lab.startswith("E (on") for lab in labels)
+    assert len(labels) == len(set(labels)) and "chain loose beyond E" in labels  # at 0 deg, not at 145 deg
+    for ax, a, st in zip(axs, angles, states):
+        assert ax.get_title().startswith(f"KFA {a}") and ax.get_title().endswith(f"E on {st}")
+    assert len({ax.get_xlim() for ax in axs}) == 1 and len({ax.get_ylim() for ax in axs}) == 1
+    for ax, a in zip(axs, angles):  # the shared limits still hold every pose's D
+        D = reference_design.attachment.D(math.radians(a)) * 1e3
+        (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+        assert x0 < D[0] < x1 and y0 < D[1] < y1

@@ -16,7 +16,7 @@ from .design import (
     report_png,
 )
 from .control import cycles_png, plot_cycles, plot_run, run_png
-from .device import device_pose, plot_device, plot_testbed
+from .device import device_pose, plot_device, plot_device_poses, plot_testbed
 from .population import plot_robustness, robustness_png, size_chart_png, sweep_png
 from .fabrication import KIT_FIGURES, exploded_view, kit_preview, section_view
 
@@ -35,6 +35,7 @@ __all__ = [
     "cycles_png",
     "device_pose",
     "plot_device",
+    "plot_device_poses",
     "plot_testbed",
     "robustness_png",
     "plot_robustness",

@@ -329,8 +329,8 @@ def plot_pareto(protrusion_max_m, peak_force_N, ax=None, *, success=None):
     return ax
 
 
-def report_png(design, tissue, *, force_map, capacity, baseline=None, angles_deg=(0, 45, 90, 145),
-               dpi: int = 90) -> bytes:
+def report_png(design, tissue, *, force_map, capacity, baseline=None, angles_deg=(0, 60, 100, 145),
+               dpi: int = 110) -> bytes:
     """The report figure of ``exodesign fit`` as PNG bytes.
 
     Parameters
@@ -343,19 +343,17 @@ def report_png(design, tissue, *, force_map, capacity, baseline=None, angles_deg
     baseline : (theta_deg, moment_arm_m) of the scaled Table I, or None
     """
     from ..paper import ACTUATOR_FORCE_N
-    from .device import plot_device
+    from .device import plot_device_poses
 
     dpi = max(dpi, 100)  # a report below 100 dpi is not legible
     fig = _figure(figsize=(16, 10.5))
     gs = fig.add_gridspec(3, 4, height_ratios=(0.07, 1.25, 1))
-    for i, a in enumerate(angles_deg):
-        ax = fig.add_subplot(gs[1, i])
-        plot_device(tissue, design.profile, design.attachment, math.radians(a), ax, n_elements=design.n_elements,
-                    legend=False, quad_segs=16)
-        if i == 0:  # one legend for the four poses, in a strip of its own above them
-            strip = fig.add_subplot(gs[0, :])
-            strip.axis("off")
-            strip.legend(*ax.get_legend_handles_labels(), loc="center", ncol=5, fontsize="small", frameon=False)
+    axs = [fig.add_subplot(gs[1, i]) for i in range(len(angles_deg))]
+    handles, labels = plot_device_poses(tissue, design.profile, design.attachment, np.radians(angles_deg), axs,
+                                        n_elements=design.n_elements, quad_segs=16)
+    strip = fig.add_subplot(gs[0, :])  # one legend for the poses, in a strip of its own above them
+    strip.axis("off")
+    strip.legend(handles, labels, loc="center", ncol=5, fontsize="small", frameon=False)
     ref = {"scaled Table I": baseline[1]} if baseline is not None else None
     plot_moment_arm(design.theta_deg, design.moment_arm_m, fig.add_subplot(gs[2, 0]), label=design.name,
                     reference=ref, poly_deg=design.moment_arm_poly_deg)

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-__all__ = ["device_pose", "plot_device", "plot_testbed"]
+__all__ = ["device_pose", "plot_device", "plot_device_poses", "plot_testbed"]
 
 _MM = 1e3
 
@@ -104,7 +104,7 @@ def plot_device(tissue, profile, attachment, theta, ax=None, *, n_elements: int 
     if len(j):
         ax.plot(j[:, 0], j[:, 1], "o", ms=3.5, mfc="w", mec="k", zorder=5, label="element joints")
     ax.plot(*(pose["A"] * _MM), "o", color="gold", mec="k", ms=7, zorder=6, label="A (chain start)")
-    ax.plot(*E, "o", color="purple", ms=7, zorder=6, label=f"E (on {pose['state']})")
+    ax.plot(*E, "o", color="purple", ms=7, zorder=6, label="E (tangent point)")
     ax.plot(*D, "s", color="green", ms=7, zorder=6, label="D (Bowden termination)")
     ax.plot(0, 0, "k+", ms=12, mew=2, zorder=6, label="O (knee centre)")
     allp = np.vstack([*pts, lk, lo, D[None], [[0.0, 0.0]]])
@@ -115,10 +115,45 @@ def plot_device(tissue, profile, attachment, theta, ax=None, *, n_elements: int 
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x anterior [mm]")
     ax.set_ylabel("y along the calf [mm]")
-    ax.set_title(f"KFA {math.degrees(float(theta)):.0f}\N{DEGREE SIGN}", fontsize="medium")
+    # the contact state belongs to this pose: in the title, not in a legend shared by several poses
+    ax.set_title(f"KFA {math.degrees(float(theta)):.0f}\N{DEGREE SIGN}: E on {pose['state']}", fontsize="medium")
     if legend:
         ax.legend(loc="best", fontsize="x-small")
     return ax
+
+
+def plot_device_poses(tissue, profile, attachment, theta, axes, *, n_elements: int = 5, quad_segs: int = 32):
+    """The device at several knee angles (Fig. 2), one pose per axes, on shared axis limits [mm].
+
+    Each panel's title names its contact state; the legend entries of all panels are returned once
+    each, for one legend shared by the figure.
+
+    Parameters
+    ----------
+    tissue, profile, attachment : as :func:`plot_device`
+    theta : (k,) float, knee flexion of each panel [rad]
+    axes : k matplotlib Axes
+
+    Returns
+    -------
+    (handles, labels) : lists, the union of the panels' legend entries in first-seen order
+    """
+    axes = list(axes)
+    for ax, th in zip(axes, theta, strict=True):
+        plot_device(tissue, profile, attachment, th, ax, n_elements=n_elements, legend=False, quad_segs=quad_segs)
+    # one scale for all poses: the union of each panel's limits (each holds all its points, D included)
+    xs = np.array([ax.get_xlim() for ax in axes])
+    ys = np.array([ax.get_ylim() for ax in axes])
+    for ax in axes:
+        ax.set_xlim(xs[:, 0].min(), xs[:, 1].max())
+        ax.set_ylim(ys[:, 0].min(), ys[:, 1].max())
+    handles, labels = [], []
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    return handles, labels
 
 
 def plot_testbed(theta_deg, torque_Nm: dict, ax=None, *, point=(145.0, 38.0), point_label="paper: 38 N m at 145\N{DEGREE SIGN}"):
