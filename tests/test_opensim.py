@@ -293,3 +293,19 @@ def test_cli_names_the_users_out_path(tmp_path, capsys):
     assert main(["opensim", str(ROOT / "designs" / "exo-muscle-paper.json"), "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert f"--out {out} must end in .osim" in err and "staging" not in err and not out.exists()
+
+
+def test_opensim_available_asks_the_child_not_this_process(tmp_path, monkeypatch):
+    """An ``opensim`` on this process's path only (not on the child's ``python -I``) is not available."""
+    fake = tmp_path / "site"
+    (fake / "opensim").mkdir(parents=True)
+    (fake / "opensim" / "__init__.py").write_text("")
+    monkeypatch.syspath_prepend(str(fake))  # this process finds a package named opensim ...
+    wrapper = tmp_path / "python_without_site"
+    wrapper.write_text(f"#!/bin/sh\nexec {sys.executable} -S \"$@\"\n")  # ... the child, without site-packages, none
+    wrapper.chmod(0o755)
+    monkeypatch.setattr(sys, "executable", str(wrapper))
+    assert xo.opensim_available() is False
+    monkeypatch.undo()
+    assert xo.opensim_available() is (subprocess.run(
+        [sys.executable, "-I", "-c", "import opensim"], env=xo.clean_env(), capture_output=True).returncode == 0)

@@ -35,7 +35,6 @@ optional extra: ``pip install -e '.[opensim]'``.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import os
@@ -74,9 +73,19 @@ _TIMEOUT_S = 300.0
 _ENV_KEEP = ("PATH", "HOME", "LANG", "LC_ALL", "TMPDIR", "SYSTEMROOT", "USER")
 
 
+_PROBE = "import importlib.util, sys; sys.exit(0 if importlib.util.find_spec('opensim') else 1)"
+
+
 def opensim_available() -> bool:
-    """True if the ``opensim`` package is installed (found without importing it)."""
-    return importlib.util.find_spec("opensim") is not None
+    """True if the OpenSim child can import ``opensim``: probed as the child runs (``python -I`` with
+    :func:`clean_env`), since this process's ``sys.path`` may differ (``PYTHONPATH``, the working
+    directory); found without importing it (tens of ms)."""
+    try:
+        proc = subprocess.run([sys.executable, "-I", "-c", _PROBE], env=clean_env(), capture_output=True,
+                              timeout=60)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return proc.returncode == 0
 
 
 def clean_env() -> dict:
