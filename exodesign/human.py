@@ -1,4 +1,4 @@
-"""Human body model: de Leva scaling, sagittal statics with payload, URDF (section II-B, Fig. 7).
+"""Human body model: de Leva scaling, sagittal statics with payload, URDF (section II-B, Fig. 4).
 
 Subject and segments
 --------------------
@@ -745,7 +745,7 @@ def scan_workspace(subject: Subject, moment_arm, payload_kg: float = DEFAULT_PAY
       The paper's maximum at HFA 14 deg puts the CoP near the toes in this
       model, so the paper's search cannot have reached the heel-limit
       postures at KFA 60-90 deg: its hip angle convention or its set of
-      postures differs. Its Fig. 10 quotes HFA -40 and -70 deg, outside its
+      postures differs. Its Fig. 6b quotes HFA -40 and -70 deg, outside its
       own -15..125 deg range, which suggests a trunk inclination rather
       than the thigh-trunk angle used here; reading HFA as the trunk
       inclination does not lower the maximum (the trunk can then lean back

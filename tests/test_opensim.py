@@ -201,6 +201,15 @@ def test_minimal_leg_has_de_leva_masses(reference_design, minimal_export):
     assert bodies["femur_r"] == pytest.approx(0.1416 * s.mass_kg, abs=1e-6)
     assert bodies["tibia_r"] == pytest.approx(0.0433 * s.mass_kg, abs=1e-6)
     assert bodies["foot_r"] == pytest.approx(0.0137 * s.mass_kg, abs=1e-6)
+    # radii of gyration (de Leva Table 4, male foot: sagittal 25.7, transverse 24.5, longitudinal 12.4 % of its
+    # length): the foot lies flat, its long axis on x (anterior), its transverse axis on z (the knee's)
+    inertia = {b.get("name"): [float(v) for v in b.find("inertia").text.split()[:3]]
+               for b in ET.parse(minimal_export.path).iter("Body")}
+    ixx, iyy, izz = inertia["foot_r"]
+    assert ixx / izz == pytest.approx((12.4 / 24.5) ** 2, rel=1e-6)
+    assert iyy / izz == pytest.approx((25.7 / 24.5) ** 2, rel=1e-6)
+    ixx, iyy, izz = inertia["tibia_r"]  # the shank stands: its long axis is y
+    assert iyy < ixx and iyy < izz
 
 
 @needs_opensim

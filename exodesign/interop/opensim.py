@@ -19,6 +19,12 @@ from de Leva for the design's subject) a ``PathActuator`` named ``exo_tendon`` o
 * ``optimal_force``: the actuator limit (400 N, :data:`exodesign.paper.ACTUATOR_FORCE_N`), with the
   control in [0, 1] (a tendon only pulls).
 
+What the actuator is. The tendon acts on the knee coordinate only, as a generalised force
+(tension x moment arm) on ``q``: its path is a function of ``q``, not a line between points on the
+thigh and the shank, so the cuffs' reaction forces (the tendon pulling D towards the chain, the
+straps pressing on the tissue) do not appear in the model and never reach a joint-reaction or a
+contact analysis; joint reactions computed with it miss the device's compressive load.
+
 Signs. Our knee flexion ``theta`` is positive in flexion and ``l_a = dL/dtheta > 0`` extends the knee.
 OpenSim's moment arm is ``-dL/dq``. The coordinate ``q`` of the model may grow in flexion (Rajagopal
 2016, and our minimal leg) or fall (gait2392's ``knee_angle_r``): the export detects which from
@@ -189,22 +195,24 @@ def path_tables(profile, attachment, *, step_deg: float = KNOT_STEP_DEG, lo_deg:
     raise InputError("the design has no tendon line over 0-145 deg: D lies inside the chain")  # pragma: no cover
 
 
-def minimal_leg_spec(subject, *, coordinate: str, thigh: str, shank: str, payload_kg: float = 0.0) -> dict:
+def minimal_leg_spec(subject, *, coordinate: str, thigh: str, shank: str) -> dict:
     """The minimal planar leg: thigh, shank and foot of one side with de Leva masses [kg, m, kg m^2].
 
     The thigh is fixed (hanging, hip 1 m above the ground), the knee a pin joint with the coordinate
     ``coordinate`` positive in flexion over 0-145 deg, the foot welded to the shank (foot flat at
-    extension). Inertias about the CoM from de Leva's radii of gyration (x: sagittal axis,
-    y: longitudinal, z: transverse, the knee's axis).
+    extension). Inertias about the CoM from de Leva's radii of gyration, in the body frames (x
+    anterior, y up, z to the right, the knee's axis): the thigh's and the shank's longitudinal axis
+    is y, the foot's (heel to toe, foot flat) is x; de Leva's transverse axis is z for all three.
     """
     from ..human import GRAVITY
 
-    def seg(name, model_name, com_xy):
+    def seg(name, model_name, com_xy, long_axis="y"):
         s = subject.segment(name)
         rs, rt, rl = s.r_gyr_m
         m = s.mass_kg
+        ixx, iyy = (m * rl * rl, m * rs * rs) if long_axis == "x" else (m * rs * rs, m * rl * rl)
         return {"name": model_name, "mass_kg": m, "length_m": s.length_m, "com_m": [com_xy[0], com_xy[1], 0.0],
-                "inertia_kgm2": [m * rs * rs, m * rl * rl, m * rt * rt]}
+                "inertia_kgm2": [ixx, iyy, m * rt * rt]}
 
     th, sh = subject.segment("thigh"), subject.segment("shank")
     h_a = subject.ankle_height_m
@@ -220,7 +228,7 @@ def minimal_leg_spec(subject, *, coordinate: str, thigh: str, shank: str, payloa
         # de Leva: thigh CoM from the hip joint centre, shank (shank_alt) CoM from the knee joint centre
         "thigh": seg("thigh", thigh, (0.0, -th.com_m)),
         "shank": seg("shank", shank, (0.0, -sh.com_m)),
-        "foot": seg("foot", "foot_r" if shank.endswith("_r") else "foot", foot_com),
+        "foot": seg("foot", "foot_r" if shank.endswith("_r") else "foot", foot_com, long_axis="x"),
     }
 
 
