@@ -318,3 +318,20 @@ def test_opensim_available_asks_the_child_not_this_process(tmp_path, monkeypatch
     monkeypatch.undo()
     assert xo.opensim_available() is (subprocess.run(
         [sys.executable, "-I", "-c", "import opensim"], env=xo.clean_env(), capture_output=True).returncode == 0)
+
+
+@pytest.mark.parametrize("height_m", [1.40, 2.00])
+def test_length_knots_are_stored_as_they_are(height_m):
+    """Over the survey's statures (scaled Table I): every length knot is a 6-significant-digit angle and
+    length (OpenSim's %g: nothing rounded on save) within 50 nm of the exact path length there, the
+    angles ascending and within 0.25 deg of the 0.5-deg grid. No opensim needed."""
+    from exodesign.human import Subject
+    from exodesign.optimize import scaled_baseline
+    from exodesign.routing import path_length
+
+    p, a = scaled_baseline(Subject(height_m, 22.0 * height_m**2, "M"))
+    t = xo.path_tables(p, a)
+    x, y = np.asarray(t["length_theta_rad"]), np.asarray(t["length_m"])
+    assert [float(f"{v:.6g}") for v in x] == x.tolist() and [float(f"{v:.6g}") for v in y] == y.tolist()
+    assert np.max(np.abs(path_length(p, a, x) - y)) < 5e-8
+    assert np.all(np.diff(x) > 0) and np.max(np.abs(x - np.asarray(t["theta_rad"]))) <= math.radians(0.25)
