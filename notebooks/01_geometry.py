@@ -127,12 +127,12 @@ from exodesign.tissue import knee_tissue
 
 leg = knee_tissue(1.89, "M")
 fig2_angles = (0, 60, 100, 145)
-fig, axs = plt.subplots(1, 4, figsize=(16, 6.2))
+fig, axs = plt.subplots(1, 4, figsize=(16, 7.4))
 # one scale for the four poses; each title names where E lies, the shared legend what the marks are
 handles, labels = plot_device_poses(leg, prof, att, rad(np.array(fig2_angles)), axs, n_elements=design.n_elements)
 fig.legend(handles, labels, loc="lower center", ncol=5, fontsize="small")
 fig.suptitle("Fig. 2: the chain locked from A to E, loose beyond E (reference design, 1.89 m leg)")
-plt.tight_layout(rect=(0, 0.08, 1, 0.95))
+plt.tight_layout(rect=(0, 0.1, 1, 0.95))
 from exodesign.routing import taut_hull
 hull_len = taut_hull(prof).length
 for a in fig2_angles:

@@ -152,11 +152,11 @@ w = scan_workspace(subject, ev.moment_arm_m, kfa=rad(ev.theta_deg)).worst_pose_d
 print(f"optimized worst pose: ADA {w[0]:.0f}, KFA {w[1]:.0f}, HFA {w[2]:.0f} deg")
 # full precision, for anyone (and the tests) to rebuild the design independently
 print("optimized constants [um]: " + ", ".join(f"{k} {v*1e6:.3f}" for k, v in {**res.profile.to_dict(), **res.attachment.to_dict()}.items()))
-fig, axs = plt.subplots(1, 4, figsize=(16, 6.2))
+fig, axs = plt.subplots(1, 4, figsize=(16, 7.4))
 handles, labels = plots.plot_device_poses(tissue, res.profile, res.attachment, rad(np.array([0, 60, 100, 145])), axs)
 fig.legend(handles, labels, loc="lower center", ncol=5, fontsize="small")
 fig.suptitle("optimized design on the 1.89 m leg (as the paper's Fig. 2)")
-plt.tight_layout(rect=(0, 0.08, 1, 0.95))
+plt.tight_layout(rect=(0, 0.1, 1, 0.95))
 
 # %% [markdown]
 # The optimized design clears the tissue by at least the 10 mm margin everywhere, where the scaled

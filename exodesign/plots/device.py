@@ -144,9 +144,11 @@ def plot_device_poses(tissue, profile, attachment, theta, axes, *, n_elements: i
     # one scale for all poses: the union of each panel's limits (each holds all its points, D included)
     xs = np.array([ax.get_xlim() for ax in axes])
     ys = np.array([ax.get_ylim() for ax in axes])
-    for ax in axes:
+    for i, ax in enumerate(axes):
         ax.set_xlim(xs[:, 0].min(), xs[:, 1].max())
         ax.set_ylim(ys[:, 0].min(), ys[:, 1].max())
+        if i:  # one scale: the first panel's y label says it for all
+            ax.set_ylabel("")
     handles, labels = [], []
     for ax in axes:
         for h, lab in zip(*ax.get_legend_handles_labels()):
