@@ -1,4 +1,4 @@
-"""Human body model: de Leva scaling, sagittal statics with payload, URDF (section II-B, Fig. 7).
+"""Human body model: de Leva scaling, sagittal statics with payload, URDF (section II-B, Fig. 4).
 
 Subject and segments
 --------------------

@@ -31,6 +31,13 @@ ROOT = Path(__file__).resolve().parent.parent
 # of gait2392, Delp 1990). gait2392: rotation about +z, coordinate range -120..10 deg (negative in
 # flexion). Rajagopal 2016: the same joint with the rotation's function -q (range 0..120 deg,
 # positive in flexion). Both have a femur fixed to the ground and a tibia with a mass.
+#
+# Built, not the published files: gait2392_simbody.osim and Rajagopal2016.osim do not ship in the
+# opensim 4.6 wheel (it holds no .osim at all), there is no internet here beyond the package
+# registries, and the reference library has neither file. What these stand-ins leave untested is
+# the rest of a published model (other joints and coordinates named knee_*, muscles, the patella's
+# coupled coordinate): a trimmed leg of the real files should replace them as fixtures when they can
+# be copied in (with their licence note) under tests/data/.
 _BUILD = r'''
 import json, math, sys
 import opensim as osim
@@ -119,6 +126,13 @@ def _check_moment_arm(reference_design, path, sign):
     assert np.max(np.abs(got - (-sign) * want)) <= 0.05e-3
     # a pulling tendon extends the knee: its generalised force (tension x OpenSim moment arm) opposes flexion
     assert np.all(sign * got < 0)
+    # the stored length and the stored moment arm agree: -dL/dq by central differences of OpenSim's
+    # getLength every 0.1 deg (truncation h^2/6 x the third derivative: nanometres) against
+    # computeMomentArm over 0-145 deg
+    q = sign * np.radians(np.arange(0.0, 145.0001, 0.1))
+    fine = xo.inspect_opensim(path, q_rad=q)
+    slope = -np.gradient(np.asarray(fine["length_m"]), q)[1:-1]
+    assert np.max(np.abs(slope - np.asarray(fine["moment_arm_m"])[1:-1])) <= 0.02e-3
     return res
 
 
@@ -128,6 +142,18 @@ def test_minimal_leg_moment_arm_init_and_simulation(reference_design, minimal_ex
     assert r.model_kind == "minimal planar leg" and r.flexion_sign == 1
     assert "positive in flexion" in r.convention
     assert r.max_error_m <= xo.MOMENT_ARM_TOL_M and r.optimal_force_N == 400.0
+    assert r.length_slope_error_m <= 0.02e-3 and "-dL/dq of the stored length" in r.summary()
+    # the self-check's figure is the true maximum, between the spline knots too: OpenSim read here at
+    # the table's angles and midway between the 0.5-deg knots, against the table and the exact routing
+    from exodesign.routing import moment_arm
+
+    th_mid = np.arange(0.25, 145.0, 0.5)
+    th_all = np.r_[reference_design.theta_deg, th_mid]
+    got = np.asarray(xo.inspect_opensim(r.path, q_rad=np.radians(th_all))["moment_arm_m"])
+    want = np.r_[reference_design.moment_arm_m,
+                 moment_arm(reference_design.profile, reference_design.attachment, np.radians(th_mid))]
+    assert r.max_error_m == pytest.approx(float(np.max(np.abs(got + want))), rel=1e-6)
+    assert f"at {len(th_all)} angles" in r.summary()
     res = _check_moment_arm(reference_design, r.path, +1)
     assert res["init_system"] is True and res["optimal_force_N"] == 400.0
     # the length function is the exact path length (6 significant digits in the file: ~1 um)
@@ -175,6 +201,15 @@ def test_minimal_leg_has_de_leva_masses(reference_design, minimal_export):
     assert bodies["femur_r"] == pytest.approx(0.1416 * s.mass_kg, abs=1e-6)
     assert bodies["tibia_r"] == pytest.approx(0.0433 * s.mass_kg, abs=1e-6)
     assert bodies["foot_r"] == pytest.approx(0.0137 * s.mass_kg, abs=1e-6)
+    # radii of gyration (de Leva Table 4, male foot: sagittal 25.7, transverse 24.5, longitudinal 12.4 % of its
+    # length): the foot lies flat, its long axis on x (anterior), its transverse axis on z (the knee's)
+    inertia = {b.get("name"): [float(v) for v in b.find("inertia").text.split()[:3]]
+               for b in ET.parse(minimal_export.path).iter("Body")}
+    ixx, iyy, izz = inertia["foot_r"]
+    assert ixx / izz == pytest.approx((12.4 / 24.5) ** 2, rel=1e-6)
+    assert iyy / izz == pytest.approx((25.7 / 24.5) ** 2, rel=1e-6)
+    ixx, iyy, izz = inertia["tibia_r"]  # the shank stands: its long axis is y
+    assert iyy < ixx and iyy < izz
 
 
 @needs_opensim
@@ -214,6 +249,10 @@ def test_bad_input(reference_design, tmp_path, minimal_export):
         xo.export_opensim(reference_design, tmp_path / "exo.xml")
     with pytest.raises(InputError, match="--model .* is not a file"):
         xo.export_opensim(reference_design, tmp_path / "a.osim", model=tmp_path / "none.osim")
+    bad = tmp_path / "bad.osim"
+    bad.write_text("this is not XML <")
+    with pytest.raises(InputError, match="--model .* not a readable OpenSim model: .+"):
+        xo.export_opensim(reference_design, tmp_path / "a.osim", model=bad)
     with pytest.raises(InputError, match="--coordinate = 'knee' is not a coordinate"):
         xo.export_opensim(reference_design, tmp_path / "a.osim", model=minimal_export.path, coordinate="knee")
     with pytest.raises(InputError, match="--shank = 'shin' is not a body"):
@@ -234,6 +273,11 @@ def test_cli(tmp_path, capsys):
     assert "positive in flexion" in text and "max error" in text and out.exists()
     assert main(["opensim", design, "--out", str(out)]) == 2
     assert "exists" in capsys.readouterr().err
+    bad = tmp_path / "bad.osim"
+    bad.write_text("<OpenSimDocument><Model")  # a cut-off file: the user's input, exit 2 (not 3)
+    assert main(["opensim", design, "--out", str(tmp_path / "b.osim"), "--model", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert f"--model {bad.resolve()} is not a readable OpenSim model" in err and not (tmp_path / "b.osim").exists()
 
 
 def test_without_opensim_the_command_says_how_to_install_it(reference_design, tmp_path, monkeypatch):
@@ -248,3 +292,46 @@ def test_clean_env_drops_the_library_path(monkeypatch):
     monkeypatch.setenv("PYTHONPATH", "/elsewhere")
     env = xo.clean_env()
     assert "LD_LIBRARY_PATH" not in env and "PYTHONPATH" not in env and env.get("PATH") == os.environ["PATH"]
+
+
+def test_cli_names_the_users_out_path(tmp_path, capsys):
+    """The suffix is checked on the path the user typed, not on the staging file (no opensim needed)."""
+    from exodesign.cli import main
+
+    out = tmp_path / "a.xml"
+    assert main(["opensim", str(ROOT / "designs" / "exo-muscle-paper.json"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"--out {out} must end in .osim" in err and "staging" not in err and not out.exists()
+
+
+def test_opensim_available_asks_the_child_not_this_process(tmp_path, monkeypatch):
+    """An ``opensim`` on this process's path only (not on the child's ``python -I``) is not available."""
+    fake = tmp_path / "site"
+    (fake / "opensim").mkdir(parents=True)
+    (fake / "opensim" / "__init__.py").write_text("")
+    monkeypatch.syspath_prepend(str(fake))  # this process finds a package named opensim ...
+    wrapper = tmp_path / "python_without_site"
+    wrapper.write_text(f"#!/bin/sh\nexec {sys.executable} -S \"$@\"\n")  # ... the child, without site-packages, none
+    wrapper.chmod(0o755)
+    monkeypatch.setattr(sys, "executable", str(wrapper))
+    assert xo.opensim_available() is False
+    monkeypatch.undo()
+    assert xo.opensim_available() is (subprocess.run(
+        [sys.executable, "-I", "-c", "import opensim"], env=xo.clean_env(), capture_output=True).returncode == 0)
+
+
+@pytest.mark.parametrize("height_m", [1.40, 2.00])
+def test_length_knots_are_stored_as_they_are(height_m):
+    """Over the survey's statures (scaled Table I): every length knot is a 6-significant-digit angle and
+    length (OpenSim's %g: nothing rounded on save) within 50 nm of the exact path length there, the
+    angles ascending and within 0.25 deg of the 0.5-deg grid. No opensim needed."""
+    from exodesign.human import Subject
+    from exodesign.optimize import scaled_baseline
+    from exodesign.routing import path_length
+
+    p, a = scaled_baseline(Subject(height_m, 22.0 * height_m**2, "M"))
+    t = xo.path_tables(p, a)
+    x, y = np.asarray(t["length_theta_rad"]), np.asarray(t["length_m"])
+    assert [float(f"{v:.6g}") for v in x] == x.tolist() and [float(f"{v:.6g}") for v in y] == y.tolist()
+    assert np.max(np.abs(path_length(p, a, x) - y)) < 5e-8
+    assert np.all(np.diff(x) > 0) and np.max(np.abs(x - np.asarray(t["theta_rad"]))) <= math.radians(0.25)
