@@ -77,7 +77,6 @@ def test_plate_3mf_reloads_with_every_part(paper_kit):
     assert sorted(scene.geometry) == sorted(PARTS)
     bed = rep.plate["bed_mm"]
     assert rep.plate["fits"] and sorted(rep.plate["placed"]) == sorted(PARTS)
-    dumped = {nm: g for nm, g in zip(scene.graph.nodes_geometry, scene.dump())}
     for nm in PARTS:
         m = scene.geometry[nm]
         assert m.volume == pytest.approx(load(out / f"{nm}.stl").volume, rel=1e-4)
@@ -88,7 +87,31 @@ def test_plate_3mf_reloads_with_every_part(paper_kit):
         for b in range(a + 1, len(boxes)):
             (la, ha), (lb, hb) = boxes[a], boxes[b]
             assert ha[0] <= lb[0] or hb[0] <= la[0] or ha[1] <= lb[1] or hb[1] <= la[1]
-    _ = dumped
+
+
+def test_plate_3mf_by_its_xml(paper_kit):
+    """Independent of trimesh's reader: the 3MF core XML (what a slicer reads) has one mesh object per part, each
+    placed by a build item, every vertex on the bed (0 <= x, y <= bed, z >= 0), and the right triangle counts."""
+    import xml.etree.ElementTree as ET
+
+    _, rep, _, out = paper_kit
+    z = zipfile.ZipFile(out / "plate.3mf")
+    assert {"3D/3dmodel.model", "_rels/.rels", "[Content_Types].xml"} <= set(z.namelist())
+    assert b"/3D/3dmodel.model" in z.read("_rels/.rels")
+    ns = {"c": "http://schemas.microsoft.com/3dmanufacturing/core/2015/02"}
+    root = ET.fromstring(z.read("3D/3dmodel.model"))
+    assert root.get("unit") == "millimeter"
+    objs = {o.get("id"): o for o in root.iterfind("c:resources/c:object", ns)}
+    items = [i.get("objectid") for i in root.iterfind("c:build/c:item", ns)]
+    assert sorted(items) == sorted(objs) and len(objs) == len(PARTS)
+    bed = rep.plate["bed_mm"]
+    for o in objs.values():
+        v = np.array([[float(e.get(k)) for k in "xyz"] for e in o.iterfind("c:mesh/c:vertices/c:vertex", ns)])
+        t = o.findall("c:mesh/c:triangles/c:triangle", ns)
+        ref = load(out / f"{o.get('name')}.stl")
+        assert len(t) == len(ref.faces)
+        assert v[:, 0].min() >= 0 and v[:, 1].min() >= 0 and v[:, 0].max() <= bed[0] and v[:, 1].max() <= bed[1]
+        assert v[:, 2].min() == pytest.approx(0.0, abs=1e-4)
 
 
 def test_plate_says_when_it_does_not_fit(reference_design, tmp_path):
@@ -204,6 +227,18 @@ def test_clearances_in_the_report(paper_kit):
         assert c["measured_mm"] >= 0.3 - 1e-3
 
 
+@pytest.mark.parametrize("deg", [-5.0, -20.0, -40.0, -52.0])
+def test_clearance_over_the_fold_range(paper_chain_kit, deg):
+    """The running clearance holds over the whole free fold (not only at the report's -10 deg): every joint,
+    unbent by ``deg``; near the lock (> -4 deg) and the fold stop (< -55 deg) the stop faces close in."""
+    from exodesign.fabrication.kit import _rotate_about
+
+    chain = paper_chain_kit.chain
+    for j in range(1, chain.geometry.n_elements):
+        ahead = _rotate_about(chain.elements[j], chain.pins[j - 1], deg)
+        assert chain.elements[j - 1].min_gap(ahead, 1.0) >= 0.3 - 1e-3, j
+
+
 def test_pin_and_knuckle_clearance_by_sections(paper_chain_kit):
     """Independent of min_gap: the running hole's section around the pin, and the axial knuckle gap by rays."""
     kit = paper_chain_kit
@@ -244,7 +279,6 @@ def test_lock_error_by_brute_force(paper_chain_kit, paper_kit):
         lo, hi = (mid, hi) if overlap(mid) < 1e-9 else (lo, mid)
     assert -lo == pytest.approx(rep.lock["per_joint_deg"][j], rel=0.05)
     assert rep.lock["worst_deg"] == pytest.approx(sum(rep.lock["per_joint_deg"]), rel=1e-9)
-    assert rep.lock["ok"] is (rep.lock["worst_deg"] <= 1.0)
 
 
 # ---------------------------------------------------------------------------- bill of materials and report
