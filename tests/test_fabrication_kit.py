@@ -141,11 +141,10 @@ def test_part_watertight_on_bed_largest_face_down(paper_kit, name):
 
 
 # ---------------------------------------------------------------------------- overhang
-KNOWN_OVERHANG = {f"element_{i}": "known gap (issue 11): the knuckle bosses of an element with two joints overhang "
-                                   "their sockets, 1.2-1.6 % of its surface" for i in (2, 3, 4)}
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_OVERHANG[n]))
+KNOWN_OVERHANG = {f"element_{i}": "known gap (issue 11 review): the knuckle bosses that reach past the joint line "
+                                   "hang over the neighbour's knuckle (flat-printed knuckles need a conical interface), "
+                                   "1.33 % of the surface of an element with two joints" for i in (2, 3, 4)}
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_OVERHANG[n], strict=True))
                                   if n in KNOWN_OVERHANG else n for n in PARTS])
 def test_overhang_rule_per_part(paper_kit, name):
     p = paper_kit[1].parts[name]
@@ -156,11 +155,29 @@ KNOWN_THIN = {f"element_{i}": "known gap (issue 11): where the 45 deg groove cei
                                "leaves a 0.4-0.8 mm wedge" for i in (2, 3, 4, 5)}
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_THIN[n]))
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_THIN[n], strict=True))
                                   if n in KNOWN_THIN else n for n in PARTS])
 def test_min_wall_per_part(paper_kit, name):
     p = paper_kit[1].parts[name]
     assert p["min_wall_mm"] >= 1.2 - 1e-3, f"{name}: {p['min_wall_mm']:.2f} mm"
+
+
+def test_no_needless_socket_under_the_groove_slab(paper_chain_kit):
+    """In the axial gap between the groove slab and the middle knuckle (w/2 < |z| < w/2 + c) the element ahead of a
+    joint keeps its material around the running hole (its own core below, its own boss above), so its groove slab
+    does not hang over a hole; the element behind keeps its socket (the boss ahead reaches over it)."""
+    chain = paper_chain_kit.chain
+    geo = chain.geometry
+    z = 0.5 * geo.groove_width_m * 1e3 + 0.5 * geo.joint_clearance_m * 1e3
+    r_socket = (geo.boss_radius_m + geo.joint_clearance_m) * 1e3
+    for j in range(1, geo.n_elements):
+        q, t, n = chain.pins[j - 1], chain.tangents[j], chain.normals[j]
+        ahead_pt = q + 2.0 * t - 1.0 * n   # 2 mm ahead of the joint line, below the axis: the ahead's own territory
+        behind_pt = q - 2.0 * t - 1.0 * n
+        for zz in (z, -z):
+            assert shapely_section(chain.elements[j], zz).contains(Point(*ahead_pt))
+            behind = shapely_section(chain.elements[j - 1], zz)
+            assert behind.distance(Point(*q)) >= r_socket - 1e-2 and not behind.contains(Point(*behind_pt))
 
 
 def test_groove_ceiling_is_45_deg(paper_chain_kit):

@@ -592,7 +592,10 @@ def _section(lay: _Layout, geo: ChainGeometry, i: int, h: float, knuckle: str, e
     """2D section of element ``i`` in a layer of outward height ``h`` [mm] and knuckle role.
 
     ``knuckle``: ``"middle"`` (the element towards C has the boss), ``"outer"`` (the element towards A
-    has it) or ``"gap"`` (sockets on both).
+    has it), ``"gap"`` (sockets on both) or ``"gap_in"`` (the axial gap between the groove slab and the middle
+    knuckle: a socket only on the element behind the joint, where the boss ahead reaches past the joint line;
+    the element ahead has its own core below and its own boss above, so its socket there would only leave
+    the groove slab's core hanging over a hole when printed).
     """
     from manifold3d import CrossSection, JoinType, OpType
 
@@ -612,6 +615,8 @@ def _section(lay: _Layout, geo: ChainGeometry, i: int, h: float, knuckle: str, e
     for j, side in ends:
         boss = (knuckle == "middle" and side > 0) or (knuckle == "outer" and side < 0)
         cuts.append(_relief(lay, geo, j, side, h))
+        if knuckle == "gap_in" and side > 0:
+            continue  # own material above and below: no socket (see the docstring)
         if boss:
             bosses.append(_disc(lay.pins[j - 1], rho, lay.n_out[j]))
         else:
@@ -653,7 +658,7 @@ def _layers(geo: ChainGeometry):
         else:
             h = d
         # an axial gap beside the groove slot too: the boss ahead must not lie flat on the core behind
-        knuckle = "gap" if w2 <= zm < w2 + c else ("middle" if zm < k2 else ("gap" if zm < k2 + c else "outer"))
+        knuckle = "gap_in" if w2 <= zm < w2 + c else ("middle" if zm < k2 else ("gap" if zm < k2 + c else "outer"))
         out.append((z0, z1, h, knuckle))
     return out
 
