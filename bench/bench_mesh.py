@@ -53,23 +53,26 @@ def _one(design, n):
     with tempfile.TemporaryDirectory() as d:
         export_kit(design, d, geometry=geo)
     t5 = time.perf_counter()
-    return dict(build=t1 - t0, checks=t2 - t1, sweep=t3 - t2, full=t4 - t3, nofig=t5 - t4, files=n_files,
-                ok=full.sweep["ok"])
+    with tempfile.TemporaryDirectory() as d:  # what `exodesign fit` writes (write_kit(quick=True))
+        export_kit(design, d, geometry=geo, sweep=False)
+    t6 = time.perf_counter()
+    return dict(build=t1 - t0, checks=t2 - t1, sweep=t3 - t2, full=t4 - t3, nofig=t5 - t4, quick=t6 - t5,
+                files=n_files, ok=full.sweep["ok"])
 
 
 def main():
     base = _baseline()
     print(f"baseline (200 x box-with-hole extrude + boolean): {base:.3f} s")
     print(f"{'design':16s} {'N':>2s} {'build':>6s} {'checks':>6s} {'sweep':>6s} {'export':>7s} {'no figs':>7s} "
-          f"{'x base':>6s} {'files':>5s} sweep")
+          f"{'quick':>6s} {'x base':>6s} {'files':>5s} sweep")
     ref = load_design(DESIGN)
     for name, design, n in (("reference", ref, 5), ("reference", ref, 4), ("reference", ref, 7),
                             ("reference x1.1", ref.replace(profile=ref.profile.scaled(1.1)), 5)):
         r = _one(design, n)
         print(f"{name:16s} {n:2d} {r['build']:6.2f} {r['checks']:6.2f} {r['sweep']:6.2f} {r['full']:7.2f} "
-              f"{r['nofig']:7.2f} {r['full'] / base:6.1f} {r['files']:5d} {'ok' if r['ok'] else 'INTERFERENCE'}")
+              f"{r['nofig']:7.2f} {r['quick']:6.2f} {r['full'] / base:6.1f} {r['files']:5d} {'ok' if r['ok'] else 'INTERFERENCE'}")
     print("target: the full kit (export, every file and figure) <= 5 s on an idle machine (issue 11); "
-          "'x base' = export / baseline")
+          "'x base' = export / baseline; 'quick' = the kit `exodesign fit` writes (no sweep, no figures)")
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@
 # ---
 
 # %% [markdown]
-# # 07 From a design to a kit one can print, assemble and strap on
+# # 04 From a design to a kit one can print, assemble and strap on
 #
 # `exodesign.fabrication.export_kit` turns a design record into a printable kit: the chain
 # elements (each groove bottom a segment of eq. 1), the hinge pins, a calf mount shaped to the
@@ -126,8 +126,18 @@ assert abs(-lo - report.lock["per_joint_deg"][j]) < 0.05 * report.lock["per_join
 
 # %% [markdown]
 # The figure is far from the 1 deg target: a lock face inside a 14 mm block cannot sit more than
-# ~8 mm from its pin, and +-0.1 mm on two faces over four joints needs a lever of ~46 mm. Shims or an
-# adjustable stop per joint are the way out (an open point of issue 11).
+# ~8 mm from its pin, and +-0.1 mm on two faces over four joints needs a lever of ~46 mm. The way out
+# is a shim seat per joint (`ChainGeometry(lock_shim_m=0.25e-3)`): the lock band face of the element
+# ahead is printed 0.25 mm back and a shim of sheet stock, chosen per joint, fills the printed gap
+# (0.05-0.45 mm). What is left is half a 0.05 mm stock step plus its 0.005 mm tolerance over the lever:
+# (0.025 + 0.005) / lever per joint, summed here by hand from the report's levers.
+
+# %%
+levers = report.lock["lever_mm"]
+by_hand = sum(math.degrees((0.025 + 0.005) / r) for r in levers)
+print(f"with shim seats: {by_hand:.2f} deg worst case over {len(levers)} joints by hand, report "
+      f"{report.lock['shim']['worst_deg']:.2f} deg (target 1 deg)")
+assert abs(by_hand - report.lock["shim"]["worst_deg"]) < 1e-9 and by_hand <= 1.0
 
 # %% [markdown]
 # ## The preview and the exploded view

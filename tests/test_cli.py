@@ -102,7 +102,9 @@ def test_fit_writes_design_report_and_meshes(fitted):
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 50_000
     from exodesign.fabrication import kit_file_names
 
-    assert sorted(p.name for p in (d / "cad" / "exo-189cm-M").iterdir()) == sorted(kit_file_names(5))
+    # fit writes the quick kit (no sweep, no figures: its time budget); the report says so
+    assert sorted(p.name for p in (d / "cad" / "exo-189cm-M").iterdir()) == sorted(kit_file_names(5, figures=()))
+    assert "assembly sweep: NOT run" in (d / "cad" / "exo-189cm-M" / "report.txt").read_text()
     # what it prints is what it wrote: the attachment and the maximum required force, parsed back
     c = dict(re.findall(r"(c[1-4])=([0-9.]+)", r.stdout))
     for k, v in c.items():

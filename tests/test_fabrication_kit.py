@@ -372,3 +372,78 @@ def test_cli_export_and_force_keeps_user_files(tmp_path, capsys, reference_desig
     names = sorted(p.name for p in out.iterdir())
     assert names == sorted(kit_file_names(5) + ["element_notes.stl"])  # element_6 and pins 9, 10 are gone
     assert (out / "element_notes.stl").read_bytes() == b"mine"
+
+
+def test_quick_kit_for_fit(tmp_path, reference_design):
+    """The kit ``fit`` writes: every part, plate, BOM and report with the per-part checks, no sweep, no figures;
+    the report says the sweep was not run (never 'no interference')."""
+    from exodesign.cli.export import write_kit
+
+    rep = write_kit(reference_design, tmp_path / "k", quick=True)
+    assert sorted(p.name for p in (tmp_path / "k").iterdir()) == sorted(kit_file_names(5, figures=()))
+    assert rep.sweep["skipped"] and rep.sweep["ok"] is None and rep.sweep["theta_deg"] == []
+    text = (tmp_path / "k" / "report.txt").read_text()
+    assert "assembly sweep: NOT run" in text and "no interference" not in text
+    assert set(rep.parts) == set(PARTS) and rep.clearances_ok
+
+
+def test_shim_seat_by_brute_force(reference_design):
+    """The lock with a shim seat (lock_shim_m = 0.25 mm): both faces 0.07 mm too fat leave a 0.11 mm band gap; the
+    nearest 0.05 mm stock shim (0.10 mm) on the face behind lets the joint bend on by 0.01 mm / lever. Bisection
+    on shapely sections (bending the element ahead into the shim) gives an angle within the report's per-joint
+    residual (half a step plus the tolerance over the lever), and the report's worst case meets 1 deg."""
+    from exodesign.fabrication import build_kit, check_kit
+    from exodesign.fabrication.kit import SHIM_STEP_MM, SHIM_TOL_MM
+
+    s, e = 0.25, 0.07
+    kit = build_kit(reference_design, geometry=ChainGeometry(lock_shim_m=s * 1e-3))
+    rep, _, _ = check_kit(kit, sweep=False)
+    chain, geo = kit.chain, kit.chain.geometry
+    sh = rep.lock["shim"]
+    assert sh["built"] and sh["range_mm"] == pytest.approx([s - 0.2, s + 0.2]) and rep.lock["ok"]
+    assert sh["worst_deg"] <= 1.0 < rep.lock["worst_deg"]
+    core, band = geo.core_height_m * 1e3, geo.lock_band_m * 1e3
+    for j in (1, 3):
+        q, n = chain.pins[j], chain.normals[j + 1]
+        tg = np.array([-n[1], n[0]])
+        fat = shapely_section(chain.elements[j], 0.0).buffer(e, join_style=2)
+        ahead = shapely_section(chain.elements[j + 1], 0.0).buffer(e, join_style=2)
+        # the printed band faces, measured along the tangent at mid-band: the gap the shim must fill
+        p0 = q - (core - 0.5 * band) * n
+        line = shapely.LineString([p0 - 2.0 * tg, p0 + 2.0 * tg])
+        a_behind = max((np.asarray(c) - q) @ tg for g in getattr(line.intersection(fat), "geoms", [line.intersection(fat)])
+                       for c in g.coords)
+        a_ahead = min((np.asarray(c) - q) @ tg for g in getattr(line.intersection(ahead), "geoms",
+                                                                [line.intersection(ahead)]) for c in g.coords)
+        gap = a_ahead - a_behind
+        assert s - 2 * e - 0.02 < gap < s - 2 * e + 0.02
+        t = round(gap / SHIM_STEP_MM) * SHIM_STEP_MM  # the nearest stock shim
+        assert abs(gap - t) <= SHIM_STEP_MM / 2
+        shim = Polygon([q + a * tg + u * n for a, u in ((a_behind, -core), (a_behind + t, -core),
+                                                         (a_behind + t, -(core - band) - 0.3),
+                                                         (a_behind, -(core - band) - 0.3))])
+        behind = fat.union(shim)
+
+        def overlap(deg):
+            return behind.intersection(shapely.affinity.rotate(ahead, deg, origin=tuple(q))).area
+
+        lo, hi = 0.0, 2.0  # as printed and shimmed: free; bent on by 2 deg: into the shim
+        assert overlap(lo) < 1e-9 < overlap(hi)
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if overlap(mid) < 1e-9 else (lo, mid)
+        bound = math.degrees((SHIM_STEP_MM / 2 + SHIM_TOL_MM) / rep.lock["lever_mm"][j])
+        assert lo <= sh["per_joint_deg"][j] == pytest.approx(bound)
+        # the residual gap closes at the band, between its bottom (lever core) and its top (core - band)
+        assert math.degrees((gap - t) / core) * 0.98 <= lo <= math.degrees((gap - t) / (core - band)) * 1.02
+
+
+def test_bom_lists_the_shims_only_with_seats(reference_design):
+    from exodesign.fabrication import build_kit, kit_bom
+
+    plain = kit_bom(build_kit(reference_design))
+    assert not any("shim" in it.item for it in plain)
+    seated = kit_bom(build_kit(reference_design, geometry=ChainGeometry(lock_shim_m=0.25e-3)))
+    shim = [it for it in seated if "shim" in it.item]
+    assert len(shim) == 1 and shim[0].quantity == 4 and "0.05-0.45 thick" in shim[0].size
+    assert shim[0].size.startswith("2.5 x 14.6")

@@ -29,7 +29,7 @@ def kit_outputs(folder) -> tuple:
     return (Path(folder), tuple(rx.pattern for rx in KIT_FILE_PATTERNS))
 
 
-def write_kit(design, out_dir, *, n_elements=None, fmt: str = "stl"):
+def write_kit(design, out_dir, *, n_elements=None, fmt: str = "stl", quick: bool = False):
     """Write the kit of ``design`` into ``out_dir`` (a fresh staging folder) and print its summary.
 
     Parameters
@@ -38,6 +38,9 @@ def write_kit(design, out_dir, *, n_elements=None, fmt: str = "stl"):
     out_dir : path, an empty folder (the caller stages and moves the files into place)
     n_elements : int or None, element count (default: the design's)
     fmt : ``"stl"`` or ``"3mf"``
+    quick : bool, every part, the plate, the BOM and the report with every per-part check, but no
+        interference sweep and no figures (what ``exodesign fit`` writes beside a design, within its
+        time budget; the report says the sweep was skipped and ``exodesign export`` runs it)
 
     Returns
     -------
@@ -56,7 +59,8 @@ def write_kit(design, out_dir, *, n_elements=None, fmt: str = "stl"):
     pp = PrintProfile()
     geo = ChainGeometry(n_elements=n, pin_clearance_m=pp.clearance_m, joint_clearance_m=pp.clearance_m,
                         min_wall_m=pp.min_wall_m)
-    report = export_kit(design, out_dir, geometry=geo, print_profile=pp, fmt=fmt, figures=KIT_FIGURES)
+    report = export_kit(design, out_dir, geometry=geo, print_profile=pp, fmt=fmt,
+                        figures=None if quick else KIT_FIGURES, sweep=not quick)
     bad = [name for name, p in report.parts.items() if not (p["watertight"] and p["on_bed"])]
     if bad:
         raise InfeasibleDesignError(f"part {bad[0]} of {design.name} is not watertight or not on the bed",

@@ -89,7 +89,7 @@ def cmd_fit(args) -> int:
                          capacity=(ev.theta_deg, ev.capacity_Nm, ev.demand_Nm / assist),
                          baseline=(base.theta_deg, base.moment_arm_m))
         st.file(report_path).write_bytes(png)
-        rep = None if cad_dir is None else write_kit(design, st.folder(cad_dir))
+        rep = None if cad_dir is None else write_kit(design, st.folder(cad_dir), quick=True)  # sweep: export
     print(f"wrote {design_path}")
     print(f"wrote {report_path}")
     if rep is not None:

@@ -35,7 +35,8 @@ def _stock(length, stock):
 
 def bill_of_materials(*, n_elements, pin_diameter_mm, pin_length_mm, clamp_width_mm, tendon_diameter_mm,
                       tendon_length_mm, housing_diameter_mm, ferrule_diameter_mm, ferrule_length_mm,
-                      belt, strap_width_mm, calf_circumference_mm, thigh_circumference_mm, pad_mm) -> list:
+                      belt, strap_width_mm, calf_circumference_mm, thigh_circumference_mm, pad_mm,
+                      shim_range_mm=None, lock_band_mm=None, block_width_mm=None) -> list:
     """The kit's purchased parts and printed parts.
 
     Parameters
@@ -50,6 +51,8 @@ def bill_of_materials(*, n_elements, pin_diameter_mm, pin_length_mm, clamp_width
     strap_width_mm : float
     calf_circumference_mm, thigh_circumference_mm : float, of the subject (tissue model) [mm]
     pad_mm : float, foam thickness [mm]
+    shim_range_mm : (2,) float or None, thickness range of the lock shims when the chain has shim seats [mm]
+    lock_band_mm, block_width_mm : float, the shim's size (lock band height x element width) [mm]
 
     Returns
     -------
@@ -58,7 +61,12 @@ def bill_of_materials(*, n_elements, pin_diameter_mm, pin_length_mm, clamp_width
     bolt = _stock(clamp_width_mm + _NUT_MM + 1.0, BOLT_LENGTHS_MM)
     dowel = max((s for s in DOWEL_LENGTHS_MM if s <= pin_length_mm + 1e-9), default=DOWEL_LENGTHS_MM[0])
     n_pins = 2 * (n_elements - 1)
-    return [
+    shims = [] if shim_range_mm is None else [
+        BomItem("shim stock for the lock seats (one shim per joint, cut to size, glued to the face behind)",
+                n_elements - 1, f"{lock_band_mm:.1f} x {block_width_mm:.1f}, {shim_range_mm[0]:.2f}-"
+                f"{shim_range_mm[1]:.2f} thick in 0.05 steps", "brass or steel shim sheet, +-0.005",
+                "lock_shim_m +- 2 x print error; pick per joint to fill the printed gap")]
+    return shims + [
         BomItem("chain element (printed)", n_elements, "element_1 .. element_%d" % n_elements, "FDM, PETG/ABS",
                 "design profile, n_elements"),
         BomItem("hinge pin (printed, or the steel dowel below)", n_pins,

@@ -119,6 +119,11 @@ class ChainGeometry:
     lock_relief_m : float, set-back of the end faces above the lock band (so that the lock faces
         touch only in the band at the inner face, away from the pin) [m]
     lock_band_m : float, height of the lock band at the inner face [m]
+    lock_shim_m : float, set-back of the lock band face of the element ahead of each joint, filled on
+        assembly by a shim of sheet stock chosen per joint (0: the printed faces lock directly) [m]. A
+        print error ``e`` on both faces then moves the lock by ``2 e / lever`` only until the shim is
+        chosen: the shim absorbs it (thickness ``lock_shim_m - 2 e``, within ``lock_shim_m +- 2 e``), and
+        what is left is the stock's step and tolerance. ``lock_shim_m >= 2 e + thinnest shim``.
     min_wall_m : float, printable minimum wall [m] (1.2 mm)
     fillet_steps : int, z steps approximating the lip fillet, 1..8
     """
@@ -141,6 +146,7 @@ class ChainGeometry:
     mount_hole_diameter_m: float = 3.4e-3
     lock_relief_m: float = 0.15e-3
     lock_band_m: float = 2.5e-3
+    lock_shim_m: float = 0.0
     min_wall_m: float = 1.2e-3
     fillet_steps: int = 3
 
@@ -167,6 +173,7 @@ class ChainGeometry:
         for name in ("pin_clearance_m", "groove_clearance_m", "groove_fillet_m", "edge_radius_m",
                      "lock_relief_m"):
             check_range(f"geometry.{name}", getattr(self, name), 0.0, 0.05, "m")
+        check_range("geometry.lock_shim_m", self.lock_shim_m, 0.0, 1e-3, "m")
         check_range("geometry.fold_relief_rad", self.fold_relief_rad, 1e-3, math.pi / 2, "rad")
         self._check_self()
 
@@ -588,6 +595,16 @@ def _lock_notch(lay: _Layout, geo: ChainGeometry, j: int, side: int, h: float):
     return _cs_polygon(np.array(corners))
 
 
+def _shim_pocket(lay: _Layout, geo: ChainGeometry, j: int):
+    """Set-back of the lock band face of the element ahead of joint ``j`` by ``lock_shim_m`` (the shim's seat) [mm]."""
+    q, up = lay.q[j], lay.n_out[j]
+    tg = np.array([-up[1], up[0]])
+    lo = -(geo.core_height_m - geo.lock_band_m) * MM
+    bot = -geo.core_height_m * MM - 1.0
+    s = geo.lock_shim_m * MM
+    return _cs_polygon(np.array([q + a * tg + u * up for a, u in ((-1.0, bot), (s, bot), (s, lo), (-1.0, lo))]))
+
+
 def _section(lay: _Layout, geo: ChainGeometry, i: int, h: float, knuckle: str, extend: float = 0.0):
     """2D section of element ``i`` in a layer of outward height ``h`` [mm] and knuckle role.
 
@@ -605,6 +622,8 @@ def _section(lay: _Layout, geo: ChainGeometry, i: int, h: float, knuckle: str, e
     cuts, bosses = [], []
     # the lock faces touch only in the band at the inner face: above it both end faces are set back
     cuts += [_lock_notch(lay, geo, j, side, h) for j, side in ((i, +1), (i + 1, -1)) if 1 <= j <= n - 1]
+    if geo.lock_shim_m > 0.0 and i >= 1:
+        cuts.append(_shim_pocket(lay, geo, i))
     ends = []
     if h <= 1e-9:
         pass  # groove slot: plain ends on the normal lines

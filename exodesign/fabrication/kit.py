@@ -44,6 +44,8 @@ __all__ = [
     "chord_frame_meshes",
     "KIT_FILE_PATTERNS",
     "DEFAULT_SUBJECT",
+    "SHIM_STEP_MM",
+    "SHIM_TOL_MM",
 ]
 
 MM = 1e3
@@ -68,7 +70,10 @@ KIT_FILE_PATTERNS = tuple(re.compile(p) for p in (
 ))
 _FIGURES = ("preview", "exploded", "section")
 _WEDGE_MM2 = 1.0  # surface below which a thin spot is a wedge's edge, not a wall [mm^2]
-_UNBEND_DEG = (-10.0,)  # joint angles (from the lock) at which the moving clearances are measured [deg]
+_UNBEND_DEG = (-10.0,)
+#: Shim stock for the lock seats: steps and thickness tolerance of brass / steel shim sheet [mm].
+SHIM_STEP_MM = 0.05
+SHIM_TOL_MM = 0.005  # joint angles (from the lock) at which the moving clearances are measured [deg]
 
 
 def kit_file_names(n_elements: int, fmt: str = "stl", figures=_FIGURES) -> list:
@@ -278,15 +283,24 @@ class KitReport:
         lk = self.lock
         L.append(f"lock accuracy: +-{lk['print_error_mm']:.2f} mm on every lock face moves the developed profile by "
                  f"{lk['worst_deg']:.2f} deg worst case ({lk['rss_deg']:.2f} deg RSS) over "
-                 f"{len(lk['lever_mm'])} joints; target {lk['target_deg']:.1f} deg: "
-                 f"{'met' if lk['ok'] else 'NOT met'}")
+                 f"{len(lk['lever_mm'])} joints" + (" before shimming" if lk["shim"]["built"] else "")
+                 + f"; target {lk['target_deg']:.1f} deg{' with the shims' if lk['shim']['built'] else ''}: "
+                   f"{'met' if lk['ok'] else 'NOT met'}")
+        sh = lk["shim"]
+        L.append(("  shim seats built: " if sh["built"] else "  with shim seats (ChainGeometry.lock_shim_m = "
+                  f"{sh['setback_mm']:.2f} mm): ") + f"a {sh['range_mm'][0]:.2f}-{sh['range_mm'][1]:.2f} mm shim per "
+                 f"joint ({sh['step_mm']:.2f} mm steps, +-{sh['tol_mm']:.3f} mm) leaves {sh['worst_deg']:.2f} deg worst "
+                 f"case ({sh['rss_deg']:.2f} deg RSS)" + ("" if sh["built"] else " (not built: the faces lock directly)"))
         pl = self.plate
         L.append(f"plate {pl['bed_mm'][0]:.0f} x {pl['bed_mm'][1]:.0f} mm: "
                  + ("every part fits" if pl["fits"] else f"does NOT fit: {', '.join(pl['unplaced'])}"))
         sw = self.sweep
-        L.append(f"assembly sweep {sw['theta_deg'][0]:.0f}-{sw['theta_deg'][-1]:.0f} deg: "
-                 + ("no interference" if sw["ok"] else f"{len(sw['interferences'])} interferences, first "
-                                                      f"{sw['interferences'][0]}"))
+        if sw.get("skipped"):
+            L.append("assembly sweep: NOT run (quick kit; `exodesign export` runs it over 0-145 deg)")
+        else:
+            L.append(f"assembly sweep {sw['theta_deg'][0]:.0f}-{sw['theta_deg'][-1]:.0f} deg: "
+                     + ("no interference" if sw["ok"] else f"{len(sw['interferences'])} interferences, first "
+                                                          f"{sw['interferences'][0]}"))
         for f in self.fits:
             L.append(f"{f['name']}: needs {f['needed_mm']:.1f} mm between skin and chain/D, has "
                      f"{f['available_mm']:.1f} mm{'' if f['ok'] else '  <- ' + f['note']}")
@@ -324,22 +338,41 @@ def _lock_levers(chain, error_mm):
     of ``2 e`` (both faces ``e`` too fat), from the z = 0 sections (the lock runs through the groove slot).
 
     Every vertex of the element ahead that lies within ``2 e`` of the element behind must open by
-    ``(2 e - gap) / r`` (``r`` its distance from the pin); ``phi`` is the largest such opening.
+    ``(2 e - gap) / r`` (``r`` its distance from the pin); ``phi`` is the largest such opening. With a shim seat
+    (``lock_shim_m`` > 0) the designed set-back of the lock band is not a gap: the shim fills it.
     """
     from shapely.geometry import MultiPoint
 
     from .printability import _shapely
 
+    geo = chain.geometry
+    band_top = -(geo.core_height_m - geo.lock_band_m) * MM + 1e-6
     out = []
     for j, q in enumerate(chain.pins):
         a = _shapely(chain.elements[j].slice(0.0))
         pts = np.vstack([np.asarray(p) for p in chain.elements[j + 1].slice(0.0).to_polygons()])
         d = np.array([a.distance(p) for p in MultiPoint(pts).geoms])
+        d = np.where((pts - q) @ chain.normals[j + 1] < band_top, d - geo.lock_shim_m * MM, d)
         r = np.linalg.norm(pts - q, axis=1)
         near = (d < 2.0 * error_mm) & (r > 1e-6)
         phi = float(np.max((2.0 * error_mm - d[near]) / r[near])) if near.any() else 0.0
         out.append(2.0 * error_mm / phi if phi > 0 else float("inf"))
     return out
+
+
+def _shim_option(levers, error_mm, setback_mm):
+    """The lock accuracy with a shim seat per joint (see ``ChainGeometry.lock_shim_m``), in mm and deg.
+
+    A shim of sheet stock (``SHIM_STEP_MM`` steps, ``SHIM_TOL_MM`` tolerance) is chosen per joint to fill the
+    lock band gap of the printed parts, which lies within ``setback +- 2 e``; what is left per joint is half a
+    step plus the tolerance, over the joint's lever.
+    """
+    res = SHIM_STEP_MM / 2.0 + SHIM_TOL_MM
+    per = [math.degrees(res / r) for r in levers]
+    return dict(setback_mm=setback_mm, range_mm=[setback_mm - 2.0 * error_mm, setback_mm + 2.0 * error_mm],
+                step_mm=SHIM_STEP_MM, tol_mm=SHIM_TOL_MM, per_joint_deg=per, worst_deg=float(sum(per)),
+                rss_deg=float(math.sqrt(sum(p * p for p in per))), ok=bool(sum(per) <= 1.0),
+                built=False)
 
 
 def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True):
@@ -398,7 +431,17 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True):
     per = [math.degrees(2.0 * e / r) for r in levers]
     lock = dict(lever_mm=levers, print_error_mm=e, per_joint_deg=per, worst_deg=float(sum(per)),
                 rss_deg=float(math.sqrt(sum((math.degrees(e / r)) ** 2 * 2 for r in levers))), target_deg=1.0)
-    lock["ok"] = bool(lock["worst_deg"] <= lock["target_deg"])
+    s_mm = geo.lock_shim_m * MM
+    if s_mm > 0.0:  # the seats are built: the shims carry the accuracy
+        lock["shim"] = dict(_shim_option(levers, e, s_mm), built=True)
+        if s_mm < 2.0 * e + SHIM_STEP_MM:
+            lock["shim"]["ok"] = False
+            lock["shim"]["note"] = (f"lock_shim_m = {s_mm:.3f} mm is thinner than 2 x print error + the thinnest "
+                                    f"shim = {2 * e + SHIM_STEP_MM:.3f} mm")
+        lock["ok"] = bool(lock["shim"]["ok"])
+    else:  # the option, as the report's recommendation
+        lock["shim"] = _shim_option(levers, e, 2.0 * e + SHIM_STEP_MM)
+        lock["ok"] = bool(lock["worst_deg"] <= lock["target_deg"])
     layout = layout_plate({n: tuple(m.bounds[1][:2] - m.bounds[0][:2]) for n, m in meshes.items()
                            if n != ASSEMBLY_NAME}, bed)
     plate = dict(bed_mm=list(bed), fits=layout.fits, placed=list(layout.placed), unplaced=list(layout.unplaced))
@@ -407,7 +450,7 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True):
         swd = dict(theta_deg=sw.theta_deg.tolist(), ok=sw.ok, interferences=[list(i) for i in sw.interferences],
                    locked=sw.locked.tolist(), pairs_checked=sw.pairs_checked)
     else:
-        swd = dict(theta_deg=[0.0], ok=True, interferences=[], locked=[], pairs_checked=0, skipped=True)
+        swd = dict(theta_deg=[], ok=None, interferences=[], locked=[], pairs_checked=0, skipped=True)
     fits = [dict(name=f.name, skin_gap_mm=f.skin_gap_mm, needed_mm=f.needed_mm, available_mm=f.available_mm,
                  ok=f.ok, note=f.note) for f in kit.fits]
     rep = KitReport({}, parts, cl, lock, plate, swd, fits,
@@ -499,6 +542,7 @@ def kit_bom(kit: Kit) -> list:
     belt = dict(name=str(el.get("name", "Type-1 rubber belt")), width_mm=g.belt_width_m * MM,
                 thickness_mm=g.belt_thickness_m * MM, l0_mm=g.belt_length_m * MM, max_elongation=g.belt_max_elongation)
     m = kit.tissue.measures_m
+    e = kit.print_profile.print_error_m * MM
     zc = 0.5 * geo.block_width_m * MM + kit.print_profile.clearance_m * MM + g.cheek_thickness_m * MM
     return bill_of_materials(
         n_elements=geo.n_elements, pin_diameter_mm=geo.pin_diameter_m * MM, pin_length_mm=pin_length_mm(geo),
@@ -506,7 +550,9 @@ def kit_bom(kit: Kit) -> list:
         housing_diameter_mm=g.housing_diameter_m * MM, ferrule_diameter_mm=g.ferrule_diameter_m * MM,
         ferrule_length_mm=g.ferrule_length_m * MM, belt=belt, strap_width_mm=g.strap_width_m * MM,
         calf_circumference_mm=m["calf_circumference"] * MM, thigh_circumference_mm=m["thigh_circumference"] * MM,
-        pad_mm=g.pad_m * MM)
+        pad_mm=g.pad_m * MM, **({} if geo.lock_shim_m <= 0 else dict(
+            shim_range_mm=[max(geo.lock_shim_m * MM - 2 * e, 0.0), geo.lock_shim_m * MM + 2 * e],
+            lock_band_mm=geo.lock_band_m * MM, block_width_mm=geo.block_width_m * MM)))
 
 
 def chord_frame_meshes(kit: Kit) -> dict:

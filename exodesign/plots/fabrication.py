@@ -66,7 +66,8 @@ def exploded_view(kit, report=None, meshes=None, *, spread_mm: float = 30.0, dpi
     ax.set_ylabel("y [mm]")
     title = f"{kit.design.name}: exploded kit, {kit.chain.geometry.n_elements} elements"
     if report is not None:
-        title += (f"\nsweep 0-145 deg: {'no interference' if report.sweep['ok'] else 'INTERFERENCE'};"
+        ok = report.sweep["ok"]
+        title += (f"\nsweep 0-145 deg: {'not run' if ok is None else 'no interference' if ok else 'INTERFERENCE'};"
                   f" plate: {'fits' if report.plate['fits'] else 'does not fit'}")
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8, loc="lower left")
