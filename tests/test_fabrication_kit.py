@@ -77,7 +77,6 @@ def test_plate_3mf_reloads_with_every_part(paper_kit):
     assert sorted(scene.geometry) == sorted(PARTS)
     bed = rep.plate["bed_mm"]
     assert rep.plate["fits"] and sorted(rep.plate["placed"]) == sorted(PARTS)
-    dumped = {nm: g for nm, g in zip(scene.graph.nodes_geometry, scene.dump())}
     for nm in PARTS:
         m = scene.geometry[nm]
         assert m.volume == pytest.approx(load(out / f"{nm}.stl").volume, rel=1e-4)
@@ -88,7 +87,31 @@ def test_plate_3mf_reloads_with_every_part(paper_kit):
         for b in range(a + 1, len(boxes)):
             (la, ha), (lb, hb) = boxes[a], boxes[b]
             assert ha[0] <= lb[0] or hb[0] <= la[0] or ha[1] <= lb[1] or hb[1] <= la[1]
-    _ = dumped
+
+
+def test_plate_3mf_by_its_xml(paper_kit):
+    """Independent of trimesh's reader: the 3MF core XML (what a slicer reads) has one mesh object per part, each
+    placed by a build item, every vertex on the bed (0 <= x, y <= bed, z >= 0), and the right triangle counts."""
+    import xml.etree.ElementTree as ET
+
+    _, rep, _, out = paper_kit
+    z = zipfile.ZipFile(out / "plate.3mf")
+    assert {"3D/3dmodel.model", "_rels/.rels", "[Content_Types].xml"} <= set(z.namelist())
+    assert b"/3D/3dmodel.model" in z.read("_rels/.rels")
+    ns = {"c": "http://schemas.microsoft.com/3dmanufacturing/core/2015/02"}
+    root = ET.fromstring(z.read("3D/3dmodel.model"))
+    assert root.get("unit") == "millimeter"
+    objs = {o.get("id"): o for o in root.iterfind("c:resources/c:object", ns)}
+    items = [i.get("objectid") for i in root.iterfind("c:build/c:item", ns)]
+    assert sorted(items) == sorted(objs) and len(objs) == len(PARTS)
+    bed = rep.plate["bed_mm"]
+    for o in objs.values():
+        v = np.array([[float(e.get(k)) for k in "xyz"] for e in o.iterfind("c:mesh/c:vertices/c:vertex", ns)])
+        t = o.findall("c:mesh/c:triangles/c:triangle", ns)
+        ref = load(out / f"{o.get('name')}.stl")
+        assert len(t) == len(ref.faces)
+        assert v[:, 0].min() >= 0 and v[:, 1].min() >= 0 and v[:, 0].max() <= bed[0] and v[:, 1].max() <= bed[1]
+        assert v[:, 2].min() == pytest.approx(0.0, abs=1e-4)
 
 
 def test_plate_says_when_it_does_not_fit(reference_design, tmp_path):
@@ -118,11 +141,10 @@ def test_part_watertight_on_bed_largest_face_down(paper_kit, name):
 
 
 # ---------------------------------------------------------------------------- overhang
-KNOWN_OVERHANG = {f"element_{i}": "known gap (issue 11): the knuckle bosses of an element with two joints overhang "
-                                   "their sockets, 1.2-1.6 % of its surface" for i in (2, 3, 4)}
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_OVERHANG[n]))
+KNOWN_OVERHANG = {f"element_{i}": "known gap (issue 11 review): the knuckle bosses that reach past the joint line "
+                                   "hang over the neighbour's knuckle (flat-printed knuckles need a conical interface), "
+                                   "1.33 % of the surface of an element with two joints" for i in (2, 3, 4)}
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_OVERHANG[n], strict=True))
                                   if n in KNOWN_OVERHANG else n for n in PARTS])
 def test_overhang_rule_per_part(paper_kit, name):
     p = paper_kit[1].parts[name]
@@ -133,11 +155,29 @@ KNOWN_THIN = {f"element_{i}": "known gap (issue 11): where the 45 deg groove cei
                                "leaves a 0.4-0.8 mm wedge" for i in (2, 3, 4, 5)}
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_THIN[n]))
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_THIN[n], strict=True))
                                   if n in KNOWN_THIN else n for n in PARTS])
 def test_min_wall_per_part(paper_kit, name):
     p = paper_kit[1].parts[name]
     assert p["min_wall_mm"] >= 1.2 - 1e-3, f"{name}: {p['min_wall_mm']:.2f} mm"
+
+
+def test_no_needless_socket_under_the_groove_slab(paper_chain_kit):
+    """In the axial gap between the groove slab and the middle knuckle (w/2 < |z| < w/2 + c) the element ahead of a
+    joint keeps its material around the running hole (its own core below, its own boss above), so its groove slab
+    does not hang over a hole; the element behind keeps its socket (the boss ahead reaches over it)."""
+    chain = paper_chain_kit.chain
+    geo = chain.geometry
+    z = 0.5 * geo.groove_width_m * 1e3 + 0.5 * geo.joint_clearance_m * 1e3
+    r_socket = (geo.boss_radius_m + geo.joint_clearance_m) * 1e3
+    for j in range(1, geo.n_elements):
+        q, t, n = chain.pins[j - 1], chain.tangents[j], chain.normals[j]
+        ahead_pt = q + 2.0 * t - 1.0 * n   # 2 mm ahead of the joint line, below the axis: the ahead's own territory
+        behind_pt = q - 2.0 * t - 1.0 * n
+        for zz in (z, -z):
+            assert shapely_section(chain.elements[j], zz).contains(Point(*ahead_pt))
+            behind = shapely_section(chain.elements[j - 1], zz)
+            assert behind.distance(Point(*q)) >= r_socket - 1e-2 and not behind.contains(Point(*behind_pt))
 
 
 def test_groove_ceiling_is_45_deg(paper_chain_kit):
@@ -204,6 +244,18 @@ def test_clearances_in_the_report(paper_kit):
         assert c["measured_mm"] >= 0.3 - 1e-3
 
 
+@pytest.mark.parametrize("deg", [-5.0, -20.0, -40.0, -52.0])
+def test_clearance_over_the_fold_range(paper_chain_kit, deg):
+    """The running clearance holds over the whole free fold (not only at the report's -10 deg): every joint,
+    unbent by ``deg``; near the lock (> -4 deg) and the fold stop (< -55 deg) the stop faces close in."""
+    from exodesign.fabrication.kit import _rotate_about
+
+    chain = paper_chain_kit.chain
+    for j in range(1, chain.geometry.n_elements):
+        ahead = _rotate_about(chain.elements[j], chain.pins[j - 1], deg)
+        assert chain.elements[j - 1].min_gap(ahead, 1.0) >= 0.3 - 1e-3, j
+
+
 def test_pin_and_knuckle_clearance_by_sections(paper_chain_kit):
     """Independent of min_gap: the running hole's section around the pin, and the axial knuckle gap by rays."""
     kit = paper_chain_kit
@@ -244,7 +296,6 @@ def test_lock_error_by_brute_force(paper_chain_kit, paper_kit):
         lo, hi = (mid, hi) if overlap(mid) < 1e-9 else (lo, mid)
     assert -lo == pytest.approx(rep.lock["per_joint_deg"][j], rel=0.05)
     assert rep.lock["worst_deg"] == pytest.approx(sum(rep.lock["per_joint_deg"]), rel=1e-9)
-    assert rep.lock["ok"] is (rep.lock["worst_deg"] <= 1.0)
 
 
 # ---------------------------------------------------------------------------- bill of materials and report
@@ -321,3 +372,78 @@ def test_cli_export_and_force_keeps_user_files(tmp_path, capsys, reference_desig
     names = sorted(p.name for p in out.iterdir())
     assert names == sorted(kit_file_names(5) + ["element_notes.stl"])  # element_6 and pins 9, 10 are gone
     assert (out / "element_notes.stl").read_bytes() == b"mine"
+
+
+def test_quick_kit_for_fit(tmp_path, reference_design):
+    """The kit ``fit`` writes: every part, plate, BOM and report with the per-part checks, no sweep, no figures;
+    the report says the sweep was not run (never 'no interference')."""
+    from exodesign.cli.export import write_kit
+
+    rep = write_kit(reference_design, tmp_path / "k", quick=True)
+    assert sorted(p.name for p in (tmp_path / "k").iterdir()) == sorted(kit_file_names(5, figures=()))
+    assert rep.sweep["skipped"] and rep.sweep["ok"] is None and rep.sweep["theta_deg"] == []
+    text = (tmp_path / "k" / "report.txt").read_text()
+    assert "assembly sweep: NOT run" in text and "no interference" not in text
+    assert set(rep.parts) == set(PARTS) and rep.clearances_ok
+
+
+def test_shim_seat_by_brute_force(reference_design):
+    """The lock with a shim seat (lock_shim_m = 0.25 mm): both faces 0.07 mm too fat leave a 0.11 mm band gap; the
+    nearest 0.05 mm stock shim (0.10 mm) on the face behind lets the joint bend on by 0.01 mm / lever. Bisection
+    on shapely sections (bending the element ahead into the shim) gives an angle within the report's per-joint
+    residual (half a step plus the tolerance over the lever), and the report's worst case meets 1 deg."""
+    from exodesign.fabrication import build_kit, check_kit
+    from exodesign.fabrication.kit import SHIM_STEP_MM, SHIM_TOL_MM
+
+    s, e = 0.25, 0.07
+    kit = build_kit(reference_design, geometry=ChainGeometry(lock_shim_m=s * 1e-3))
+    rep, _, _ = check_kit(kit, sweep=False)
+    chain, geo = kit.chain, kit.chain.geometry
+    sh = rep.lock["shim"]
+    assert sh["built"] and sh["range_mm"] == pytest.approx([s - 0.2, s + 0.2]) and rep.lock["ok"]
+    assert sh["worst_deg"] <= 1.0 < rep.lock["worst_deg"]
+    core, band = geo.core_height_m * 1e3, geo.lock_band_m * 1e3
+    for j in (1, 3):
+        q, n = chain.pins[j], chain.normals[j + 1]
+        tg = np.array([-n[1], n[0]])
+        fat = shapely_section(chain.elements[j], 0.0).buffer(e, join_style=2)
+        ahead = shapely_section(chain.elements[j + 1], 0.0).buffer(e, join_style=2)
+        # the printed band faces, measured along the tangent at mid-band: the gap the shim must fill
+        p0 = q - (core - 0.5 * band) * n
+        line = shapely.LineString([p0 - 2.0 * tg, p0 + 2.0 * tg])
+        a_behind = max((np.asarray(c) - q) @ tg for g in getattr(line.intersection(fat), "geoms", [line.intersection(fat)])
+                       for c in g.coords)
+        a_ahead = min((np.asarray(c) - q) @ tg for g in getattr(line.intersection(ahead), "geoms",
+                                                                [line.intersection(ahead)]) for c in g.coords)
+        gap = a_ahead - a_behind
+        assert s - 2 * e - 0.02 < gap < s - 2 * e + 0.02
+        t = round(gap / SHIM_STEP_MM) * SHIM_STEP_MM  # the nearest stock shim
+        assert abs(gap - t) <= SHIM_STEP_MM / 2
+        shim = Polygon([q + a * tg + u * n for a, u in ((a_behind, -core), (a_behind + t, -core),
+                                                         (a_behind + t, -(core - band) - 0.3),
+                                                         (a_behind, -(core - band) - 0.3))])
+        behind = fat.union(shim)
+
+        def overlap(deg):
+            return behind.intersection(shapely.affinity.rotate(ahead, deg, origin=tuple(q))).area
+
+        lo, hi = 0.0, 2.0  # as printed and shimmed: free; bent on by 2 deg: into the shim
+        assert overlap(lo) < 1e-9 < overlap(hi)
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if overlap(mid) < 1e-9 else (lo, mid)
+        bound = math.degrees((SHIM_STEP_MM / 2 + SHIM_TOL_MM) / rep.lock["lever_mm"][j])
+        assert lo <= sh["per_joint_deg"][j] == pytest.approx(bound)
+        # the residual gap closes at the band, between its bottom (lever core) and its top (core - band)
+        assert math.degrees((gap - t) / core) * 0.98 <= lo <= math.degrees((gap - t) / (core - band)) * 1.02
+
+
+def test_bom_lists_the_shims_only_with_seats(reference_design):
+    from exodesign.fabrication import build_kit, kit_bom
+
+    plain = kit_bom(build_kit(reference_design))
+    assert not any("shim" in it.item for it in plain)
+    seated = kit_bom(build_kit(reference_design, geometry=ChainGeometry(lock_shim_m=0.25e-3)))
+    shim = [it for it in seated if "shim" in it.item]
+    assert len(shim) == 1 and shim[0].quantity == 4 and "0.05-0.45 thick" in shim[0].size
+    assert shim[0].size.startswith("2.5 x 14.6")

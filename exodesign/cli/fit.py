@@ -142,7 +142,7 @@ def _kit_job(design, folder):
     """Write the kit of ``design`` into the staging ``folder``; returns (number of files, the report's summary)."""
     from . import export
 
-    rep = export.write_kit(design, folder)
+    rep = export.write_kit(design, folder, quick=True)  # no sweep, no figures: exodesign export makes them
     return len(rep.files), rep.summary()
 
 
