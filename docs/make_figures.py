@@ -27,12 +27,12 @@ def main():
     person = ex.Subject(1.89, default_mass_kg(1.89), "M")
     res = ex.optimize_design(person)
     angles = [math.radians(a) for a in (0, 60, 100, 145)]
-    fig, axes = plt.subplots(1, 4, figsize=(16, 6.2))
+    fig, axes = plt.subplots(1, 4, figsize=(16, 7.0))
     handles, labels = plot_device_poses(res.tissue, res.profile, res.attachment, angles, axes)
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 7), fontsize=9)
     fig.suptitle(f"exodesign fit --height 1.89: the chain on the leg ({person.height_m:.2f} m, "
                  f"{person.mass_kg:.0f} kg), knee frame [mm]")
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.tight_layout(rect=(0, 0.13, 1, 1))
     fig.savefig(args.out, dpi=100)
     print(f"wrote {args.out}")
 
