@@ -341,3 +341,10 @@ def test_sigterm_mid_run_leaves_nothing(reference_design_path, tmp_path):
     assert p.returncode == 128 + signal.SIGTERM, err
     assert "terminated by signal 15; nothing was written" in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_closed_pipe_is_not_an_internal_error():
+    """``exodesign table | head -1``: the reader leaves early; no traceback, no 'internal error'."""
+    r = subprocess.run(["bash", "-c", f"set -o pipefail; '{sys.executable}' -m exodesign.cli table --step 1 | head -1"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.startswith("design: exo-muscle-paper") and r.stderr == ""

@@ -10,6 +10,7 @@ argument or the file and field), 3 an internal error.
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import threading
@@ -95,6 +96,12 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("exodesign: interrupted; nothing was written", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `exodesign table | head`: the reader left; not an error of ours
+        try:
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - so that the interpreter's final flush is quiet
+        except OSError:
+            pass
+        return 0
     except Exception as exc:  # noqa: BLE001 - every other exception is ours (or a dependency's), not the user's
         if debug:
             traceback.print_exc()
