@@ -344,7 +344,15 @@ def test_sigterm_mid_run_leaves_nothing(reference_design_path, tmp_path):
 
 
 def test_a_closed_pipe_is_not_an_internal_error():
-    """``exodesign table | head -1``: the reader leaves early; no traceback, no 'internal error'."""
-    r = subprocess.run(["bash", "-c", f"set -o pipefail; '{sys.executable}' -m exodesign.cli table --step 1 | head -1"],
-                       capture_output=True, text=True)
-    assert r.returncode == 0 and r.stdout.startswith("design: exo-muscle-paper") and r.stderr == ""
+    """``exodesign table | head -1``: the reader has left (here before the first write, so the EPIPE is
+    certain); no traceback, no 'internal error', status 0."""
+    import os
+
+    r_fd, w_fd = os.pipe()
+    os.close(r_fd)
+    try:
+        r = subprocess.run([sys.executable, "-m", "exodesign.cli", "table", "--step", "1"], stdout=w_fd,
+                           stderr=subprocess.PIPE, text=True)
+    finally:
+        os.close(w_fd)
+    assert r.returncode == 0 and r.stderr == "", r.stderr
