@@ -153,10 +153,26 @@ def test_dask_cluster_gives_the_same_designs(local_sweep, pop_file, tmp_path):
         assert r["design"]["attachment"] == ref["design"]["attachment"]
 
 
-def test_executors_refuse_bad_arguments():
+def test_an_unreachable_scheduler_is_one_line_naming_it():
+    pytest.importorskip("distributed")
     with pytest.raises(InputError, match=r"--scheduler tcp://127.0.0.1:9: cannot reach a Dask scheduler"):
         with open_executor(scheduler="tcp://127.0.0.1:9"):
             pass
+
+
+def test_a_scheduler_without_dask_names_the_extra():
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        pass
+    else:
+        pytest.skip("dask is installed: the unreachable-scheduler test covers --scheduler")
+    with pytest.raises(InputError, match=r"--scheduler tcp://127.0.0.1:9: dask is not installed; pip install 'exodesign\[dask\]'"):
+        with open_executor(scheduler="tcp://127.0.0.1:9"):
+            pass
+
+
+def test_executors_refuse_bad_arguments():
     with pytest.raises(InputError, match=r"--workers = 0 is outside the valid range \[1, 512\]"):
         LocalExecutor(0)
     with pytest.raises(InputError, match=r"--workers = 2.0 must be an integer"):
