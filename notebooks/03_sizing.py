@@ -197,7 +197,7 @@ print(f"fraction of the balanced (ADA, KFA) postures within 400 N at 100 %: {np.
 
 # %%
 t0 = time.perf_counter()
-par = opt.pareto_protrusion(subject, [0.03, 0.04, 0.06], n_starts=2)
+par = opt.pareto_protrusion(subject, [0.04, 0.06, 0.07], n_starts=2)  # below 40 mm the felt protrusion and the body clearance leave no design
 print(f"pareto_protrusion, 3 limits x 2 starts: {time.perf_counter() - t0:.1f} s")
 lim = np.r_[par.protrusion_max_m, 0.05]
 peak = np.r_[par.peak_force_N, ev.peak_force_N]

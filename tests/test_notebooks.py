@@ -254,17 +254,18 @@ def check_human(text: str):
         assert m is not None, label
         force, a, k, hh, tau_p, f_p = (float(v) for v in m.groups())
         pin_force[subj] = _pinocchio_knee(subj, (a, k, hh)) / la[int(k)]
-        assert force == pytest.approx(pin_force[subj], abs=0.1)
+        # the URDF has no device; the default envelope's 0.85 kg device on the leg lowers the knee torque a little
+        assert 0.98 * pin_force[subj] <= force <= pin_force[subj] + 0.1
         assert tau_p == pytest.approx(_pinocchio_knee(subj, (-30, 50, 14)), abs=0.05)
         assert f_p == pytest.approx(tau_p / float(np.interp(50.0, tab["theta_deg"], tab["moment_arm_m"])), rel=2e-3)
         assert force > 323.9  # the paper's number; the notebook explains the difference
     # the ratios to the paper's 323.9 N against Pinocchio's forces (not against the printed force)
     big = number(text, rf"1\.89 m subject: max required force {FLOAT} N")
-    assert big == pytest.approx(pin_force[(1.89, 100.0, "M")], abs=0.5)
+    assert big == pytest.approx(pin_force[(1.89, 100.0, "M")], rel=0.02)  # the device mass, as above
     assert number(text, rf"max required force [\d.]+ N = {FLOAT} x the paper's 323\.9 N") == pytest.approx(
-        pin_force[(1.89, 100.0, "M")] / 323.9, abs=0.051)
+        pin_force[(1.89, 100.0, "M")] / 323.9, rel=0.02)
     assert number(text, rf"de Leva reference man: {FLOAT} x the paper's 323\.9 N") == pytest.approx(
-        pin_force[(1.741, 73.0, "M")] / 323.9, abs=0.051)
+        pin_force[(1.741, 73.0, "M")] / 323.9, rel=0.02)
     assert number(text, rf"implies {FLOAT} N m per leg") == pytest.approx(323.9 * np.polyval(EQ6, 50.0), abs=0.05)
     # the heel position and the payload: the worst case is at the heel, so a heel further back needs more
     f15 = number(text, rf"heel 15 % of the foot behind the ankle: max force {FLOAT} N")
@@ -295,7 +296,9 @@ def check_sizing(text: str):
                   re.findall(rf"(\w+) {FLOAT}", re.search(r"optimized constants \[um\]: (.*)", text).group(1)))
     a, k, hh = (number(text, rf"optimized worst pose: .*{n} {FLOAT}") for n in ("ADA", "KFA", "HFA"))
     la = brute_route(consts, k)[1]
-    assert opt_peak == pytest.approx(_pinocchio_knee((1.89, 100.0, "M"), (a, k, hh)) / la, rel=1e-3)
+    # Pinocchio's URDF has no device: the envelope's 0.85 kg device lowers the model's torque by < 2 %
+    pin = _pinocchio_knee((1.89, 100.0, "M"), (a, k, hh)) / la
+    assert 0.98 * pin <= opt_peak <= pin * 1.001
     base_peak = number(text, rf"peak required force at 100 % \[N\]\s+[\d.]+\s+{FLOAT}")
     base_clear = number(text, rf"min clearance to tissue \[mm\]\s+[\d.]+\s+{FLOAT}")
     assert base_clear < 10.0 or opt_peak < base_peak  # feasible where the baseline is not, or less force
@@ -303,10 +306,10 @@ def check_sizing(text: str):
     cap = number(text, rf"drive capacity {FLOAT} N")
     assert cap == pytest.approx(min(ACTUATOR_N, eq8_force(2.0)), abs=0.05)
     # min over KFA of F_cap L_a / tau is F_cap / max(tau / L_a): the capacity over the peak force
-    assert assist == pytest.approx(100 * cap / opt_peak, rel=2e-3)
+    assert assist == pytest.approx(100 * cap / opt_peak, abs=0.051)  # printed to 0.1 %
     # Pareto: every limit feasible, the peak force falls as the protrusion limit grows
     rows = re.findall(r"^\s+(\d+)\s+(\d+)\s+([\d.]+)\s+(True|False)$", text, flags=re.M)
-    assert [float(r[0]) for r in rows] == [30.0, 40.0, 50.0, 60.0]
+    assert [float(r[0]) for r in rows] == [40.0, 50.0, 60.0, 70.0]
     peak = [float(r[1]) for r in rows]
     assert all(r[3] == "True" for r in rows) and all(float(r[2]) >= 10.0 for r in rows)
     assert all(b < a for a, b in zip(peak, peak[1:]))

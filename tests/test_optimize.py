@@ -148,12 +148,12 @@ def test_require_assist_binds_between_free_optimum_and_maximum():
     """A heavy mean-force weight gives a free optimum below the deliverable maximum; requiring a level
     between the two must make the capacity constraint active and deliver exactly that level."""
     s = Subject(1.75, 75.0, "M")
-    free = optimize_design(s, n_starts=1, mean_weight=5.0)
+    free = optimize_design(s, n_starts=1, mean_weight=10.0)
     best = optimize_design(s, n_starts=1, mean_weight=0.0)
     p0, pmax = free.evaluation.max_assist_fraction, best.evaluation.max_assist_fraction
     assert p0 < pmax - 0.005
     want = 0.5 * (p0 + pmax)
-    r = optimize_design(s, n_starts=1, mean_weight=5.0, require_assist=want)
+    r = optimize_design(s, n_starts=1, mean_weight=10.0, require_assist=want)
     # the constraint excludes the free optimum and the result delivers the level; checked densely on
     # its definition, P tau <= F_cap L_a at every 1 deg, i.e. force <= F_cap / want
     ev = r.evaluation

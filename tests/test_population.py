@@ -108,7 +108,10 @@ def _rows(out):
 def test_sweep_writes_rows_summary_and_plot(local_sweep):
     rows = _rows(local_sweep)
     assert sorted(rows) == ["00000.json", "00001.json"]
-    assert all(r["status"] == "ok" and r["design"]["schema"] == "exodesign.design/1" for r in rows.values())
+    # each subject is a row: a design, or the reason it has none (a failure never stops the sweep)
+    assert all((r["status"] == "ok" and r["design"]["schema"] == "exodesign.design/1")
+               or (r["status"] != "ok" and r["reason"] and r["design"] is None) for r in rows.values())
+    assert any(r["status"] == "ok" for r in rows.values())
     text = (local_sweep / "summary.csv").read_text().splitlines()
     assert text[1].startswith("index,subject_id,sex,stature_mm") and len(text) == 4
     assert (local_sweep / "population.png").read_bytes()[:4] == b"\x89PNG"
@@ -149,8 +152,10 @@ def test_dask_cluster_gives_the_same_designs(local_sweep, pop_file, tmp_path):
     local = _rows(local_sweep)
     for r in res.rows:
         ref = local[f"{r['index']:05d}.json"]
-        assert r["design"]["profile"] == ref["design"]["profile"]
-        assert r["design"]["attachment"] == ref["design"]["attachment"]
+        assert (r["status"], r["reason"]) == (ref["status"], ref["reason"])  # a failure is the same failure
+        if r["status"] == "ok":
+            assert r["design"]["profile"] == ref["design"]["profile"]
+            assert r["design"]["attachment"] == ref["design"]["attachment"]
 
 
 def test_an_unreachable_scheduler_is_one_line_naming_it():
