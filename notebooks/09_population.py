@@ -17,8 +17,10 @@
 # `exodesign sizes`; they take minutes.)
 
 # %%
+# %matplotlib inline
 import math
 
+import matplotlib.pyplot as plt
 import numpy as np
 
 from exodesign.design import load_design
@@ -104,8 +106,6 @@ assert np.allclose(fixed.torque_error[:, need], (fixed.moment_arm_m / fixed.nomi
 print("fixed knee, no IMU error: torque error = moment-arm ratio - 1 (checked)")
 
 # %%
-import matplotlib.pyplot as plt  # noqa: E402
-
 from exodesign.plots import plot_robustness  # noqa: E402
 
 fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
