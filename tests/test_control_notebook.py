@@ -10,6 +10,9 @@ import pytest
 import exodesign as ex
 from exodesign.control import CHAIN_MU, synthesize_cycle, wrap_angle
 
+# the notebook run is shared with tests/test_notebooks.py (one pytest-xdist worker runs it once)
+pytestmark = pytest.mark.xdist_group("nb05")
+
 ROOT = Path(__file__).resolve().parent.parent
 NB = ROOT / "notebooks" / "05_control.py"
 F = r"(-?[\d.]+)"

@@ -80,7 +80,14 @@ def _set(d, path, value):
         d[keys[-1]] = value
 
 
-DELETE = object()
+class _Delete:
+    """The marker for "remove this field" (a stable repr, so that test ids agree across xdist workers)."""
+
+    def __repr__(self):
+        return "<delete>"
+
+
+DELETE = _Delete()
 N = 146  # the reference table: 0-145 deg every 1 deg
 
 # (field path, new value, error type, message): every group type-checked, every table rule, errors name the field

@@ -103,8 +103,35 @@ def test_math_modules_have_no_casadi_at_top_level(path):
                          ids=_ids([p for p in FILES if p.name != "__main__.py"]))
 def test_module_has_all(path):
     tree = ast.parse(path.read_text())
-    assert any(isinstance(n, ast.Assign) and any(getattr(t, "id", None) == "__all__" for t in n.targets)
-               for n in tree.body), f"{path.relative_to(PKG)} has no __all__"
+    assigned = any(isinstance(n, ast.Assign) and any(getattr(t, "id", None) == "__all__" for t in n.targets)
+                   for n in tree.body)
+    # a package may build it from its submodules instead (PEP 562 module __getattr__)
+    lazy = path.name == "__init__.py" and any(isinstance(n, ast.FunctionDef) and n.name == "__getattr__"
+                                              and "__all__" in ast.unparse(n) for n in tree.body)
+    assert assigned or lazy, f"{path.relative_to(PKG)} has no __all__"
+
+
+def test_plots_reexport_each_submodule_all_and_load_lazily():
+    """``exodesign.plots`` re-exports exactly its submodules' ``__all__`` (no list kept by hand),
+    and importing one figure function loads only its own submodule."""
+    import subprocess
+    import sys
+
+    code = ("import sys, importlib; import exodesign.plots as p; assert 'matplotlib' not in sys.modules; "
+            "from exodesign.plots import report_png; "
+            "loaded = sorted(k for k in sys.modules if k.startswith('exodesign.plots.')); "
+            "assert loaded == ['exodesign.plots.canvas', 'exodesign.plots.design'], loaded; "
+            "subs = [importlib.import_module('exodesign.plots.' + s) for s in p._SUBMODULES]; "
+            "want = [n for m in subs for n in m.__all__]; "
+            "assert p.__all__ == want and len(set(want)) == len(want), 'names differ or repeat'; "
+            "assert all(getattr(p, n) is getattr(m, n) for m in subs for n in m.__all__); "
+            "ns = {}; exec('from exodesign.plots import *', ns); assert set(want) <= set(ns); "
+            "assert 'plot_nothing' not in dir(p); "
+            "\n"
+            "try:\n    p.plot_nothing\nexcept AttributeError as e:\n    assert 'plot_nothing' in str(e)\n"
+            "else:\n    raise AssertionError('no AttributeError')")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
 
 
 def test_the_layer_check_sees_a_wrong_import(tmp_path):

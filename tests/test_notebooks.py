@@ -6,8 +6,9 @@ The printed figures are then compared with values got another way: the paper's p
 numbers and equations (typed here from the paper, not imported), brute force (a dense polyline
 for the tangent point, a numerical arc length), a second engine (Pinocchio on the URDF), or
 first principles. A notebook that runs but shows a wrong number fails; a notebook without checks
-here fails too; so does one that takes longer than 60 s. No committed ``.ipynb`` may carry outputs
-(local, gitignored pairs are the user's own).
+here fails too. No committed ``.ipynb`` may carry outputs (local, gitignored pairs are the user's
+own). The 60 s budget per notebook is measured by ``bench/bench_notebooks.py``, not here: a timed
+assertion would fail on a loaded machine (or beside a parallel test worker) and prove nothing.
 """
 
 from __future__ import annotations
@@ -19,7 +20,6 @@ import os
 import re
 import subprocess
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -32,8 +32,6 @@ jupytext = pytest.importorskip("jupytext")
 ROOT = Path(__file__).resolve().parent.parent
 NB_DIR = ROOT / "notebooks"
 CELL_TIMEOUT_S = 180
-#: each notebook runs in under this (the issue's budget) [s]
-NOTEBOOK_BUDGET_S = 60.0
 _IGNORED = {".git", "__pycache__", ".pytest_cache", ".hypothesis", ".ipynb_checkpoints"}
 
 
@@ -72,7 +70,6 @@ def _repo_files() -> dict:
 
 
 _RUNS: dict = {}
-_SECONDS: dict = {}  # wall time of client.execute() per notebook [s]
 
 
 def run_notebook(path: Path):
@@ -83,9 +80,7 @@ def run_notebook(path: Path):
         with tempfile.TemporaryDirectory(prefix="exodesign_nb_") as tmp:
             client = nbclient.NotebookClient(nb, timeout=CELL_TIMEOUT_S, kernel_name="python3", allow_errors=False,
                                              resources={"metadata": {"path": tmp}})
-            t0 = time.perf_counter()
             client.execute()
-            _SECONDS[path.name] = time.perf_counter() - t0
         after = _repo_files()
         changed = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
         text, images = [], 0
@@ -430,7 +425,11 @@ CHECKS = {
 }
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+#: notebook 05 is also read by tests/test_control_notebook.py: one worker runs it once (pytest-xdist)
+_PARAMS = [pytest.param(p, marks=pytest.mark.xdist_group("nb05")) if p.stem == "05_control" else p for p in NOTEBOOKS]
+
+
+@pytest.mark.parametrize("path", _PARAMS, ids=lambda p: p.name)
 def test_notebook_runs_and_shows_the_numbers(path):
     assert path.stem in CHECKS, f"{path.name} has no number checks: add one to CHECKS in tests/test_notebooks.py"
     text, images, changed = run_notebook(path)
@@ -438,9 +437,6 @@ def test_notebook_runs_and_shows_the_numbers(path):
     check(text)
     assert images >= n_images, f"{path.name}: {images} figures, expected at least {n_images}"
     assert changed == [], f"{path.name} wrote inside the repository: {changed[:5]}"
-    assert _SECONDS[path.name] < NOTEBOOK_BUDGET_S, (
-        f"{path.name} ran {_SECONDS[path.name]:.1f} s, over the {NOTEBOOK_BUDGET_S:.0f} s budget (kernel start and "
-        "all cells; the machine may be loaded by other work: rerun it alone before trimming the notebook)")
 
 
 def test_notebooks_are_plain_text_without_outputs():
