@@ -52,6 +52,7 @@ __all__ = [
     "path_length",
     "contact_state",
     "route",
+    "route_arrays",
     "RouteResult",
 ]
 
@@ -399,6 +400,61 @@ def route(profile: ChainProfile, attachment: Attachment, theta, *, with_length: 
     )
 
 
+def route_arrays(profile: ChainProfile, theta, c1, c2, c3, c4):
+    """The vectorised routing core on arrays: D and the tendon's straight run E - D, in the knee frame.
+
+    What :func:`moment_arm` and :func:`route` are built on, for callers whose attachment varies per
+    sample (a donning offset, a moving knee centre: :mod:`exodesign.population.robustness`). The
+    attachment constants of eqs. 2-3 may be arrays; all arguments broadcast together.
+
+    Parameters
+    ----------
+    profile : ChainProfile
+    theta : (...) float, knee flexion [rad], in [-10, 170] deg
+    c1, c2 : (...) float, the profile's offset in the knee frame (eq. 2) [m]
+    c3, c4 : (...) float, D in the thigh frame (eq. 3) [m]
+
+    Returns
+    -------
+    Dx, Dy, rx, ry : (...) float, D and ``r = E - D`` in the knee frame [m], of the broadcast shape. The
+        signed moment arm (eq. 5, = dL/dtheta for a fixed D) is ``(rx Dy - ry Dx) / |r|``; the tendon's
+        unit direction from D is ``r / |r|``.
+
+    Raises
+    ------
+    InputError
+        If theta is NaN or out of range, a constant is not finite, the shapes do not broadcast, or D lies
+        inside the profile at some sample.
+    """
+    th = _check_theta(theta)
+    names = ("c1", "c2", "c3", "c4")
+    if all(type(c) is float for c in (c1, c2, c3, c4)):  # an Attachment's constants: the hot path, no arrays
+        for name, c in zip(names, (c1, c2, c3, c4)):
+            if not math.isfinite(c):
+                raise InputError(f"{name} must be finite, got {c!r}")
+        return _solve(taut_hull(profile), _Constants(c1, c2, c3, c4), th, False, False)[:4]
+    cs = []
+    for name, c in zip(names, (c1, c2, c3, c4)):
+        c = np.asarray(c, dtype=float)
+        if not np.all(np.isfinite(c)):
+            raise InputError(f"{name} must be finite, got {float(c[~np.isfinite(c)].flat[0]) if c.ndim else float(c)!r}")
+        cs.append(c)
+    try:
+        shape = np.broadcast_shapes(th.shape, *(c.shape for c in cs))
+    except ValueError:
+        raise InputError(f"theta, c1..c4 shapes {[th.shape] + [c.shape for c in cs]} do not broadcast") from None
+    return _solve(taut_hull(profile), _Constants(*cs), np.broadcast_to(th, shape), False, False)[:4]
+
+
+class _Constants:
+    """c1..c4 as plain attributes (arrays allowed), the duck type :func:`_solve` reads."""
+
+    __slots__ = ("c1", "c2", "c3", "c4")
+
+    def __init__(self, c1, c2, c3, c4):
+        self.c1, self.c2, self.c3, self.c4 = c1, c2, c3, c4
+
+
 def tangent_point(profile: ChainProfile, attachment: Attachment, theta) -> np.ndarray:
     """Tangent point E of the tendon on the chain (eq. 4), in the knee frame.
 
@@ -430,8 +486,8 @@ def moment_arm(profile: ChainProfile, attachment: Attachment, theta):
     """
     if type(theta) is float:
         return _scalar_route(profile, attachment).moment_arm(theta)
-    th = _check_theta(theta)
-    Dx, Dy, rx, ry, _, _ = _solve(taut_hull(profile), attachment, th, False, False)
+    a = attachment
+    Dx, Dy, rx, ry = route_arrays(profile, theta, a.c1, a.c2, a.c3, a.c4)
     return (rx * Dy - ry * Dx) / np.sqrt(rx * rx + ry * ry)
 
 

@@ -105,3 +105,45 @@ def test_cli_robustness(tmp_path, capsys):
     assert "--samples = 0 must be an integer >= 1" in capsys.readouterr().err
     assert main(["robustness", "designs/exo-muscle-paper.json", "--out", str(tmp_path / "c")]) == 2
     assert "records no subject; give --subject" in capsys.readouterr().err
+
+
+def test_route_arrays_is_the_routing_of_each_attachment(reference_design, rng):
+    """The public array core with a different attachment per sample equals ``route`` of each one, and
+    the tendon leaves D towards E (E on the profile: brute force, |E - D| is the tangent length)."""
+    from exodesign.routing import route, route_arrays
+
+    p, a = reference_design.profile, reference_design.attachment
+    n = 7
+    c = [a.c1 + rng.uniform(-4e-3, 4e-3, (n, 1)), a.c2 + rng.uniform(-4e-3, 4e-3, (n, 1)),
+         a.c3 + rng.uniform(-0.01, 0.01, (n, 1)), a.c4 + rng.uniform(-0.01, 0.01, (n, 1))]
+    Dx, Dy, rx, ry = route_arrays(p, TH, *c)
+    assert Dx.shape == (n, TH.size)
+    for i in range(n):
+        r = route(p, Attachment(*(float(ci[i, 0]) for ci in c)), TH)
+        np.testing.assert_allclose(np.c_[Dx[i], Dy[i]], r.D, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(np.c_[Dx[i] + rx[i], Dy[i] + ry[i]], r.E, rtol=0, atol=1e-15)
+    la = (rx * Dy - ry * Dx) / np.hypot(rx, ry)
+    np.testing.assert_allclose(la[0], moment_arm(p, Attachment(*(float(ci[0, 0]) for ci in c)), TH), atol=1e-15)
+    # the plain-float path (an Attachment's constants) is the same computation
+    assert np.array_equal(np.stack(route_arrays(p, TH, a.c1, a.c2, a.c3, a.c4)),
+                          np.stack(route_arrays(p, TH, *(np.full(TH.size, v) for v in (a.c1, a.c2, a.c3, a.c4)))))
+
+
+def test_route_arrays_refuses_bad_input(reference_design):
+    from exodesign.routing import route_arrays
+
+    p, a = reference_design.profile, reference_design.attachment
+    with pytest.raises(InputError, match=r"c3 must be finite, got nan"):
+        route_arrays(p, TH, a.c1, a.c2, np.array([a.c3, np.nan]), a.c4)
+    with pytest.raises(InputError, match=r"c4 must be finite, got inf"):
+        route_arrays(p, TH, a.c1, a.c2, a.c3, float("inf"))
+    with pytest.raises(InputError, match=r"shapes .* do not broadcast"):
+        route_arrays(p, TH, np.full(3, a.c1), a.c2, a.c3, a.c4)
+    with pytest.raises(InputError, match=r"theta = .* is outside the valid range"):
+        route_arrays(p, np.radians([200.0]), a.c1, a.c2, a.c3, a.c4)
+    # the second sample puts D (at 0 deg: (c4, c3)) on a point inside the chain: the hull's centroid
+    from exodesign.routing import taut_hull
+
+    u, v = taut_hull(p).vertices.mean(axis=0)
+    with pytest.raises(InputError, match=r"D lies inside the chain profile at theta = 0.000 deg \(1 angle"):
+        route_arrays(p, 0.0, a.c1, a.c2, np.array([a.c3, v - a.c1]), np.array([a.c4, u + a.c2]))

@@ -41,14 +41,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from types import SimpleNamespace
 
 import numpy as np
 
 from ..checks import InputError, check_range
 from ..human import ADA_RANGE_DEG, KFA_RANGE_DEG, Subject, statics
 from ..optimize import demand_curve
-from ..routing import _solve, moment_arm, taut_hull
+from ..routing import moment_arm, route_arrays
 from .anthropometry import _data_text
 
 __all__ = [
@@ -202,10 +201,8 @@ def perturbed_moment_arm(profile, attachment, theta, dD=(0.0, 0.0), dA=(0.0, 0.0
     c4 = attachment.c4 + dD[..., 0] - dp[..., 0]
     c3 = attachment.c3 + dD[..., 1] - dp[..., 1]
     # a chain shifted by dA: a profile point (u, v) is at (u + c2, v - c1) (eq. 2)
-    att = SimpleNamespace(c1=attachment.c1 - dA[..., 1], c2=attachment.c2 + dA[..., 0], c3=c3, c4=c4)
-    thb = np.broadcast_to(th, np.broadcast_shapes(c3.shape, att.c1.shape, th.shape))
-    Dx, Dy, rx, ry, _, _ = _solve(taut_hull(profile), att, thb, False, False)
-    c, s = np.cos(thb), np.sin(thb)
+    Dx, Dy, rx, ry = route_arrays(profile, th, attachment.c1 - dA[..., 1], attachment.c2 + dA[..., 0], c3, c4)
+    c, s = np.cos(th), np.sin(th)
     # dD/dtheta = J Rot (c4, c3) - Rot(theta) s dp'(theta), J the 90 deg turn
     vx = -Dy - (c * ddp[..., 0] - s * ddp[..., 1])
     vy = Dx - (s * ddp[..., 0] + c * ddp[..., 1])
