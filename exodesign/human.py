@@ -14,38 +14,14 @@ name importable from one place (``from exodesign.human import Subject, scan_work
 
 from __future__ import annotations
 
+from .body import segments as _segments
+from .body import statics as _statics
+from .body import workspace as _workspace
 from .body.postures import PostureLimits, posture_limits
 from .body.segments import HEIGHT_RANGE_M, MASS_RANGE_KG, REFERENCE_STATURE_MM, SEGMENT_ROWS, Segment, Subject, de_leva_table
 from .body.statics import (ADA_RANGE_DEG, DEFAULT_PAYLOAD_KG, GRAVITY, HFA_RANGE_DEG, KFA_RANGE_DEG, Statics, check_angle,
                            check_posture, foot_load_fraction, knee_torque, posture_to_q, segment_points, statics, to_urdf)
 from .body.workspace import WorkspaceScan, default_grids, scan_workspace, torque_map
 
-__all__ = [
-    "torque_map",
-    "Subject",
-    "Segment",
-    "Statics",
-    "WorkspaceScan",
-    "GRAVITY",
-    "ADA_RANGE_DEG",
-    "KFA_RANGE_DEG",
-    "HFA_RANGE_DEG",
-    "REFERENCE_STATURE_MM",
-    "DEFAULT_PAYLOAD_KG",
-    "de_leva_table",
-    "check_angle",
-    "check_posture",
-    "posture_to_q",
-    "segment_points",
-    "statics",
-    "knee_torque",
-    "foot_load_fraction",
-    "to_urdf",
-    "scan_workspace",
-    "default_grids",
-    "SEGMENT_ROWS",
-    "PostureLimits",
-    "posture_limits",
-    "HEIGHT_RANGE_M",
-    "MASS_RANGE_KG",
-]
+# every public name of the body modules, and the posture envelope
+__all__ = [*_segments.__all__, *_statics.__all__, *_workspace.__all__, "PostureLimits", "posture_limits"]

@@ -422,3 +422,24 @@ def test_posture_limits_errors_and_round_trip():
     with pytest.raises(InputError, match=r"postures has unknown fields \['foo'\]"):
         h.PostureLimits.from_dict({"foo": 1})
     assert h.posture_limits(None, payload_kg=5.0).payload_kg == 5.0
+
+
+def test_every_name_of_the_human_model_is_still_importable_from_exodesign_human():
+    """The model moved into exodesign.body (segments, statics, workspace); exodesign.human keeps every
+    public name it had (the same objects), and exodesign.body.statics is still the module."""
+    import types
+
+    import exodesign.body.statics
+    import exodesign.human as h
+    from exodesign.body import segments, workspace
+
+    before = ["torque_map", "Subject", "Segment", "Statics", "WorkspaceScan", "GRAVITY", "ADA_RANGE_DEG",
+              "KFA_RANGE_DEG", "HFA_RANGE_DEG", "REFERENCE_STATURE_MM", "DEFAULT_PAYLOAD_KG", "de_leva_table",
+              "check_angle", "check_posture", "posture_to_q", "segment_points", "statics", "knee_torque",
+              "foot_load_fraction", "to_urdf", "scan_workspace", "default_grids", "SEGMENT_ROWS", "PostureLimits",
+              "posture_limits", "HEIGHT_RANGE_M", "MASS_RANGE_KG"]
+    assert set(before) <= set(h.__all__) and len(h.__all__) == len(set(h.__all__))
+    assert isinstance(exodesign.body.statics, types.ModuleType)
+    for mod in (segments, exodesign.body.statics, workspace):
+        for name in mod.__all__:
+            assert getattr(h, name) is getattr(mod, name), name
