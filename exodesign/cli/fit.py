@@ -29,8 +29,11 @@ def cmd_fit(args) -> int:
     from ..body.postures import posture_limits
     from ..checks import check_int, check_range
     from ..design import check_name
-    from ..outputs import preflight, staged
+    from ..outputs import OutputSet, preflight, staged
 
+    if getattr(args, "measures", None) is not None:  # the output folders first, as with --height; the file names
+        folders = {Path(args.out)} | (set() if args.no_cad else {Path(args.cad)})  # need the person's stature
+        preflight(OutputSet(folders=[(f, []) for f in sorted(folders)]), force=args.force)
     subject, mass_note, tissue = _subject_from_args(args)
     height, mass = subject.height_m, subject.mass_kg
     payload = check_range("--payload", args.payload, 0.0, 60.0, "kg")

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import sys
 import time
 from pathlib import Path
 
 from ..checks import InputError
 
-__all__ = ["register", "cmd_robustness", "cmd_sweep", "cmd_sizes"]
+__all__ = ["register", "cmd_robustness", "cmd_sweep", "cmd_sizes", "optimizer_default"]
 
 
 def _folder_outputs(out: Path, names=(), patterns=()):
@@ -76,15 +75,27 @@ def cmd_robustness(args) -> int:
     return 0
 
 
+def optimizer_default(name: str):
+    """The default of ``exodesign.optimize.optimize_design``'s argument ``name`` (read from its signature, so
+    that the commands' defaults cannot drift from the library's). Imports the optimizer (CasADi): call it
+    after the output preflight."""
+    import inspect
+
+    from ..optimize import optimize_design
+
+    return inspect.signature(optimize_design).parameters[name].default
+
+
 def _sizing_opts(args) -> dict:
     from ..checks import check_int, check_range
 
+    max_iter = optimizer_default("max_iter") if args.max_iter is None else args.max_iter
     return {"margin_m": check_range("--margin", args.margin, 0.0, 0.05, "m"),
             "protrusion_max_m": check_range("--protrusion", args.protrusion, 0.01, 0.15, "m"),
             "assist": check_range("--assist", args.assist, 0.1, 100.0, "%") / 100.0,
             "payload_kg": check_range("--payload", args.payload, 0.0, 60.0, "kg"),
             "n_starts": check_int("--starts", args.starts, 1, 64),
-            "max_iter": check_int("--max-iter", args.max_iter, 10, 10000)}
+            "max_iter": check_int("--max-iter", max_iter, 10, 10000)}
 
 
 def _selection(args):
@@ -101,13 +112,15 @@ def cmd_sweep(args) -> int:
     from ..plots import sweep_png
     from ..population.executor import open_executor
     from ..population.progress import progress_bar
-    from ..population.sweep import run_sweep, summary_columns
+    from ..population.sizing_task import sizing_options
+    from ..population.sweep import run_sweep, summary_columns, sweep_plan
     from ..population.tables import have_pyarrow, rows_to_csv, rows_to_parquet
 
-    opts = _sizing_opts(args)
     pop, idx = _selection(args)
+    opts = _sizing_opts(args)
     name = f"{Path(args.population).stem}-{args.sex or 'all'}-{args.sample or 'all'}-seed{args.seed}"
     out = Path(args.out or f"designs/sweep-{name}")
+    sweep_plan(out, pop, idx, sizing_options(**opts))  # a folder that is not this sweep's: before any work
     with open_executor(args.workers, args.scheduler) as ex:
         print(f"sweep of {len(idx)} subjects of {pop.name} into {out} on {ex!r}", flush=True)
         bar = progress_bar("sweep", len(idx), plain=args.plain_progress)
@@ -143,53 +156,42 @@ def cmd_sweep(args) -> int:
 
 def cmd_sizes(args) -> int:
     """Choose at most K designs for a population; write the chart, one design per size, figure and coverage."""
-    import json
-
     from ..checks import check_int, check_range
-    from ..design import save_design
     from ..outputs import preflight, staged
     from ..plots import size_chart_png
     from ..population.executor import open_executor
-    from ..population.sizes import build_chart, chart_files
-    from ..population.tables import rows_to_csv
+    from ..population.progress import stage_progress
+    from ..population.sizes import build_chart, chart_files, coverage_rows, write_chart
 
     check_int("--max-sizes", args.max_sizes, 1, 12)
     target = check_range("--target-assist", args.target_assist, 0.0, 100.0, "%") / 100.0
     grid = [check_int(o, v, 1, 6) for o, v in (("--grid-stature", args.grid_stature),
                                                 ("--grid-girth", args.grid_girth))]
     folds = check_int("--folds", args.folds, 2, 20)
-    opts = _sizing_opts(args)
+    slack = check_range("--slack", args.slack, 0.0, 20.0, "mm") / 1000.0
     out = Path(args.out)
     outputs = _folder_outputs(out, [p.name for p in chart_files(out)], [r"size-\d+\.json"])
     preflight(outputs, force=args.force)
+    opts = _sizing_opts(args)
     pop, idx = _selection(args)
     t0 = time.perf_counter()
-
-    def progress(stage, done, total):
-        if done == total or done % max(total // 10, 1) == 0:
-            print(f"  {stage}: {done}/{total} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr,
-                  flush=True)
-
     with open_executor(args.workers, args.scheduler) as ex:
         print(f"size chart for {len(idx)} subjects of {pop.name}, at most {args.max_sizes} sizes, target assistance "
               f"{target * 100:g} %, {2 * grid[0] * grid[1]} prototypes, on {ex!r}", flush=True)
-        b = build_chart(pop, idx, ex, max_sizes=args.max_sizes, target_assist=target, n_stature=grid[0],
-                        n_girth=grid[1], folds=folds, seed=args.seed, slack_m=check_range(
-                            "--slack", args.slack, 0.0, 20.0, "mm") / 1000.0, progress=progress, **opts)
+        bar = stage_progress(plain=args.plain_progress)
+        try:
+            b = build_chart(pop, idx, ex, max_sizes=args.max_sizes, target_assist=target, n_stature=grid[0],
+                            n_girth=grid[1], folds=folds, seed=args.seed, slack_m=slack, progress=bar, **opts)
+        finally:
+            bar.close()
     cov, ch = b.chart["coverage"], b.chart["coverage"]["chart"]
-    rows = [{"k": k, "best_in_sample": a, "best_cross_validated": c, "rule_in_sample": r, "rule_cross_validated": rc}
-            for k, a, c, r, rc in zip(cov["k"], cov["in_sample"], cov["cross_validated"], cov["rule_in_sample"],
-                                      cov["rule_cross_validated"])]
+    rows = coverage_rows(b.chart)
     r = b.chart["rule"]
     with staged(outputs, force=args.force) as st:  # the chart, its figure, the coverage and every size, or nothing
         folder = st.folder(out)
-        for name, d in b.designs.items():
-            save_design(d, folder / f"{name}.json")
-        (folder / "coverage.csv").write_text(rows_to_csv(rows, comments=[
-            "share of the sample served (fractions) against the number of sizes k"]))
+        write_chart(b, folder)
         (folder / "chart.png").write_bytes(size_chart_png(r["stature_edges_m"], r["lower_thigh_circumference_edges_m"],
                                                          r["table"], cov, points=b.points_m))
-        (folder / "chart.json").write_text(json.dumps(b.chart, indent=1) + "\n")
     print(f"{'K':>3} {'best, in sample':>16} {'cross-validated':>16} {'rule, in sample':>16} {'rule, CV':>9}")
     for row in rows:
         print(f"{row['k']:3d} {100 * row['best_in_sample']:15.1f}% {100 * row['best_cross_validated']:15.1f}% "
@@ -221,8 +223,16 @@ def _population_args(p) -> None:
     p.add_argument("--assist", type=float, default=100.0, help="assistance level P for the sizing [%%] (default 100)")
     p.add_argument("--payload", type=float, default=20.0, help="payload in the hands [kg] (default 20)")
     p.add_argument("--starts", type=int, default=1, help="optimizer starts per subject (default 1)")
-    p.add_argument("--max-iter", type=int, default=300, help="IPOPT iterations per start (default 300)")
+    p.add_argument("--max-iter", type=int, default=None,
+                   help="IPOPT iterations per start (default: that of exodesign.optimize.optimize_design)")
     p.add_argument("--plain-progress", action="store_true", help="plain progress lines instead of a bar")
+
+
+def _out_args(p, default, what, func) -> None:
+    """``--out`` (a folder, default ``default``), ``--force`` and the command's function."""
+    p.add_argument("--out", default=default, help=f"folder for {what} (default {default})")
+    p.add_argument("--force", action="store_true", help="overwrite the files this command wrote before")
+    p.set_defaults(func=func)
 
 
 def register(sub) -> None:
@@ -236,9 +246,7 @@ def register(sub) -> None:
     r.add_argument("--a-mm", type=float, default=5.0, help="half-width of the A offset per axis [mm] (default 5)")
     r.add_argument("--imu-deg", type=float, default=5.0, help="half-width of each IMU pitch error [deg] (default 5)")
     r.add_argument("--fixed-knee", action="store_true", help="keep the knee centre fixed (no gait2392 translation)")
-    r.add_argument("--out", default="robustness", help="directory for robustness.csv and .png (default robustness)")
-    r.add_argument("--force", action="store_true", help="overwrite existing files")
-    r.set_defaults(func=cmd_robustness)
+    _out_args(r, "robustness", "robustness.csv and robustness.png", cmd_robustness)
 
     w = sub.add_parser("sweep", help="size every subject of a population (resumable), summary table and plots")
     _population_args(w)
@@ -256,6 +264,4 @@ def register(sub) -> None:
     z.add_argument("--folds", type=int, default=5, help="cross-validation folds (default 5)")
     z.add_argument("--slack", type=float, default=5.0,
                    help="size the prototypes this much inside the margin and protrusion limits [mm] (default 5)")
-    z.add_argument("--out", default="sizes", help="folder for chart.json, the size designs and the figure")
-    z.add_argument("--force", action="store_true", help="overwrite existing files")
-    z.set_defaults(func=cmd_sizes)
+    _out_args(z, "sizes", "chart.json, chart.png, coverage.csv and the size designs", cmd_sizes)

@@ -25,6 +25,10 @@ Method
 5. **Cross-validation.** ``folds``-fold (seeded): choose the sizes and the rule on the
    other folds, count the served people of the held-out fold; reported beside the
    in-sample figure for both "best of the K sizes" and "the size the rule assigns".
+
+Step 1 is :func:`size_prototypes`, step 2 :func:`check_candidates`, steps 3-5 :func:`choose_chart`;
+:func:`build_chart` runs the three, :func:`write_chart` writes the result (``exodesign sizes``), and
+:func:`load_chart` reads it back as a :class:`SizeChart`.
 """
 
 from __future__ import annotations
@@ -54,7 +58,12 @@ __all__ = [
     "best_set",
     "tape_rule",
     "cross_validate",
+    "size_prototypes",
+    "check_candidates",
+    "choose_chart",
     "build_chart",
+    "write_chart",
+    "coverage_rows",
     "chart_files",
     "load_chart",
 ]
@@ -288,36 +297,9 @@ class ChartBuild:
     points_m: np.ndarray  # (n, 2) stature, girth of the sample [m]
 
 
-def build_chart(population, indices, executor, *, max_sizes: int, target_assist: float, n_stature: int = 3,
-                n_girth: int = 3, folds: int = 5, seed: int = 0, batch: int = 20, slack_m: float = 0.0, progress=None,
-                **opts) -> ChartBuild:
-    """Size the prototypes, check every candidate on the sample, choose the sizes and the rule.
-
-    Parameters
-    ----------
-    population : Population
-    indices : (n,) int, the evaluation sample
-    executor : LocalExecutor or DaskExecutor
-    max_sizes : int, K >= 1
-    target_assist : float, assistance fraction a served person must get, in [0, 1]
-    n_stature, n_girth : int, prototype grid per sex
-    folds : int, cross-validation folds
-    seed : int, seed of the folds
-    batch : int, people per check task
-    slack_m : float, the prototypes are sized with the margin raised and the protrusion limit lowered by
-        this much [m], 0-0.02, and checked against the plain limits: a design sized exactly to the limit
-        for its prototype fails it for anyone slimmer
-    progress : callable(stage, done, total) or None
-    opts : sizing options
-
-    Raises
-    ------
-    InputError
-        For K < 1, an empty sample or a target out of range.
-    InfeasibleDesignError
-        If no prototype could be sized.
-    """
-    from ..checks import InfeasibleDesignError, check_range
+def _check_build_args(max_sizes, target_assist, indices):
+    """K, the target and the sample of a chart, checked (naming the CLI options)."""
+    from ..checks import check_range
 
     if isinstance(max_sizes, bool) or not isinstance(max_sizes, (int, np.integer)) or max_sizes < 1:
         raise InputError(f"--max-sizes = {max_sizes!r} must be an integer >= 1")
@@ -325,6 +307,31 @@ def build_chart(population, indices, executor, *, max_sizes: int, target_assist:
     indices = [int(i) for i in indices]
     if not indices:
         raise InputError("--sample: the selection is empty")
+    return int(max_sizes), target, indices
+
+
+def size_prototypes(population, executor, *, n_stature: int = 3, n_girth: int = 3, slack_m: float = 0.0,
+                    progress=None, **opts) -> tuple:
+    """Step 1 of the module docstring: size the prototype people (:func:`prototype_people`).
+
+    Parameters
+    ----------
+    population : Population
+    executor : LocalExecutor or DaskExecutor
+    n_stature, n_girth : int, prototype grid per sex
+    slack_m : float, the prototypes are sized with the margin raised and the protrusion limit lowered by
+        this much [m], 0-0.02, and checked against the plain limits: a design sized exactly to the limit
+        for its prototype fails it for anyone slimmer
+    progress : callable(stage, done, total) or None
+    opts : sizing options
+
+    Returns
+    -------
+    rows : list of dict, one sweep row per prototype (a failure is a row with its reason)
+    options : dict, the sizing options with the plain limits (the ones a person is checked against)
+    """
+    from ..checks import check_range
+
     o = sizing_options(**opts)
     slack = check_range("--slack", slack_m, 0.0, 0.02, "m")
     o_proto = dict(o, margin_m=o["margin_m"] + slack, protrusion_max_m=o["protrusion_max_m"] - slack)
@@ -335,21 +342,59 @@ def build_chart(population, indices, executor, *, max_sizes: int, target_assist:
         cands[key] = row
         if progress:
             progress("size prototypes", k + 1, len(protos))
-    rows = [cands[i] for i in range(len(protos))]
-    good = [r for r in rows if r["status"] == "ok"]
-    if not good:
-        raise InfeasibleDesignError(f"none of the {len(rows)} prototypes could be sized: {rows[0]['reason']}",
-                                    constraint=rows[0]["status"])
-    design_dicts = [r["design"] for r in good]
-    people = [(i, population.people[i].to_dict()) for i in indices]
+    return [cands[i] for i in range(len(protos))], o
+
+
+def check_candidates(population, indices, designs, executor, *, payload_kg: float, batch: int = 20,
+                     progress=None) -> np.ndarray:
+    """Step 2: every candidate design on every person of the sample (the checks of ``exodesign check``).
+
+    Returns
+    -------
+    (n, m, 3) float, per person and design: min clearance [m], max protrusion [m], deliverable
+    assistance (fraction), from :func:`~exodesign.population.sizing_task.check_matrix`
+    """
+    design_dicts = [d.to_json_dict() if isinstance(d, Design) else d for d in designs]
+    people = [(int(i), population.people[int(i)].to_dict()) for i in indices]
     batches = [people[b:b + batch] for b in range(0, len(people), batch)]
     res = {}
-    for k, (key, out) in enumerate(executor.run(matrix_task, ((b, (b, pb, design_dicts, o["payload_kg"]))
+    for k, (key, out) in enumerate(executor.run(matrix_task, ((b, (b, pb, design_dicts, payload_kg))
                                                                for b, pb in enumerate(batches)))):
         res.update(out["rows"])
         if progress:
             progress("check sample", k + 1, len(batches))
-    q = np.array([res[i] for i in indices])  # (n, m, 3)
+    return np.array([res[int(i)] for i in indices], dtype=float).reshape(len(people), len(design_dicts), 3)
+
+
+def choose_chart(population, indices, rows, checks, *, max_sizes: int, target_assist: float, options: dict,
+                 folds: int = 5, seed: int = 0, slack_m: float = 0.0) -> ChartBuild:
+    """Steps 3-5: choose the sizes and the rule from the checks, and the coverage in and out of sample.
+
+    Parameters
+    ----------
+    population : Population
+    indices : (n,) int, the evaluation sample
+    rows : list of dict, the prototypes' sweep rows (:func:`size_prototypes`)
+    checks : (n, m, 3) float, :func:`check_candidates` of the rows that have a design, in their order
+    max_sizes : int, K >= 1
+    target_assist : float, assistance fraction a served person must get, in [0, 1]
+    options : dict, the sizing options (``margin_m``, ``protrusion_max_m``, ``payload_kg``, ...)
+    folds, seed : cross-validation folds and their seed
+    slack_m : float, the prototypes' slack [m], recorded
+
+    Returns
+    -------
+    ChartBuild
+    """
+    max_sizes, target, indices = _check_build_args(max_sizes, target_assist, indices)
+    o = options
+    good = [r for r in rows if r["status"] == "ok"]
+    if not good:
+        raise InputError(f"rows: none of the {len(rows)} prototypes has a design")
+    q = np.asarray(checks, dtype=float)
+    if q.shape != (len(indices), len(good), 3):
+        raise InputError(f"checks has shape {q.shape}, expected {(len(indices), len(good), 3)} (people x sized "
+                         "prototypes x 3)")
     served = (q[..., 0] >= o["margin_m"]) & (q[..., 1] <= o["protrusion_max_m"]) & (q[..., 2] >= target)
     h = np.array([population.people[i].stature_m for i in indices])
     g = np.array([population.people[i].tissue().measures_m["lower_thigh_circumference"] for i in indices])
@@ -397,10 +442,79 @@ def build_chart(population, indices, executor, *, max_sizes: int, target_assist:
                    "seed": seed, "candidates": len(rows), "candidates_sized": len(good),
                    "failed_candidates": [{"subject_id": r["subject_id"], "status": r["status"], "reason": r["reason"]}
                                          for r in rows if r["status"] != "ok"]},
-        "sizing": {k: v for k, v in o.items()} | {"prototype_slack_m": slack},
-        "provisional": "sized with today's optimize_design (issue 12 adapter); the grounded sizing will change the numbers",
+        "sizing": {k: v for k, v in o.items()} | {"prototype_slack_m": slack_m},
     }
     return ChartBuild(chart, designs, served, rows, np.c_[h, g])
+
+
+def build_chart(population, indices, executor, *, max_sizes: int, target_assist: float, n_stature: int = 3,
+                n_girth: int = 3, folds: int = 5, seed: int = 0, batch: int = 20, slack_m: float = 0.0, progress=None,
+                **opts) -> ChartBuild:
+    """Size the prototypes, check every candidate on the sample, choose the sizes and the rule
+    (:func:`size_prototypes`, :func:`check_candidates`, :func:`choose_chart`).
+
+    Parameters
+    ----------
+    population : Population
+    indices : (n,) int, the evaluation sample
+    executor : LocalExecutor or DaskExecutor
+    max_sizes : int, K >= 1
+    target_assist : float, assistance fraction a served person must get, in [0, 1]
+    n_stature, n_girth : int, prototype grid per sex
+    folds : int, cross-validation folds
+    seed : int, seed of the folds
+    batch : int, people per check task
+    slack_m : float, see :func:`size_prototypes` [m], 0-0.02
+    progress : callable(stage, done, total) or None
+    opts : sizing options
+
+    Raises
+    ------
+    InputError
+        For K < 1, an empty sample or a target out of range.
+    InfeasibleDesignError
+        If no prototype could be sized.
+    """
+    from ..checks import InfeasibleDesignError
+
+    _check_build_args(max_sizes, target_assist, indices)
+    rows, o = size_prototypes(population, executor, n_stature=n_stature, n_girth=n_girth, slack_m=slack_m,
+                              progress=progress, **opts)
+    good = [r for r in rows if r["status"] == "ok"]
+    if not good:
+        raise InfeasibleDesignError(f"none of the {len(rows)} prototypes could be sized: {rows[0]['reason']}",
+                                    constraint=rows[0]["status"])
+    q = check_candidates(population, indices, [r["design"] for r in good], executor, payload_kg=o["payload_kg"],
+                         batch=batch, progress=progress)
+    return choose_chart(population, indices, rows, q, max_sizes=max_sizes, target_assist=target_assist, options=o,
+                        folds=folds, seed=seed, slack_m=slack_m)
+
+
+def write_chart(build: ChartBuild, folder) -> list:
+    """Write ``chart.json``, ``coverage.csv`` and one design JSON per size into ``folder`` (the figure,
+    ``chart.png``, is the caller's: :func:`exodesign.plots.size_chart_png`). Returns the paths written."""
+    from ..design import save_design
+    from .tables import rows_to_csv
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    out = []
+    for name, d in build.designs.items():
+        save_design(d, folder / f"{name}.json")
+        out.append(folder / f"{name}.json")
+    (folder / "coverage.csv").write_text(rows_to_csv(coverage_rows(build.chart), comments=[
+        "share of the sample served (fractions) against the number of sizes k"]))
+    (folder / "chart.json").write_text(json.dumps(build.chart, indent=1) + "\n")
+    return out + [folder / "coverage.csv", folder / "chart.json"]
+
+
+def coverage_rows(chart: dict) -> list:
+    """The chart's coverage as rows ``k, best_in_sample, best_cross_validated, rule_in_sample,
+    rule_cross_validated`` (fractions), one per number of sizes k."""
+    cov = chart["coverage"]
+    return [{"k": k, "best_in_sample": a, "best_cross_validated": c, "rule_in_sample": r, "rule_cross_validated": rc}
+            for k, a, c, r, rc in zip(cov["k"], cov["in_sample"], cov["cross_validated"], cov["rule_in_sample"],
+                                      cov["rule_cross_validated"])]
 
 
 def chart_files(out) -> list:

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..checks import InputError
-from .anthropometry import MEASURES, SURVEY_FILE, Person, _data_text, parse_number, person_from_measures, read_text
+from .anthropometry import MEASURES, SURVEY_FILE, _data_text, parse_number, person_from_measures, read_text
 
 __all__ = ["Population", "load_population", "REQUIRED_COLUMNS", "sample_population"]
 
