@@ -145,25 +145,26 @@ def test_require_assist_infeasible_names_constraint():
 
 
 def test_require_assist_binds_between_free_optimum_and_maximum():
-    """A heavy mean-force weight gives a free optimum below the deliverable maximum; requiring a level
-    between the two must make the capacity constraint active and deliver exactly that level."""
+    """Requiring a level between the free optimum's assistance and the maximum makes the capacity
+    constraint active: its multiplier is reported and the design delivers the level.
+
+    The problem is multimodal, so the case is pinned: 1.75 m / 75 kg, one start from the shipped warm
+    start (deterministic), a heavy mean-force weight (10) that pulls the free optimum down to 24.5 %,
+    against 26.6 % for the peak force alone (the maximum, measured with mean_weight 0). Lower levels
+    (25.0, 25.6, 26.1 %) let the constrained solve end in basins at 25.9 and 26.5 %, where the constraint
+    is slack; 26.52 % lies above them, so the optimum must sit on the constraint.
+    """
     s = Subject(1.75, 75.0, "M")
+    want = 0.2652
     free = optimize_design(s, n_starts=1, mean_weight=10.0)
-    best = optimize_design(s, n_starts=1, mean_weight=0.0)
-    p0, pmax = free.evaluation.max_assist_fraction, best.evaluation.max_assist_fraction
-    assert p0 < pmax - 0.005
-    want = 0.5 * (p0 + pmax)
+    assert free.evaluation.max_assist_fraction < want - 0.01  # the level excludes the free optimum
     r = optimize_design(s, n_starts=1, mean_weight=10.0, require_assist=want)
-    # the constraint excludes the free optimum and the result delivers the level; checked densely on
-    # its definition, P tau <= F_cap L_a at every 1 deg, i.e. force <= F_cap / want
-    ev = r.evaluation
-    assert ev.max_assist_fraction >= want - 0.005
-    assert np.all(ev.force_N * want <= force_capacity_N() * (1 + 0.01))
-    # The problem is multimodal: from the same start the constrained solve may end in another basin,
-    # where the capacity constraint is slack at the optimum. When it is active, it holds with equality.
     binding = [a for a in r.active if a["name"] == "drive capacity (require_assist)"]
-    if binding:
-        assert ev.max_assist_fraction == pytest.approx(want, abs=0.005)
+    assert binding and all(a["multiplier"] > 0 for a in binding), r.active
+    ev = r.evaluation
+    # it delivers the level, checked densely (every 1 deg; the NLP's grid is 5 deg): P tau <= F_cap L_a
+    assert ev.max_assist_fraction == pytest.approx(want, abs=0.002)
+    assert np.all(ev.force_N * (want - 0.002) <= force_capacity_N())
 
 
 def test_pareto_trade_off_is_monotone():
