@@ -419,6 +419,104 @@ def check_population(text: str):
         assert float(nominal) == pytest.approx(brute_route(ref, float(kfa))[1] * 1e3, abs=0.01)
 
 
+def check_size_chart(text: str):
+    """Notebook 10 against a recount: every printed served bit by the dense check of ``exodesign check`` on
+    each survey row (read here), the coverage for K = 1..6 by brute force over the candidate sets, the
+    folds recounted, the rule applied by hand from its printed bands, and the chart API's answers."""
+    import csv
+    import itertools
+
+    from exodesign.design import Design
+    from exodesign.elastic import ElasticElement
+    from exodesign.population.anthropometry import person_from_measures
+    from exodesign.sizing.evaluate import evaluate_design
+
+    pool = json.loads((NB_DIR / "data" / "size_candidates.json").read_text())
+    designs = [Design.from_json_dict(r["design"]) for r in pool["rows"] if r["status"] == "ok"]
+    o = pool["sizing"]
+    target = number(text, rf"assistance >= {FLOAT} %") / 100.0
+    survey = list(csv.DictReader(ln for ln in (ROOT / "exodesign" / "data" / "ansur2_subjects.csv").read_text()
+                                 .splitlines() if not ln.startswith("#")))
+    printed = re.findall(r"^subject\s+(\d+) ([MF]): stature (\d+) mm, lower thigh (\d+) mm: served by ([01 ]+)$", text,
+                         flags=re.M)
+    n = int(number(text, r"sample: (\d+) of the"))
+    assert len(printed) == n >= 10  # the notebook's N
+    served, h, g = [], [], []
+    for i, sex, _, _, bits in printed:
+        row = survey[int(i)]
+        m = {k: (v if k in ("sex", "subject_id") else float(v)) for k, v in row.items() if v != ""}
+        person = person_from_measures(m)
+        ok = []
+        for d in designs:  # exodesign check: the design's belt, every 1 deg; plus the assistance target
+            ev = evaluate_design(d.profile, d.attachment, person.subject(), tissue=person.tissue(),
+                                 payload_kg=o["payload_kg"], elastic=ElasticElement.from_dict(d.elastic) if d.elastic
+                                 else None, use_shapely=False)
+            ok.append(ev.min_clearance_m >= o["margin_m"] and ev.max_protrusion_m <= o["protrusion_max_m"]
+                      and ev.max_assist_fraction >= target)
+        assert [int(b) for b in bits.split()] == [int(v) for v in ok], f"subject {i}"
+        assert row["sex"] == sex
+        served.append(ok)
+        h.append(float(row["stature_mm"]))
+        g.append(float(row["lower_thigh_circumference_mm"]))
+    served = np.array(served, bool)
+    m_cand = served.shape[1]
+
+    def best(rows, k):  # brute force: the first set (in combination order) that serves the most
+        return max(itertools.combinations(range(m_cand), min(k, m_cand)),
+                   key=lambda c: int(np.any(served[np.ix_(rows, c)], axis=1).sum()))
+
+    cov = re.findall(r"^K = (\d): best (\d+)/\d+ in sample, (\d+)/\d+ cross-validated; rule (\d+)/\d+ in sample, "
+                     r"(\d+)/\d+ cross-validated$", text, flags=re.M)
+    assert [int(c[0]) for c in cov] == [1, 2, 3, 4, 5, 6]
+    folds = 3
+    perm = np.random.default_rng(0).permutation(n)  # the documented folds: a seeded permutation, every 3rd
+    for k, b_in, b_cv, r_in, r_cv in (map(int, c) for c in cov):
+        S = best(np.arange(n), k)
+        assert b_in == int(np.any(served[:, S], axis=1).sum())
+        held = 0
+        for f in range(folds):
+            test = perm[f::folds]
+            S_f = best(np.setdiff1d(perm, test), k)
+            held += int(np.any(served[np.ix_(test, S_f)], axis=1).sum())
+        assert b_cv == held
+        assert r_in <= b_in and r_cv <= b_cv  # the rule gives one of the chosen sizes
+    # the chart: the printed rule applied by hand (bands closed below, the outer bands unbounded)
+    names = dict(re.findall(r"^(size-\d) = (prototype-\S+), served", text, flags=re.M))
+    ids = [r["subject_id"] for r in pool["rows"] if r["status"] == "ok"]
+    ge = [float(v) for v in re.search(r"girth edges \[mm\]: ([\d. ]+)$", text, flags=re.M).group(1).split()]
+    se = [float(v) for v in re.search(r"stature edges \[mm\]: ([\d. ]+)$", text, flags=re.M).group(1).split()]
+    table = [ln.split() for ln in re.findall(r"^  stature band \d: (.+)$", text, flags=re.M)]
+    assert len(table) == len(se) - 1 and all(len(t) == len(ge) - 1 for t in table)
+
+    def band(v, edges):
+        return sum(v >= e - 1e-6 for e in edges[1:-1])  # edges printed to 1 nm
+
+    def assign(stature, girth):
+        return table[band(stature, se)][band(girth, ge)]
+
+    chosen = [ids.index(names[nm]) for nm in sorted(names)]
+    rule_hits = sum(served[i, ids.index(names[assign(h[i], g[i])])] for i in range(n))
+    best_hits = int(np.any(served[:, chosen], axis=1).sum())
+    k_chart, b_chart, r_chart = (int(v) for v in re.search(
+        r"chart of at most 3 sizes: (\d) sizes, best (\d+)/\d+ in sample, rule (\d+)/\d+ in sample", text).groups())
+    assert k_chart == len(chosen) and b_chart == best_hits and r_chart == rule_hits
+    assert best_hits == max(int(np.any(served[:, list(c)], axis=1).sum())
+                            for c in itertools.combinations(range(m_cand), 3))  # at most 3 sizes: the best
+    # the API: assign is the printed rule, serves is the dense check of the assigned size
+    people = re.findall(rf"^person ([MF]) (\d+) mm, (\d+) mm, {FLOAT} kg: (size-\d) \((size-\d)\), serves (True|False)",
+                        text, flags=re.M)
+    assert len(people) == 3
+    for sex, stature, girth, mass, name, dname, serves in people:
+        assert name == dname == assign(float(stature), float(girth))
+        person = person_from_measures({"sex": sex, "stature_mm": float(stature), "mass_kg": float(mass),
+                                       "lower_thigh_circumference_mm": float(girth)})
+        d = designs[ids.index(names[name])]
+        ev = evaluate_design(d.profile, d.attachment, person.subject(), tissue=person.tissue(),
+                             payload_kg=o["payload_kg"], use_shapely=False)
+        assert (serves == "True") == (ev.min_clearance_m >= o["margin_m"] and ev.max_protrusion_m <= o[
+            "protrusion_max_m"] and ev.max_assist_fraction >= target)
+
+
 CHECKS = {
     "01_geometry": (check_geometry, 6),
     "02_human_model": (check_human, 3),
@@ -427,6 +525,7 @@ CHECKS = {
     "05_control": (check_control, 1),
     "08_opensim": (check_opensim, 1),
     "09_population": (check_population, 1),
+    "10_size_chart": (check_size_chart, 1),
 }
 
 
