@@ -213,17 +213,33 @@ def test_groove_above_bottom_is_empty_in_slot_and_flanges_rise(paper_chain):
 
 
 # ---------------------------------------------------------------------------- walls
-def test_boss_ring_wall(files):
-    """In an outer knuckle the boss ring around a pin hole is boss_wall_m thick (shapely, on the STL)."""
-    boss = GEO.boss_wall_m * 1e3
-    m = load_stl(files["element_2.stl"])  # print pose: the outer knuckle of the -z side is z in [0, 3.3]
-    sec = section_z(m, 1.0)
-    holes = [Polygon(h) for p in getattr(sec, "geoms", [sec]) for h in p.interiors]
-    ext = [Polygon(p.exterior) for p in getattr(sec, "geoms", [sec])]
-    gaps = [min(e.exterior.distance(h) for e in ext if e.contains(h)) for h in holes if h.area > 2.0]
-    # element 2 is behind joint 2: its outer knuckle holds the pin in a line-to-line (press-fit) hole
-    assert gaps and min(gaps) == pytest.approx((GEO.boss_radius_m - 0.5 * GEO.pin_diameter_m) * 1e3, abs=0.03)
-    assert boss == pytest.approx((GEO.boss_radius_m - GEO.hole_radius_m) * 1e3)
+def test_boss_ring_wall(paper_chain):
+    """In an outer knuckle the boss around the press-fit pin hole is a C of wall boss_wall_m: material from the hole
+    to rho over the element's own half and 35 deg past the joint line either side, open towards the neighbour by an
+    opening narrower than the pin (it keeps the pin), nothing beyond rho past the joint line (shapely sections)."""
+    geo = paper_chain.geometry
+    z = -(0.5 * geo.block_width_m * 1e3 - 1.0)  # the -z outer knuckle
+    j = 1                                       # element 2 (index 1) is behind joint 2: its outer knuckle has the boss
+    sec = Polygon()
+    for p in paper_chain.elements[j].slice(z).to_polygons():
+        sec = sec.symmetric_difference(Polygon(p))
+    q, n = paper_chain.pins[j], paper_chain.normals[j + 1]
+    t = np.array([-n[1], n[0]])                 # towards C: the neighbour (element 3) is on +t
+    r_pin, rho = 0.5 * geo.pin_diameter_m * 1e3, geo.boss_radius_m * 1e3
+    own = math.atan2(-t[1], -t[0])
+
+    def at(r, deg):
+        a = own + math.radians(deg)
+        return Point(*(q + r * np.array([math.cos(a), math.sin(a)])))
+
+    for deg in np.arange(-120.0, 121.0, 10.0):  # the wrap: 90 + 35 deg either side of the own direction
+        assert sec.contains(at(r_pin + 0.1, deg)) and sec.contains(at(rho - 0.1, deg)), deg
+        assert not sec.contains(at(r_pin - 0.05, deg))
+    for deg in np.arange(135.0, 226.0, 10.0):   # the opening, towards the neighbour
+        assert not sec.contains(at(0.5 * (r_pin + rho), deg)), deg
+    assert not any(sec.contains(at(rho + 0.1, d)) for d in np.arange(100.0, 261.0, 10.0))  # nothing past rho
+    opening = 2 * r_pin * math.sin(math.radians(90.0 - 35.0))
+    assert opening < geo.pin_diameter_m * 1e3
 
 
 def test_wall_thickness_detects_thin_plate():

@@ -7,6 +7,7 @@ import io
 import json
 import math
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -141,18 +142,56 @@ def test_part_watertight_on_bed_largest_face_down(paper_kit, name):
 
 
 # ---------------------------------------------------------------------------- overhang
-KNOWN_OVERHANG = {f"element_{i}": "known gap (issue 11 review): the knuckle bosses that reach past the joint line "
-                                   "hang over the neighbour's knuckle (flat-printed knuckles need a conical interface), "
-                                   "1.33 % of the surface of an element with two joints" for i in (2, 3, 4)}
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_OVERHANG[n], strict=True))
-                                  if n in KNOWN_OVERHANG else n for n in PARTS])
+FITS = Path(__file__).resolve().parent / "data" / "fits"
+FIT_DESIGNS = ("exo-162cm-M", "exo-200cm-M")  # `exodesign fit --height 1.62` and `--height 2.00` (tests/data/fits)
+
+
+@pytest.fixture(scope="module")
+def fit_kit_reports():
+    """The kits of a 1.62 m and a 2.00 m fit, built and checked once (no sweep): name -> KitReport."""
+    from exodesign.design import load_design
+    from exodesign.fabrication import build_kit, check_kit
+
+    return {nm: check_kit(build_kit(load_design(FITS / f"{nm}.json")), sweep=False)[0] for nm in FIT_DESIGNS}
+
+
+@pytest.mark.parametrize("name", PARTS)
 def test_overhang_rule_per_part(paper_kit, name):
     p = paper_kit[1].parts[name]
     assert p["overhang_fraction"] <= 0.01, f"{name}: {p['overhang_mm2']:.1f} mm^2 ({100 * p['overhang_fraction']:.2f} %)"
 
 
-KNOWN_THIN = {f"element_{i}": "known gap (issue 11): where the 45 deg groove ceiling crosses a knuckle boss it "
-                               "leaves a 0.4-0.8 mm wedge" for i in (2, 3, 4, 5)}
+@pytest.mark.parametrize("design", FIT_DESIGNS)
+def test_overhang_rule_per_part_of_the_fits(fit_kit_reports, design):
+    rep = fit_kit_reports[design]
+    assert set(rep.parts) == set(PARTS)
+    bad = {n: round(100 * p["overhang_fraction"], 2) for n, p in rep.parts.items() if p["overhang_fraction"] > 0.01}
+    assert not bad, f"{design}: overhang [%] {bad}"
+
+
+def test_the_knuckles_overhang_less_than_full_rings(paper_chain_kit):
+    """What the C bosses and swept sockets buy, sliced independently of the library (shapely, 0.2 mm layers): an
+    interior element's unsupported area is below half of what two full-ring knuckle pairs per joint would leave
+    (each ring over the axial gap: pi (rho^2 - r_hole^2) for the upper knuckle, twice per joint)."""
+    chain = paper_chain_kit.chain
+    geo = chain.geometry
+    el = chain.elements[2]
+    W2 = 0.5 * geo.block_width_m * 1e3
+    free_area, below = 0.0, None
+    for z in np.arange(-W2 + 0.1, W2, 0.2):
+        layer = shapely_section(el, z)
+        if below is not None:
+            free_area += layer.difference(below.buffer(0.2, join_style=2)).area
+        below = layer
+    rho, rh = geo.boss_radius_m * 1e3, geo.hole_radius_m * 1e3
+    full_rings = 2 * 2 * math.pi * (rho ** 2 - rh ** 2)  # two joints, two upper knuckles each
+    assert free_area < 0.5 * full_rings
+    assert free_area / el.surface_area() <= 0.01
+
+
+KNOWN_THIN = {f"element_{i}": "known gap (issue 11): where the 45 deg groove ceiling of the +z flange meets the "
+                               "knuckle bosses, sockets and their joint-line steps it leaves slivers of 0.4-0.9 mm "
+                               "(more than 1 mm^2 of them)" for i in (2, 3, 4, 5)}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_THIN[n], strict=True))
@@ -264,11 +303,15 @@ def test_pin_and_knuckle_clearance_by_sections(paper_chain_kit):
     k2 = 0.5 * geo.knuckle_width_m * 1e3
     ahead = chain.elements[2]
     sec = shapely_section(ahead, 0.5 * (k2 + 0.5 * geo.groove_width_m * 1e3 + 0.3))  # in its middle knuckle boss
-    ring = min((r for p in getattr(sec, "geoms", [sec]) for r in p.interiors), key=lambda r: r.distance(Point(*q)))
-    radial = shapely.distance(Point(*q), ring) - 0.5 * geo.pin_diameter_m * 1e3  # the pin's vertices are nominal
+    # the C boss is open towards the element behind: the pin's axis lies outside the section, its nearest material
+    # is the running hole's wall
+    radial = shapely.distance(Point(*q), sec) - 0.5 * geo.pin_diameter_m * 1e3  # the pin's vertices are nominal
     assert 2 * radial == pytest.approx(0.3, abs=2e-3)  # diametral: the hole's flats are at the nominal radius
     behind = chain.elements[1]
-    p = q + 2.0 * chain.tangents[2]  # between hole and boss rim, ahead of the joint line
+    # between hole and boss rim, ahead of the joint line, under a tip of the C boss behind (it wraps 35 deg past the
+    # normal), on the core side
+    a = math.radians(20.0)
+    p = q + 2.0 * (math.sin(a) * chain.tangents[2] - math.cos(a) * chain.normals[2])
     top_ahead = max(z for z in _hits_z(ahead, *p) if z > 0)
     above = min(z for z in _hits_z(behind, *p) if z > top_ahead)
     assert above - top_ahead == pytest.approx(0.3, abs=1e-3)

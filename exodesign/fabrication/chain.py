@@ -23,7 +23,12 @@ on the tendon side, ``N = -n`` the inward one):
   towards C carries a boss disc of radius ``rho = hole radius + boss_wall``
   around the axis and the element towards A a socket of radius
   ``rho + joint_clearance``; in the outer knuckles the roles swap; an axial gap
-  of ``joint_clearance`` separates them. In the groove slot the element ends
+  of ``joint_clearance`` separates them. Printed on its side (pin axis vertical), a knuckle above its
+  neighbour's knuckle hangs in the air wherever it lies past the joint line or over its own socket, so
+  the bosses are C-shaped (the own half and ``_BOSS_TIP`` either side, open towards the neighbour by
+  less than the pin) and in the axial gap and outer knuckles a socket is only where the neighbour's C
+  reaches over the free fold (plus the clearance): outside it the element keeps material that carries its
+  knuckle above. In the groove slot the element ends
   are plain: the two groove segments meet at ``Q_j`` with only the edge
   rounding between them, so the groove bottom is continuous across the joint.
 * **Locking.** Below the axis both end faces lie on the same normal line: in
@@ -87,6 +92,7 @@ _SEGS = 48  # circular segments of pin holes and boss discs
 _ROUND_SEGS = 16  # segments per full circle of the edge rounding
 _SIMPLIFY_MM = 1e-4  # edge collapse tolerance after the booleans [mm]
 _LAYER_SHRINK_MM = 1e-3  # per-layer inset of the stacked slabs [mm]
+_BOSS_TIP = math.radians(35.0)  # a knuckle boss wraps its pin by 180 deg + 2 x this (a C, open to the neighbour)
 _MAX_DT = math.radians(0.75)  # parameter step of the curve sampling (sag < 3 um for Table I)
 
 
@@ -512,6 +518,48 @@ def _disc(centre, r, up):
     return _cs_polygon(np.column_stack([centre[0] + r * np.cos(a), centre[1] + r * np.sin(a)]))
 
 
+def _c_boss(lay: _Layout, geo: ChainGeometry, j: int, side: int, rho: float):
+    """Knuckle boss of radius ``rho`` around joint ``j``'s pin, open towards the neighbour [mm].
+
+    The ring wraps the pin over the element's own half plus ``_BOSS_TIP`` on either side (a C): only the
+    tips reach past the joint line, where the knuckle prints over the neighbour's knuckle (an overhang), and
+    the opening (narrower than the pin) still keeps the pin in its hole.
+    """
+    pin, up = lay.pins[j - 1], lay.n_out[j]
+    tg = np.array([-up[1], up[0]])  # tangent towards C
+    away = -side * tg               # towards the neighbour
+    half = 0.5 * math.pi - _BOSS_TIP
+    a0 = math.atan2(away[1], away[0])
+    reach = 3.0 * rho
+    a = np.linspace(a0 - half, a0 + half, 9)
+    wedge = _cs_polygon(np.vstack([pin, pin + reach * np.column_stack([np.cos(a), np.sin(a)])]))
+    return _disc(pin, rho, up) - wedge
+
+
+def _socket(lay: _Layout, geo: ChainGeometry, j: int, side: int, r: float, gap: float):
+    """Socket of radius ``r`` for the neighbour's C boss at joint ``j``: where that C reaches over the free fold, plus
+    ``gap`` [mm].
+
+    In this element's frame the neighbour turns by ``[0, fold]`` (this element ahead, ``side`` +1) or ``[-fold, 0]``
+    (behind); the C covers ``90 deg + _BOSS_TIP`` either side of the neighbour's direction. Outside the swept
+    sector this element keeps its material, so a knuckle above or below rests on it.
+    """
+    pin, up = lay.pins[j - 1], lay.n_out[j]
+    tg = np.array([-up[1], up[0]])
+    away = -side * tg
+    a0 = math.atan2(away[1], away[0])
+    half = 0.5 * math.pi + _BOSS_TIP
+    f = geo.fold_relief_rad
+    lo, hi = (a0 - half, a0 + half + f) if side > 0 else (a0 - half - f, a0 + half)
+    a = np.linspace(lo, hi, max(9, int(math.ceil((hi - lo) / (2 * math.pi / _SEGS))) + 1))
+    sector = _cs_polygon(np.vstack([pin, pin + 3.0 * r * np.column_stack([np.cos(a), np.sin(a)])]))
+    from manifold3d import JoinType
+
+    # around the pin the free sector keeps the running clearance (this element turns about the pin there)
+    run = _disc(pin, geo.hole_radius_m * MM / math.cos(math.pi / _SEGS), up)
+    return (_disc(pin, r, up) ^ sector.offset(gap, JoinType.Round, 2.0, _SEGS)) + run
+
+
 def _band(lay: _Layout, geo: ChainGeometry, i: int, h: float, extend: float = 0.0, core: float | None = None):
     """Element ``i``'s block section between outward offset ``h`` and the inner face [mm].
 
@@ -542,31 +590,50 @@ def _band_rings(lay: _Layout, geo: ChainGeometry, i: int, h: float, extend: floa
     return outer, inner[::-1]
 
 
-def _ceiling_cutter(lay: _Layout, geo: ChainGeometry, i: int):
-    """Solid removing element ``i``'s +z flange above the plane ``z = w/2 + u`` (a 45 deg groove ceiling) [mm].
-
-    Printed on its -z side face, the +z flange would hang over the empty groove as a flat ledge; cut at
-    45 deg (``u`` = height above the groove bottom) it prints without support. A band ``0 <= u <= H`` is
-    extruded by 1 and warped: the vertices on ``u = H`` are lifted to ``z = w/2 + H``.
-    """
-    w2 = 0.5 * geo.groove_width_m * MM
-    H = geo.groove_depth_m * MM + 1.0
-    # the cut stops at the joint lines: a boss past the line keeps its full height (cut, it would be a thin plate)
+def _warped_slab(sec, line, z_of_u):
+    """``sec`` extruded and warped: each vertex ``v`` goes to ``z_of_u(u, top)`` with ``u`` its distance from ``line``
+    (the groove bottom) and ``top`` whether it is on the slab's upper face [mm]."""
     import shapely
-    from shapely.geometry import LineString
-
-    sec = _band(lay, geo, i, H, core=0.0)
-    bottom = _band_rings(lay, geo, i, 0.0, 0.0)[0]  # the groove bottom (with the fitting at A)
-    line = LineString(bottom)
-    slab = sec.extrude(1.0).refine_to_length(1.0)
 
     def lift(v):
         v = np.array(v, dtype=float)
-        u = np.minimum(shapely.distance(shapely.points(v[:, :2]), line), H)  # height above the groove bottom
-        v[:, 2] = np.where(v[:, 2] > 0.5, w2 + u + 0.02, w2 - 0.3)
+        u = shapely.distance(shapely.points(v[:, :2]), line)
+        v[:, 2] = z_of_u(u, v[:, 2] > 0.5)
         return v
 
-    return slab.warp_batch(lift)
+    return sec.extrude(1.0).refine_to_length(0.5).warp_batch(lift)
+
+
+def _ceiling_cutters(lay: _Layout, geo: ChainGeometry, i: int) -> list:
+    """Solids removing element ``i``'s +z flange above the plane ``z = w/2 + u`` (a 45 deg groove ceiling) [mm].
+
+    Printed on its -z side face, the +z flange would hang over the empty groove as a flat ledge; cut at
+    45 deg (``u`` = height above the groove bottom) it prints without support. The cut stops at the joint
+    lines: a boss past the line keeps its full height (cut, it would be a thin plate).
+
+    Where the +z middle knuckle boss (the element ahead of a joint) lies under the socket of the gap layer, the
+    45 deg ceiling and the flat top of the knuckle would meet in a wedge thinner than the minimum wall: there the
+    top falls at 45 deg too, from the height above the groove where the knuckle is still ``min_wall`` thick, and
+    the two slopes meet in a right-angled ridge.
+    """
+    from shapely.geometry import LineString
+
+    w2 = 0.5 * geo.groove_width_m * MM
+    H = geo.groove_depth_m * MM + 1.0
+    k2, c = 0.5 * geo.knuckle_width_m * MM, geo.joint_clearance_m * MM
+    rho = geo.boss_radius_m * MM
+    line = LineString(_band_rings(lay, geo, i, 0.0, 0.0)[0])  # the groove bottom (with the fitting at A)
+    sec = _band(lay, geo, i, H, core=0.0)
+    out = [_warped_slab(sec, line, lambda u, top: np.where(top, w2 + np.minimum(u, H) + 0.02, w2 - 0.3))]
+    if i > 0:
+        u_f = k2 - w2 - geo.min_wall_m * MM       # the knuckle top is flat up to here, then falls at 45 deg
+        u_lo = u_f - 0.5
+        z_top = k2 + c + 1.0                      # into the gap and outer sockets: empty there anyway
+        foot = (sec - _band(lay, geo, i, u_lo, core=0.0)) ^ _socket(lay, geo, i, +1, (rho + c) / math.cos(
+            math.pi / _SEGS), c)
+        if not foot.is_empty():
+            out.append(_warped_slab(foot, line, lambda u, top: np.where(top, z_top, k2 + u_f - u)))
+    return out
 
 
 def _relief(lay: _Layout, geo: ChainGeometry, j: int, side: int, h: float):
@@ -637,10 +704,14 @@ def _section(lay: _Layout, geo: ChainGeometry, i: int, h: float, knuckle: str, e
         if knuckle == "gap_in" and side > 0:
             continue  # own material above and below: no socket (see the docstring)
         if boss:
-            bosses.append(_disc(lay.pins[j - 1], rho, lay.n_out[j]))
+            bosses.append(_c_boss(lay, geo, j, side, rho))
         else:
             # sockets and running holes are circumscribed polygons: never narrower than nominal
-            cuts.append(_disc(lay.pins[j - 1], (rho + g) / math.cos(math.pi / _SEGS), lay.n_out[j]))
+            r_s = (rho + g) / math.cos(math.pi / _SEGS)
+            if knuckle in ("gap", "outer"):
+                cuts.append(_socket(lay, geo, j, side, r_s, g))
+            else:
+                cuts.append(_disc(lay.pins[j - 1], r_s, lay.n_out[j]))
     if cuts:
         sec = CrossSection.batch_boolean([sec] + cuts, OpType.Subtract)
     if bosses:
@@ -725,7 +796,7 @@ def _element_solids(lay: _Layout, geo: ChainGeometry, extend: float = 0.0, merge
         solid = Manifold.batch_boolean(slabs, OpType.Add)
         cut = sorted({j for i in grp for j in (i, i + 1) if 1 <= j <= n - 1})
         cut = [holes[j - 1] for j in cut] + (mount if 0 in grp else []) + (cap if n - 1 in grp else [])
-        cut += [_ceiling_cutter(lay, geo, i) for i in grp]
+        cut += [m for i in grp for m in _ceiling_cutters(lay, geo, i)]
         if cut:
             solid = Manifold.batch_boolean([solid] + cut, OpType.Subtract)
         # collapse sub-micron boolean seams so the float32 STL stays watertight
