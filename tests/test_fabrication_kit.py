@@ -318,11 +318,14 @@ def test_pin_and_knuckle_clearance_by_sections(paper_chain_kit):
 
 
 # ---------------------------------------------------------------------------- lock accuracy
-def test_lock_error_by_brute_force(paper_chain_kit, paper_kit):
-    """Both lock faces e too fat (the element behind grown by 2 e in its z = 0 section): the joint must unbend by
-    the reported angle before the element ahead is free of it (bisection on shapely sections)."""
-    chain = paper_chain_kit.chain
+def test_lock_error_by_brute_force(paper_kit):
+    """Without shims (a chain built with lock_shim_m = 0): both lock faces e too fat (the element behind grown by 2 e
+    in its z = 0 section) and the joint must unbend by the report's pre-shim angle before the element ahead is free of
+    it (bisection on shapely sections)."""
+    from exodesign.fabrication import build_chain
+
     rep = paper_kit[1]
+    chain = build_chain(paper_kit[0].design.profile, paper_kit[0].chain.geometry.replace(lock_shim_m=0.0))
     e = rep.lock["print_error_mm"]
     j = 1
     q = chain.pins[j]
@@ -337,8 +340,89 @@ def test_lock_error_by_brute_force(paper_chain_kit, paper_kit):
     for _ in range(40):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if overlap(mid) < 1e-9 else (lo, mid)
-    assert -lo == pytest.approx(rep.lock["per_joint_deg"][j], rel=0.05)
+    from exodesign.fabrication.kit import _lock_levers
+
+    assert -lo == pytest.approx(math.degrees(2 * e / _lock_levers(chain, e)[j]), rel=0.05)
+    assert -lo * (chain.geometry.n_elements - 1) > 1.0  # why the kit has shim seats
     assert rep.lock["worst_deg"] == pytest.approx(sum(rep.lock["per_joint_deg"]), rel=1e-9)
+
+
+def _band_gap(behind, ahead, q, n, core, band):
+    """Printed gap between the two lock band faces along the tangent at mid-band [mm], and the face behind's
+    position on that line (measured on the shapely sections, from the pin along the tangent towards C)."""
+    tg = np.array([-n[1], n[0]])
+    p0 = q - (core - 0.5 * band) * n
+    line = shapely.LineString([p0 - 2.0 * tg, p0 + 2.0 * tg])
+
+    def ext(poly, f):
+        cut = line.intersection(poly)
+        return f((np.asarray(c) - q) @ tg for g in getattr(cut, "geoms", [cut]) for c in g.coords)
+
+    a_behind, a_ahead = ext(behind, max), ext(ahead, min)
+    return a_ahead - a_behind, a_behind
+
+
+def _contact_angle(behind, ahead, q):
+    """Signed turn of the element ahead about the pin at which the two sections first touch [deg]: > 0 the joint
+    bends on past the nominal lock, < 0 it is held open (bisection to 1e-6 deg)."""
+    def overlap(deg):
+        return behind.intersection(shapely.affinity.rotate(ahead, deg, origin=tuple(q))).area > 1e-9
+
+    if overlap(0.0):
+        lo, hi = -3.0, 0.0   # overlapping as placed: it must unbend
+        assert not overlap(lo)
+    else:
+        lo, hi = 0.0, 3.0
+        assert overlap(hi)
+    while hi - lo > 1e-6:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if not overlap(mid) else (lo, mid)
+    return lo
+
+
+def _shimmed(behind, q, n, a_behind, t, core, band):
+    tg = np.array([-n[1], n[0]])
+    shim = Polygon([q + a * tg + u * n for a, u in ((a_behind - 0.01, -core), (a_behind + t, -core),
+                                                     (a_behind + t, -(core - band) - 0.3),
+                                                     (a_behind - 0.01, -(core - band) - 0.3))])
+    return behind.union(shim)
+
+
+def test_lock_accuracy_of_the_default_kit_by_perturbed_faces(paper_kit):
+    """The issue's figure for the kit as exported (shim seats by default): every face of both elements at a joint
+    moved by +-0.1 mm (the z = 0 sections grown or shrunk by e); the printed band gap measured on the sections, the
+    nearest stock shim (0.05 mm steps) at -+ its 0.005 mm tolerance put in; the angle at which the joint then locks
+    found by bisection. The worst case over +-e, summed over the joints, is <= 1 deg and within the report's figure;
+    the same faces without a shim move the lock by the report's pre-shim figure."""
+    from exodesign.fabrication.kit import SHIM_STEP_MM, SHIM_TOL_MM
+
+    kit, rep = paper_kit[0], paper_kit[1]
+    chain, geo = kit.chain, kit.chain.geometry
+    assert geo.lock_shim_m > 0 and rep.lock["shim"]["built"]
+    core, band, e = geo.core_height_m * 1e3, geo.lock_band_m * 1e3, rep.lock["print_error_mm"]
+    assert e == pytest.approx(0.1)
+    s = geo.lock_shim_m * 1e3
+    worst = []
+    for j in range(geo.n_elements - 1):
+        q, n = chain.pins[j], chain.normals[j + 1]
+        nominal = (shapely_section(chain.elements[j], 0.0), shapely_section(chain.elements[j + 1], 0.0))
+        gap0, a0 = _band_gap(*nominal, q, n, core, band)
+        assert gap0 == pytest.approx(s, abs=0.015)  # the seat as designed (both faces inset by the rounding's sag)
+        assert abs(_contact_angle(_shimmed(nominal[0], q, n, a0, gap0, core, band), nominal[1], q)) < 1e-3
+        per = []
+        for err in (e, -e):
+            behind, ahead = (p.buffer(err, join_style=2) for p in nominal)
+            gap, a_b = _band_gap(behind, ahead, q, n, core, band)
+            assert gap == pytest.approx(gap0 - 2 * err, abs=0.005)
+            t = round(gap / SHIM_STEP_MM) * SHIM_STEP_MM
+            for tt in (t - SHIM_TOL_MM, t + SHIM_TOL_MM):
+                per.append(abs(_contact_angle(_shimmed(behind, q, n, a_b, tt, core, band), ahead, q)))
+        worst.append(max(per))
+    assert sum(worst) <= 1.0
+    assert sum(worst) <= rep.lock["shim"]["worst_deg"] + 1e-6
+    assert rep.lock["profile_error_deg"] == rep.lock["shim"]["worst_deg"] <= rep.lock["target_deg"] and rep.lock["ok"]
+    text = (paper_kit[3] / "report.txt").read_text()
+    assert f"leaves {rep.lock['shim']['worst_deg']:.2f} deg worst" in text and "shim seats built" in text
 
 
 # ---------------------------------------------------------------------------- bill of materials and report
@@ -430,18 +514,17 @@ def test_quick_kit_for_fit(tmp_path, reference_design):
     assert set(rep.parts) == set(PARTS) and rep.clearances_ok
 
 
-def test_shim_seat_by_brute_force(reference_design):
+def test_shim_seat_by_brute_force(paper_kit):
     """The lock with a shim seat (lock_shim_m = 0.25 mm): both faces 0.07 mm too fat leave a 0.11 mm band gap; the
     nearest 0.05 mm stock shim (0.10 mm) on the face behind lets the joint bend on by 0.01 mm / lever. Bisection
     on shapely sections (bending the element ahead into the shim) gives an angle within the report's per-joint
     residual (half a step plus the tolerance over the lever), and the report's worst case meets 1 deg."""
-    from exodesign.fabrication import build_kit, check_kit
     from exodesign.fabrication.kit import SHIM_STEP_MM, SHIM_TOL_MM
 
     s, e = 0.25, 0.07
-    kit = build_kit(reference_design, geometry=ChainGeometry(lock_shim_m=s * 1e-3))
-    rep, _, _ = check_kit(kit, sweep=False)
+    kit, rep = paper_kit[0], paper_kit[1]  # the default kit has the seats
     chain, geo = kit.chain, kit.chain.geometry
+    assert geo.lock_shim_m == pytest.approx(s * 1e-3)
     sh = rep.lock["shim"]
     assert sh["built"] and sh["range_mm"] == pytest.approx([s - 0.2, s + 0.2]) and rep.lock["ok"]
     assert sh["worst_deg"] <= 1.0 < rep.lock["worst_deg"]
@@ -484,9 +567,9 @@ def test_shim_seat_by_brute_force(reference_design):
 def test_bom_lists_the_shims_only_with_seats(reference_design):
     from exodesign.fabrication import build_kit, kit_bom
 
-    plain = kit_bom(build_kit(reference_design))
+    plain = kit_bom(build_kit(reference_design, geometry=ChainGeometry(lock_shim_m=0.0)))
     assert not any("shim" in it.item for it in plain)
-    seated = kit_bom(build_kit(reference_design, geometry=ChainGeometry(lock_shim_m=0.25e-3)))
+    seated = kit_bom(build_kit(reference_design))  # the default: seats
     shim = [it for it in seated if "shim" in it.item]
     assert len(shim) == 1 and shim[0].quantity == 4 and "0.05-0.45 thick" in shim[0].size
     assert shim[0].size.startswith("2.5 x 14.6")

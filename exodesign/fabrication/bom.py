@@ -62,7 +62,7 @@ def bill_of_materials(*, n_elements, pin_diameter_mm, pin_length_mm, clamp_width
     dowel = max((s for s in DOWEL_LENGTHS_MM if s <= pin_length_mm + 1e-9), default=DOWEL_LENGTHS_MM[0])
     n_pins = 2 * (n_elements - 1)
     shims = [] if shim_range_mm is None else [
-        BomItem("shim stock for the lock seats (one shim per joint, cut to size, glued to the face behind)",
+        BomItem("shim stock for the lock seats (one shim per joint, cut to size, glued into the seat of the element ahead)",
                 n_elements - 1, f"{lock_band_mm:.1f} x {block_width_mm:.1f}, {shim_range_mm[0]:.2f}-"
                 f"{shim_range_mm[1]:.2f} thick in 0.05 steps", "brass or steel shim sheet, +-0.005",
                 "lock_shim_m +- 2 x print error; pick per joint to fill the printed gap")]

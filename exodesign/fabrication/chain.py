@@ -126,7 +126,8 @@ class ChainGeometry:
         touch only in the band at the inner face, away from the pin) [m]
     lock_band_m : float, height of the lock band at the inner face [m]
     lock_shim_m : float, set-back of the lock band face of the element ahead of each joint, filled on
-        assembly by a shim of sheet stock chosen per joint (0: the printed faces lock directly) [m]. A
+        assembly by a shim of sheet stock chosen per joint (0: the printed faces lock directly) [m]; default
+        0.25 mm = 2 x 0.1 mm print error + the thinnest 0.05 mm shim. A
         print error ``e`` on both faces then moves the lock by ``2 e / lever`` only until the shim is
         chosen: the shim absorbs it (thickness ``lock_shim_m - 2 e``, within ``lock_shim_m +- 2 e``), and
         what is left is the stock's step and tolerance. ``lock_shim_m >= 2 e + thinnest shim``.
@@ -152,7 +153,7 @@ class ChainGeometry:
     mount_hole_diameter_m: float = 3.4e-3
     lock_relief_m: float = 0.15e-3
     lock_band_m: float = 2.5e-3
-    lock_shim_m: float = 0.0
+    lock_shim_m: float = 0.25e-3
     min_wall_m: float = 1.2e-3
     fillet_steps: int = 3
 

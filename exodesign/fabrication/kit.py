@@ -70,10 +70,10 @@ KIT_FILE_PATTERNS = tuple(re.compile(p) for p in (
 ))
 _FIGURES = ("preview", "exploded", "section")
 _WEDGE_MM2 = 1.0  # surface below which a thin spot is a wedge's edge, not a wall [mm^2]
-_UNBEND_DEG = (-10.0,)
+_UNBEND_DEG = (-10.0,)  # joint angles (from the lock) at which the moving clearances are measured [deg]
 #: Shim stock for the lock seats: steps and thickness tolerance of brass / steel shim sheet [mm].
 SHIM_STEP_MM = 0.05
-SHIM_TOL_MM = 0.005  # joint angles (from the lock) at which the moving clearances are measured [deg]
+SHIM_TOL_MM = 0.005
 
 
 def kit_file_names(n_elements: int, fmt: str = "stl", figures=_FIGURES) -> list:
@@ -227,7 +227,9 @@ class KitReport:
         bridge_mm2, watertight, on_bed, down_face_mm2, largest_face_mm2, bbox_mm)
     clearances : list of dict(what, measured_mm, required_mm, ok)
     lock : dict, lock accuracy: ``lever_mm`` per joint, ``print_error_mm``, ``worst_deg`` (every face off by
-        the print error in the worst direction, summed over the chain), ``rss_deg``, ``target_deg``, ``ok``
+        the print error in the worst direction, summed over the chain, before shimming), ``rss_deg``,
+        ``shim`` (the shims' residual, ``built`` when the seats are), ``profile_error_deg`` (what the kit as
+        built leaves: the shimmed figure with seats), ``target_deg``, ``ok``
     plate : dict(bed_mm, fits, placed, unplaced)
     sweep : dict(theta_deg, ok, interferences, locked, pairs_checked)
     fits : list of dict, mount fit on the body
@@ -439,9 +441,11 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True):
             lock["shim"]["note"] = (f"lock_shim_m = {s_mm:.3f} mm is thinner than 2 x print error + the thinnest "
                                     f"shim = {2 * e + SHIM_STEP_MM:.3f} mm")
         lock["ok"] = bool(lock["shim"]["ok"])
+        lock["profile_error_deg"] = lock["shim"]["worst_deg"]
     else:  # the option, as the report's recommendation
         lock["shim"] = _shim_option(levers, e, 2.0 * e + SHIM_STEP_MM)
         lock["ok"] = bool(lock["worst_deg"] <= lock["target_deg"])
+        lock["profile_error_deg"] = lock["worst_deg"]
     layout = layout_plate({n: tuple(m.bounds[1][:2] - m.bounds[0][:2]) for n, m in meshes.items()
                            if n != ASSEMBLY_NAME}, bed)
     plate = dict(bed_mm=list(bed), fits=layout.fits, placed=list(layout.placed), unplaced=list(layout.unplaced))
