@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from exodesign.checks import InputError
-from exodesign.fabrication import MountGeometry
+from exodesign.fabrication import MountGeometry, thigh_mount_standoff_m
 from exodesign.tissue import knee_tissue
 
 
@@ -91,3 +91,39 @@ def test_thigh_seat_at_D(paper_chain_kit, reference_design):
 def test_mount_geometry_refuses(kwargs, match):
     with pytest.raises(InputError, match=match):
         MountGeometry(**kwargs)
+
+
+def test_thigh_mount_standoff_from_the_mesh():
+    """A thigh mount built with D exactly the function's standoff above a 60 mm thigh: a ray from the seat's axis
+    towards the thigh leaves the ferrule seat at its radius, crosses the seat wall and the saddle shell without a gap
+    and leaves the part on its inner face, the pad's thickness above the skin (manifold3d ray casts)."""
+    from exodesign.fabrication import thigh_mount
+
+    g, c = MountGeometry(), 0.3e-3
+    need = thigh_mount_standoff_m(g, c) * 1e3
+    r_t = 60.0
+    solid, fit, _ = thigh_mount((0.0, 0.0), (0.0, 1.0), (-(need + r_t), r_t), g, c * 1e3, 2.0)
+    assert fit.ok and fit.available_mm == pytest.approx(need)
+    y = 0.5 * g.ferrule_length_m * 1e3  # half-way down the seat
+    hits = sorted(h.position[0] for h in solid.ray_cast((0.0, y, 0.0), (-(need + 5.0), y, 0.0)))
+    rf = 0.5 * (g.ferrule_diameter_m + c) * 1e3
+    assert len(hits) == 2                       # one solid run: seat wall + shell
+    assert -hits[1] == pytest.approx(rf, abs=0.02)  # the seat (a 48-gon)
+    assert -hits[0] == pytest.approx(need - g.pad_m * 1e3, abs=1e-6)  # the inner face, a pad above the skin
+    assert hits[1] - hits[0] == pytest.approx(g.base_thickness_m * 1e3 + 1.6, abs=0.02)  # shell + seat wall
+
+
+@pytest.mark.parametrize("housing, ferrule", [(4e-3, 5e-3), (5e-3, 6e-3), (6e-3, 8e-3)])
+def test_thigh_mount_standoff_grows_with_the_ferrule(housing, ferrule):
+    g = MountGeometry(housing_diameter_m=housing, ferrule_diameter_m=ferrule)
+    base = thigh_mount_standoff_m(g, 0.3e-3)
+    assert base == pytest.approx(g.pad_m + g.base_thickness_m + 0.5 * (ferrule + 0.3e-3) + 1.6e-3)
+    assert thigh_mount_standoff_m(g.replace(ferrule_diameter_m=ferrule + 2e-3), 0.3e-3) == pytest.approx(base + 1e-3)
+    assert thigh_mount_standoff_m() == pytest.approx(11.75e-3)
+
+
+def test_thigh_mount_standoff_refuses():
+    with pytest.raises(InputError, match=r"mounts must be a MountGeometry, got dict"):
+        thigh_mount_standoff_m({})
+    with pytest.raises(InputError, match=r"clearance_m = 0\.002 m is outside the valid range"):
+        thigh_mount_standoff_m(None, 2e-3)

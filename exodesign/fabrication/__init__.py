@@ -32,7 +32,7 @@ from .kit import (
     kit_bom,
     kit_file_names,
 )
-from .mounts import MountGeometry, calf_mount, end_cap, thigh_mount
+from .mounts import MountGeometry, calf_mount, end_cap, thigh_mount, thigh_mount_standoff_m
 from .pins import pin_length_mm, pin_solids
 from .plate import PlateLayout, layout_plate, plate_3mf
 from .print_profile import PrintProfile
@@ -46,5 +46,5 @@ __all__ = [
     "pose_kit", "interference_sweep", "SweepResult", "SWEEP_DEG",
     "PlateLayout", "layout_plate", "plate_3mf", "BomItem", "bill_of_materials", "bom_csv",
     "Kit", "KitReport", "build_kit", "check_kit", "export_kit", "kit_bom", "kit_file_names", "chord_frame_meshes",
-    "KIT_FILE_PATTERNS",
+    "KIT_FILE_PATTERNS", "thigh_mount_standoff_m",
 ]

@@ -33,9 +33,10 @@ import numpy as np
 from ..checks import InputError, check_range
 from . import _solids as S
 
-__all__ = ["MountGeometry", "calf_mount", "thigh_mount", "end_cap", "MountFit"]
+__all__ = ["MountGeometry", "calf_mount", "thigh_mount", "end_cap", "MountFit", "thigh_mount_standoff_m"]
 
 MM = 1e3
+_SEAT_WALL_MM = 1.6  # wall around the ferrule seat [mm]
 
 
 @dataclass(frozen=True)
@@ -251,7 +252,7 @@ def thigh_mount(D_mm, seat_dir, thigh, mounts: MountGeometry, clearance_mm: floa
     g = mounts
     a = np.asarray(seat_dir, float) / np.linalg.norm(seat_dir)
     perp = np.array([-a[1], a[0]])
-    wall = 1.6
+    wall = _SEAT_WALL_MM
     rf = 0.5 * g.ferrule_diameter_m * MM + 0.5 * clearance_mm
     fl = g.ferrule_length_m * MM
     x_axis, r_t = thigh
@@ -286,12 +287,36 @@ def thigh_mount(D_mm, seat_dir, thigh, mounts: MountGeometry, clearance_mm: floa
     cuts += _strap_slots(x_axis, r_in, r_out, half_w, g.strap_slot_m * MM, strap, [0.5 * (y0 + y1)])
     solid = Manifold.batch_boolean([body] + cuts, OpType.Subtract)
     avail = -(x_axis + r_t)  # D above the thigh surface
-    need = pad + base + rf + wall
+    need = thigh_mount_standoff_m(g, clearance_mm / MM) * MM
     fit = MountFit("thigh_mount", pad, need, avail,
                    "" if avail >= need else (f"D is {avail:.1f} mm from the thigh surface; the ferrule seat needs "
                                              f"{need:.1f} mm (pad, base, seat): move D out by {need - avail:.1f} mm "
                                              f"(c4) or pad the strap side"))
     return S.place(solid, np.asarray(D_mm, float), (0.0, 1.0)), fit, {"seat": (np.asarray(D_mm, float), a)}
+
+
+def thigh_mount_standoff_m(mounts: MountGeometry | None = None, clearance_m: float = 0.3e-3) -> float:
+    """Smallest distance of D from the thigh surface that the thigh mount needs [m].
+
+    Pad, saddle shell, the ferrule seat's radius (ferrule diameter plus the print clearance, halved) and the
+    seat's wall: the Bowden housing ends in a ferrule seated with its axis through D, so the mount is as thick
+    under D as half the seat. The housing and cable sizes enter through ``mounts``
+    (``housing_diameter_m``, ``ferrule_diameter_m``, which must exceed the housing) [m].
+
+    Parameters
+    ----------
+    mounts : MountGeometry or None (defaults: 5 mm housing, 6 mm ferrule, 3 mm pad, 4 mm shell)
+    clearance_m : float, print clearance around the ferrule [m], 0-1 mm
+
+    Returns
+    -------
+    float [m] (11.75 mm with the defaults)
+    """
+    g = MountGeometry() if mounts is None else mounts
+    if not isinstance(g, MountGeometry):
+        raise InputError(f"mounts must be a MountGeometry, got {type(g).__name__}")
+    c = check_range("clearance_m", clearance_m, 0.0, 1e-3, "m")
+    return g.pad_m + g.base_thickness_m + 0.5 * (g.ferrule_diameter_m + c) + _SEAT_WALL_MM / MM
 
 
 def end_cap(chain, mounts: MountGeometry, clearance_mm: float):
