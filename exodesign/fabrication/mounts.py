@@ -26,12 +26,13 @@ Every hole across a print's build direction is a teardrop, every ledge a 45 deg 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..checks import InputError, check_range
 from . import _solids as S
+from ._fields import check_ranged_fields
 
 __all__ = ["MountGeometry", "calf_mount", "thigh_mount", "end_cap", "MountFit", "thigh_mount_standoff_m"]
 
@@ -80,17 +81,14 @@ class MountGeometry:
     _RANGES = {
         "pad_m": (0.0, 20e-3), "base_thickness_m": (2e-3, 15e-3), "cheek_thickness_m": (2e-3, 15e-3),
         "strap_width_m": (25e-3, 50e-3), "strap_slot_m": (2e-3, 8e-3), "belt_width_m": (5e-3, 60e-3),
-        "belt_thickness_m": (0.5e-3, 10e-3), "belt_length_m": (10e-3, 300e-3), "belt_max_elongation": (0.0, 5.0),
+        "belt_thickness_m": (0.5e-3, 10e-3), "belt_length_m": (10e-3, 300e-3), "belt_max_elongation": (0.0, 5.0, ""),
         "connector_length_m": (0.0, 100e-3), "housing_diameter_m": (2e-3, 10e-3),
         "ferrule_diameter_m": (2.5e-3, 14e-3), "ferrule_length_m": (3e-3, 30e-3), "nose_radius_m": (0.5e-3, 10e-3),
         "bolt_diameter_m": (1.5e-3, 8e-3),
     }
 
     def __post_init__(self):
-        for f in fields(self):
-            lo, hi = self._RANGES[f.name]
-            unit = "" if f.name == "belt_max_elongation" else "m"
-            object.__setattr__(self, f.name, check_range(f"mounts.{f.name}", getattr(self, f.name), lo, hi, unit))
+        check_ranged_fields(self, "mounts", self._RANGES)
         if self.ferrule_diameter_m <= self.housing_diameter_m:
             raise InputError(f"mounts.ferrule_diameter_m = {self.ferrule_diameter_m:g} m must exceed "
                              f"housing_diameter_m = {self.housing_diameter_m:g} m")

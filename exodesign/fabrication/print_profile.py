@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
-from ..checks import InputError, check_range
+from ..checks import InputError
+from ._fields import check_ranged_fields
 
 __all__ = ["PrintProfile"]
 
@@ -50,10 +51,7 @@ class PrintProfile:
     }
 
     def __post_init__(self):
-        for f in fields(self):
-            lo, hi, unit = self._RANGES[f.name]
-            object.__setattr__(self, f.name, check_range(f"print_profile.{f.name}", getattr(self, f.name), lo, hi,
-                                                         unit))
+        check_ranged_fields(self, "print_profile", self._RANGES)
         if self.layer_height_m > 0.8 * self.nozzle_m:
             raise InputError(f"print_profile.layer_height_m = {self.layer_height_m:g} m exceeds 0.8 x nozzle_m "
                              f"= {0.8 * self.nozzle_m:g} m")
