@@ -301,9 +301,20 @@ def test_report_locking_angles(paper_kit, paper_chain):
     assert rep.locking_angles_deg[0] == pytest.approx(15.84, abs=0.01)
 
 
+@pytest.fixture(scope="module")
+def paper_chain_without_seats(paper_chain):
+    """The paper's chain with the printed lock faces touching directly (lock_shim_m = 0)."""
+    return build_chain(PAPER, paper_chain.geometry.replace(lock_shim_m=0.0))
+
+
 @pytest.mark.parametrize("j", [0, 3])
-def test_contact_surfaces_lock_exactly_at_profile(paper_chain, j):
-    """Rotating element j+2 about its pin: touching at 0, blocked beyond, free back to the fold limit."""
+def test_contact_surfaces_lock_exactly_at_profile(paper_chain_without_seats, paper_chain, j):
+    """Rotating element j+2 about its pin: touching at 0, blocked beyond, free back to the fold limit (the printed
+    faces without shim seats); with the seats (the default) the faces stay apart by the seat at 0 and 0.5 deg: the
+    shim locks the joint."""
+    seated = (paper_chain.elements[j] ^ rotate_about(paper_chain.elements[j + 1], paper_chain.pins[j], 0.5)).volume()
+    assert abs(seated) < 1e-3
+    paper_chain = paper_chain_without_seats
     a, b = paper_chain.elements[j], paper_chain.elements[j + 1]
     q = paper_chain.pins[j]
     ff = math.degrees(GEO.free_fold_rad)

@@ -534,6 +534,15 @@ def _ceiling_cutters(lay: _Layout, geo: ChainGeometry, i: int) -> list:
             math.pi / _SEGS), c)
         if not foot.is_empty():
             out.append(_warped_slab(foot, line, lambda u, top: np.where(top, z_top, k2 + u_f - u)))
+        # the C's upper tip past the joint line would stand alone over the groove ceiling's void: a thin fin that
+        # prints in the air. Without it the +z middle knuckle bears on the pin over its lower half and own side.
+        q, up = lay.q[i], lay.n_out[i]
+        tg = np.array([-up[1], up[0]])
+        R = rho + 0.5 * c
+        quad = _cs_polygon(np.array([q + a * tg + v * up for a, v in ((-R - 1.0, 0.0), (0.0, 0.0), (0.0, R + 1.0),
+                                                                      (-R - 1.0, R + 1.0))]))
+        tip = _disc(lay.pins[i - 1], R, up) ^ quad
+        out.append(tip.extrude(k2 - w2).translate((0.0, 0.0, w2 + 0.02)))
     return out
 
 
