@@ -31,7 +31,7 @@ import shapely
 import trimesh
 
 from exodesign.design import load_design
-from exodesign.fabrication import build_kit, export_kit, kit_file_names
+from exodesign.fabrication import ChainGeometry, build_kit, check_kit, export_kit, kit_file_names
 from exodesign.plots import KIT_FIGURES
 
 from exodesign.cli import REFERENCE_DESIGN  # designs/exo-muscle-paper.json of this checkout (pip install -e)
@@ -96,12 +96,14 @@ print(f"eq. 1 points with material 0.3 mm above them (tendon side): {int(inside.
 
 # %% [markdown]
 # ## The lock accuracy, by brute force
-# A print error of +0.1 mm on both lock faces of a joint (the element behind grown by 0.2 mm in its
-# groove-plane section) forces the joint to open until the element ahead is clear of it. Bisection on
-# the shapely sections gives that angle; the report's figure comes from the lever of the lock band.
+# Printed faces that lock directly (a kit built with `lock_shim_m = 0`): a print error of +0.1 mm on
+# both lock faces of a joint (the element behind grown by 0.2 mm in its groove-plane section) forces the
+# joint to open until the element ahead is clear of it. Bisection on the shapely sections gives that
+# angle; the report's figure comes from the lever of the lock band.
 
 # %%
-kit = build_kit(design)
+kit = build_kit(design, geometry=ChainGeometry(n_elements=design.n_elements, lock_shim_m=0.0))
+report_direct = check_kit(kit, sweep=False)[0]
 j = 1
 q = kit.chain.pins[j]
 
@@ -120,15 +122,16 @@ for _ in range(40):
     mid = 0.5 * (lo + hi)
     clear = fat.intersection(shapely.affinity.rotate(ahead, mid, origin=tuple(q))).area < 1e-9
     lo, hi = (mid, hi) if clear else (lo, mid)
-print(f"joint {j + 1}: brute force {-lo:.3f} deg, report {report.lock['per_joint_deg'][j]:.3f} deg; "
-      f"chain total {report.lock['worst_deg']:.2f} deg worst case (target 1 deg)")
-assert abs(-lo - report.lock["per_joint_deg"][j]) < 0.05 * report.lock["per_joint_deg"][j]
+print(f"joint {j + 1}: brute force {-lo:.3f} deg, report {report_direct.lock['per_joint_deg'][j]:.3f} deg; "
+      f"chain total {report_direct.lock['worst_deg']:.2f} deg worst case (target 1 deg)")
+assert abs(-lo - report_direct.lock["per_joint_deg"][j]) < 0.05 * report_direct.lock["per_joint_deg"][j]
 
 # %% [markdown]
 # The figure is far from the 1 deg target: a lock face inside a 14 mm block cannot sit more than
 # ~8 mm from its pin, and +-0.1 mm on two faces over four joints needs a lever of ~46 mm. The way out
-# is a shim seat per joint (`ChainGeometry(lock_shim_m=0.25e-3)`): the lock band face of the element
-# ahead is printed 0.25 mm back and a shim of sheet stock, chosen per joint, fills the printed gap
+# is a shim seat per joint, which the exported kit has by default (`ChainGeometry.lock_shim_m` = 0.25 mm):
+# the lock band face of the element ahead is printed 0.25 mm back and a shim of sheet stock, chosen per
+# joint, fills the printed gap
 # (0.05-0.45 mm). What is left is half a 0.05 mm stock step plus its 0.005 mm tolerance over the lever:
 # (0.025 + 0.005) / lever per joint, summed here by hand from the report's levers.
 
