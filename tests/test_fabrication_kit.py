@@ -7,6 +7,7 @@ import io
 import json
 import math
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -141,18 +142,56 @@ def test_part_watertight_on_bed_largest_face_down(paper_kit, name):
 
 
 # ---------------------------------------------------------------------------- overhang
-KNOWN_OVERHANG = {f"element_{i}": "known gap (issue 11 review): the knuckle bosses that reach past the joint line "
-                                   "hang over the neighbour's knuckle (flat-printed knuckles need a conical interface), "
-                                   "1.33 % of the surface of an element with two joints" for i in (2, 3, 4)}
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_OVERHANG[n], strict=True))
-                                  if n in KNOWN_OVERHANG else n for n in PARTS])
+FITS = Path(__file__).resolve().parent / "data" / "fits"
+FIT_DESIGNS = ("exo-162cm-M", "exo-200cm-M")  # `exodesign fit --height 1.62` and `--height 2.00` (tests/data/fits)
+
+
+@pytest.fixture(scope="module")
+def fit_kit_reports():
+    """The kits of a 1.62 m and a 2.00 m fit, built and checked once (no sweep): name -> KitReport."""
+    from exodesign.design import load_design
+    from exodesign.fabrication import build_kit, check_kit
+
+    return {nm: check_kit(build_kit(load_design(FITS / f"{nm}.json")), sweep=False)[0] for nm in FIT_DESIGNS}
+
+
+@pytest.mark.parametrize("name", PARTS)
 def test_overhang_rule_per_part(paper_kit, name):
     p = paper_kit[1].parts[name]
     assert p["overhang_fraction"] <= 0.01, f"{name}: {p['overhang_mm2']:.1f} mm^2 ({100 * p['overhang_fraction']:.2f} %)"
 
 
-KNOWN_THIN = {f"element_{i}": "known gap (issue 11): where the 45 deg groove ceiling crosses a knuckle boss it "
-                               "leaves a 0.4-0.8 mm wedge" for i in (2, 3, 4, 5)}
+@pytest.mark.parametrize("design", FIT_DESIGNS)
+def test_overhang_rule_per_part_of_the_fits(fit_kit_reports, design):
+    rep = fit_kit_reports[design]
+    assert set(rep.parts) == set(PARTS)
+    bad = {n: round(100 * p["overhang_fraction"], 2) for n, p in rep.parts.items() if p["overhang_fraction"] > 0.01}
+    assert not bad, f"{design}: overhang [%] {bad}"
+
+
+def test_the_knuckles_overhang_less_than_full_rings(paper_chain_kit):
+    """What the C bosses and swept sockets buy, sliced independently of the library (shapely, 0.2 mm layers): an
+    interior element's unsupported area is below half of what two full-ring knuckle pairs per joint would leave
+    (each ring over the axial gap: pi (rho^2 - r_hole^2) for the upper knuckle, twice per joint)."""
+    chain = paper_chain_kit.chain
+    geo = chain.geometry
+    el = chain.elements[2]
+    W2 = 0.5 * geo.block_width_m * 1e3
+    free_area, below = 0.0, None
+    for z in np.arange(-W2 + 0.1, W2, 0.2):
+        layer = shapely_section(el, z)
+        if below is not None:
+            free_area += layer.difference(below.buffer(0.2, join_style=2)).area
+        below = layer
+    rho, rh = geo.boss_radius_m * 1e3, geo.hole_radius_m * 1e3
+    full_rings = 2 * 2 * math.pi * (rho ** 2 - rh ** 2)  # two joints, two upper knuckles each
+    assert free_area < 0.5 * full_rings
+    assert free_area / el.surface_area() <= 0.01
+
+
+KNOWN_THIN = {f"element_{i}": "known gap (issue 11): near each pin the 45 deg groove ceiling of the +z flange cuts "
+                               "the vertical running hole, socket walls and the joint-line step of the ceiling cut at "
+                               "45 deg: acute wedges of 0.4-0.9 mm, more than 1 mm^2 of them" for i in (2, 3, 4, 5)}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_THIN[n], strict=True))
@@ -264,22 +303,29 @@ def test_pin_and_knuckle_clearance_by_sections(paper_chain_kit):
     k2 = 0.5 * geo.knuckle_width_m * 1e3
     ahead = chain.elements[2]
     sec = shapely_section(ahead, 0.5 * (k2 + 0.5 * geo.groove_width_m * 1e3 + 0.3))  # in its middle knuckle boss
-    ring = min((r for p in getattr(sec, "geoms", [sec]) for r in p.interiors), key=lambda r: r.distance(Point(*q)))
-    radial = shapely.distance(Point(*q), ring) - 0.5 * geo.pin_diameter_m * 1e3  # the pin's vertices are nominal
+    # the C boss is open towards the element behind: the pin's axis lies outside the section, its nearest material
+    # is the running hole's wall
+    radial = shapely.distance(Point(*q), sec) - 0.5 * geo.pin_diameter_m * 1e3  # the pin's vertices are nominal
     assert 2 * radial == pytest.approx(0.3, abs=2e-3)  # diametral: the hole's flats are at the nominal radius
     behind = chain.elements[1]
-    p = q + 2.0 * chain.tangents[2]  # between hole and boss rim, ahead of the joint line
+    # between hole and boss rim, ahead of the joint line, under a tip of the C boss behind (it wraps 35 deg past the
+    # normal), on the core side
+    a = math.radians(20.0)
+    p = q + 2.0 * (math.sin(a) * chain.tangents[2] - math.cos(a) * chain.normals[2])
     top_ahead = max(z for z in _hits_z(ahead, *p) if z > 0)
     above = min(z for z in _hits_z(behind, *p) if z > top_ahead)
     assert above - top_ahead == pytest.approx(0.3, abs=1e-3)
 
 
 # ---------------------------------------------------------------------------- lock accuracy
-def test_lock_error_by_brute_force(paper_chain_kit, paper_kit):
-    """Both lock faces e too fat (the element behind grown by 2 e in its z = 0 section): the joint must unbend by
-    the reported angle before the element ahead is free of it (bisection on shapely sections)."""
-    chain = paper_chain_kit.chain
+def test_lock_error_by_brute_force(paper_kit):
+    """Without shims (a chain built with lock_shim_m = 0): both lock faces e too fat (the element behind grown by 2 e
+    in its z = 0 section) and the joint must unbend by the report's pre-shim angle before the element ahead is free of
+    it (bisection on shapely sections)."""
+    from exodesign.fabrication import build_chain
+
     rep = paper_kit[1]
+    chain = build_chain(paper_kit[0].design.profile, paper_kit[0].chain.geometry.replace(lock_shim_m=0.0))
     e = rep.lock["print_error_mm"]
     j = 1
     q = chain.pins[j]
@@ -294,8 +340,89 @@ def test_lock_error_by_brute_force(paper_chain_kit, paper_kit):
     for _ in range(40):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if overlap(mid) < 1e-9 else (lo, mid)
-    assert -lo == pytest.approx(rep.lock["per_joint_deg"][j], rel=0.05)
+    from exodesign.fabrication.kit import _lock_levers
+
+    assert -lo == pytest.approx(math.degrees(2 * e / _lock_levers(chain, e)[j]), rel=0.05)
+    assert -lo * (chain.geometry.n_elements - 1) > 1.0  # why the kit has shim seats
     assert rep.lock["worst_deg"] == pytest.approx(sum(rep.lock["per_joint_deg"]), rel=1e-9)
+
+
+def _band_gap(behind, ahead, q, n, core, band):
+    """Printed gap between the two lock band faces along the tangent at mid-band [mm], and the face behind's
+    position on that line (measured on the shapely sections, from the pin along the tangent towards C)."""
+    tg = np.array([-n[1], n[0]])
+    p0 = q - (core - 0.5 * band) * n
+    line = shapely.LineString([p0 - 2.0 * tg, p0 + 2.0 * tg])
+
+    def ext(poly, f):
+        cut = line.intersection(poly)
+        return f((np.asarray(c) - q) @ tg for g in getattr(cut, "geoms", [cut]) for c in g.coords)
+
+    a_behind, a_ahead = ext(behind, max), ext(ahead, min)
+    return a_ahead - a_behind, a_behind
+
+
+def _contact_angle(behind, ahead, q):
+    """Signed turn of the element ahead about the pin at which the two sections first touch [deg]: > 0 the joint
+    bends on past the nominal lock, < 0 it is held open (bisection to 1e-6 deg)."""
+    def overlap(deg):
+        return behind.intersection(shapely.affinity.rotate(ahead, deg, origin=tuple(q))).area > 1e-9
+
+    if overlap(0.0):
+        lo, hi = -3.0, 0.0   # overlapping as placed: it must unbend
+        assert not overlap(lo)
+    else:
+        lo, hi = 0.0, 3.0
+        assert overlap(hi)
+    while hi - lo > 1e-6:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if not overlap(mid) else (lo, mid)
+    return lo
+
+
+def _shimmed(behind, q, n, a_behind, t, core, band):
+    tg = np.array([-n[1], n[0]])
+    shim = Polygon([q + a * tg + u * n for a, u in ((a_behind - 0.01, -core), (a_behind + t, -core),
+                                                     (a_behind + t, -(core - band) - 0.3),
+                                                     (a_behind - 0.01, -(core - band) - 0.3))])
+    return behind.union(shim)
+
+
+def test_lock_accuracy_of_the_default_kit_by_perturbed_faces(paper_kit):
+    """The issue's figure for the kit as exported (shim seats by default): every face of both elements at a joint
+    moved by +-0.1 mm (the z = 0 sections grown or shrunk by e); the printed band gap measured on the sections, the
+    nearest stock shim (0.05 mm steps) at -+ its 0.005 mm tolerance put in; the angle at which the joint then locks
+    found by bisection. The worst case over +-e, summed over the joints, is <= 1 deg and within the report's figure;
+    the same faces without a shim move the lock by the report's pre-shim figure."""
+    from exodesign.fabrication.kit import SHIM_STEP_MM, SHIM_TOL_MM
+
+    kit, rep = paper_kit[0], paper_kit[1]
+    chain, geo = kit.chain, kit.chain.geometry
+    assert geo.lock_shim_m > 0 and rep.lock["shim"]["built"]
+    core, band, e = geo.core_height_m * 1e3, geo.lock_band_m * 1e3, rep.lock["print_error_mm"]
+    assert e == pytest.approx(0.1)
+    s = geo.lock_shim_m * 1e3
+    worst = []
+    for j in range(geo.n_elements - 1):
+        q, n = chain.pins[j], chain.normals[j + 1]
+        nominal = (shapely_section(chain.elements[j], 0.0), shapely_section(chain.elements[j + 1], 0.0))
+        gap0, a0 = _band_gap(*nominal, q, n, core, band)
+        assert gap0 == pytest.approx(s, abs=0.015)  # the seat as designed (both faces inset by the rounding's sag)
+        assert abs(_contact_angle(_shimmed(nominal[0], q, n, a0, gap0, core, band), nominal[1], q)) < 1e-3
+        per = []
+        for err in (e, -e):
+            behind, ahead = (p.buffer(err, join_style=2) for p in nominal)
+            gap, a_b = _band_gap(behind, ahead, q, n, core, band)
+            assert gap == pytest.approx(gap0 - 2 * err, abs=0.005)
+            t = round(gap / SHIM_STEP_MM) * SHIM_STEP_MM
+            for tt in (t - SHIM_TOL_MM, t + SHIM_TOL_MM):
+                per.append(abs(_contact_angle(_shimmed(behind, q, n, a_b, tt, core, band), ahead, q)))
+        worst.append(max(per))
+    assert sum(worst) <= 1.0
+    assert sum(worst) <= rep.lock["shim"]["worst_deg"] + 1e-6
+    assert rep.lock["profile_error_deg"] == rep.lock["shim"]["worst_deg"] <= rep.lock["target_deg"] and rep.lock["ok"]
+    text = (paper_kit[3] / "report.txt").read_text()
+    assert f"leaves {rep.lock['shim']['worst_deg']:.2f} deg worst" in text and "shim seats built" in text
 
 
 # ---------------------------------------------------------------------------- bill of materials and report
@@ -387,18 +514,17 @@ def test_quick_kit_for_fit(tmp_path, reference_design):
     assert set(rep.parts) == set(PARTS) and rep.clearances_ok
 
 
-def test_shim_seat_by_brute_force(reference_design):
+def test_shim_seat_by_brute_force(paper_kit):
     """The lock with a shim seat (lock_shim_m = 0.25 mm): both faces 0.07 mm too fat leave a 0.11 mm band gap; the
     nearest 0.05 mm stock shim (0.10 mm) on the face behind lets the joint bend on by 0.01 mm / lever. Bisection
     on shapely sections (bending the element ahead into the shim) gives an angle within the report's per-joint
     residual (half a step plus the tolerance over the lever), and the report's worst case meets 1 deg."""
-    from exodesign.fabrication import build_kit, check_kit
     from exodesign.fabrication.kit import SHIM_STEP_MM, SHIM_TOL_MM
 
     s, e = 0.25, 0.07
-    kit = build_kit(reference_design, geometry=ChainGeometry(lock_shim_m=s * 1e-3))
-    rep, _, _ = check_kit(kit, sweep=False)
+    kit, rep = paper_kit[0], paper_kit[1]  # the default kit has the seats
     chain, geo = kit.chain, kit.chain.geometry
+    assert geo.lock_shim_m == pytest.approx(s * 1e-3)
     sh = rep.lock["shim"]
     assert sh["built"] and sh["range_mm"] == pytest.approx([s - 0.2, s + 0.2]) and rep.lock["ok"]
     assert sh["worst_deg"] <= 1.0 < rep.lock["worst_deg"]
@@ -441,9 +567,9 @@ def test_shim_seat_by_brute_force(reference_design):
 def test_bom_lists_the_shims_only_with_seats(reference_design):
     from exodesign.fabrication import build_kit, kit_bom
 
-    plain = kit_bom(build_kit(reference_design))
+    plain = kit_bom(build_kit(reference_design, geometry=ChainGeometry(lock_shim_m=0.0)))
     assert not any("shim" in it.item for it in plain)
-    seated = kit_bom(build_kit(reference_design, geometry=ChainGeometry(lock_shim_m=0.25e-3)))
+    seated = kit_bom(build_kit(reference_design))  # the default: seats
     shim = [it for it in seated if "shim" in it.item]
     assert len(shim) == 1 and shim[0].quantity == 4 and "0.05-0.45 thick" in shim[0].size
     assert shim[0].size.startswith("2.5 x 14.6")

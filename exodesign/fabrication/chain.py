@@ -1,7 +1,7 @@
 """3D-printable chain elements and the locked assembly (Sec. II-A).
 
 The guiding route of eq. 1 from A to C is split into ``N`` elements of equal
-arc length. Each element is a solid block whose groove bottom is its own
+arc length (the curve itself, joint points and locking angles: :mod:`.curve`). Each element is a solid block whose groove bottom is its own
 segment of eq. 1; neighbours are joined by a pin hinge and lock against each
 other where the groove segments line up into the profile.
 
@@ -23,7 +23,12 @@ on the tendon side, ``N = -n`` the inward one):
   towards C carries a boss disc of radius ``rho = hole radius + boss_wall``
   around the axis and the element towards A a socket of radius
   ``rho + joint_clearance``; in the outer knuckles the roles swap; an axial gap
-  of ``joint_clearance`` separates them. In the groove slot the element ends
+  of ``joint_clearance`` separates them. Printed on its side (pin axis vertical), a knuckle above its
+  neighbour's knuckle hangs in the air wherever it lies past the joint line or over its own socket, so
+  the bosses are C-shaped (the own half and ``_BOSS_TIP`` either side, open towards the neighbour by
+  less than the pin) and in the axial gap and outer knuckles a socket is only where the neighbour's C
+  reaches over the free fold (plus the clearance): outside it the element keeps material that carries its
+  knuckle above. In the groove slot the element ends
   are plain: the two groove segments meet at ``Q_j`` with only the edge
   rounding between them, so the groove bottom is continuous across the joint.
 * **Locking.** Below the axis both end faces lie on the same normal line: in
@@ -60,11 +65,19 @@ import math
 from dataclasses import dataclass, fields
 
 import numpy as np
-from scipy.optimize import brentq
 
 from ..checks import InputError, check_positive, check_range, check_real
 from ..manifold_compat import cylinder
 from ..profile import ChainProfile
+from .curve import (
+    _chord_angles,
+    _chord_turning,
+    _min_curvature_radius,
+    _sample_segment,
+    curve_frame,
+    joint_arc_lengths,
+    locking_angles,
+)
 
 __all__ = [
     "ChainGeometry",
@@ -87,7 +100,7 @@ _SEGS = 48  # circular segments of pin holes and boss discs
 _ROUND_SEGS = 16  # segments per full circle of the edge rounding
 _SIMPLIFY_MM = 1e-4  # edge collapse tolerance after the booleans [mm]
 _LAYER_SHRINK_MM = 1e-3  # per-layer inset of the stacked slabs [mm]
-_MAX_DT = math.radians(0.75)  # parameter step of the curve sampling (sag < 3 um for Table I)
+_BOSS_TIP = math.radians(35.0)  # a knuckle boss wraps its pin by 180 deg + 2 x this (a C, open to the neighbour)
 
 
 # ---------------------------------------------------------------------------- parameters
@@ -120,7 +133,8 @@ class ChainGeometry:
         touch only in the band at the inner face, away from the pin) [m]
     lock_band_m : float, height of the lock band at the inner face [m]
     lock_shim_m : float, set-back of the lock band face of the element ahead of each joint, filled on
-        assembly by a shim of sheet stock chosen per joint (0: the printed faces lock directly) [m]. A
+        assembly by a shim of sheet stock chosen per joint (0: the printed faces lock directly) [m]; default
+        0.25 mm = 2 x 0.1 mm print error + the thinnest 0.05 mm shim. A
         print error ``e`` on both faces then moves the lock by ``2 e / lever`` only until the shim is
         chosen: the shim absorbs it (thickness ``lock_shim_m - 2 e``, within ``lock_shim_m +- 2 e``), and
         what is left is the stock's step and tolerance. ``lock_shim_m >= 2 e + thinnest shim``.
@@ -146,7 +160,7 @@ class ChainGeometry:
     mount_hole_diameter_m: float = 3.4e-3
     lock_relief_m: float = 0.15e-3
     lock_band_m: float = 2.5e-3
-    lock_shim_m: float = 0.0
+    lock_shim_m: float = 0.25e-3
     min_wall_m: float = 1.2e-3
     fillet_steps: int = 3
 
@@ -266,113 +280,6 @@ class ChainGeometry:
         d = {f.name: getattr(self, f.name) for f in fields(self)}
         d.update(changes)
         return ChainGeometry(**d)
-
-
-# ---------------------------------------------------------------------------- the curve
-def _branch_lengths(profile: ChainProfile) -> tuple[float, float]:
-    return profile.ellipse_arc.length, profile.circle_arc.length
-
-
-def _branch_t(profile: ChainProfile, s: float):
-    """(arc, t) of the point at arc length ``s`` from A (the ellipse owns s = L_ellipse)."""
-    le, lc = _branch_lengths(profile)
-    arc, s_loc = (profile.ellipse_arc, s) if s <= le else (profile.circle_arc, s - le)
-    if s_loc <= 0.0:
-        return arc, arc.t0
-    if s_loc >= arc.length:
-        return arc, arc.t1
-    t = brentq(lambda t: float(arc.length_from_start(t)) - s_loc, arc.t0, arc.t1, xtol=1e-14)
-    return arc, t
-
-
-def joint_arc_lengths(profile: ChainProfile, n_elements: int) -> np.ndarray:
-    """Arc lengths of the element ends from A [m].
-
-    Returns
-    -------
-    (n_elements + 1,) float, ``0, L/N, ..., L`` with ``L`` the curve length A..C
-    (the C0 step at B is not counted as length).
-    """
-    return np.linspace(0.0, profile.length, int(n_elements) + 1)
-
-
-def curve_frame(profile: ChainProfile, s) -> tuple[np.ndarray, np.ndarray]:
-    """Point and unit tangent (towards C) of eq. 1 at arc lengths ``s`` from A.
-
-    Parameters
-    ----------
-    s : (k,) float, arc length from A in ``[0, L]`` [m]
-
-    Returns
-    -------
-    points : (k, 2) float [m]
-    tangents : (k, 2) float, unit; the outward (tendon side) normal is ``(t_y, -t_x)``
-    """
-    s = np.atleast_1d(np.asarray(s, dtype=float))
-    L = profile.length
-    if np.any((s < -1e-12) | (s > L + 1e-12)):
-        raise InputError(f"s must lie in [0, {L:g}] m (the curve length A..C)")
-    pts, tan = [], []
-    for si in s:
-        arc, t = _branch_t(profile, float(si))
-        pts.append(arc.point(t))
-        tan.append(arc.tangent(t))
-    return np.array(pts), np.array(tan)
-
-
-def locking_angles(profile: ChainProfile, n_elements: int) -> np.ndarray:
-    """Locking angle of every joint [rad]: turning of the chord of element j+1 against that of element j.
-
-    Returns
-    -------
-    (n_elements - 1,) float, positive = counter-clockwise (towards the profile's curvature) [rad]
-    """
-    q, _ = curve_frame(profile, joint_arc_lengths(profile, n_elements))
-    return _chord_turning(_chord_angles(q))
-
-
-def _chord_angles(q):
-    """(n-1,) direction of each chord between consecutive joint points q (n, 2) [rad]."""
-    d = np.diff(q, axis=0)
-    return np.arctan2(d[:, 1], d[:, 0])
-
-
-def _chord_turning(ang):
-    """(n-2,) turning between consecutive chord directions, wrapped to [-pi, pi) [rad]."""
-    return (np.diff(ang) + np.pi) % (2 * np.pi) - np.pi
-
-
-def _sample_segment(profile: ChainProfile, s0: float, s1: float):
-    """(k, 2) points and (k, 2) outward normals of eq. 1 on [s0, s1] [m]; both ends of the step at B included."""
-    le, _ = _branch_lengths(profile)
-    pts, nrm = [], []
-    pieces = []
-    if s0 <= le:
-        _, ta = _branch_t(profile, s0)
-        _, tb = _branch_t(profile, min(s1, le))
-        pieces.append((profile.ellipse_arc, ta, tb))
-    if s1 > le:
-        arc = profile.circle_arc
-        ta = arc.t0 if s0 <= le else _branch_t(profile, s0)[1]
-        pieces.append((arc, ta, _branch_t(profile, s1)[1]))
-    for arc, ta, tb in pieces:
-        k = max(2, int(math.ceil((tb - ta) / _MAX_DT)) + 1)
-        t = np.linspace(ta, tb, k)
-        p, tg = arc.point(t), arc.tangent(t)
-        if pts and np.allclose(p[0], pts[-1][-1], atol=1e-12):
-            p, tg = p[1:], tg[1:]
-        pts.append(p)
-        nrm.append(np.stack([tg[:, 1], -tg[:, 0]], axis=-1))
-    return np.concatenate(pts), np.concatenate(nrm)
-
-
-def _min_curvature_radius(profile: ChainProfile) -> float:
-    """Smallest radius of curvature of eq. 1 on A..C [m]."""
-    e = profile.ellipse_arc
-    t = np.linspace(e.t0, e.t1, 721)
-    a, b = e.ax, e.ay
-    rho = (a * a * np.sin(t) ** 2 + b * b * np.cos(t) ** 2) ** 1.5 / (a * b)
-    return float(min(rho.min(), profile.R))
 
 
 # ---------------------------------------------------------------------------- layout
@@ -512,6 +419,48 @@ def _disc(centre, r, up):
     return _cs_polygon(np.column_stack([centre[0] + r * np.cos(a), centre[1] + r * np.sin(a)]))
 
 
+def _c_boss(lay: _Layout, geo: ChainGeometry, j: int, side: int, rho: float):
+    """Knuckle boss of radius ``rho`` around joint ``j``'s pin, open towards the neighbour [mm].
+
+    The ring wraps the pin over the element's own half plus ``_BOSS_TIP`` on either side (a C): only the
+    tips reach past the joint line, where the knuckle prints over the neighbour's knuckle (an overhang), and
+    the opening (narrower than the pin) still keeps the pin in its hole.
+    """
+    pin, up = lay.pins[j - 1], lay.n_out[j]
+    tg = np.array([-up[1], up[0]])  # tangent towards C
+    away = -side * tg               # towards the neighbour
+    half = 0.5 * math.pi - _BOSS_TIP
+    a0 = math.atan2(away[1], away[0])
+    reach = 3.0 * rho
+    a = np.linspace(a0 - half, a0 + half, 9)
+    wedge = _cs_polygon(np.vstack([pin, pin + reach * np.column_stack([np.cos(a), np.sin(a)])]))
+    return _disc(pin, rho, up) - wedge
+
+
+def _socket(lay: _Layout, geo: ChainGeometry, j: int, side: int, r: float, gap: float):
+    """Socket of radius ``r`` for the neighbour's C boss at joint ``j``: where that C reaches over the free fold, plus
+    ``gap`` [mm].
+
+    In this element's frame the neighbour turns by ``[0, fold]`` (this element ahead, ``side`` +1) or ``[-fold, 0]``
+    (behind); the C covers ``90 deg + _BOSS_TIP`` either side of the neighbour's direction. Outside the swept
+    sector this element keeps its material, so a knuckle above or below rests on it.
+    """
+    pin, up = lay.pins[j - 1], lay.n_out[j]
+    tg = np.array([-up[1], up[0]])
+    away = -side * tg
+    a0 = math.atan2(away[1], away[0])
+    half = 0.5 * math.pi + _BOSS_TIP
+    f = geo.fold_relief_rad
+    lo, hi = (a0 - half, a0 + half + f) if side > 0 else (a0 - half - f, a0 + half)
+    a = np.linspace(lo, hi, max(9, int(math.ceil((hi - lo) / (2 * math.pi / _SEGS))) + 1))
+    sector = _cs_polygon(np.vstack([pin, pin + 3.0 * r * np.column_stack([np.cos(a), np.sin(a)])]))
+    from manifold3d import JoinType
+
+    # around the pin the free sector keeps the running clearance (this element turns about the pin there)
+    run = _disc(pin, geo.hole_radius_m * MM / math.cos(math.pi / _SEGS), up)
+    return (_disc(pin, r, up) ^ sector.offset(gap, JoinType.Round, 2.0, _SEGS)) + run
+
+
 def _band(lay: _Layout, geo: ChainGeometry, i: int, h: float, extend: float = 0.0, core: float | None = None):
     """Element ``i``'s block section between outward offset ``h`` and the inner face [mm].
 
@@ -542,31 +491,59 @@ def _band_rings(lay: _Layout, geo: ChainGeometry, i: int, h: float, extend: floa
     return outer, inner[::-1]
 
 
-def _ceiling_cutter(lay: _Layout, geo: ChainGeometry, i: int):
-    """Solid removing element ``i``'s +z flange above the plane ``z = w/2 + u`` (a 45 deg groove ceiling) [mm].
-
-    Printed on its -z side face, the +z flange would hang over the empty groove as a flat ledge; cut at
-    45 deg (``u`` = height above the groove bottom) it prints without support. A band ``0 <= u <= H`` is
-    extruded by 1 and warped: the vertices on ``u = H`` are lifted to ``z = w/2 + H``.
-    """
-    w2 = 0.5 * geo.groove_width_m * MM
-    H = geo.groove_depth_m * MM + 1.0
-    # the cut stops at the joint lines: a boss past the line keeps its full height (cut, it would be a thin plate)
+def _warped_slab(sec, line, z_of_u):
+    """``sec`` extruded and warped: each vertex ``v`` goes to ``z_of_u(u, top)`` with ``u`` its distance from ``line``
+    (the groove bottom) and ``top`` whether it is on the slab's upper face [mm]."""
     import shapely
-    from shapely.geometry import LineString
-
-    sec = _band(lay, geo, i, H, core=0.0)
-    bottom = _band_rings(lay, geo, i, 0.0, 0.0)[0]  # the groove bottom (with the fitting at A)
-    line = LineString(bottom)
-    slab = sec.extrude(1.0).refine_to_length(1.0)
 
     def lift(v):
         v = np.array(v, dtype=float)
-        u = np.minimum(shapely.distance(shapely.points(v[:, :2]), line), H)  # height above the groove bottom
-        v[:, 2] = np.where(v[:, 2] > 0.5, w2 + u + 0.02, w2 - 0.3)
+        u = shapely.distance(shapely.points(v[:, :2]), line)
+        v[:, 2] = z_of_u(u, v[:, 2] > 0.5)
         return v
 
-    return slab.warp_batch(lift)
+    return sec.extrude(1.0).refine_to_length(0.5).warp_batch(lift)
+
+
+def _ceiling_cutters(lay: _Layout, geo: ChainGeometry, i: int) -> list:
+    """Solids removing element ``i``'s +z flange above the plane ``z = w/2 + u`` (a 45 deg groove ceiling) [mm].
+
+    Printed on its -z side face, the +z flange would hang over the empty groove as a flat ledge; cut at
+    45 deg (``u`` = height above the groove bottom) it prints without support. The cut stops at the joint
+    lines: a boss past the line keeps its full height (cut, it would be a thin plate).
+
+    Where the +z middle knuckle boss (the element ahead of a joint) lies under the socket of the gap layer, the
+    45 deg ceiling and the flat top of the knuckle would meet in a wedge thinner than the minimum wall: there the
+    top falls at 45 deg too, from the height above the groove where the knuckle is still ``min_wall`` thick, and
+    the two slopes meet in a right-angled ridge.
+    """
+    from shapely.geometry import LineString
+
+    w2 = 0.5 * geo.groove_width_m * MM
+    H = geo.groove_depth_m * MM + 1.0
+    k2, c = 0.5 * geo.knuckle_width_m * MM, geo.joint_clearance_m * MM
+    rho = geo.boss_radius_m * MM
+    line = LineString(_band_rings(lay, geo, i, 0.0, 0.0)[0])  # the groove bottom (with the fitting at A)
+    sec = _band(lay, geo, i, H, core=0.0)
+    out = [_warped_slab(sec, line, lambda u, top: np.where(top, w2 + np.minimum(u, H) + 0.02, w2 - 0.3))]
+    if i > 0:
+        u_f = k2 - w2 - geo.min_wall_m * MM       # the knuckle top is flat up to here, then falls at 45 deg
+        u_lo = u_f - 0.5
+        z_top = k2 + c + 1.0                      # into the gap and outer sockets: empty there anyway
+        foot = (sec - _band(lay, geo, i, u_lo, core=0.0)) ^ _socket(lay, geo, i, +1, (rho + c) / math.cos(
+            math.pi / _SEGS), c)
+        if not foot.is_empty():
+            out.append(_warped_slab(foot, line, lambda u, top: np.where(top, z_top, k2 + u_f - u)))
+        # the C's upper tip past the joint line would stand alone over the groove ceiling's void: a thin fin that
+        # prints in the air. Without it the +z middle knuckle bears on the pin over its lower half and own side.
+        q, up = lay.q[i], lay.n_out[i]
+        tg = np.array([-up[1], up[0]])
+        R = rho + 0.5 * c
+        quad = _cs_polygon(np.array([q + a * tg + v * up for a, v in ((-R - 1.0, 0.0), (0.0, 0.0), (0.0, R + 1.0),
+                                                                      (-R - 1.0, R + 1.0))]))
+        tip = _disc(lay.pins[i - 1], R, up) ^ quad
+        out.append(tip.extrude(k2 - w2).translate((0.0, 0.0, w2 + 0.02)))
+    return out
 
 
 def _relief(lay: _Layout, geo: ChainGeometry, j: int, side: int, h: float):
@@ -637,10 +614,14 @@ def _section(lay: _Layout, geo: ChainGeometry, i: int, h: float, knuckle: str, e
         if knuckle == "gap_in" and side > 0:
             continue  # own material above and below: no socket (see the docstring)
         if boss:
-            bosses.append(_disc(lay.pins[j - 1], rho, lay.n_out[j]))
+            bosses.append(_c_boss(lay, geo, j, side, rho))
         else:
             # sockets and running holes are circumscribed polygons: never narrower than nominal
-            cuts.append(_disc(lay.pins[j - 1], (rho + g) / math.cos(math.pi / _SEGS), lay.n_out[j]))
+            r_s = (rho + g) / math.cos(math.pi / _SEGS)
+            if knuckle in ("gap", "outer"):
+                cuts.append(_socket(lay, geo, j, side, r_s, g))
+            else:
+                cuts.append(_disc(lay.pins[j - 1], r_s, lay.n_out[j]))
     if cuts:
         sec = CrossSection.batch_boolean([sec] + cuts, OpType.Subtract)
     if bosses:
@@ -725,7 +706,7 @@ def _element_solids(lay: _Layout, geo: ChainGeometry, extend: float = 0.0, merge
         solid = Manifold.batch_boolean(slabs, OpType.Add)
         cut = sorted({j for i in grp for j in (i, i + 1) if 1 <= j <= n - 1})
         cut = [holes[j - 1] for j in cut] + (mount if 0 in grp else []) + (cap if n - 1 in grp else [])
-        cut += [_ceiling_cutter(lay, geo, i) for i in grp]
+        cut += [m for i in grp for m in _ceiling_cutters(lay, geo, i)]
         if cut:
             solid = Manifold.batch_boolean([solid] + cut, OpType.Subtract)
         # collapse sub-micron boolean seams so the float32 STL stays watertight

@@ -26,16 +26,18 @@ Every hole across a print's build direction is a teardrop, every ledge a 45 deg 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..checks import InputError, check_range
 from . import _solids as S
+from ._fields import check_ranged_fields
 
-__all__ = ["MountGeometry", "calf_mount", "thigh_mount", "end_cap", "MountFit"]
+__all__ = ["MountGeometry", "calf_mount", "thigh_mount", "end_cap", "MountFit", "thigh_mount_standoff_m"]
 
 MM = 1e3
+_SEAT_WALL_MM = 1.6  # wall around the ferrule seat [mm]
 
 
 @dataclass(frozen=True)
@@ -79,17 +81,14 @@ class MountGeometry:
     _RANGES = {
         "pad_m": (0.0, 20e-3), "base_thickness_m": (2e-3, 15e-3), "cheek_thickness_m": (2e-3, 15e-3),
         "strap_width_m": (25e-3, 50e-3), "strap_slot_m": (2e-3, 8e-3), "belt_width_m": (5e-3, 60e-3),
-        "belt_thickness_m": (0.5e-3, 10e-3), "belt_length_m": (10e-3, 300e-3), "belt_max_elongation": (0.0, 5.0),
+        "belt_thickness_m": (0.5e-3, 10e-3), "belt_length_m": (10e-3, 300e-3), "belt_max_elongation": (0.0, 5.0, ""),
         "connector_length_m": (0.0, 100e-3), "housing_diameter_m": (2e-3, 10e-3),
         "ferrule_diameter_m": (2.5e-3, 14e-3), "ferrule_length_m": (3e-3, 30e-3), "nose_radius_m": (0.5e-3, 10e-3),
         "bolt_diameter_m": (1.5e-3, 8e-3),
     }
 
     def __post_init__(self):
-        for f in fields(self):
-            lo, hi = self._RANGES[f.name]
-            unit = "" if f.name == "belt_max_elongation" else "m"
-            object.__setattr__(self, f.name, check_range(f"mounts.{f.name}", getattr(self, f.name), lo, hi, unit))
+        check_ranged_fields(self, "mounts", self._RANGES)
         if self.ferrule_diameter_m <= self.housing_diameter_m:
             raise InputError(f"mounts.ferrule_diameter_m = {self.ferrule_diameter_m:g} m must exceed "
                              f"housing_diameter_m = {self.housing_diameter_m:g} m")
@@ -251,7 +250,7 @@ def thigh_mount(D_mm, seat_dir, thigh, mounts: MountGeometry, clearance_mm: floa
     g = mounts
     a = np.asarray(seat_dir, float) / np.linalg.norm(seat_dir)
     perp = np.array([-a[1], a[0]])
-    wall = 1.6
+    wall = _SEAT_WALL_MM
     rf = 0.5 * g.ferrule_diameter_m * MM + 0.5 * clearance_mm
     fl = g.ferrule_length_m * MM
     x_axis, r_t = thigh
@@ -286,12 +285,36 @@ def thigh_mount(D_mm, seat_dir, thigh, mounts: MountGeometry, clearance_mm: floa
     cuts += _strap_slots(x_axis, r_in, r_out, half_w, g.strap_slot_m * MM, strap, [0.5 * (y0 + y1)])
     solid = Manifold.batch_boolean([body] + cuts, OpType.Subtract)
     avail = -(x_axis + r_t)  # D above the thigh surface
-    need = pad + base + rf + wall
+    need = thigh_mount_standoff_m(g, clearance_mm / MM) * MM
     fit = MountFit("thigh_mount", pad, need, avail,
                    "" if avail >= need else (f"D is {avail:.1f} mm from the thigh surface; the ferrule seat needs "
                                              f"{need:.1f} mm (pad, base, seat): move D out by {need - avail:.1f} mm "
                                              f"(c4) or pad the strap side"))
     return S.place(solid, np.asarray(D_mm, float), (0.0, 1.0)), fit, {"seat": (np.asarray(D_mm, float), a)}
+
+
+def thigh_mount_standoff_m(mounts: MountGeometry | None = None, clearance_m: float = 0.3e-3) -> float:
+    """Smallest distance of D from the thigh surface that the thigh mount needs [m].
+
+    Pad, saddle shell, the ferrule seat's radius (ferrule diameter plus the print clearance, halved) and the
+    seat's wall: the Bowden housing ends in a ferrule seated with its axis through D, so the mount is as thick
+    under D as half the seat. The housing and cable sizes enter through ``mounts``
+    (``housing_diameter_m``, ``ferrule_diameter_m``, which must exceed the housing) [m].
+
+    Parameters
+    ----------
+    mounts : MountGeometry or None (defaults: 5 mm housing, 6 mm ferrule, 3 mm pad, 4 mm shell)
+    clearance_m : float, print clearance around the ferrule [m], 0-1 mm
+
+    Returns
+    -------
+    float [m] (11.75 mm with the defaults)
+    """
+    g = MountGeometry() if mounts is None else mounts
+    if not isinstance(g, MountGeometry):
+        raise InputError(f"mounts must be a MountGeometry, got {type(g).__name__}")
+    c = check_range("clearance_m", clearance_m, 0.0, 1e-3, "m")
+    return g.pad_m + g.base_thickness_m + 0.5 * (g.ferrule_diameter_m + c) + _SEAT_WALL_MM / MM
 
 
 def end_cap(chain, mounts: MountGeometry, clearance_mm: float):
