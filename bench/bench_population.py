@@ -1,15 +1,17 @@
 """Population benchmarks: moment-arm evaluation rate, sizing time per subject, survey projections.
 
-Run: python bench/bench_population.py [--subjects N] [--workers W] [--samples S] [--convergence]
+Run: python bench/bench_population.py [--subjects N] [--workers W] [--samples S] [--sizes 600] [--convergence]
 
 Prints
 * the vectorised perturbed moment-arm rate (donning offsets + moving knee) against the
   plain fixed-knee ``routing.moment_arm`` on the same number of angles, measured in the same
   run (the machine may be shared: compare the ratio, not the absolute figure);
-* the sizing time per subject of ``exodesign sweep`` (one start, today's optimize_design) for N
-  survey subjects run through the local executor with W workers, and the projections for the
-  whole survey (4247 subjects) on this machine and on a 64-core Dask cluster (the per-subject
-  time divided over the cores, plus the measured per-task overhead);
+* the sizing cost per subject of ``exodesign sweep`` (one start), in one process with the NLP rebuilt
+  per subject (the baseline, as before the parametric NLP) and built once (now), on the same
+  subjects in the same run; then N survey subjects through the local executor with W workers,
+  and the projections for the whole survey (4247 subjects) on this machine and on a 64-core Dask
+  cluster (the median per-subject time divided over the cores, plus one NLP build per worker);
+* with --sizes N, ``exodesign sizes --sample N`` end to end;
 * with --convergence, the old table: status and figures of the optimum for statures 1.50-2.00 m.
 """
 
@@ -56,8 +58,30 @@ def bench_moment_arm(samples: int):
 
 
 def bench_sizing(subjects: int, workers: int):
+    from exodesign.population.sizing_task import sweep_task, SIZING_DEFAULTS
+    from exodesign.sizing.nlp import clear_nlp_cache
+
     pop = load_population("ansur2")
     idx = sample_population(pop, sample=subjects, seed=1)
+    # in this process, serially: the baseline (the NLP rebuilt for every subject, as before the
+    # parametric NLP) and now (built once, reused), on the same subjects, in the same run
+    items = [(int(i), pop.people[int(i)].to_dict(), dict(SIZING_DEFAULTS)) for i in idx[:min(4, len(idx))]]
+    per = {}
+    for mode in ("rebuilt per subject (before)", "built once, reused (now)"):
+        clear_nlp_cache()
+        sweep_task(items[0])  # build once outside the timing for "now"; "before" rebuilds below anyway
+        ts = []
+        for it in items:
+            if mode.startswith("rebuilt"):
+                clear_nlp_cache()
+            c0 = time.process_time()
+            row = sweep_task(it)
+            ts.append(time.process_time() - c0)
+        per[mode] = np.array(ts)
+        print(f"  per subject, {mode:30s}: {np.mean(ts):.2f} s CPU ({len(ts)} subjects, one process; last status "
+              f"{row['status']})")
+    before, now = per.values()
+    print(f"  ratio now / before: {now.mean() / before.mean():.2f}")
     with tempfile.TemporaryDirectory() as tmp:
         ex = LocalExecutor(workers)
         try:
@@ -66,21 +90,39 @@ def bench_sizing(subjects: int, workers: int):
             wall = time.perf_counter() - t0
         finally:
             ex.close()
-    per = np.array([r["seconds"] for r in res.rows])
+    sec = np.array([r["seconds"] for r in res.rows])
     cpu = np.array([r["cpu_seconds"] for r in res.rows])
     ok = sum(r["status"] == "ok" for r in res.rows)
-    print(f"  {subjects} subjects, {workers} worker(s): wall {wall:.1f} s, {ok}/{subjects} sized; per subject "
-          f"{per.mean():.1f} s wall ({per.min():.1f}-{per.max():.1f}), {cpu.mean():.1f} s CPU ({cpu.min():.1f}-"
-          f"{cpu.max():.1f}) inside the task")
-    overhead = max(wall - per.sum() / workers, 0.0)
+    print(f"  sweep of {subjects} subjects, {workers} worker(s): wall {wall:.1f} s, {ok}/{subjects} sized; per task "
+          f"{np.median(sec):.2f} s wall median ({sec.min():.2f}-{sec.max():.2f}), {np.median(cpu):.2f} s CPU median "
+          "(the first task of each worker also builds the NLP)")
+    build = max(float(cpu.max() - np.median(cpu)), 0.0)
     n = len(pop)
-    for label, t in (("as measured (shared machine, wall)", per.mean()), ("unshared cores (CPU time)", cpu.mean())):
-        here = n * t / workers
-        print(f"  whole survey ({n} subjects), {workers} worker(s), {label}: {here / 60:.0f} min projected "
+    for label, t in (("as measured (shared machine, wall)", np.median(sec)), ("unshared cores (CPU time)",
+                                                                              np.median(cpu))):
+        here = n * t / workers + build
+        print(f"  whole survey ({n} subjects), {workers} worker(s), {label}: {here / 60:.1f} min projected "
               f"(target 15 min: {'met' if here <= 900 else 'NOT met'})")
     cores = 64
-    print(f"  whole survey on a {cores}-core Dask cluster: {n * cpu.mean() / cores / 60:.1f} min projected from the "
-          f"CPU time (+ ~{overhead:.0f} s start-up and scheduling, as measured here), a core as fast as one here")
+    print(f"  whole survey on a {cores}-core Dask cluster: {(n * np.median(cpu) / cores + build) / 60:.1f} min "
+          f"projected from the CPU time (+ one NLP build per worker, {build:.1f} s), a core as fast as one here")
+
+
+def bench_sizes(sample: int, workers: int):
+    """`exodesign sizes --sample N` end to end (a subprocess), the issue-12 quick study (< 4 min at 600)."""
+    import subprocess
+    import sys
+
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        r = subprocess.run([sys.executable, "-m", "exodesign.cli", "sizes", "--population", "ansur2", "--max-sizes", "3",
+                            "--sample", str(sample), "--workers", str(workers), "--out", os.path.join(tmp, "sizes")],
+                           capture_output=True, text=True)
+        t = time.perf_counter() - t0
+    assert r.returncode == 0, r.stderr[-2000:]
+    print(f"  exodesign sizes --population ansur2 --max-sizes 3 --sample {sample} --workers {workers}: {t / 60:.2f} min "
+          f"(target < 4 min at 600: {'met' if t < 240 else 'NOT met'})")
+    print("  " + "\n  ".join(ln for ln in r.stdout.splitlines() if "chart" in ln)[:400])
 
 
 def convergence(starts: int):
@@ -109,11 +151,15 @@ if __name__ == "__main__":
     ap.add_argument("--samples", type=int, default=10000, help="Monte Carlo samples for the rate (default 10000)")
     ap.add_argument("--convergence", action="store_true", help="also the stature sweep of the optimizer")
     ap.add_argument("--starts", type=int, default=4, help="starts of the convergence table (default 4)")
+    ap.add_argument("--sizes", type=int, default=0, help="also time `exodesign sizes --sample N` (0: skip)")
     a = ap.parse_args()
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} (shared: figures are noisy)")
     print("moment-arm evaluation rate")
     bench_moment_arm(a.samples)
     print("sizing")
     bench_sizing(a.subjects, a.workers)
+    if a.sizes:
+        print("size chart")
+        bench_sizes(a.sizes, a.workers)
     if a.convergence:
         convergence(a.starts)

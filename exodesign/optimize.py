@@ -1,4 +1,8 @@
-"""Per-subject optimization of the chain profile and attachment (CasADi Opti + IPOPT).
+"""Per-subject optimization of the chain profile and attachment (CasADi + IPOPT): the driver.
+
+The design space and the starts are in :mod:`exodesign.sizing.space`, the NLP's construction
+(parametric, built once per process) in :mod:`exodesign.sizing.nlp`; the names stay importable
+from here.
 
 Parametrisation (C0 and C1 at B hold by construction)
 -----------------------------------------------------
@@ -27,7 +31,8 @@ On a knee-flexion grid (0-145 deg, 5 deg steps by default) with the demand
                    its end E, the chain's leading point, >= margin + the chain body's depth;
                E's outer surface <= protrusion limit from the skin under it (the ray along the
                    chain's inward normal, :func:`exodesign.tissue.skin_distance_along_ca`);
-               D on the thigh cuff: margin <= its distance from the thigh <= standoff_max;
+               D on the thigh cuff: max(margin, THIGH_MOUNT_DEPTH_M) <= its distance from the thigh
+                   <= standoff_max (D is the bottom of the thigh mount's ferrule seat, 11.8 mm deep);
                A below the knee centre; the chain fully formed (E at C) at 145 deg, where
                    every chain sample clears the tissue with its body and keeps within the
                    protrusion limit;
@@ -58,17 +63,23 @@ about 30 iterations. The 5-deg grid and the sampled chain are then checked
 densely (1 deg, every formed chain point, NumPy routing and shapely,
 :func:`evaluate_design`); where the dense check exceeds a limit by more than
 0.2 mm, the limit is tightened by the excess and the problem re-solved from the
-optimum (the margin and limits are Opti parameters, so a re-solve is cheap).
+optimum (the margin and limits are NLP parameters, so a re-solve is cheap).
 
 Clearance counts the chain's body: with the default :class:`ChainSection`
 (:class:`exodesign.fabrication.ChainGeometry`'s) the element body reaches 9.5 mm below the
 groove bottom, and the margin is measured from it. The unformed elements, which
 lie along the tendon beyond E, are not modelled.
 
-Multistart from the shipped table of optima (``data/fit_warm_starts.csv``,
-interpolated in stature) or the subject-scaled Table I, with seeded
-perturbations (the first solve expands the NLP to SX; the other starts run in
-forked workers).
+Multistart from the shipped table of optima (``data/fit_warm_starts.csv``, the
+nearest stature) or the subject-scaled Table I, with seeded perturbations (the
+other starts run in forked workers). With the table's start, the solve is
+accepted alone when it converged and its peak force is within
+:data:`WARM_ACCEPT_FRACTION` of the table's optimum scaled to the body weight;
+otherwise (it failed, or it landed far above the table: another basin) the
+other starts run, and if none converged, the scaled Table I. A sweep does not
+start a subject from the previous subject's optimum: a row must not depend on
+which subjects a worker solved before it (issue 12: identical results on any
+executor).
 """
 
 from __future__ import annotations
@@ -78,20 +89,25 @@ import time
 import warnings
 from dataclasses import dataclass, field
 
-import casadi as ca
 import numpy as np
 
 from .body.postures import posture_limits
-from .checks import ConvergenceWarning, InfeasibleDesignError, check_int, check_range
-from .elastic import PULLEY_RADIUS_M, ElasticElement, type1_belt
+from .checks import ConvergenceWarning, InfeasibleDesignError, InputError, check_int, check_range
+from .elastic import ElasticElement, type1_belt
 from .human import Subject
 from .paper import ACTUATOR_FORCE_N
 from .profile import ChainProfile
 from .routing import Attachment, moment_arm
-from .routing_casadi import SymArc, SymHull, route_on_hull
 from .sizing.evaluate import (DENSE_TOL_M, ChainSection, DesignEvaluation, demand_curve, evaluate_design,
                               force_capacity_N)
-from .tissue import KneeTissue, knee_tissue, primitive_distances_ca, skin_distance_along_ca
+from .sizing.nlp import NO_CAP, NLPStructure, design_nlp
+from .sizing.space import (A_SHANK_FRACTION, D_CUFF_FRACTION, DESIGN_VARIABLES, THIGH_MOUNT_DEPTH_M, DesignSpace,
+                           design_vector_to_profile, profile_to_vector, scaled_baseline, sym_hull, warm_start_row,
+                           warm_start_vector)
+from .tissue import KneeTissue, knee_tissue
+
+# the names of exodesign <= 0.2 (tests and notebooks import them from here)
+_profile_to_vector, _sym_hull = profile_to_vector, sym_hull
 
 __all__ = [
     "DesignSpace",
@@ -113,175 +129,22 @@ __all__ = [
     "pareto_protrusion",
     "ParetoResult",
     "force_capacity_N",
+    "THIGH_MOUNT_DEPTH_M",
+    "WARM_ACCEPT_FRACTION",
 ]
 
-_YE = -0.015  # fixed ellipse offset [m] (Table I); only ye + c1 matters
-_NO_CAP = 1e9  # [N] force cap when no assistance level is required
-_STRAIGHT_RADIUS_M = 1.0  # [m] the ellipse's radius at A beyond which the start counts as straight
+#: The warm start is accepted alone (the other starts skipped, ``accept_warm_start``) when its solve
+#: converged and its peak force is at most this fraction above the table's optimum, scaled to the
+#: subject's body weight (the demand, and so the force, is proportional to it at a given stature;
+#: the table is for BMI 25). Otherwise all ``n_starts`` run. bench/bench_optimizer.py checks the
+#: accepted solves against 8 cold starts over 1.50-2.00 m, both sexes.
+WARM_ACCEPT_FRACTION = 0.03
 
 
-#: Names of the design vector's entries (see the module docstring).
-DESIGN_VARIABLES = ("a", "b", "t_B", "R", "dt_C", "c1", "c2", "c3", "c4")
-#: Where D (the Bowden termination, the thigh cuff's centre) may sit above the knee centre, as
-#: fractions of the thigh length (de Leva HJC-KJC). Upper: clear of the hip in 125 deg hip flexion.
-#: In that posture the trunk axis is 55 deg from the thigh axis, so the abdomen's front (about
-#: 0.10 m in front of the hip joint centre for the mean man) meets the front of the upper thigh
-#: (radius thigh circumference / 2 pi, 0.09 m, ANSUR II) at s = (0.10 + 0.09 cos 55) / sin 55
-#: = 0.19 m, 0.40 of the 0.46 m thigh, from the hip; a cuff of 0.05 of the thigh length above
-#: and below D must end below that: D <= 1 - 0.40 - 0.05 = 0.55 of the thigh above the knee.
-#: Lower: the cuff's lower edge above the kneecap's upper pole and the suprapatellar recess,
-#: which the quadriceps tendon pulls up to about 0.15-0.20 of the thigh above the knee centre
-#: in extension: D >= 0.25 of the thigh.
-D_CUFF_FRACTION = (0.25, 0.55)
-#: Where A (the chain's start, on the calf module) may sit below the knee centre, as fractions of
-#: the shank length (de Leva KJC-AJC): below the joint line and the patellar tendon's insertion
-#: at the tibial tuberosity (0.05), and within the calf module over the proximal third of the
-#: shank (0.30; the paper's A is 0.13 of the shank below the knee).
-A_SHANK_FRACTION = (0.05, 0.30)
+_NO_CAP = NO_CAP
 
 
-@dataclass(frozen=True)
-class DesignSpace:
-    """Bounds of the design vector ``z`` (see the module docstring) [m, rad], with their kind and source.
-
-    Attributes
-    ----------
-    lower, upper : (9,) float, bounds of ``DESIGN_VARIABLES`` [m, rad]
-    kinds : (9,) of (str, str), kind of the lower and upper bound: ``"anatomical"``, ``"mechanical"``
-        or ``"search"`` (a box around the plausible shapes; an optimum must not end on one)
-    sources : (9,) str, where each bound comes from
-
-    The default instance is the generic search box of exodesign <= 0.1; use
-    :meth:`for_subject` for the subject-scaled, anatomical space the optimizer uses.
-    """
-
-    lower: tuple = (0.04, 0.05, 0.02, 0.04, 0.10, 0.0, 0.0, 0.05, 0.0)
-    upper: tuple = (0.30, 0.35, 1.45, 0.20, 2.60, 0.20, 0.15, 0.45, 0.20)
-    kinds: tuple = (("search", "search"),) * 9
-    sources: tuple = ("generic box",) * 9
-
-    @classmethod
-    def for_subject(cls, subject: Subject, tissue: KneeTissue, section: ChainSection | None = None) -> "DesignSpace":
-        """The anatomical design space of ``subject`` (bounds and sources in the module constants).
-
-        * ``a, b, t_B, R, dt_C`` (the profile's shape): a search box (``a`` 0.0005-0.40 m, ``b``
-          0.03-0.40 m, ``R`` 0.02-0.20 m, times stature / 1.75 m; ``t_B`` 0.02-1.50 rad, ``dt_C``
-          0.05-3.10 rad); the clearance, protrusion and moment-arm constraints decide the shape, with
-          two mechanical ones: the bend radius at B and the circle's radius >= the chain body's depth
-          + 5 mm, and C within the circle's upper half (``t_C <= pi``); ``a`` -> 0 is a straight
-          start up the shin, stopped by the constraint radius at A (``b^2 / a``) <= 1 m.
-        * ``c1`` (A below the knee centre): :data:`A_SHANK_FRACTION` of the shank length (anatomical).
-        * ``c2`` (A in front of the knee centre): the element body on the shin, so at least the shin's
-          front (tissue model) plus the chain's ``body_depth_m`` (mechanical); at most 0.15 m in front of
-          the shin (the largest protrusion limit accepted; search).
-        * ``c3`` (D above the knee centre): :data:`D_CUFF_FRACTION` of the thigh length (anatomical).
-        * ``c4`` (D in front of the thigh axis): 0-0.25 m (search); D's standoff from the thigh is
-          the mechanical constraint ``standoff`` (the cuff's bracket), not a bound.
-        """
-        sec = section or ChainSection()
-        k = subject.height_m / 1.75
-        ls, lt = subject.segment("shank").length_m, subject.segment("thigh").length_m
-        shin = tissue.primitive("shank")
-        x_shin = shin.p0[0] + shin.radius
-        lo = [0.0005 * k, 0.03 * k, 0.02, 0.02 * k, 0.05,
-              -_YE + A_SHANK_FRACTION[0] * ls, x_shin + sec.body_depth_m, D_CUFF_FRACTION[0] * lt, 0.0]
-        hi = [0.40 * k, 0.40 * k, 1.50, 0.20 * k, 3.10,
-              -_YE + A_SHANK_FRACTION[1] * ls, x_shin + 0.15, D_CUFF_FRACTION[1] * lt, 0.25]
-        kinds = (("search", "search"),) * 5 + (("anatomical", "anatomical"), ("mechanical", "search"),
-                                               ("anatomical", "anatomical"), ("search", "search"))
-        sources = ("search box", "search box", "search box", "search box", "search box",
-                   f"A on the shank, {A_SHANK_FRACTION} of the shank length below the knee (A_SHANK_FRACTION)",
-                   "A's element body on the shin (ChainSection.body_depth_m) .. 0.15 m in front of it",
-                   f"D on the thigh cuff, {D_CUFF_FRACTION} of the thigh length above the knee (D_CUFF_FRACTION)",
-                   "search box (D's standoff from the thigh is a constraint)")
-        return cls(tuple(lo), tuple(hi), kinds, sources)
-
-    def on_bounds(self, z, rtol: float = 1e-3) -> list:
-        """The entries of ``z`` within ``rtol`` of the box width of a bound.
-
-        Returns
-        -------
-        list of dict ``{name, bound ("lower" | "upper"), kind, value, source}`` (value in m or rad)
-        """
-        out = []
-        for i, name in enumerate(DESIGN_VARIABLES):
-            lo, hi, v = self.lower[i], self.upper[i], float(z[i])
-            tol = rtol * (hi - lo)
-            for side, b, kind in (("lower", lo, self.kinds[i][0]), ("upper", hi, self.kinds[i][1])):
-                if abs(v - b) <= tol:
-                    out.append(dict(name=name, bound=side, kind=kind, value=v, source=self.sources[i]))
-        return out
-
-
-# ---------------------------------------------------------------------------- parametrisation
-def _construct(z, lib):
-    """Profile constants from the design vector, with ``lib`` = numpy-like (math or casadi)."""
-    a, b, tB, R, dtC = z[0], z[1], z[2], z[3], z[4]
-    bx = a * lib.cos(tB) - a
-    by = -_YE + b * lib.sin(tB)
-    nx, ny = lib.cos(tB) / a, lib.sin(tB) / b
-    nn = lib.sqrt(nx * nx + ny * ny)
-    nx, ny = nx / nn, ny / nn
-    ccx, ccy = bx - R * nx, by - R * ny
-    tBc = lib.atan2(ny, nx)
-    tC = tBc + dtC
-    return dict(a=a, b=b, tB=tB, R=R, bx=bx, by=by, ccx=ccx, ccy=ccy, tBc=tBc, tC=tC,
-                x_c=ccx + R * lib.cos(tC), y_c=ccy + R * lib.sin(tC))
-
-
-def design_vector_to_profile(z) -> tuple[ChainProfile, Attachment]:
-    """The eq. 1 profile and the attachment of a design vector ``z`` (9,) [m, rad]."""
-    z = [float(v) for v in z]
-    g = _construct(z, math)
-    prof = ChainProfile(xc=-g["ccx"], yc=-g["ccy"], R=g["R"], xe=g["a"], ye=_YE, a=g["a"], b=g["b"],
-                        x_b=g["bx"], x_c=g["x_c"])
-    return prof, Attachment(*z[5:9])
-
-
-def _profile_to_vector(profile: ChainProfile, attachment: Attachment) -> np.ndarray:
-    """Approximate inverse of :func:`design_vector_to_profile` (for the Table I start)."""
-    a, b = profile.a, profile.b
-    tB = math.acos(max(-1.0, min(1.0, (profile.x_b + profile.xe) / a)))
-    g = _construct([a, b, tB, profile.R, 0.0], math)
-    tC = math.acos(max(-1.0, min(1.0, (profile.x_c - g["ccx"]) / profile.R)))
-    c1 = attachment.c1 + (profile.ye - _YE)  # keep A where it is
-    c2 = attachment.c2 + (profile.xe - a)
-    return np.array([a, b, tB, profile.R, max(tC - g["tBc"], 0.1), c1, c2, attachment.c3, attachment.c4])
-
-
-def _sym_hull(z) -> tuple[SymHull, dict]:
-    """Symbolic C1 hull of the design vector (profile frame) and its construction values.
-
-    Arc and vertex lengths are left at 0: the NLP routes without path length
-    (``route_on_hull(..., with_length=False)``); do not ask it for one.
-    """
-    g = _construct(z, ca)
-    ell = SymArc(-g["a"], -_YE, g["a"], g["b"], 0.0, g["tB"])
-    cir = SymArc(g["ccx"], g["ccy"], g["R"], g["R"], g["tBc"], g["tC"])
-    A = (0.0, -_YE)
-    B = (g["bx"], g["by"])
-    C = (g["x_c"], g["y_c"])
-    hull = SymHull(arcs=(ell, cir), arc_states=(1, 3), arc_start_length=(0, 0), vertices=(A, B, B, C),
-                   vertex_states=(0, 2, 2, 4), vertex_length=(0, 0, 0, 0))
-    return hull, g
-
-
-def scaled_baseline(subject: Subject) -> tuple[ChainProfile, Attachment]:
-    """Table I and the reference attachment scaled by stature / 1.75 m (the starting guess).
-
-    The reference attachment is the one calibrated to eq. 6
-    (``designs/exo-muscle-paper.json``), reproduced here by value so that the
-    optimizer does not depend on the file, with D moved down onto the thigh cuff
-    (``c3`` at most ``D_CUFF_FRACTION[1]`` of the thigh length).
-    """
-    k = subject.height_m / 1.75
-    att = Attachment(0.0727917, 0.0739747, 0.45, 0.0779438)
-    # the calibration leaves D at its 0.45 m cap, next to the hip: put it on the cuff (D_CUFF_FRACTION)
-    c3 = min(att.c3 * k, D_CUFF_FRACTION[1] * subject.segment("thigh").length_m)
-    return ChainProfile.paper().scaled(k), Attachment(att.c1 * k, att.c2 * k, c3, att.c4 * k)
-
-
-# ---------------------------------------------------------------------------- the NLP
+# ---------------------------------------------------------------------------- results
 @dataclass(frozen=True)
 class StartResult:
     """One IPOPT run of the multistart (``label`` "start k/n" or "refine k").
@@ -354,167 +217,11 @@ class OptimizationResult:
         return (min(v), max(v)) if v else (float("nan"), float("nan"))
 
 
-def _soft_min(values, width=0.002):
-    """Smooth lower bound of ``min(values)`` (log-sum-exp over ``width`` [m])."""
-    v = ca.vertcat(*values)
-    m0 = ca.mmin(v)
-    return m0 - width * ca.log(ca.sum1(ca.exp(-(v - m0) / width)))
-
-
-#: Limits passed as Opti parameters (cheap re-solves): name -> index in ``lim``.
-_LIM = {"margin": 0, "protrusion": 1, "force_cap": 2, "travel": 3, "mean_weight": 4}
-
-
-def _constraints(tissue: KneeTissue, kfa, tau, opts):
-    """Symbolic (SX) objective and constraints ``g >= 0`` of the design vector ``z`` and ``peak``.
-
-    Built in SX and wrapped in one Function so that Opti's MX graph is a single
-    call: IPOPT then gets exact first and second derivatives at SX speed.
-
-    Returns
-    -------
-    casadi.Function ``(z, peak, lim) -> (f, g, force, terms)`` and the list of constraint
-    descriptions ``(name, theta_deg, unit, scale)`` (``g_i * scale`` is in ``unit``)
-    """
-    z = ca.SX.sym("z", 9)
-    peak = ca.SX.sym("peak")
-    lim = ca.SX.sym("lim", len(_LIM))
-    hull, g = _sym_hull(z)
-    att = dict(c1=z[5], c2=z[6], c3=z[7], c4=z[8])
-    ox, oy = z[6], -z[5]
-    sec = opts["section"]
-    fs = opts["force_scale_N"]
-    cons, info = [], []
-
-    def add(expr, name, th_deg=float("nan"), unit="m", scale=1.0):
-        cons.append(expr)
-        info.append((name, th_deg, unit, scale))
-
-    add(math.pi - 1e-3 - g["tC"], "C within the circle's upper half", unit="rad")
-    # the ellipse bends tightest at B (towards its y-end): the element bodies, body_depth_m inside the
-    # groove, need an inner radius >= 5 mm there (printable, and neighbouring inner faces do not collide)
-    a_, b_, tB = z[0], z[1], z[2]
-    rho_B = (a_ * a_ * ca.sin(tB) ** 2 + b_ * b_ * ca.cos(tB) ** 2) ** 1.5 / (a_ * b_)
-    add(rho_B - (sec.body_depth_m + 0.005), "bend radius at B >= body depth + 5 mm")
-    add(z[3] - (sec.body_depth_m + 0.005), "circle radius >= body depth + 5 mm")
-    # a -> 0 is a straight start up the shin (the radius at A, b^2 / a, grows without bound); a 1 m
-    # radius is straight for any practical purpose (0.8 mm off a line over 40 mm), so stop there
-    add(a_ - b_ * b_ / _STRAIGHT_RADIUS_M, "straight start (radius at A <= 1 m)")
-    add(-0.01 - (-_YE - z[5]), "A below the knee centre")
-    # D sits on the thigh cuff: its standoff from the thigh surface at theta = 0 is bounded
-    d_thigh = None
-    for pr, d in zip(tissue.primitives, primitive_distances_ca(tissue, (z[8], z[7]), 0.0)):
-        if pr.body == "thigh" and pr.p0 != pr.p1:  # the thigh's capsules, not the knee's circles
-            d_thigh = d if d_thigh is None else ca.fmin(d_thigh, d)
-    add(d_thigh - lim[_LIM["margin"]], "D standoff >= margin")
-    add(opts["standoff_max_m"] - d_thigh, "D standoff <= standoff_max")
-    ns = opts["n_chain_samples"]
-    samples = []  # (point, unit inward normal) on the formed chain
-    for arc, n, first in ((hull.arcs[0], ns // 2, 0), (hull.arcs[1], ns - ns // 2, 1)):
-        for u in np.linspace(0.0, 1.0, n + 1)[first:]:  # A itself too: its ray to the shin
-            t = arc.t0 + u * (arc.t1 - arc.t0)
-            px, py = arc.point(t)
-            tx, ty = arc.tangent(t)
-            tn = ca.sqrt(tx * tx + ty * ty)
-            samples.append(((px + ox, py + oy), (-ty / tn, tx / tn)))
-    tCx, tCy = hull.arcs[1].tangent(hull.arcs[1].t1)
-    margin, protr = lim[_LIM["margin"]], lim[_LIM["protrusion"]]
-    body, flange = sec.body_depth_m, sec.groove_depth_m
-    forces, las = [], []
-    # the tissue queries as Functions of a point and the angle, built once and called per use (the
-    # SX graph is then assembled in C++, not op by op from Python)
-    ps, nv, ths = ca.SX.sym("p", 2), ca.SX.sym("n", 2), ca.SX.sym("theta")
-    dist_f = ca.Function("tissue_distances", [ps, ths], [ca.vertcat(*primitive_distances_ca(tissue, ps, ths))])
-    # protrusion as felt: the ray from the groove bottom along the inward normal, plus the flange
-    felt_f = ca.Function("felt", [ps, nv, ths], [_soft_min(skin_distance_along_ca(tissue, ps, nv, ths), 2e-4) + flange])
-    names = [pr.name for pr in tissue.primitives]
-
-    def felt(p, nrm, th):
-        return felt_f(ca.vertcat(*p), ca.vertcat(*nrm), th)
-
-    def dists(p, th):
-        v = dist_f(ca.vertcat(*p), th)
-        return [v[i] for i in range(len(names))]
-
-    for th, tq in zip(kfa, tau):
-        thd = math.degrees(float(th))
-        r = route_on_hull(hull, att, float(th), with_length=False)
-        E, D, la = r["E"], r["D"], r["moment_arm"]
-        las.append(la)
-        add(la - 0.02, "moment arm >= 20 mm", thd)
-        if tq > 0:
-            F = opts["assist"] * tq / la
-            forces.append(F)
-            add(peak - F / fs, "peak force", thd, "N", fs)  # peak is the scaled force F / force_scale_N
-            add((lim[_LIM["force_cap"]] - F) / fs, "drive capacity (require_assist)", thd, "N", fs)
-        # the free tendon D-E, sampled (point-capsule distances are smooth almost everywhere);
-        # its end E is the formed chain's leading point, whose body reaches below the groove
-        for u in np.linspace(0.0, 1.0, opts["n_tendon_samples"]):
-            p = (E[0] + u * (D[0] - E[0]), E[1] + u * (D[1] - E[1]))
-            extra = body if u == 0.0 else 0.0
-            for name, d in zip(names, dists(p, float(th))):
-                add(d - extra - margin, f"clearance {'chain body at E' if u == 0.0 else f'tendon u={u:.1f}'}"
-                    f" to {name}", thd)
-        # protrusion: the chain's leading point E, its inward normal across the tendon
-        ux, uy = D[0] - E[0], D[1] - E[1]
-        un = ca.sqrt(ux * ux + uy * uy)
-        add(protr - felt(E, (-uy / un, ux / un), float(th)), "protrusion at E", thd)
-        if th == kfa[-1]:
-            # fully formed at the last angle: D on the inner side of C's tangent line
-            Cx, Cy = hull.vertices[3]
-            add(tCx * (D[1] - (Cy + oy)) - tCy * (D[0] - (Cx + ox)), "chain fully formed", thd)
-            # the whole chain, now formed, clears the tissue with its body and stays within the limit
-            for k, (p, nrm) in enumerate(samples):
-                for name, d in zip(names, dists(p, float(th))):
-                    add(d - body - margin, f"clearance chain body sample {k} to {name}", thd)
-                add(protr - felt(p, nrm, float(th)), f"protrusion chain sample {k}", thd)
-    # tendon travel over the knee range: the integral of the moment arm (dL/dtheta = L_a)
-    la_v = ca.vertcat(*las)
-    dk = np.diff(np.asarray(kfa, dtype=float))
-    travel = ca.sum1(0.5 * (la_v[1:] + la_v[:-1]) * ca.DM(dk)) + opts["belt_extension_m"]
-    add(lim[_LIM["travel"]] - travel, "tendon travel <= travel_max", unit="m")
-    fvec = ca.vertcat(*forces)
-    mean = ca.sum1(fvec) / fvec.numel() / fs
-    terms = ca.vertcat(peak, lim[_LIM["mean_weight"]] * mean, opts["travel_weight"] * travel / PULLEY_RADIUS_M)
-    obj = ca.sum1(terms)
-    fun = ca.Function("design_nlp", [z, peak, lim], [obj, ca.vertcat(*cons), fvec, terms, travel],
-                      ["z", "peak", "lim"], ["f", "g", "force", "terms", "travel"])
-    return fun, info
-
-
-def _lim_values(opts, margin_m, protrusion_m, force_cap_N=None, travel_m=None, mean_weight=None):
-    v = [0.0] * len(_LIM)
-    v[_LIM["mean_weight"]] = opts["mean_weight"] if mean_weight is None else mean_weight
-    v[_LIM["margin"]], v[_LIM["protrusion"]] = margin_m, protrusion_m
-    v[_LIM["force_cap"]] = _NO_CAP if force_cap_N is None else force_cap_N
-    v[_LIM["travel"]] = _NO_CAP if travel_m is None else travel_m
-    return v
-
-
-def _build_nlp(tissue: KneeTissue, kfa, tau, opts, space: DesignSpace):
-    """The Opti problem over the SX functions of :func:`_constraints`."""
-    fun, info = _constraints(tissue, kfa, tau, opts)
-    opti = ca.Opti()
-    z = opti.variable(9)
-    peak = opti.variable()
-    lim = opti.parameter(len(_LIM))
-    opti.set_value(lim, _lim_values(opts, opts["margin_m"], opts["protrusion_max_m"], None, opts["travel_max_m"]))
-    f, g, fvec, _, _ = fun(z, peak, lim)
-    opti.subject_to(opti.bounded(np.array(space.lower), z, np.array(space.upper)))
-    opti.subject_to(opti.bounded(0.0, peak, 100.0))
-    gcon = g >= 0
-    opti.subject_to(gcon)
-    opti.minimize(f)
-    opti.solver("ipopt", {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-                          "ipopt.max_iter": opts["max_iter"], "ipopt.tol": 1e-4,
-                          "ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 5, "expand": True})
-    return dict(opti=opti, z=z, peak=peak, lim=lim, fvec=fvec, g=g, gcon=gcon, fun=fun, info=info)
-
-
 def _active(info, g, lam, fs, tol=1e-5):
     """Active constraints: value within ``tol`` of 0 (scaled) and a non-zero multiplier."""
     out = []
     for (name, thd, unit, scale), gi, li in zip(info, g, lam):
+        scale = fs if scale is None else scale  # the force constraints are scaled by the force scale
         if gi <= tol and abs(li) > 1e-9:
             out.append(dict(name=name, theta_deg=None if math.isnan(thd) else float(thd), value=float(gi * scale),
                             unit=unit, multiplier=float(abs(li) * fs / scale)))
@@ -546,38 +253,14 @@ def _run_parallel(solve, inits, labels, *, workers):
         _WORK.clear()
 
 
-def warm_start_vector(subject: Subject):
-    """A start from the shipped table of optima (``data/fit_warm_starts.csv``), or None.
-
-    The table holds the design vector of multistart optima (default options, ``"lifting"``
-    postures, BMI 25) over stature for each sex; the start is the optimum of the nearest
-    tabulated stature. ``bench/make_warm_starts.py`` rebuilds it.
-    """
-    from importlib import resources
-
-    try:
-        text = (resources.files("exodesign") / "data" / "fit_warm_starts.csv").read_text(encoding="utf-8")
-    except FileNotFoundError:
-        return None
-    rows = [ln.split(",") for ln in text.splitlines() if ln.strip() and not ln.startswith("#")]
-    head, rows = rows[0], rows[1:]
-    rows = [r for r in rows if r[head.index("sex")] == subject.sex]
-    if not rows:
-        return None
-    h = np.array([float(r[head.index("height_m")]) for r in rows])
-    Z = np.array([[float(r[head.index(n)]) for n in DESIGN_VARIABLES] for r in rows])
-    # the nearest tabulated stature: neighbouring optima can be different shape families, whose
-    # average is no design at all
-    return Z[int(np.argmin(np.abs(h - subject.height_m)))]
-
-
 def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margin_m: float = 0.010,
                     protrusion_max_m: float = 0.050, assist: float = 1.0, require_assist: float | None = None,
                     payload_kg: float | None = None, postures=None, n_starts: int = 8, seed: int = 0,
                     kfa_step_deg: float = 5.0, mean_weight: float = 0.5, travel_weight: float = 0.0,
                     travel_max_m: float | None = None, elastic: ElasticElement | None = None, max_iter: int = 1000,
                     n_chain_samples: int = 28, standoff_max_m: float = 0.03, section: ChainSection | None = None,
-                    warm_start: bool = True, workers: int = 2, progress=None) -> OptimizationResult:
+                    warm_start: bool = True, accept_warm_start: bool = True, shapely_check: bool = True,
+                    workers: int = 2, progress=None) -> OptimizationResult:
     """Choose the profile and attachment for one subject (see the module docstring).
 
     Parameters
@@ -589,7 +272,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     protrusion_max_m : float, largest outer-surface distance of the chain from the skin under it [m],
         in [0.01, 0.15]
     standoff_max_m : float, largest distance of D from the thigh surface (the cuff's bracket) [m],
-        in [0.01, 0.10]
+        in [0.01, 0.10], and at least the thigh mount's depth :data:`THIGH_MOUNT_DEPTH_M`
     assist : float, assistance level P as a fraction of the knee torque, in (0, 1]
     require_assist : float or None, make ``P tau <= capacity`` a constraint at this fraction
     payload_kg : float or None, payload in the hands [kg]; None: the envelope's
@@ -605,6 +288,11 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     section : ChainSection or None, the chain section (body depth and flange height)
     warm_start : bool, start from the shipped table of optima (:func:`warm_start_vector`) when it
         covers the subject's sex, else from the scaled Table I
+    accept_warm_start : bool, with a warm start, stop after its solve when it converged and its peak
+        force is within :data:`WARM_ACCEPT_FRACTION` of the table's optimum scaled to the subject;
+        otherwise (it failed, or landed far above the table) the other ``n_starts - 1`` starts run
+        (``options["starts_run"]`` records how many did)
+    shapely_check : bool, cross-check the optimum's clearance with shapely (``evaluation.shapely_clearance_m``)
     max_iter : int, IPOPT iteration limit per solve (1000: a few subjects need 400-600 iterations)
     workers : int, processes for the multistart (forked; 1 runs serially)
     progress : callable(str) or None, called with a line per start
@@ -619,9 +307,18 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         For an option out of range.
     InfeasibleDesignError
         If no start meets the constraints; the message names the constraint that failed.
+
+    Notes
+    -----
+    The NLP is built once per process for the grid, the tissue's structure, the chain samples,
+    the section and ``max_iter`` (:func:`exodesign.sizing.nlp.design_nlp`); the subject, the
+    demand and every limit are its parameters, so a second subject or start costs only its solves.
     """
     standoff_max_m = check_range("standoff_max_m", standoff_max_m, 0.01, 0.10, "m")
     margin_m = check_range("margin_m", margin_m, 0.0, standoff_max_m, "m")
+    if standoff_max_m < THIGH_MOUNT_DEPTH_M:
+        raise InputError(f"standoff_max_m = {standoff_max_m:g} m is below the thigh mount's depth "
+                         f"{THIGH_MOUNT_DEPTH_M:g} m (THIGH_MOUNT_DEPTH_M): D cannot sit on the mount")
     protrusion_max_m = check_range("protrusion_max_m", protrusion_max_m, 0.01, 0.15, "m")
     assist = check_range("assist", assist, 1e-3, 1.0)
     if require_assist is not None:
@@ -648,56 +345,71 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     tau, _ = demand_curve(subject, kfa, postures=lim_post)
     cap = force_capacity_N(el)
     base_prof, base_att = scaled_baseline(subject)
-    common = dict(tissue=tissue, assist=assist, postures=lim_post, elastic=el, section=sec)
+    # the dense check's demand (1 deg grid) once, for the baseline and every check of the optimum
+    tau_dense, _ = demand_curve(subject, np.radians(np.arange(0.0, 146.0, 1.0)), postures=lim_post)
+    common = dict(tissue=tissue, assist=assist, postures=lim_post, elastic=el, section=sec, demand_Nm=tau_dense)
     baseline = evaluate_design(base_prof, base_att, subject, use_shapely=False, **common)
-    opts = dict(margin_m=margin_m, protrusion_max_m=protrusion_max_m, assist=assist,
-                require_force_cap_N=None if require_assist is None else cap * assist / require_assist,
+    force_cap = None if require_assist is None else cap * assist / require_assist
+    fs = max(baseline.peak_force_N, 100.0)
+    opts = dict(margin_m=margin_m, protrusion_max_m=protrusion_max_m, assist=assist, require_force_cap_N=force_cap,
                 mean_weight=mean_weight, travel_weight=travel_weight, travel_max_m=travel_max_m,
-                belt_extension_m=float(el.l0_m * el.max_elongation),
-                force_scale_N=max(baseline.peak_force_N, 100.0),
-                max_iter=max_iter, n_chain_samples=n_chain_samples, standoff_max_m=standoff_max_m,
-                n_tendon_samples=6, section=sec)
-    nlp = _build_nlp(tissue, kfa, tau, opts, space)
-    opti, z, peak = nlp["opti"], nlp["z"], nlp["peak"]
-    fs = opts["force_scale_N"]
+                belt_extension_m=float(el.l0_m * el.max_elongation), force_scale_N=fs, max_iter=max_iter,
+                n_chain_samples=n_chain_samples, standoff_max_m=standoff_max_m,
+                standoff_min_m=max(margin_m, THIGH_MOUNT_DEPTH_M), n_tendon_samples=6)
+    t_build = time.perf_counter()
+    nlp = design_nlp(NLPStructure.of(tissue, kfa, sec, n_chain_samples=n_chain_samples, max_iter=max_iter))
+    t_build = time.perf_counter() - t_build
+
+    def params(margin, protrusion, force_cap_N, mean_w=mean_weight):
+        return nlp.parameters(tissue, assist * tau, force_scale_N=fs, belt_extension_m=opts["belt_extension_m"],
+                              standoff_min_m=max(margin, THIGH_MOUNT_DEPTH_M), standoff_max_m=standoff_max_m,
+                              travel_weight=travel_weight, margin_m=margin, protrusion_max_m=protrusion,
+                              force_cap_N=force_cap_N, travel_max_m=travel_max_m, mean_weight=mean_w)
+
     lo, hi = np.array(space.lower), np.array(space.upper)
-    z_table = warm_start_vector(subject) if warm_start else None
-    z0 = np.clip(_profile_to_vector(base_prof, base_att) if z_table is None else z_table, lo, hi)
+    row = warm_start_row(subject) if warm_start else None
+    z_table = None if row is None else row["z"]
+    z0 = np.clip(profile_to_vector(base_prof, base_att) if z_table is None else z_table, lo, hi)
     rng = np.random.default_rng(seed)
+    state = {"p": params(margin_m, protrusion_max_m, force_cap)}
 
     def solve(zk, label):
-        opti.set_initial(z, zk)
-        opti.set_initial(peak, baseline.peak_force_N / fs)
-        t0 = time.perf_counter()
-        try:
-            opti.solve()
-            ok = True
-        except RuntimeError:
-            ok = False
-        st = opti.stats()
-        status = st.get("return_status", "unknown")
-        ok = ok and status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-        zv = np.asarray(opti.debug.value(z), dtype=float).ravel()
-        pk = float(np.max(opti.debug.value(nlp["fvec"]))) if ok else float("inf")
-        gv = np.asarray(opti.debug.value(nlp["g"]), dtype=float).ravel() if ok else np.zeros(0)
-        lam = np.asarray(opti.debug.value(opti.dual(nlp["gcon"])), dtype=float).ravel() if ok else np.zeros(0)
-        res = StartResult(label=label, status=status, success=ok, cost=float(opti.debug.value(opti.f)) * fs,
-                          peak_force_N=pk, iterations=int(st.get("iter_count", 0)),
-                          seconds=time.perf_counter() - t0, z=zv, g=gv, lam=lam)
+        r = nlp.solve(zk, baseline.peak_force_N / fs, state["p"], lo, hi)
+        ok = r["success"]
+        pk = float(np.max(nlp.evaluate(r["z"], r["peak"], state["p"])[2])) if ok else float("inf")
+        res = StartResult(label=label, status=r["status"], success=ok, cost=r["f"] * fs, peak_force_N=pk,
+                          iterations=r["iterations"], seconds=r["seconds"], z=r["z"],
+                          g=r["g"] if ok else np.zeros(0), lam=r["lam_g"] if ok else np.zeros(0))
         if progress is not None:
-            progress(f"{label}: {status}, peak force {pk:.1f} N, {res.iterations} iterations, {res.seconds:.2f} s")
+            progress(f"{label}: {r['status']}, peak force {pk:.1f} N, {res.iterations} iterations, {res.seconds:.2f} s")
         return res
 
     inits = [z0] + [np.clip(z0 * (1 + 0.15 * rng.standard_normal(9)), lo, hi) for _ in range(n_starts - 1)]
     labels = [f"start {i + 1}/{n_starts}" for i in range(n_starts)]
-    # The first solve expands the NLP to SX; forked workers then inherit the expanded solver.
+    # the table's optimum scaled to this subject: the force is proportional to the body weight
+    expected = None
+    table_options = (margin_m == 0.010 and protrusion_max_m == 0.050 and standoff_max_m == 0.03 and assist == 1.0
+                     and require_assist is None and mean_weight == 0.5 and travel_weight == 0.0 and travel_max_m is None
+                     and kfa_step_deg == 5.0 and n_chain_samples == 28 and section is None and elastic is None
+                     and lim_post == posture_limits("lifting"))
+    if row is not None and table_options:  # the table holds optima of the default options only
+        expected = row["peak_force_N"] * subject.mass_kg / (25.0 * row["height_m"] ** 2)
+
+    def run_starts():
+        """The first start; the others unless the warm start is accepted alone."""
+        first = solve(inits[0], labels[0])
+        accepted = (accept_warm_start and z_table is not None and first.success and expected is not None
+                    and first.peak_force_N <= expected * (1 + WARM_ACCEPT_FRACTION))
+        if accepted:
+            return [first]
+        return [first] + _run_parallel(solve, inits[1:], labels[1:], workers=workers)
+
     if require_assist is not None:  # screen by the peak force alone (see below)
-        opti.set_value(nlp["lim"], _lim_values(opts, margin_m, protrusion_max_m, None, travel_max_m, 0.0))
-    starts = [solve(inits[0], labels[0])]
-    starts += _run_parallel(solve, inits[1:], labels[1:], workers=workers)
+        state["p"] = params(margin_m, protrusion_max_m, None, mean_w=0.0)
+    starts = run_starts()
     if z_table is not None and not any(s.success for s in starts):
         # the nearest tabulated optimum can be a poor start for this subject: fall back on Table I
-        z_cold = np.clip(_profile_to_vector(base_prof, base_att), lo, hi)
+        z_cold = np.clip(profile_to_vector(base_prof, base_att), lo, hi)
         starts.append(solve(z_cold, "start from the scaled Table I"))
     if require_assist is not None:
         # Minimising the peak force alone maximises the deliverable assistance F_cap / max(tau / L_a):
@@ -706,15 +418,15 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         best_p = max((cap / s.peak_force_N * assist for s in good), default=0.0)
         if best_p < require_assist - 1e-3:
             raise InfeasibleDesignError(
-                f"the required assistance {require_assist * 100:.0f} % cannot be delivered: the best of {n_starts} "
+                f"the required assistance {require_assist * 100:.0f} % cannot be delivered: the best of {len(starts)} "
                 f"starts reaches {best_p * 100:.1f} % (drive capacity {cap:.0f} N, margin {margin_m * 1e3:.0f} mm, "
                 f"protrusion limit {protrusion_max_m * 1e3:.0f} mm)", constraint="require_assist")
-        opti.set_value(nlp["lim"], _lim_values(opts, margin_m, protrusion_max_m, opts["require_force_cap_N"],
-                                               travel_max_m))
+        state["p"] = params(margin_m, protrusion_max_m, force_cap)
         # solve with the capacity constraint and the full objective from the same starts (the
         # screening optima maximise the assistance: from there the constraint would rarely bind)
         starts = [solve(inits[0], labels[0])]
         starts += _run_parallel(solve, inits[1:], labels[1:], workers=workers)
+    n_run = sum(s.label.startswith("start") for s in starts)
     good = [s for s in starts if s.success]
     if not good:
         worst = starts[0]
@@ -728,7 +440,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         )
     best = min(good, key=lambda s: s.peak_force_N + 1e-9 * s.iterations)
     prof, att = design_vector_to_profile(best.z)
-    ev = evaluate_design(prof, att, subject, use_shapely=False, **common)
+    ev = evaluate_design(prof, att, subject, use_shapely=shapely_check, **common)
     # The NLP sees a 5 deg grid and sampled chain points; the dense check sees all of it.
     # Where the two disagree, tighten the limits by the excess and re-solve from the optimum.
     m_in, p_in = margin_m, protrusion_max_m
@@ -739,34 +451,30 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
             break
         m_in += max(under_c, 0.0) + (1e-4 if under_c > 2e-4 else 0.0)
         p_in -= max(over_p, 0.0) + (1e-4 if over_p > 2e-4 else 0.0)
-        opti.set_value(nlp["lim"], _lim_values(opts, m_in, max(p_in, 0.005), opts["require_force_cap_N"],
-                                               travel_max_m))
+        state["p"] = params(m_in, max(p_in, 0.005), force_cap)
         ref = solve(best.z, f"refine {k + 1} (margin {m_in * 1e3:.1f} mm, protrusion {p_in * 1e3:.1f} mm)")
         if not ref.success:
             break
         best = ref
         starts.append(ref)
         prof, att = design_vector_to_profile(best.z)
-        ev = evaluate_design(prof, att, subject, use_shapely=False, **common)
-    ev = evaluate_design(prof, att, subject, **common)
+        ev = evaluate_design(prof, att, subject, use_shapely=shapely_check, **common)
     dense_ok = ev.min_clearance_m >= margin_m - DENSE_TOL_M and ev.max_protrusion_m <= protrusion_max_m + DENSE_TOL_M
     if not dense_ok:
         warnings.warn(f"dense check of the optimum: clearance {ev.min_clearance_m * 1e3:.2f} mm (margin "
                       f"{margin_m * 1e3:.1f} mm), protrusion {ev.max_protrusion_m * 1e3:.2f} mm (limit "
                       f"{protrusion_max_m * 1e3:.1f} mm)", ConvergenceWarning, stacklevel=2)
-    _, _, _, tv, trav = nlp["fun"](best.z, best.peak_force_N / fs,
-                                   _lim_values(opts, m_in, p_in, opts["require_force_cap_N"], travel_max_m))
-    tv = np.asarray(tv, dtype=float).ravel()
+    _, _, _, tv, trav = nlp.evaluate(best.z, best.peak_force_N / fs, params(m_in, p_in, force_cap))
     terms = {"peak_force_N": float(tv[0] * fs), "mean_force_term_N": float(tv[1] * fs),
              "travel_term_N": float(tv[2] * fs), "tendon_travel_grid_m": float(trav)}
     return OptimizationResult(
         success=bool(dense_ok), status=best.status, cost=best.cost, profile=prof, attachment=att, z=best.z,
         evaluation=ev, baseline=baseline, baseline_profile=base_prof, baseline_attachment=base_att,
         starts=tuple(starts), iterations=best.iterations, seconds=time.perf_counter() - t_start, tissue=tissue,
-        options=dict({k: v for k, v in opts.items() if k != "section"}, n_starts=n_starts, seed=seed,
-                     kfa_step_deg=kfa_step_deg, payload_kg=lim_post.payload_kg, require_assist=require_assist,
-                     postures=lim_post.name, warm_start=z_table is not None),
-        space=space, on_bounds=space.on_bounds(best.z), active=_active(nlp["info"], best.g, best.lam, fs),
+        options=dict(opts, n_starts=n_starts, seed=seed, kfa_step_deg=kfa_step_deg, payload_kg=lim_post.payload_kg,
+                     require_assist=require_assist, postures=lim_post.name, warm_start=z_table is not None,
+                     starts_run=n_run, nlp_build_s=t_build),
+        space=space, on_bounds=space.on_bounds(best.z), active=_active(nlp.info, best.g, best.lam, fs),
         objective_terms=terms,
     )
 

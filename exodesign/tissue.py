@@ -90,6 +90,7 @@ __all__ = [
     "primitive_distances_ca",
     "skin_distance_along_ca",
     "SKIN_BRIDGES",
+    "skin_bridge_segments",
     "segment_distance_ca",
     "polyline_distance_ca",
     "tissue_polygon",
@@ -479,6 +480,16 @@ def _bridge_segments(tissue: KneeTissue, theta):
     return out
 
 
+def skin_bridge_segments(tissue: KneeTissue) -> list:
+    """The skin bridges' tangent segments (:data:`SKIN_BRIDGES`) at theta = 0, thigh-fixed [m].
+
+    Returns
+    -------
+    list of ((x0, y0), (x1, y1)) float tuples [m]
+    """
+    return [tuple((float(q[0]), float(q[1])) for q in qq) for qq in _bridge_segments(tissue, 0.0)]
+
+
 def _ray_segment(px, py, dx, dy, q0, q1, op=None):
     """Ray ``p + t d`` against segment q0-q1: (t, hit) with numpy; t >= 0 and inside the segment."""
     ex, ey = q1[..., 0] - q0[..., 0], q1[..., 1] - q0[..., 1]
@@ -606,7 +617,7 @@ def primitive_distances_ca(tissue: KneeTissue, p, theta) -> list:
     return [_pt_seg(px, py, a[0], a[1], b[0], b[1], op) - r for (a, b, r) in _ca_prims(tissue, theta)]
 
 
-def skin_distance_along_ca(tissue: KneeTissue, p, d, theta, *, miss_m: float = 0.3) -> list:
+def skin_distance_along_ca(tissue: KneeTissue, p, d, theta, *, miss_m: float = 0.3, bridges=None) -> list:
     """CasADi twin of :func:`skin_distance_along` for one point, per primitive [m].
 
     Parameters
@@ -614,6 +625,9 @@ def skin_distance_along_ca(tissue: KneeTissue, p, d, theta, *, miss_m: float = 0
     p, d : (2,) symbolic or numeric, the point and a *unit* ray direction, knee frame
     theta : casadi scalar or float, knee flexion [rad]
     miss_m : float, the value of a primitive the ray misses [m]
+    bridges : list of ((2,), (2,)) or None, the skin bridges' segments at theta = 0 (default: those
+        of ``tissue``); with it, ``tissue`` may be symbolic (primitives with casadi ``p0``, ``p1``,
+        ``radius``, as the parametric sizing NLP builds it)
 
     Returns
     -------
@@ -635,7 +649,8 @@ def skin_distance_along_ca(tissue: KneeTissue, p, d, theta, *, miss_m: float = 0
             cands.append(ca.if_else(ca.logic_and(disc >= 0, t >= 0), t, miss_m))
         if pr.kind == "capsule":
             ax, ay = b[0] - a[0], b[1] - a[1]
-            L = math.hypot(pr.p1[0] - pr.p0[0], pr.p1[1] - pr.p0[1])  # rotation keeps the length
+            ex_, ey_ = pr.p1[0] - pr.p0[0], pr.p1[1] - pr.p0[1]  # rotation keeps the length
+            L = math.hypot(ex_, ey_) if isinstance(ex_, float) else ca.sqrt(ex_ * ex_ + ey_ * ey_)
             ux, uy = ax / L, ay / L
             mx, my = -uy, ux
             dm = dx * mx + dy * my
@@ -649,9 +664,10 @@ def skin_distance_along_ca(tissue: KneeTissue, p, d, theta, *, miss_m: float = 0
             d_min = ca.fmin(d_min, c)
         out.append(d_min)
     c, s = ca.cos(theta), ca.sin(theta)
-    for q0, q1 in _bridge_segments(tissue, 0.0):  # thigh-fixed: the segments at 0, rotated by theta
-        q0 = (c * float(q0[0]) - s * float(q0[1]), s * float(q0[0]) + c * float(q0[1]))
-        q1 = (c * float(q1[0]) - s * float(q1[1]), s * float(q1[0]) + c * float(q1[1]))
+    segs = skin_bridge_segments(tissue) if bridges is None else bridges
+    for q0, q1 in segs:  # thigh-fixed: the segments at 0, rotated by theta
+        q0 = (c * q0[0] - s * q0[1], s * q0[0] + c * q0[1])
+        q1 = (c * q1[0] - s * q1[1], s * q1[0] + c * q1[1])
         ex, ey = q1[0] - q0[0], q1[1] - q0[1]
         wx, wy = q0[0] - px, q0[1] - py
         den = dx * ey - dy * ex

@@ -129,7 +129,7 @@ def test_felt_protrusion_at_A_is_the_shin_distance():
 
 
 def test_eight_starts_report_spread():
-    r = optimize_design(Subject(1.89, 100.0, "M"), n_starts=8)
+    r = optimize_design(Subject(1.89, 100.0, "M"), n_starts=8, accept_warm_start=False)
     first = [s for s in r.starts if s.label.startswith("start")]
     assert len(first) == 8 and sum(s.success for s in first) >= 6
     lo, hi = r.spread_peak_force_N
@@ -209,3 +209,105 @@ def test_scaled_baseline_uses_the_reference_calibration(reference_design):
 def test_evaluate_design_bad_assist(reference_design):
     with pytest.raises(InputError, match=r"assist = 0 is outside the valid range"):
         evaluate_design(reference_design.profile, reference_design.attachment, Subject(1.75, 75.0, "M"), assist=0.0)
+
+
+# ---------------------------------------------------------------------------- the parametric NLP
+def _nlp_at(subject, tissue, nlp, z, tau_grid):
+    p = nlp.parameters(tissue, tau_grid, force_scale_N=1500.0, belt_extension_m=0.11, standoff_min_m=0.0118,
+                       standoff_max_m=0.03, travel_weight=0.0, margin_m=0.010, protrusion_max_m=0.050)
+    return nlp.evaluate(z, 0.9, p)
+
+
+def test_parametric_nlp_equals_a_fresh_build_and_the_numpy_geometry():
+    """The NLP built for one subject, given another subject's parameters, gives the numbers of an NLP
+    built afresh for that other subject; and its clearance, moment arm and force entries are the
+    NumPy routing's and tissue distances' (an independent code path)."""
+    from exodesign.sizing.nlp import DesignNLP, NLPStructure, design_nlp
+    from exodesign.sizing.evaluate import demand_curve
+    from exodesign.tissue import signed_distance, skin_distance_along
+
+    kfa = np.radians(np.arange(0.0, 145.0 + 1e-9, 5.0))
+    sec = ChainSection()
+    a, b = Subject(1.89, 89.3, "M"), Subject(1.58, 55.0, "F")
+    ta = ex.knee_tissue(1.89, "M")
+    tb = ex.knee_tissue(1.58, "F", lower_thigh_circumference_m=0.36, calf_circumference_m=0.33)
+    st = NLPStructure.of(ta, kfa, sec, n_chain_samples=28)
+    assert NLPStructure.of(tb, kfa, sec, n_chain_samples=28) == st
+    cached = design_nlp(st)
+    _nlp_at(a, ta, cached, _profile_to_vector(*scaled_baseline(a)), demand_curve(a, kfa)[0])  # used for A first
+    z = np.clip(_profile_to_vector(*scaled_baseline(b)), DesignSpace.for_subject(b, tb).lower,
+                DesignSpace.for_subject(b, tb).upper)
+    tau = demand_curve(b, kfa)[0]
+    got = _nlp_at(b, tb, cached, z, tau)
+    fresh = _nlp_at(b, tb, DesignNLP(st, with_solver=False), z, tau)
+    for u, v in zip(got, fresh):
+        np.testing.assert_array_equal(np.asarray(u), np.asarray(v))
+    # independent: NumPy routing and distances at the same design
+    g, force = got[1], got[2]
+    prof, att = design_vector_to_profile(z)
+    r = ex.route(prof, att, kfa)
+    info = cached.info
+    idx = {(n, None if t != t else round(t, 6)): i for i, (n, t, _, _) in enumerate(info)}
+    names = tb.names
+    for k, th in enumerate(kfa):
+        thd = round(float(np.degrees(th)), 6)
+        assert g[idx[("moment arm >= 20 mm", thd)]] + 0.02 == pytest.approx(r.moment_arm[k], abs=1e-12)
+        assert force[k] == pytest.approx(tau[k] / r.moment_arm[k], rel=1e-12)
+        for u in (0.4, 1.0):  # tendon samples: the minimum over the primitives is the signed distance
+            pt = r.E[k] + u * (r.D[k] - r.E[k])
+            d = min(g[idx[(f"clearance tendon u={u:.1f} to {n}", thd)]] for n in names) + 0.010
+            assert d == pytest.approx(float(signed_distance(tb, pt, th)), abs=1e-12)
+        # protrusion at E: a soft minimum (log-sum-exp, 0.2 mm wide) of the ray distance, from below
+        dv = r.D[k] - r.E[k]
+        nrm = np.array([-dv[1], dv[0]]) / np.hypot(*dv)
+        true = float(skin_distance_along(tb, r.E[k], nrm, th)) + sec.groove_depth_m
+        felt = 0.050 - g[idx[("protrusion at E", thd)]]
+        if np.isfinite(true):
+            assert true - 2e-4 * np.log(12) - 1e-9 <= felt <= true + 1e-9
+    # D's standoff: its distance from the thigh capsules at theta = 0, minus the mount's depth
+    dD = min(float(signed_distance(ex.KneeTissue(tuple(p for p in tb.primitives if p.body == "thigh"
+                                                         and p.kind == "capsule")), (att.c4, att.c3), 0.0)), 1.0)
+    assert g[idx[("D standoff >= thigh mount depth", None)]] == pytest.approx(dD - 0.0118, abs=1e-12)
+
+
+def test_fast_path_is_the_eight_start_optimum():
+    """`fit`'s path (the table's warm start, accepted alone when it lands near the table) against 8
+    cold starts from the scaled Table I, an independent search: the peak force within 0.5 %."""
+    for s in (Subject(1.89, 89.3, "M"), Subject(1.62, 65.6, "F")):
+        fast = optimize_design(s, n_starts=2)
+        ref = optimize_design(s, n_starts=8, warm_start=False)
+        assert fast.success and ref.success
+        assert fast.options["warm_start"] and fast.options["starts_run"] in (1, 2)
+        assert fast.evaluation.peak_force_N <= ref.evaluation.peak_force_N * 1.005
+
+
+def test_d_stands_off_the_thigh_by_the_mount_depth():
+    """D is the bottom of the thigh mount's ferrule seat: its standoff is at least THIGH_MOUNT_DEPTH_M,
+    measured by NumPy on the optimum, and the named constraint is reported when it binds."""
+    from exodesign.optimize import THIGH_MOUNT_DEPTH_M
+    from exodesign.tissue import signed_distance
+
+    assert THIGH_MOUNT_DEPTH_M == pytest.approx(0.0118)
+    s = Subject(1.89, 89.3, "M")
+    r = optimize_design(s, n_starts=1)
+    thigh = ex.KneeTissue(tuple(p for p in r.tissue.primitives if p.body == "thigh" and p.kind == "capsule"))
+    d = float(signed_distance(thigh, (r.attachment.c4, r.attachment.c3), 0.0))
+    assert d >= THIGH_MOUNT_DEPTH_M - 1e-6
+    if d < THIGH_MOUNT_DEPTH_M + 1e-4:
+        assert "D standoff >= thigh mount depth" in [a["name"] for a in r.active]
+    with pytest.raises(InputError, match=r"standoff_max_m = 0\.011 m is below the thigh mount's depth 0\.0118 m"):
+        optimize_design(s, standoff_max_m=0.011, margin_m=0.005)
+
+
+def test_warm_start_far_from_the_table_runs_every_start(monkeypatch):
+    """The documented fallback: a warm-start solve landing far above the table's optimum (here a table
+    row claiming half the force this subject can reach) is not accepted alone; every start runs."""
+    import exodesign.optimize as opt
+
+    s = Subject(1.89, 89.3, "M")
+    real = opt.warm_start_row(s)
+    monkeypatch.setattr(opt, "warm_start_row", lambda subject: dict(real, peak_force_N=0.5 * real["peak_force_N"]))
+    r = optimize_design(s, n_starts=2, workers=1)
+    assert r.options["starts_run"] == 2 and len([x for x in r.starts if x.label.startswith("start")]) == 2
+    monkeypatch.setattr(opt, "warm_start_row", lambda subject: real)
+    assert optimize_design(s, n_starts=2, workers=1).options["starts_run"] == 1

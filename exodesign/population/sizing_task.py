@@ -91,7 +91,7 @@ def size_subject(subject: Subject, tissue: KneeTissue, seed: int, *, name: str =
             warnings.simplefilter("always")
             res = optimize_design(subject, tissue=tissue, margin_m=o["margin_m"], protrusion_max_m=o["protrusion_max_m"],
                                   assist=o["assist"], payload_kg=o["payload_kg"], n_starts=o["n_starts"], seed=seed,
-                                  max_iter=o["max_iter"], workers=1)
+                                  max_iter=o["max_iter"], workers=1, shapely_check=False)
         ev = res.evaluation
         row.update(peak_force_N=ev.peak_force_N, mean_force_N=ev.mean_force_N,
                    max_assist_fraction=ev.max_assist_fraction, min_clearance_m=ev.min_clearance_m,
@@ -145,11 +145,17 @@ def check_matrix(designs, subject: Subject, tissue: KneeTissue, *, payload_kg: f
     from ..elastic import ElasticElement
     from ..sizing.evaluate import evaluate_design
 
+    from ..body.postures import posture_limits
+    from ..sizing.evaluate import demand_curve
+
     out = np.empty((len(designs), 3))
+    # the subject's demand once, for every design (the workspace scan does not depend on the design)
+    tau, _ = demand_curve(subject, np.radians(np.arange(0.0, 146.0, 1.0)),
+                          postures=posture_limits(None, payload_kg=payload_kg))
     for i, d in enumerate(designs):
         belt = ElasticElement.from_dict(d.elastic) if d.elastic else None
         ev = evaluate_design(d.profile, d.attachment, subject, tissue=tissue, payload_kg=payload_kg, elastic=belt,
-                             use_shapely=False)
+                             use_shapely=False, demand_Nm=tau)
         out[i] = (ev.min_clearance_m, ev.max_protrusion_m, min(ev.max_assist_fraction, 10.0))
     return out
 

@@ -36,7 +36,7 @@ from ..human import Subject, scan_workspace
 from ..paper import ACTUATOR_FORCE_N
 from ..profile import ChainProfile
 from ..routing import Attachment, moment_arm, route
-from ..tissue import check_design_clearance, formed_chain, knee_tissue, skin_distance_along
+from ..tissue import clearance_check, formed_chain, knee_tissue, skin_distance_along
 
 __all__ = [
     "DENSE_TOL_M",
@@ -212,7 +212,7 @@ class DesignEvaluation:
 
 def evaluate_design(profile: ChainProfile, attachment: Attachment, subject: Subject, *, tissue=None,
                     assist: float = 1.0, payload_kg: float | None = None, postures=None, elastic=None,
-                    section: ChainSection | None = None, use_shapely: bool = True) -> DesignEvaluation:
+                    section: ChainSection | None = None, use_shapely: bool = True, demand_Nm=None) -> DesignEvaluation:
     """Check a design densely (every 1 deg of knee flexion) with the NumPy geometry and shapely.
 
     Parameters
@@ -226,6 +226,9 @@ def evaluate_design(profile: ChainProfile, attachment: Attachment, subject: Subj
     elastic : ElasticElement or None, the belt for the capacity (default Type 1)
     section : ChainSection or None, the chain section (default :class:`ChainSection`)
     use_shapely : bool, also compute the shapely clearance (slower)
+    demand_Nm : (146,) float or None, the subject's demand ``tau`` (100 %) on the 1 deg grid 0-145 deg
+        [N m], as :func:`demand_curve` gives it for these postures: pass it to check many designs on
+        one subject without repeating the workspace scan; None computes it
 
     Returns
     -------
@@ -243,14 +246,21 @@ def evaluate_design(profile: ChainProfile, attachment: Attachment, subject: Subj
     thd = np.arange(0.0, 146.0, 1.0)
     th = np.radians(thd)
     la = moment_arm(profile, attachment, th)
-    tau, _ = demand_curve(subject, th, postures=lim)
+    if demand_Nm is None:
+        tau, _ = demand_curve(subject, th, postures=lim)
+    else:
+        tau = np.asarray(demand_Nm, dtype=float)
+        if tau.shape != th.shape or not np.all(np.isfinite(tau)):
+            raise InputError(f"demand_Nm must be {th.size} finite torques on the 1 deg grid [N m], got shape {tau.shape}")
     if not np.any(tau > 0):
         raise InputError("no knee flexion of the workspace needs extension torque: nothing to assist")
     demand = assist * tau
     force = demand / la
-    rep = check_design_clearance(tissue, profile, attachment, th, use_shapely=use_shapely,
-                                 chain_offset_m=sec.body_depth_m)
-    groove = check_design_clearance(tissue, profile, attachment, th, use_shapely=False)
+    r = route(profile, attachment, th)
+    rep = clearance_check(tissue, r.theta, r.D, r.E, formed_chain(profile, attachment, r.E), use_shapely=use_shapely,
+                          chain_offset_m=sec.body_depth_m)
+    # the groove bottom's clearance: the same distances without the body (one routing, one distance pass)
+    groove = float(np.min(np.minimum(rep.tendon_m, rep.chain_m + sec.body_depth_m)))
     cap = force_capacity_N(elastic) * la
     with np.errstate(divide="ignore"):
         ratio = np.where(tau > 0, cap / np.where(tau > 0, tau, 1.0), np.inf)
@@ -262,6 +272,6 @@ def evaluate_design(profile: ChainProfile, attachment: Attachment, subject: Subj
         shapely_clearance_m=float(rep.shapely_m.min()) if use_shapely else rep.min_clearance_m,
         clearance_at_deg=rep.theta_at_min_deg, part_at_min=rep.part_at_min,
         max_protrusion_m=float(protr.max()), capacity_Nm=cap, max_assist_fraction=float(min(ratio.min(), 10.0)),
-        max_shapely_diff_m=rep.max_shapely_diff_m, groove_clearance_m=groove.min_clearance_m,
+        max_shapely_diff_m=rep.max_shapely_diff_m, groove_clearance_m=groove,
         protrusion_m=protr, postures=lim, section=sec,
     )

@@ -1,0 +1,345 @@
+"""The sizing NLP (CasADi + IPOPT), built once per process and reused across subjects and starts.
+
+What the problem is (objective, constraints, why this form) is described in
+:mod:`exodesign.optimize`; this module builds it. Everything that differs between two
+subjects, or between two solves of one subject, is a CasADi *parameter* of the NLP
+(``nlpsol`` with ``p``, layout :meth:`DesignNLP.parameters`):
+
+* the tissue: every primitive's segment ends and radius, and the skin bridges' segments [m];
+* the demand ``P tau(KFA)`` on the grid [N m] and the weights of the mean force;
+* the limits: clearance margin, protrusion limit, drive capacity, tendon travel [m, N], the
+  weight of the mean force, D's standoff range (``max(margin, THIGH_MOUNT_DEPTH_M)`` to
+  ``standoff_max_m``) [m], the force scale [N], the belt's extension [m] and the weight of the
+  tendon travel [N/rad].
+
+What stays fixed (:class:`NLPStructure`, the cache key): the knee-flexion grid, the tissue's
+primitives by name, body and kind, the number of skin bridges, the chain and tendon samples,
+the chain section and the IPOPT iteration limit. :func:`design_nlp` returns the cached
+:class:`DesignNLP` for a structure and builds it only the first time in a process.
+
+Why a map. The NLP is the same small problem at each knee angle (the routing, the free
+tendon's clearance, the protrusion at E): one SX function of the design, the parameters and
+the angle, evaluated on the grid by ``Function.map``. Its derivatives are built once for the
+one angle, not for the whole grid as the expanded graph did (2 s of IPOPT set-up per build on
+this machine, and a rebuild per subject), and IPOPT gets the same exact first and second
+derivatives.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import namedtuple
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..elastic import PULLEY_RADIUS_M
+from ..routing_casadi import route_on_hull
+from ..tissue import KneeTissue, primitive_distances_ca, skin_bridge_segments, skin_distance_along_ca
+from .space import STRAIGHT_RADIUS_M, YE_M, sym_hull
+
+__all__ = ["NLPStructure", "DesignNLP", "design_nlp", "LIMITS", "NO_CAP", "IPOPT_OPTIONS", "clear_nlp_cache"]
+
+#: Limits that are NLP parameters (cheap re-solves): name -> index in the ``lim`` block.
+LIMITS = {"margin": 0, "protrusion": 1, "force_cap": 2, "travel": 3, "mean_weight": 4}
+#: The value of a force cap or travel limit that is not set [N, m].
+NO_CAP = 1e9
+#: IPOPT options: exact Hessian (MUMPS), tol 1e-4 on the scaled problem (forces / F_s, lengths in m).
+IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.tol": 1e-4,
+                 "ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 5}
+_EXTRA = ("fs", "belt_extension", "standoff_min", "standoff_max", "travel_weight")
+_SymPrimitive = namedtuple("_SymPrimitive", "name body p0 p1 radius kind")
+_SymTissue = namedtuple("_SymTissue", "primitives")
+
+
+@dataclass(frozen=True)
+class NLPStructure:
+    """What fixes the NLP's shape (the cache key of :func:`design_nlp`).
+
+    Attributes
+    ----------
+    kfa : tuple of float, the knee-flexion grid [rad]
+    primitives : tuple of (name, body, kind), the tissue's primitives in order
+    n_bridges : int, skin-bridge segments of the tissue
+    n_chain_samples, n_tendon_samples : int, formed-chain samples at 145 deg, free-tendon samples per angle
+    groove_depth_m, body_depth_m : float, the chain section [m]
+    max_iter : int, IPOPT iteration limit per solve
+    """
+
+    kfa: tuple
+    primitives: tuple
+    n_bridges: int
+    n_chain_samples: int
+    n_tendon_samples: int
+    groove_depth_m: float
+    body_depth_m: float
+    max_iter: int
+
+    @classmethod
+    def of(cls, tissue: KneeTissue, kfa, section, *, n_chain_samples: int, n_tendon_samples: int = 6,
+           max_iter: int = 1000) -> "NLPStructure":
+        return cls(tuple(float(v) for v in kfa), tuple((p.name, p.body, p.kind) for p in tissue.primitives),
+                   len(skin_bridge_segments(tissue)), int(n_chain_samples), int(n_tendon_samples),
+                   float(section.groove_depth_m), float(section.body_depth_m), int(max_iter))
+
+
+def _soft_min(ca, values, width):
+    """Smooth lower bound of ``min(values)`` (log-sum-exp over ``width`` [m])."""
+    v = ca.vertcat(*values)
+    m0 = ca.mmin(v)
+    return m0 - width * ca.log(ca.sum1(ca.exp(-(v - m0) / width)))
+
+
+class DesignNLP:
+    """The parametric sizing NLP of one :class:`NLPStructure` (use :func:`design_nlp`).
+
+    Attributes
+    ----------
+    structure : NLPStructure
+    info : list of (name, theta_deg, unit, scale), one per constraint ``g >= 0`` (``g * scale`` in unit)
+    n_p : int, parameter count
+    build_seconds : float, wall time of the build [s]
+    """
+
+    def __init__(self, st: NLPStructure, *, with_solver: bool = True, ipopt_options: dict | None = None):
+        """Build the NLP of ``st``; ``with_solver=False`` builds its functions only (no IPOPT set-up);
+        ``ipopt_options`` update :data:`IPOPT_OPTIONS` (for benchmarks of the options)."""
+        import casadi as ca
+
+        t0 = time.perf_counter()
+        self.structure = st
+        k, nb = len(st.primitives), st.n_bridges
+        n = len(st.kfa)
+        self._sl = {}
+        off = 0
+        for name, size in (("lim", len(LIMITS)), ("tissue", 5 * k), ("bridges", 4 * nb), ("tau", n),
+                           ("w_mean", n), ("extra", len(_EXTRA))):
+            self._sl[name] = slice(off, off + size)
+            off += size
+        self.n_p = off
+        # the shared parameters (everything but the per-angle demand), symbolic, for the SX functions
+        ns = self._sl["tau"].start
+        sh = ca.SX.sym("shared", ns + len(_EXTRA))
+        lim = sh[self._sl["lim"]]
+        tis = sh[self._sl["tissue"]]
+        brg = sh[self._sl["bridges"]]
+        ext = sh[ns:]
+        fs, standoff_min, standoff_max = ext[0], ext[2], ext[3]
+        prims = tuple(_SymPrimitive(nm, body, (tis[5 * i], tis[5 * i + 1]), (tis[5 * i + 2], tis[5 * i + 3]),
+                                    tis[5 * i + 4], kind) for i, (nm, body, kind) in enumerate(st.primitives))
+        tissue = _SymTissue(prims)
+        bridges = [((brg[4 * j], brg[4 * j + 1]), (brg[4 * j + 2], brg[4 * j + 3])) for j in range(nb)]
+        names = [p[0] for p in st.primitives]
+        z, peak, th, tq = ca.SX.sym("z", 9), ca.SX.sym("peak"), ca.SX.sym("theta"), ca.SX.sym("tau")
+        hull, g = sym_hull(z)
+        att = dict(c1=z[5], c2=z[6], c3=z[7], c4=z[8])
+        ox, oy = z[6], -z[5]
+        margin, protr = lim[LIMITS["margin"]], lim[LIMITS["protrusion"]]
+        body, flange = st.body_depth_m, st.groove_depth_m
+
+        def felt(p, nrm, theta):  # protrusion as felt: the ray along the inward normal, plus the flange
+            return _soft_min(ca, skin_distance_along_ca(tissue, p, nrm, theta, bridges=bridges), 2e-4) + flange
+
+        # ---- one knee angle: moment arm, force, free-tendon clearance, protrusion at E
+        r = route_on_hull(hull, att, th, with_length=False)
+        E, D, la = r["E"], r["D"], r["moment_arm"]
+        F = tq / la
+        ga, ia = [la - 0.02, peak - F / fs, (lim[LIMITS["force_cap"]] - F) / fs], \
+            [("moment arm >= 20 mm", "m", 1.0), ("peak force", "N", None), ("drive capacity (require_assist)", "N", None)]
+        for u in np.linspace(0.0, 1.0, st.n_tendon_samples):
+            p = (E[0] + u * (D[0] - E[0]), E[1] + u * (D[1] - E[1]))
+            extra = body if u == 0.0 else 0.0
+            for name, d in zip(names, primitive_distances_ca(tissue, p, th)):
+                ga.append(d - extra - margin)
+                ia.append((f"clearance {'chain body at E' if u == 0.0 else f'tendon u={u:.1f}'} to {name}", "m", 1.0))
+        ux, uy = D[0] - E[0], D[1] - E[1]
+        un = ca.sqrt(ux * ux + uy * uy)
+        ga.append(protr - felt(E, (-uy / un, ux / un), th))
+        ia.append(("protrusion at E", "m", 1.0))
+        angle = ca.Function("design_angle", [z, peak, sh, th, tq], [ca.vertcat(*ga), la, F])
+
+        # ---- once: the shape's own constraints, D's standoff, the formed chain at the last angle
+        gs, info = [], []
+
+        def add(expr, name, th_deg=float("nan"), unit="m", scale=1.0):
+            gs.append(expr)
+            info.append((name, th_deg, unit, scale))
+
+        add(math.pi - 1e-3 - g["tC"], "C within the circle's upper half", unit="rad")
+        # the ellipse bends tightest at B (towards its y-end): the element bodies, body_depth_m inside the
+        # groove, need an inner radius >= 5 mm there (printable, and neighbouring inner faces do not collide)
+        a_, b_, tB = z[0], z[1], z[2]
+        rho_B = (a_ * a_ * ca.sin(tB) ** 2 + b_ * b_ * ca.cos(tB) ** 2) ** 1.5 / (a_ * b_)
+        add(rho_B - (body + 0.005), "bend radius at B >= body depth + 5 mm")
+        add(z[3] - (body + 0.005), "circle radius >= body depth + 5 mm")
+        # a -> 0 is a straight start up the shin (the radius at A, b^2 / a, grows without bound); a 1 m
+        # radius is straight for any practical purpose (0.8 mm off a line over 40 mm), so stop there
+        add(a_ - b_ * b_ / STRAIGHT_RADIUS_M, "straight start (radius at A <= 1 m)")
+        add(-0.01 - (-YE_M - z[5]), "A below the knee centre")
+        # D sits on the thigh cuff, at the bottom of the thigh mount's ferrule seat: its standoff from
+        # the thigh surface at theta = 0 is at least the mount's depth (and the margin), at most the bracket
+        d_thigh = None
+        for pr, d in zip(prims, primitive_distances_ca(tissue, (z[8], z[7]), 0.0)):
+            if pr.body == "thigh" and pr.kind == "capsule":  # the thigh's capsules, not the knee's circles
+                d_thigh = d if d_thigh is None else ca.fmin(d_thigh, d)
+        add(d_thigh - standoff_min, "D standoff >= thigh mount depth")
+        add(standoff_max - d_thigh, "D standoff <= standoff_max")
+        # fully formed at the last angle: D on the inner side of C's tangent line
+        th_last = st.kfa[-1]
+        thd = math.degrees(th_last)
+        r = route_on_hull(hull, att, th_last, with_length=False)
+        D = r["D"]
+        tCx, tCy = hull.arcs[1].tangent(hull.arcs[1].t1)
+        Cx, Cy = hull.vertices[3]
+        add(tCx * (D[1] - (Cy + oy)) - tCy * (D[0] - (Cx + ox)), "chain fully formed", thd)
+        # the whole chain, now formed, clears the tissue with its body and stays within the limit
+        ns_ = st.n_chain_samples
+        k_s = 0
+        for arc, nn, first in ((hull.arcs[0], ns_ // 2, 0), (hull.arcs[1], ns_ - ns_ // 2, 1)):
+            for u in np.linspace(0.0, 1.0, nn + 1)[first:]:  # A itself too: its ray to the shin
+                t = arc.t0 + u * (arc.t1 - arc.t0)
+                px, py = arc.point(t)
+                tx, ty = arc.tangent(t)
+                tn = ca.sqrt(tx * tx + ty * ty)
+                pnt, nrm = (px + ox, py + oy), (-ty / tn, tx / tn)
+                for name, d in zip(names, primitive_distances_ca(tissue, pnt, th_last)):
+                    add(d - body - margin, f"clearance chain body sample {k_s} to {name}", thd)
+                add(protr - felt(pnt, nrm, th_last), f"protrusion chain sample {k_s}", thd)
+                k_s += 1
+        once = ca.Function("design_once", [z, sh], [ca.vertcat(*gs)])
+        n_once = len(gs)
+
+        # ---- the NLP: the angle function mapped over the grid (MX), with the demand as parameters
+        x = ca.MX.sym("x", 10)
+        P = ca.MX.sym("p", self.n_p)
+        zx, px_ = x[:9], x[9]
+        shx = ca.vertcat(P[:ns], P[ns + 2 * n:])
+        kfa = ca.DM(list(st.kfa)).T
+        G, LA, FF = angle.map(n)(ca.repmat(zx, 1, n), ca.repmat(px_, 1, n), ca.repmat(shx, 1, n), kfa,
+                                 P[self._sl["tau"]].T)
+        dk = ca.DM(np.diff(np.asarray(st.kfa))).T
+        travel = ca.sum2(0.5 * (LA[:, 1:] + LA[:, :-1]) * dk) + P[self._sl["extra"]][1]
+        w = P[self._sl["w_mean"]]
+        fsx, twx = P[self._sl["extra"]][0], P[self._sl["extra"]][4]
+        limx = P[self._sl["lim"]]
+        mean = ca.mtimes(FF, w) / fsx
+        terms = ca.vertcat(px_, limx[LIMITS["mean_weight"]] * mean, twx * travel / PULLEY_RADIUS_M)
+        gx = ca.vertcat(once(zx, shx), ca.vec(G), limx[LIMITS["travel"]] - travel)
+        for thk in st.kfa:
+            for name, unit, scale in ia:
+                info.append((name, math.degrees(thk), unit, scale))
+        info.append(("tendon travel <= travel_max", float("nan"), "m", 1.0))
+        self.info = info
+        self._n_once, self._n_angle = n_once, len(ia)
+        f = ca.sum1(terms)
+        self.fun = ca.Function("design_nlp", [x, P], [f, gx, FF.T, terms, travel],
+                               ["x", "p"], ["f", "g", "force", "terms", "travel"])
+        opts = dict(IPOPT_OPTIONS, **{"ipopt.max_iter": st.max_iter, "expand": True}, **(ipopt_options or {}))
+        self.solver = ca.nlpsol("design", "ipopt", {"x": x, "p": P, "f": f, "g": gx}, opts) if with_solver else None
+        self.n_g = gx.shape[0]
+        self.build_seconds = time.perf_counter() - t0
+
+    def scales(self, force_scale_N: float) -> np.ndarray:
+        """Per-constraint factor to the constraint's unit (the force constraints are scaled by F_s)."""
+        return np.array([force_scale_N if s is None else s for (_, _, _, s) in self.info])
+
+    def parameters(self, tissue: KneeTissue, tau_Nm, *, force_scale_N: float, belt_extension_m: float,
+                   standoff_min_m: float, standoff_max_m: float, travel_weight: float, margin_m: float,
+                   protrusion_max_m: float, force_cap_N: float | None = None, travel_max_m: float | None = None,
+                   mean_weight: float = 0.5) -> np.ndarray:
+        """The parameter vector of one solve.
+
+        Parameters
+        ----------
+        tissue : KneeTissue, of this structure's primitives
+        tau_Nm : (n,) float, assisted demand ``P tau`` on the grid [N m] (0 where none is needed)
+        force_scale_N : float, the force scale F_s of the objective and the force constraints [N]
+        belt_extension_m : float, the belt's extension added to the tendon travel [m]
+        standoff_min_m, standoff_max_m : float, D's standoff range from the thigh [m]
+        travel_weight : float, weight of the pulley rotation [N/rad]
+        margin_m, protrusion_max_m : float, clearance margin and protrusion limit [m]
+        force_cap_N, travel_max_m : float or None, drive capacity [N] and travel limit [m] (None: none)
+        mean_weight : float, weight of the mean force
+
+        Returns
+        -------
+        (n_p,) float
+        """
+        st = self.structure
+        if tuple((p.name, p.body, p.kind) for p in tissue.primitives) != st.primitives:
+            raise ValueError("the tissue's primitives differ from this NLP's structure")
+        tau = np.asarray(tau_Nm, dtype=float)
+        if tau.shape != (len(st.kfa),):
+            raise ValueError(f"tau_Nm has shape {tau.shape}, the grid has {len(st.kfa)} angles")
+        tau = np.maximum(tau, 0.0)
+        pos = tau > 0
+        w = np.where(pos, 1.0 / max(int(pos.sum()), 1), 0.0)
+        lim = np.zeros(len(LIMITS))
+        lim[LIMITS["margin"]], lim[LIMITS["protrusion"]] = margin_m, protrusion_max_m
+        lim[LIMITS["force_cap"]] = NO_CAP if force_cap_N is None else force_cap_N
+        lim[LIMITS["travel"]] = NO_CAP if travel_max_m is None else travel_max_m
+        lim[LIMITS["mean_weight"]] = mean_weight
+        tis = np.array([[p.p0[0], p.p0[1], p.p1[0], p.p1[1], p.radius] for p in tissue.primitives]).ravel()
+        brg = np.array(skin_bridge_segments(tissue), dtype=float).reshape(-1)
+        if brg.size != 4 * st.n_bridges:
+            raise ValueError("the tissue's skin bridges differ from this NLP's structure")
+        extra = np.array([force_scale_N, belt_extension_m, standoff_min_m, standoff_max_m, travel_weight])
+        return np.concatenate([lim, tis, brg, tau, w, extra])
+
+    def with_limits(self, p, *, margin_m=None, protrusion_max_m=None, force_cap_N="keep", standoff_min_m=None):
+        """A copy of the parameter vector ``p`` with some limits changed [m, N]."""
+        q = np.array(p, dtype=float)
+        sl = self._sl["lim"].start
+        if margin_m is not None:
+            q[sl + LIMITS["margin"]] = margin_m
+        if protrusion_max_m is not None:
+            q[sl + LIMITS["protrusion"]] = protrusion_max_m
+        if force_cap_N != "keep":
+            q[sl + LIMITS["force_cap"]] = NO_CAP if force_cap_N is None else force_cap_N
+        if standoff_min_m is not None:
+            q[self._sl["extra"].start + 2] = standoff_min_m
+        return q
+
+    def solve(self, z0, peak0, p, lower, upper):
+        """One IPOPT run from ``z0`` (9,) and ``peak0`` (scaled peak) with parameters ``p``.
+
+        Returns
+        -------
+        dict: ``z`` (9,), ``peak`` (scaled), ``f`` (scaled objective), ``g`` (constraints) and
+        ``lam_g`` (their multipliers), ``status`` (IPOPT's return status), ``success`` (bool),
+        ``iterations`` (int), ``seconds`` (wall) [s]
+        """
+        t0 = time.perf_counter()
+        x0 = np.r_[np.asarray(z0, dtype=float), float(peak0)]
+        lbx, ubx = np.r_[np.asarray(lower, dtype=float), 0.0], np.r_[np.asarray(upper, dtype=float), 100.0]
+        sol = self.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=0.0, ubg=np.inf)
+        st = self.solver.stats()
+        status = st.get("return_status", "unknown")
+        x = np.asarray(sol["x"], dtype=float).ravel()
+        return dict(z=x[:9], peak=float(x[9]), f=float(sol["f"]), g=np.asarray(sol["g"], dtype=float).ravel(),
+                    lam_g=np.asarray(sol["lam_g"], dtype=float).ravel(), status=status,
+                    success=bool(st.get("success", False)) and status in ("Solve_Succeeded",
+                                                                         "Solved_To_Acceptable_Level"),
+                    iterations=int(st.get("iter_count", 0)), seconds=time.perf_counter() - t0)
+
+    def evaluate(self, z, peak, p):
+        """``(f, g, force (n,), terms (3,), travel)`` at a point (scaled as built; NumPy)."""
+        out = self.fun(np.r_[np.asarray(z, dtype=float), float(peak)], p)
+        return tuple(np.asarray(v, dtype=float).ravel() if i in (1, 2, 3) else float(v) for i, v in enumerate(out))
+
+
+_CACHE: dict = {}
+
+
+def design_nlp(structure: NLPStructure) -> DesignNLP:
+    """The :class:`DesignNLP` of ``structure``, built on first use in this process and then reused."""
+    nlp = _CACHE.get(structure)
+    if nlp is None:
+        nlp = _CACHE[structure] = DesignNLP(structure)
+    return nlp
+
+
+def clear_nlp_cache() -> None:
+    """Forget the built NLPs (the next :func:`design_nlp` builds afresh)."""
+    _CACHE.clear()
