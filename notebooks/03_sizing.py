@@ -110,7 +110,7 @@ plt.tight_layout()
 # %% [markdown]
 # ## Optimizing the design for the 1.89 m subject
 #
-# `optimize_design` solves, with CasADi Opti and IPOPT on the exact CasADi routing: minimise the peak
+# `optimize_design` solves, with CasADi and IPOPT on the exact CasADi routing: minimise the peak
 # required tendon force over the knee range (plus a mean-force term, because the peak alone is
 # degenerate), subject to ≥ 10 mm clearance at every KFA, the chain within 50 mm of the skin
 # (protrusion), C0/C1 at B by construction, A below the knee and the chain fully formed at 145°.
@@ -119,7 +119,7 @@ plt.tight_layout()
 
 # %%
 t0 = time.perf_counter()
-res = opt.optimize_design(subject)
+res = opt.optimize_design(subject, accept_warm_start=False)  # all 8 starts, to show the spread
 print(f"optimize_design: {time.perf_counter() - t0:.1f} s, success {res.success}, status {res.status}, "
       f"{res.iterations} iterations (best start)")
 print(f"{'start':>6s} {'status':26s} {'peak force [N]':>14s} {'iter':>5s} {'time [s]':>9s}")

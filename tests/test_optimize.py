@@ -128,14 +128,21 @@ def test_felt_protrusion_at_A_is_the_shin_distance():
     assert float(d) == pytest.approx(A[0] - (shin.p0[0] + shin.radius), abs=1e-12)
 
 
-def test_eight_starts_report_spread():
-    r = optimize_design(Subject(1.89, 100.0, "M"), n_starts=8, accept_warm_start=False)
+def test_eight_starts_report_spread_and_the_fast_path_finds_their_optimum():
+    """8 cold starts from the scaled Table I (no table) report their spread; `fit`'s fast path (the
+    table's warm start, accepted alone when it lands near the table) reaches their peak force within
+    0.5 % (issue 9's acceptance; bench/bench_optimizer.py --sweep checks 1.50-2.00 m, both sexes)."""
+    s = Subject(1.89, 100.0, "M")
+    r = optimize_design(s, n_starts=8, warm_start=False)
     first = [s for s in r.starts if s.label.startswith("start")]
     assert len(first) == 8 and sum(s.success for s in first) >= 6
     lo, hi = r.spread_peak_force_N
     assert lo <= hi < 1.1 * lo
     # the paper's Table I, scaled, does not clear the 1.89 m tissue model; the optimum does
     assert r.baseline.min_clearance_m < 0.010 <= r.evaluation.min_clearance_m + 5e-4
+    fast = optimize_design(s, n_starts=2)
+    assert fast.success and fast.options["warm_start"] and fast.options["starts_run"] in (1, 2)
+    assert fast.evaluation.peak_force_N <= r.evaluation.peak_force_N * 1.005
 
 
 def test_require_assist_infeasible_names_constraint():
@@ -273,7 +280,7 @@ def test_parametric_nlp_equals_a_fresh_build_and_the_numpy_geometry():
 def test_fast_path_is_the_eight_start_optimum():
     """`fit`'s path (the table's warm start, accepted alone when it lands near the table) against 8
     cold starts from the scaled Table I, an independent search: the peak force within 0.5 %."""
-    for s in (Subject(1.89, 89.3, "M"), Subject(1.62, 65.6, "F")):
+    for s in (Subject(1.62, 65.6, "F"),):  # and 1.89 m, 100 kg above
         fast = optimize_design(s, n_starts=2)
         ref = optimize_design(s, n_starts=8, warm_start=False)
         assert fast.success and ref.success

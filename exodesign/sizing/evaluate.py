@@ -40,6 +40,7 @@ from ..tissue import clearance_check, formed_chain, knee_tissue, skin_distance_a
 
 __all__ = [
     "DENSE_TOL_M",
+    "DENSE_HULL_POINTS",
     "ChainSection",
     "DesignEvaluation",
     "demand_curve",
@@ -54,6 +55,11 @@ __all__ = [
 #: sampled chain points, so ``fit`` and ``check`` both accept a design within 0.5 mm of its
 #: clearance margin and protrusion limit (one number, so that what ``fit`` writes ``check`` passes).
 DENSE_TOL_M = 5e-4
+#: Points of the formed chain's polyline in the dense clearance check. Its chords lie inside the
+#: convex hull, towards the leg, by at most ds^2 / (8 rho): with the hull under 0.2 m long (ds 1.25 mm)
+#: and its tightest bend rho >= 14.4 mm (the bend-radius constraint), 14 um, conservative and far
+#: below DENSE_TOL_M (``tissue.formed_chain``'s default of 400 points costs 2.5 times as much).
+DENSE_HULL_POINTS = 160
 
 
 @dataclass(frozen=True)
@@ -257,7 +263,8 @@ def evaluate_design(profile: ChainProfile, attachment: Attachment, subject: Subj
     demand = assist * tau
     force = demand / la
     r = route(profile, attachment, th)
-    rep = clearance_check(tissue, r.theta, r.D, r.E, formed_chain(profile, attachment, r.E), use_shapely=use_shapely,
+    chain = formed_chain(profile, attachment, r.E, n_hull=DENSE_HULL_POINTS)
+    rep = clearance_check(tissue, r.theta, r.D, r.E, chain, use_shapely=use_shapely,
                           chain_offset_m=sec.body_depth_m)
     # the groove bottom's clearance: the same distances without the body (one routing, one distance pass)
     groove = float(np.min(np.minimum(rep.tendon_m, rep.chain_m + sec.body_depth_m)))

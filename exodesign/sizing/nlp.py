@@ -17,17 +17,19 @@ primitives by name, body and kind, the number of skin bridges, the chain and ten
 the chain section and the IPOPT iteration limit. :func:`design_nlp` returns the cached
 :class:`DesignNLP` for a structure and builds it only the first time in a process.
 
-Why a map. The NLP is the same small problem at each knee angle (the routing, the free
-tendon's clearance, the protrusion at E): one SX function of the design, the parameters and
-the angle, evaluated on the grid by ``Function.map``. Its derivatives are built once for the
-one angle, not for the whole grid as the expanded graph did (2 s of IPOPT set-up per build on
-this machine, and a rebuild per subject), and IPOPT gets the same exact first and second
-derivatives.
+Why a map, expanded. The NLP is the same small problem at each knee angle (the routing, the
+free tendon's clearance, the protrusion at E): one SX function of the design, the parameters and
+the angle, mapped over the grid, then expanded to one SX graph for IPOPT (exact first and second
+derivatives). Measured on this machine (shared, 1.89 m, the same 67 iterations): the unexpanded
+MX map takes about 2x the time per IPOPT iteration of the expanded SX graph for the same set-up
+time, so the graph is expanded. The set-up (the SX Hessian of about 1600 constraints) is the
+cost of a build, about 2 s, paid once per process instead of once per subject.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections import namedtuple
 from dataclasses import dataclass
@@ -330,13 +332,22 @@ class DesignNLP:
 
 
 _CACHE: dict = {}
+_LOCK = threading.Lock()
 
 
 def design_nlp(structure: NLPStructure) -> DesignNLP:
-    """The :class:`DesignNLP` of ``structure``, built on first use in this process and then reused."""
-    nlp = _CACHE.get(structure)
-    if nlp is None:
-        nlp = _CACHE[structure] = DesignNLP(structure)
+    """The :class:`DesignNLP` of ``structure``, built on first use in this process and then reused.
+
+    A solve keeps no state between calls (IPOPT starts from the given point, with no multipliers
+    carried over), so a subject's result does not depend on which subjects the process solved
+    before; tests/test_optimize.py checks that the NLP built for one subject gives another
+    subject's numbers exactly as a fresh build does. A lock keeps threads (a Dask worker's) from
+    building the same structure twice.
+    """
+    with _LOCK:
+        nlp = _CACHE.get(structure)
+        if nlp is None:
+            nlp = _CACHE[structure] = DesignNLP(structure)
     return nlp
 
 
