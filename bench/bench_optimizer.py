@@ -5,9 +5,8 @@ Run: python bench/bench_optimizer.py [--sweep] [--step 0.05]
 Prints
 * `fit`'s optimizer part for 1.89 m (BMI 25, defaults, ``--starts 2``) in a fresh process: the NLP
   build, the solves and the dense checks, i.e. what `fit` spends in ``optimize_design``; beside it,
-  measured in the same run, the same call with the NLP rebuilt per call and all starts solved
-  (``clear_nlp_cache``, ``accept_warm_start=False``: the cost structure before the parametric NLP);
-* a second subject in the same process (the NLP reused: the population's per-subject cost);
+  measured in the same run, the same call with every start solved (``accept_warm_start=False``);
+* a second call in the same process (the NLP reused: what a sweep's next subject costs);
 * with --sweep, 1.50-2.00 m in ``--step`` steps, both sexes: the fast path (the table's warm start,
   accepted alone when it lands within WARM_ACCEPT_FRACTION of the table) against 8 cold starts from
   the scaled Table I, the issue-9 acceptance (peak force within 0.5 %).
@@ -29,15 +28,12 @@ t0 = time.perf_counter()
 from exodesign.design import default_mass_kg
 from exodesign.human import Subject
 from exodesign.optimize import optimize_design
-from exodesign.sizing.nlp import clear_nlp_cache
 t_imp = time.perf_counter() - t0
 warnings.simplefilter("ignore")
 s = Subject(1.89, default_mass_kg(1.89), "M")
 MODE = "{mode}"
 out = []
-for k in range(2):
-    if MODE == "before":
-        clear_nlp_cache()
+for k in range(1 if MODE == "before" else 2):
     t0 = time.perf_counter()
     r = optimize_design(s, n_starts=2, accept_warm_start=(MODE == "fast"))
     t = time.perf_counter() - t0
@@ -57,7 +53,7 @@ def fresh(mode):
 def fit_part():
     print("fit's optimizer part, 1.89 m M, --starts 2 (fresh process; first call, then a second call)")
     res = {}
-    for mode, label in (("before", "NLP rebuilt per call, every start solved (before)"),
+    for mode, label in (("before", "every start solved (accept_warm_start=False)"),
                         ("fast", "parametric NLP, warm start accepted alone (now)")):
         t_imp, calls = fresh(mode)
         res[mode] = calls
@@ -65,8 +61,8 @@ def fit_part():
             print(f"  {label:52s} call {k + 1}: {t:5.2f} s (build {tb:4.2f} s, {n} solve(s) {ts:4.2f} s, {it} "
                   f"iterations, dense checks and the rest {t - tb - ts:4.2f} s), peak {pk:.1f} N")
     b, f = res["before"], res["fast"]
-    print(f"  ratio now / before, first call (what fit spends): {f[0][0] / b[0][0]:.2f}; second call (a sweep's "
-          f"next subject): {f[1][0] / b[1][0]:.2f}")
+    print(f"  ratio now / before, first call (what fit spends): {f[0][0] / b[0][0]:.2f}; a second subject in the "
+          f"process (a sweep's next subject) against a rebuilt first call: {f[1][0] / b[0][0]:.2f}")
 
 
 def sweep(step):

@@ -373,8 +373,8 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     rng = np.random.default_rng(seed)
     state = {"p": params(margin_m, protrusion_max_m, force_cap)}
 
-    def solve(zk, label):
-        r = nlp.solve(zk, baseline.peak_force_N / fs, state["p"], lo, hi)
+    def solve(zk, label, start="cold"):
+        r = nlp.solve(zk, baseline.peak_force_N / fs, state["p"], lo, hi, start=start)
         ok = r["success"]
         pk = float(np.max(nlp.evaluate(r["z"], r["peak"], state["p"])[2])) if ok else float("inf")
         res = StartResult(label=label, status=r["status"], success=ok, cost=r["f"] * fs, peak_force_N=pk,
@@ -397,11 +397,13 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
 
     def run_starts():
         """The first start; the others unless the warm start is accepted alone."""
-        first = solve(inits[0], labels[0])
+        first = solve(inits[0], labels[0], "warm" if z_table is not None else "cold")
         accepted = (accept_warm_start and z_table is not None and first.success and expected is not None
                     and first.peak_force_N <= expected * (1 + WARM_ACCEPT_FRACTION))
         if accepted:
             return [first]
+        if n_starts > 1:
+            nlp.solver("cold")  # built here, before the workers fork, not in each of them
         return [first] + _run_parallel(solve, inits[1:], labels[1:], workers=workers)
 
     if require_assist is not None:  # screen by the peak force alone (see below)
@@ -424,7 +426,9 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         state["p"] = params(margin_m, protrusion_max_m, force_cap)
         # solve with the capacity constraint and the full objective from the same starts (the
         # screening optima maximise the assistance: from there the constraint would rarely bind)
-        starts = [solve(inits[0], labels[0])]
+        starts = [solve(inits[0], labels[0], "warm" if z_table is not None else "cold")]
+        if n_starts > 1:
+            nlp.solver("cold")
         starts += _run_parallel(solve, inits[1:], labels[1:], workers=workers)
     n_run = sum(s.label.startswith("start") for s in starts)
     good = [s for s in starts if s.success]
@@ -452,7 +456,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         m_in += max(under_c, 0.0) + (1e-4 if under_c > 2e-4 else 0.0)
         p_in -= max(over_p, 0.0) + (1e-4 if over_p > 2e-4 else 0.0)
         state["p"] = params(m_in, max(p_in, 0.005), force_cap)
-        ref = solve(best.z, f"refine {k + 1} (margin {m_in * 1e3:.1f} mm, protrusion {p_in * 1e3:.1f} mm)")
+        ref = solve(best.z, f"refine {k + 1} (margin {m_in * 1e3:.1f} mm, protrusion {p_in * 1e3:.1f} mm)", "warm")
         if not ref.success:
             break
         best = ref

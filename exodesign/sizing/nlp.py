@@ -41,7 +41,8 @@ from ..routing_casadi import route_on_hull
 from ..tissue import KneeTissue, primitive_distances_ca, skin_bridge_segments, skin_distance_along_ca
 from .space import STRAIGHT_RADIUS_M, YE_M, sym_hull
 
-__all__ = ["NLPStructure", "DesignNLP", "design_nlp", "LIMITS", "NO_CAP", "IPOPT_OPTIONS", "clear_nlp_cache"]
+__all__ = ["NLPStructure", "DesignNLP", "design_nlp", "LIMITS", "NO_CAP", "IPOPT_OPTIONS", "MU_INIT",
+           "clear_nlp_cache"]
 
 #: Limits that are NLP parameters (cheap re-solves): name -> index in the ``lim`` block.
 LIMITS = {"margin": 0, "protrusion": 1, "force_cap": 2, "travel": 3, "mean_weight": 4}
@@ -50,6 +51,8 @@ NO_CAP = 1e9
 #: IPOPT options: exact Hessian (MUMPS), tol 1e-4 on the scaled problem (forces / F_s, lengths in m).
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.tol": 1e-4,
                  "ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 5}
+#: IPOPT's initial barrier parameter by kind of start (None: IPOPT's default, 0.1); see DesignNLP.solver.
+MU_INIT = {"warm": 1e-3, "cold": None}
 _EXTRA = ("fs", "belt_extension", "standoff_min", "standoff_max", "travel_weight")
 _SymPrimitive = namedtuple("_SymPrimitive", "name body p0 p1 radius kind")
 _SymTissue = namedtuple("_SymTissue", "primitives")
@@ -237,8 +240,11 @@ class DesignNLP:
         f = ca.sum1(terms)
         self.fun = ca.Function("design_nlp", [x, P], [f, gx, FF.T, terms, travel],
                                ["x", "p"], ["f", "g", "force", "terms", "travel"])
-        opts = dict(IPOPT_OPTIONS, **{"ipopt.max_iter": st.max_iter, "expand": True}, **(ipopt_options or {}))
-        self.solver = ca.nlpsol("design", "ipopt", {"x": x, "p": P, "f": f, "g": gx}, opts) if with_solver else None
+        self._nlp = {"x": x, "p": P, "f": f, "g": gx}
+        self._opts = dict(IPOPT_OPTIONS, **{"ipopt.max_iter": st.max_iter, "expand": True}, **(ipopt_options or {}))
+        self._solvers = {}
+        if with_solver:
+            self.solver("warm")
         self.n_g = gx.shape[0]
         self.build_seconds = time.perf_counter() - t0
 
@@ -303,8 +309,27 @@ class DesignNLP:
             q[self._sl["extra"].start + 2] = standoff_min_m
         return q
 
-    def solve(self, z0, peak0, p, lower, upper):
+    def solver(self, start: str = "warm"):
+        """The IPOPT solver for a ``"warm"`` start (near an optimum: the table's, a refinement's) or a
+        ``"cold"`` one (the scaled Table I, a perturbed start), built on first use.
+
+        They differ in the barrier parameter's start, :data:`MU_INIT`: IPOPT's default 0.1 pushes a
+        start near the optimum far into the interior and then takes hundreds of iterations back
+        (1.89 m from the table: 456 iterations, and the refinement failed after 1000; with 1e-3: 73,
+        and 63 for the refinement); from a far start the default is the robust one.
+        """
+        import casadi as ca
+
+        slv = self._solvers.get(start)
+        if slv is None:
+            opts = dict(self._opts, **({"ipopt.mu_init": MU_INIT[start]} if MU_INIT.get(start) else {}))
+            slv = self._solvers[start] = ca.nlpsol(f"design_{start}", "ipopt", self._nlp, opts)
+        return slv
+
+    def solve(self, z0, peak0, p, lower, upper, *, start: str = "warm"):
         """One IPOPT run from ``z0`` (9,) and ``peak0`` (scaled peak) with parameters ``p``.
+
+        ``start`` is ``"warm"`` or ``"cold"`` (:meth:`solver`).
 
         Returns
         -------
@@ -315,8 +340,9 @@ class DesignNLP:
         t0 = time.perf_counter()
         x0 = np.r_[np.asarray(z0, dtype=float), float(peak0)]
         lbx, ubx = np.r_[np.asarray(lower, dtype=float), 0.0], np.r_[np.asarray(upper, dtype=float), 100.0]
-        sol = self.solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=0.0, ubg=np.inf)
-        st = self.solver.stats()
+        slv = self.solver(start)
+        sol = slv(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=0.0, ubg=np.inf)
+        st = slv.stats()
         status = st.get("return_status", "unknown")
         x = np.asarray(sol["x"], dtype=float).ravel()
         return dict(z=x[:9], peak=float(x[9]), f=float(sol["f"]), g=np.asarray(sol["g"], dtype=float).ravel(),
