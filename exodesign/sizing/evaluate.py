@@ -58,7 +58,8 @@ DENSE_TOL_M = 5e-4
 #: Points of the formed chain's polyline in the dense clearance check. Its chords lie inside the
 #: convex hull, towards the leg, by at most ds^2 / (8 rho): with the hull under 0.2 m long (ds 1.25 mm)
 #: and its tightest bend rho >= 14.4 mm (the bend-radius constraint), 14 um, conservative and far
-#: below DENSE_TOL_M (``tissue.formed_chain``'s default of 400 points costs 2.5 times as much).
+#: below DENSE_TOL_M (with ``tissue.formed_chain``'s default of 400 points a dense check took 1.5-1.7 times
+#: as long; the clearances of four test designs agreed to 0.01 um).
 DENSE_HULL_POINTS = 160
 
 
