@@ -115,7 +115,8 @@ def test_fit_writes_design_report_and_meshes(fitted):
     # the stored table is the exact routing of the stored constants
     la = ex.moment_arm(design.profile, design.attachment, np.radians(design.theta_deg))
     np.testing.assert_allclose(design.moment_arm_m, la, rtol=0, atol=1e-12)
-    assert re.search(r"start 2/2", r.stderr)  # progress on the long run
+    # progress on the long run: every solve is a line (the warm start may be accepted alone, "start 1/2")
+    assert re.search(r"start 1/2: \w+, peak force [0-9.]+ N", r.stderr)
 
 
 @pytest.mark.xdist_group("fitted")  # one worker runs the module's fit once

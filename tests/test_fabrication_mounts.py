@@ -127,3 +127,22 @@ def test_thigh_mount_standoff_refuses():
         thigh_mount_standoff_m({})
     with pytest.raises(InputError, match=r"clearance_m = 0\.002 m is outside the valid range"):
         thigh_mount_standoff_m(None, 2e-3)
+
+
+def test_the_sizing_keeps_D_as_far_out_as_the_thigh_mount_needs(tmp_path):
+    """The optimizer's lower bound on D's standoff (sizing, below fabrication in the layers) holds the
+    default thigh mount (fabrication), and a fresh fit leaves room for the mount it is printed with."""
+    from exodesign.design import design_from_optimization
+    from exodesign.fabrication import build_kit
+    from exodesign.human import Subject
+    from exodesign.optimize import optimize_design
+    from exodesign.sizing import THIGH_MOUNT_DEPTH_M
+
+    need = thigh_mount_standoff_m()
+    assert need <= THIGH_MOUNT_DEPTH_M < need + 0.5e-3  # the constant is the mount's depth, rounded up
+    subject = Subject(1.89, 100.0, "M")
+    res = optimize_design(subject, n_starts=1)
+    design = design_from_optimization(res, subject, name="exo-189cm-M")
+    fits = {f.name: f for f in build_kit(design).fits}
+    assert fits["thigh_mount"].ok, fits["thigh_mount"].note
+    assert design.attachment.c4 > 0  # D in front of the thigh, where the mount sits
