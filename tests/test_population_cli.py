@@ -213,11 +213,20 @@ def test_rich_bar_without_tqdm(monkeypatch):
     assert re.search(r"check sample .*4/4 0 failed", s.getvalue()), s.getvalue()
 
 
-def test_sizes_shows_a_bar_per_stage(tmp_path):
-    """``exodesign sizes`` draws its stages with the bar (here the plain fallback, as without tqdm and rich)."""
+def test_sizes_shows_a_bar_per_stage_and_counts_a_failed_prototype(tmp_path):
+    """``exodesign sizes`` draws its stages with the bar (here the plain fallback, as without tqdm and rich),
+    and a prototype the optimizer could not size is counted as failed on it. 40 IPOPT iterations cannot
+    size the one prototype of a one-person, one-sex population, so the run is infeasible: exit 1, one
+    line naming the constraint, the bar's "1 failed", and no output folder."""
     pop = tmp_path / "p.csv"
     pop.write_text(HEAD + ROW)
     r = subprocess.run([sys.executable, "-m", "exodesign.cli", "sizes", "--population", str(pop), "--max-sizes", "1",
                         "--grid-stature", "1", "--grid-girth", "1", "--sex", "F", "--folds", "2", "--max-iter", "40",
                         "--plain-progress", "--out", str(tmp_path / "s")], capture_output=True, text=True, timeout=300)
-    assert "size prototypes: 1/1 (100 %)" in r.stderr, r.stderr
+    assert r.returncode == 1, r.stderr
+    assert ", 1 prototypes, on " in r.stdout, r.stdout  # one sex in the file: one prototype, not two
+    lines = r.stderr.splitlines()
+    assert lines[0].startswith("size prototypes: 1/1 (100 %), 1 failed"), r.stderr
+    assert len(lines) == 2 and re.match(r"exodesign: infeasible: none of the 1 prototypes could be sized: .*"
+                                        r"\(constraint: \w+\)$", lines[1]), r.stderr
+    assert not (tmp_path / "s").exists()

@@ -177,7 +177,7 @@ def cmd_sizes(args) -> int:
     t0 = time.perf_counter()
     with open_executor(args.workers, args.scheduler) as ex:
         print(f"size chart for {len(idx)} subjects of {pop.name}, at most {args.max_sizes} sizes, target assistance "
-              f"{target * 100:g} %, {2 * grid[0] * grid[1]} prototypes, on {ex!r}", flush=True)
+              f"{target * 100:g} %, {len({p.sex for p in pop.people}) * grid[0] * grid[1]} prototypes, on {ex!r}", flush=True)
         bar = stage_progress(plain=args.plain_progress)
         try:
             b = build_chart(pop, idx, ex, max_sizes=args.max_sizes, target_assist=target, n_stature=grid[0],

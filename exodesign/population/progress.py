@@ -107,17 +107,18 @@ def progress_bar(desc: str, total: int, *, stream=None, plain: bool = False):
 
 
 def stage_progress(*, stream=None, plain: bool = False):
-    """A progress callback ``cb(stage, done, total)`` for a run in stages (``exodesign sizes``): one bar
-    per stage (:func:`progress_bar`), the previous one closed when a new stage starts; ``cb.close()``
-    closes the last."""
+    """A progress callback ``cb(stage, done, total, row=None)`` for a run in stages (``exodesign sizes``):
+    one bar per stage (:func:`progress_bar`), the previous one closed when a new stage starts;
+    ``cb.close()`` closes the last. ``row`` (a sweep row, or None) counts as failed when its status is
+    not ok, as in :func:`progress_bar`."""
     state = {"stage": None, "bar": None}
 
-    def cb(stage, done, total):
+    def cb(stage, done, total, row=None):
         if stage != state["stage"]:
             if state["bar"] is not None:
                 state["bar"].close()
             state["stage"], state["bar"] = stage, progress_bar(stage, total, stream=stream, plain=plain)
-        state["bar"](done, total, None)
+        state["bar"](done, total, row)
 
     def close():
         if state["bar"] is not None:

@@ -322,7 +322,7 @@ def size_prototypes(population, executor, *, n_stature: int = 3, n_girth: int = 
     slack_m : float, the prototypes are sized with the margin raised and the protrusion limit lowered by
         this much [m], 0-0.02, and checked against the plain limits: a design sized exactly to the limit
         for its prototype fails it for anyone slimmer
-    progress : callable(stage, done, total) or None
+    progress : callable(stage, done, total, row) or None, called after each prototype with its sweep row
     opts : sizing options
 
     Returns
@@ -341,7 +341,7 @@ def size_prototypes(population, executor, *, n_stature: int = 3, n_girth: int = 
     for k, (key, row) in enumerate(executor.run(sweep_task, items)):
         cands[key] = row
         if progress:
-            progress("size prototypes", k + 1, len(protos))
+            progress("size prototypes", k + 1, len(protos), row)  # the row: a failed prototype is counted
     return [cands[i] for i in range(len(protos))], o
 
 
@@ -465,7 +465,7 @@ def build_chart(population, indices, executor, *, max_sizes: int, target_assist:
     seed : int, seed of the folds
     batch : int, people per check task
     slack_m : float, see :func:`size_prototypes` [m], 0-0.02
-    progress : callable(stage, done, total) or None
+    progress : callable(stage, done, total, row=None) or None (``row``: a prototype's sweep row, else None)
     opts : sizing options
 
     Raises
