@@ -108,8 +108,9 @@ def test_cli_robustness(tmp_path, capsys):
 
 
 def test_route_arrays_is_the_routing_of_each_attachment(reference_design, rng):
-    """The public array core with a different attachment per sample equals ``route`` of each one, and
-    the tendon leaves D towards E (E on the profile: brute force, |E - D| is the tangent length)."""
+    """The public array core with a different attachment per sample equals ``route`` of each one (the
+    broadcasting), and its moment arm is the derivative of each attachment's exact path length (virtual
+    work; ``moment_arm`` itself is built on ``route_arrays``, so it is no check)."""
     from exodesign.routing import route, route_arrays
 
     p, a = reference_design.profile, reference_design.attachment
@@ -123,7 +124,11 @@ def test_route_arrays_is_the_routing_of_each_attachment(reference_design, rng):
         np.testing.assert_allclose(np.c_[Dx[i], Dy[i]], r.D, rtol=0, atol=1e-15)
         np.testing.assert_allclose(np.c_[Dx[i] + rx[i], Dy[i] + ry[i]], r.E, rtol=0, atol=1e-15)
     la = (rx * Dy - ry * Dx) / np.hypot(rx, ry)
-    np.testing.assert_allclose(la[0], moment_arm(p, Attachment(*(float(ci[0, 0]) for ci in c)), TH), atol=1e-15)
+    h = 1e-6
+    for i in range(n):
+        att = Attachment(*(float(ci[i, 0]) for ci in c))
+        fd = (path_length(p, att, TH + h) - path_length(p, att, TH - h)) / (2 * h)
+        np.testing.assert_allclose(la[i], fd, rtol=0, atol=1e-8)
     # the plain-float path (an Attachment's constants) is the same computation
     assert np.array_equal(np.stack(route_arrays(p, TH, a.c1, a.c2, a.c3, a.c4)),
                           np.stack(route_arrays(p, TH, *(np.full(TH.size, v) for v in (a.c1, a.c2, a.c3, a.c4)))))
