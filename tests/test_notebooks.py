@@ -435,24 +435,47 @@ def check_size_chart(text: str):
     designs = [Design.from_json_dict(r["design"]) for r in pool["rows"] if r["status"] == "ok"]
     o = pool["sizing"]
     target = number(text, rf"assistance >= {FLOAT} %") / 100.0
+
+    def evaluate(d, person, shapely=False):  # exodesign check: the design's own belt, every 1 deg
+        return evaluate_design(d.profile, d.attachment, person.subject(), tissue=person.tissue(),
+                               payload_kg=o["payload_kg"], elastic=ElasticElement.from_dict(d.elastic) if d.elastic
+                               else None, use_shapely=shapely)
+
+    # the shipped candidates: each design re-evaluated on its prototype person (rebuilt from the row's
+    # measures), the clearance by shapely (a second engine); sized inside the limits by the slack (the
+    # protrusion to 0.5 mm: the NLP's grid is 5 deg, the check's 1 deg)
+    cand = re.findall(rf"^candidate (\d+): (\S+) \([MF], stature \d+ mm, lower thigh \d+ mm\): peak force (\d+) N, "
+                      rf"deliverable assistance {FLOAT} %$", text, flags=re.M)
+    ok_rows = [r for r in pool["rows"] if r["status"] == "ok"]
+    assert [int(c[0]) for c in cand] == list(range(len(ok_rows))) and len(ok_rows) >= 2
+    slack = pool["prototype_slack_m"]
+    for (j, sid, peak, pct), r in zip(cand, ok_rows):
+        assert sid == r["subject_id"]
+        person = person_from_measures({k: r[k] for k in ("sex", "stature_mm", "mass_kg", "knee_height_mid_patella_mm",
+                                                         "thigh_circumference_mm", "lower_thigh_circumference_mm",
+                                                         "calf_circumference_mm")})
+        ev = evaluate(designs[int(j)], person, shapely=True)
+        assert int(peak) == round(ev.peak_force_N) and float(pct) == pytest.approx(100 * ev.max_assist_fraction, abs=0.051)
+        assert ev.shapely_clearance_m >= o["margin_m"] + slack - 1e-6
+        assert ev.max_protrusion_m <= o["protrusion_max_m"] - slack + 0.5e-3
     survey = list(csv.DictReader(ln for ln in (ROOT / "exodesign" / "data" / "ansur2_subjects.csv").read_text()
                                  .splitlines() if not ln.startswith("#")))
     printed = re.findall(r"^subject\s+(\d+) ([MF]): stature (\d+) mm, lower thigh (\d+) mm: served by ([01 ]+)$", text,
                          flags=re.M)
     n = int(number(text, r"sample: (\d+) of the"))
     assert len(printed) == n >= 10  # the notebook's N
-    served, h, g = [], [], []
+    served, h, g, fails = [], [], [], []
     for i, sex, _, _, bits in printed:
         row = survey[int(i)]
         m = {k: (v if k in ("sex", "subject_id") else float(v)) for k, v in row.items() if v != ""}
         person = person_from_measures(m)
         ok = []
-        for d in designs:  # exodesign check: the design's belt, every 1 deg; plus the assistance target
-            ev = evaluate_design(d.profile, d.attachment, person.subject(), tissue=person.tissue(),
-                                 payload_kg=o["payload_kg"], elastic=ElasticElement.from_dict(d.elastic) if d.elastic
-                                 else None, use_shapely=False)
-            ok.append(ev.min_clearance_m >= o["margin_m"] and ev.max_protrusion_m <= o["protrusion_max_m"]
-                      and ev.max_assist_fraction >= target)
+        for d in designs:  # exodesign check, plus the assistance target
+            ev = evaluate(d, person)
+            bad = (ev.min_clearance_m < o["margin_m"], ev.max_protrusion_m > o["protrusion_max_m"],
+                   ev.max_assist_fraction < target)
+            fails.append(bad)
+            ok.append(not any(bad))
         assert [int(b) for b in bits.split()] == [int(v) for v in ok], f"subject {i}"
         assert row["sex"] == sex
         served.append(ok)
@@ -460,6 +483,9 @@ def check_size_chart(text: str):
         g.append(float(row["lower_thigh_circumference_mm"]))
     served = np.array(served, bool)
     m_cand = served.shape[1]
+    f = np.array(fails, bool).sum(axis=0)
+    assert re.search(rf"of the {served.size} pairs {int(served.sum())} serve; failed checks: \{{'clearance': {f[0]}, "
+                     rf"'protrusion': {f[1]}, 'assistance': {f[2]}\}}", text), "failed checks"
 
     def best(rows, k):  # brute force: the first set (in combination order) that serves the most
         return max(itertools.combinations(range(m_cand), min(k, m_cand)),
@@ -495,6 +521,8 @@ def check_size_chart(text: str):
         return table[band(stature, se)][band(girth, ge)]
 
     chosen = [ids.index(names[nm]) for nm in sorted(names)]
+    for nm, cnt in re.findall(r"^(size-\d) = prototype-\S+, served in sample (\d+)/", text, flags=re.M):
+        assert int(cnt) == int(served[:, ids.index(names[nm])].sum()), nm
     rule_hits = sum(served[i, ids.index(names[assign(h[i], g[i])])] for i in range(n))
     best_hits = int(np.any(served[:, chosen], axis=1).sum())
     k_chart, b_chart, r_chart = (int(v) for v in re.search(
@@ -503,18 +531,19 @@ def check_size_chart(text: str):
     assert best_hits == max(int(np.any(served[:, list(c)], axis=1).sum())
                             for c in itertools.combinations(range(m_cand), 3))  # at most 3 sizes: the best
     # the API: assign is the printed rule, serves is the dense check of the assigned size
-    people = re.findall(rf"^person ([MF]) (\d+) mm, (\d+) mm, {FLOAT} kg: (size-\d) \((size-\d)\), serves (True|False)",
-                        text, flags=re.M)
+    people = re.findall(rf"^person ([MF]) (\d+) mm, (\d+) mm, {FLOAT} kg: (size-\d) \((size-\d)\), serves (True|False): "
+                        rf"clearance {FLOAT} mm, protrusion {FLOAT} mm, assistance {FLOAT} %$", text, flags=re.M)
     assert len(people) == 3
-    for sex, stature, girth, mass, name, dname, serves in people:
+    for sex, stature, girth, mass, name, dname, serves, clear, prot, pct in people:
         assert name == dname == assign(float(stature), float(girth))
         person = person_from_measures({"sex": sex, "stature_mm": float(stature), "mass_kg": float(mass),
                                        "lower_thigh_circumference_mm": float(girth)})
-        d = designs[ids.index(names[name])]
-        ev = evaluate_design(d.profile, d.attachment, person.subject(), tissue=person.tissue(),
-                             payload_kg=o["payload_kg"], use_shapely=False)
+        ev = evaluate(designs[ids.index(names[name])], person)  # with the design's belt, as exodesign check
         assert (serves == "True") == (ev.min_clearance_m >= o["margin_m"] and ev.max_protrusion_m <= o[
             "protrusion_max_m"] and ev.max_assist_fraction >= target)
+        assert float(clear) == pytest.approx(ev.min_clearance_m * 1e3, abs=0.006)
+        assert float(prot) == pytest.approx(ev.max_protrusion_m * 1e3, abs=0.006)
+        assert float(pct) == pytest.approx(100 * ev.max_assist_fraction, abs=0.006)
 
 
 CHECKS = {
