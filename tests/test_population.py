@@ -264,3 +264,29 @@ def test_sweep_writes_parquet_when_pyarrow_is_there(local_sweep):
     pq = pytest.importorskip("pyarrow.parquet")
     t = pq.read_table(local_sweep / "summary.parquet")
     assert t.num_rows == 2 and t.column("subject_id").to_pylist() == ["a1", "b2"]
+
+
+def test_write_chart_checks_every_path_first_and_refuses_nan(chart_dir, tmp_path):
+    """``write_chart`` (the library's, also used by notebook 10): an existing file of the set is refused
+    before anything is written (all or nothing), ``force`` replaces them, and a non-finite figure in the
+    record is refused rather than written as ``NaN``."""
+    from exodesign.design import load_design
+    from exodesign.population.sizes import ChartBuild, write_chart
+
+    rec = json.loads((chart_dir / "chart.json").read_text())
+    designs = {s["name"]: load_design(chart_dir / s["design"]) for s in rec["sizes"]}
+    build = ChartBuild(rec, designs, np.zeros((1, 1), bool), [], np.zeros((1, 2)))
+    out = tmp_path / "c"
+    out.mkdir()
+    (out / "chart.json").write_text("mine")
+    with pytest.raises(InputError, match=r"c/chart\.json exists; pass force=True"):
+        write_chart(build, out)
+    assert sorted(p.name for p in out.iterdir()) == ["chart.json"] and (out / "chart.json").read_text() == "mine"
+    written = write_chart(build, out, force=True)
+    assert sorted(p.name for p in written) == sorted(p.name for p in out.iterdir())
+    assert load_chart(out / "chart.json").names == tuple(designs)
+    bad = ChartBuild(dict(rec, coverage=dict(rec["coverage"], in_sample=[float("nan")])), designs, build.served, [],
+                     build.points_m)
+    with pytest.raises(InputError, match="non-finite"):
+        write_chart(bad, tmp_path / "d")
+    assert not (tmp_path / "d").exists()

@@ -490,22 +490,39 @@ def build_chart(population, indices, executor, *, max_sizes: int, target_assist:
                         folds=folds, seed=seed, slack_m=slack_m)
 
 
-def write_chart(build: ChartBuild, folder) -> list:
+def write_chart(build: ChartBuild, folder, *, force: bool = False) -> list:
     """Write ``chart.json``, ``coverage.csv`` and one design JSON per size into ``folder`` (the figure,
-    ``chart.png``, is the caller's: :func:`exodesign.plots.size_chart_png`). Returns the paths written."""
-    from ..design import save_design
+    ``chart.png``, is the caller's: :func:`exodesign.plots.size_chart_png`). Returns the paths written.
+
+    Every file is written atomically (:func:`exodesign.design.atomic_write`), and only after every
+    path has been checked: without ``force`` an existing one is refused before anything is written.
+
+    Raises
+    ------
+    InputError
+        If a file to be written exists and ``force`` is False (naming it), or a figure is not finite.
+    """
+    from ..design import atomic_write, save_design
     from .tables import rows_to_csv
 
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    out = []
-    for name, d in build.designs.items():
-        save_design(d, folder / f"{name}.json")
-        out.append(folder / f"{name}.json")
-    (folder / "coverage.csv").write_text(rows_to_csv(coverage_rows(build.chart), comments=[
-        "share of the sample served (fractions) against the number of sizes k"]))
-    (folder / "chart.json").write_text(json.dumps(build.chart, indent=1) + "\n")
-    return out + [folder / "coverage.csv", folder / "chart.json"]
+    designs = [(d, folder / f"{name}.json") for name, d in build.designs.items()]
+    paths = [p for _, p in designs] + [folder / "coverage.csv", folder / "chart.json"]
+    if not force:
+        for p in paths:
+            if p.exists():
+                raise InputError(f"{p} exists; pass force=True (CLI: --force) to overwrite it")
+    try:
+        chart_text = json.dumps(build.chart, indent=1, allow_nan=False) + "\n"
+    except ValueError:
+        raise InputError("the chart record holds a non-finite number") from None
+    coverage_text = rows_to_csv(coverage_rows(build.chart), comments=[
+        "share of the sample served (fractions) against the number of sizes k"])
+    for d, p in designs:
+        save_design(d, p, force=force)
+    atomic_write(folder / "coverage.csv", coverage_text, force=force)
+    atomic_write(folder / "chart.json", chart_text, force=force)
+    return paths
 
 
 def coverage_rows(chart: dict) -> list:
