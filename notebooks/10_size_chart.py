@@ -106,7 +106,9 @@ print(f"chart of at most 3 sizes: {ch['k']} sizes, best {round(ch['best_in_sampl
 # %% [markdown]
 # ## The tape-measure rule
 # Stature and lower-thigh circumference bands (quantiles of the sample; the outer edges are the
-# survey's range, and anyone beyond them takes the outer band's size).
+# survey's range, and anyone beyond them takes the outer band's size). Each cell takes the size that
+# serves most of its people, with the overall shares as a tie-breaker; with one or two people per cell
+# the rule can end up giving fewer sizes than were chosen (the last line of the table says how many).
 
 # %%
 rule = build.chart["rule"]
@@ -117,6 +119,9 @@ print("girth edges [mm]: " + " ".join(f"{1e3 * v:.6f}" for v in ge))
 print("stature edges [mm]: " + " ".join(f"{1e3 * v:.6f}" for v in se))
 for i, trow in enumerate(rule["table"]):
     print(f"  stature band {i}: " + " ".join(trow))
+# the sizes the rule gives (with few people per cell it may give fewer than were chosen)
+used = sorted({v for trow in rule["table"] for v in trow})
+print(f"the rule gives {len(used)} of the {len(build.chart['sizes'])} sizes: {' '.join(used)}")
 png = size_chart_png(se, ge, rule["table"], cov, points=build.points_m)
 fig, ax = plt.subplots(figsize=(10, 4.2))
 ax.imshow(plt.imread(io.BytesIO(png)))  # the chart.png that exodesign sizes writes

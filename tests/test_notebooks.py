@@ -513,6 +513,9 @@ def check_size_chart(text: str):
     se = [float(v) for v in re.search(r"stature edges \[mm\]: ([\d. ]+)$", text, flags=re.M).group(1).split()]
     table = [ln.split() for ln in re.findall(r"^  stature band \d: (.+)$", text, flags=re.M)]
     assert len(table) == len(se) - 1 and all(len(t) == len(ge) - 1 for t in table)
+    n_used, n_sizes, used = re.search(r"^the rule gives (\d+) of the (\d+) sizes: (.+)$", text, flags=re.M).groups()
+    assert used.split() == sorted({v for t in table for v in t}) and int(n_used) == len(used.split())
+    assert int(n_sizes) == len(names) and set(used.split()) <= set(names)
 
     def band(v, edges):
         return sum(v >= e - 1e-6 for e in edges[1:-1])  # edges printed to 1 nm
