@@ -155,19 +155,24 @@ def test_require_assist_binds_between_free_optimum_and_maximum():
     """Requiring a level between the free optimum's assistance and the maximum makes the capacity
     constraint active: its multiplier is reported and the design delivers the level.
 
-    The problem is multimodal, so the case is pinned: 1.75 m / 75 kg, one start from the shipped warm
-    start (deterministic), a heavy mean-force weight (10) that pulls the free optimum down to 24.5 %,
-    against 26.6 % for the peak force alone (the maximum, measured with mean_weight 0). Lower levels
-    (25.0, 25.6, 26.1 %) let the constrained solve end in basins at 25.9 and 26.5 %, where the constraint
-    is slack; 26.52 % lies above them, so the optimum must sit on the constraint.
+    Both ends are measured in this run (not pinned to one optimizer version): 1.75 m / 75 kg, one start
+    from the shipped warm start (deterministic), a heavy mean-force weight (10) that pulls the free
+    optimum's assistance down, against the peak force alone (mean_weight 0), whose optimum is the most
+    assistance the drive gives. The problem is multimodal: a level low in the gap lets the constrained
+    solve end in a basin where the constraint is slack (with the optimizer of 2026-12, levels at 90 % and
+    95 % of the gap ended 0.07 and 0.05 points above the level), so the level sits 0.05 points below the
+    maximum, well above the free optimum (the gap is > 1 point): every feasible design is then next to
+    the maximum, and the mean-force term pulls it onto the constraint.
     """
     s = Subject(1.75, 75.0, "M")
-    want = 0.2652
     free = optimize_design(s, n_starts=1, mean_weight=10.0)
-    assert free.evaluation.max_assist_fraction < want - 0.01  # the level excludes the free optimum
+    best = optimize_design(s, n_starts=1, mean_weight=0.0)
+    lo, hi = free.evaluation.max_assist_fraction, best.evaluation.max_assist_fraction
+    assert hi - lo > 0.01, (lo, hi)  # a gap to bind in
+    want = hi - 0.0005
     r = optimize_design(s, n_starts=1, mean_weight=10.0, require_assist=want)
     binding = [a for a in r.active if a["name"] == "drive capacity (require_assist)"]
-    assert binding and all(a["multiplier"] > 0 for a in binding), r.active
+    assert binding and all(a["multiplier"] > 0 for a in binding), (want, r.active)
     ev = r.evaluation
     # it delivers the level, checked densely (every 1 deg; the NLP's grid is 5 deg): P tau <= F_cap L_a
     assert ev.max_assist_fraction == pytest.approx(want, abs=0.002)
