@@ -242,6 +242,39 @@ def test_boss_ring_wall(paper_chain):
     assert opening < geo.pin_diameter_m * 1e3
 
 
+def _thin_surface_mm2(solid, limit, keep):
+    """Surface [mm^2] of the triangles (centroid ``keep``-selected) whose inward normal ray leaves the solid within
+    ``limit`` [mm]: every triangle, no sampling and no quantile (independent of ``wall_thickness``'s scheme)."""
+    m = solid.to_mesh()
+    v = np.asarray(m.vert_properties)[:, :3].astype(float)
+    tri = v[np.asarray(m.tri_verts, dtype=np.int64)]
+    nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    a2 = np.linalg.norm(nrm, axis=1)
+    ok = a2 > 1e-9
+    cen, nrm, a2 = tri[ok].mean(axis=1), nrm[ok] / a2[ok, None], a2[ok]
+    total = 0.0
+    for c, nv, a in zip(cen, nrm, a2):
+        if not keep(c):
+            continue
+        o = c - 1e-4 * nv
+        hits = solid.ray_cast(tuple(o), tuple(o - 100.0 * nv))
+        if hits and hits[0].distance * 100.0 < limit:
+            total += 0.5 * a
+    return total
+
+
+def test_no_knife_edge_at_the_pin_below_the_groove(paper_chain):
+    """Below the groove (z < -w/2, no ceiling cut there) an interior element has (almost) no surface thinner than the
+    minimum wall: in the outer knuckles of the element ahead, the material kept outside the neighbour's swept C is a
+    50 deg wedge pointing at the pin, cut back to where it is min_wall wide (before: ~1 mm^2 of 0.5-1.1 mm knife edge
+    per element; what is left are rounding seams, < 0.3 mm^2)."""
+    geo = paper_chain.geometry
+    w2, mw = 0.5 * geo.groove_width_m * 1e3, geo.min_wall_m * 1e3
+    for i in range(1, geo.n_elements):
+        thin = _thin_surface_mm2(paper_chain.elements[i], mw, lambda c: c[2] < -w2 - 0.1)
+        assert thin < 0.3, f"element {i + 1}: {thin:.2f} mm^2 thinner than {mw:.1f} mm below the groove"
+
+
 def test_wall_thickness_detects_thin_plate():
     from manifold3d import Manifold
 

@@ -456,8 +456,14 @@ def _socket(lay: _Layout, geo: ChainGeometry, j: int, side: int, r: float, gap: 
     sector = _cs_polygon(np.vstack([pin, pin + 3.0 * r * np.column_stack([np.cos(a), np.sin(a)])]))
     from manifold3d import JoinType
 
-    # around the pin the free sector keeps the running clearance (this element turns about the pin there)
-    run = _disc(pin, geo.hole_radius_m * MM / math.cos(math.pi / _SEGS), up)
+    # around the pin the free sector keeps the running clearance (this element turns about the pin there); the kept
+    # sector is a wedge pointing at the pin (2 pi - 2 half - fold, 50 deg by default): its apex is cut back to where the
+    # wedge is min_wall wide, else a knife edge of material under 1.2 mm stands next to the hole
+    kept = 2.0 * math.pi - 2.0 * half - f
+    r_run = geo.hole_radius_m * MM / math.cos(math.pi / _SEGS)
+    if 0.0 < kept < math.pi:
+        r_run = max(r_run, geo.min_wall_m * MM / (2.0 * math.sin(0.5 * kept)))
+    run = _disc(pin, r_run, up)
     return (_disc(pin, r, up) ^ sector.offset(gap, JoinType.Round, 2.0, _SEGS)) + run
 
 
