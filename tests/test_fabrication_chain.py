@@ -238,8 +238,40 @@ def test_boss_ring_wall(paper_chain):
     for deg in np.arange(135.0, 226.0, 10.0):   # the opening, towards the neighbour
         assert not sec.contains(at(0.5 * (r_pin + rho), deg)), deg
     assert not any(sec.contains(at(rho + 0.1, d)) for d in np.arange(100.0, 261.0, 10.0))  # nothing past rho
-    opening = 2 * r_pin * math.sin(math.radians(90.0 - 35.0))
-    assert opening < geo.pin_diameter_m * 1e3
+    # the opening measured between the two tips (not the design formula 2 r sin 55 deg)
+    assert _c_opening_mm(sec, q, t, n, rho) < geo.pin_diameter_m * 1e3
+
+
+def _c_opening_mm(sec, q, t, n, rho):
+    """Width of a C boss's opening towards ``t`` [mm]: the distance between its two tips past the joint line (the
+    normal line through the pin ``q``), within ``rho`` + 0.3 of the pin; inf if a tip is missing."""
+    near = Point(*q).buffer(rho + 0.3, 64)
+    tips = [sec.intersection(near).intersection(Polygon([q, q + 8 * t, q + 8 * (t + s * n), q + 8 * s * n]))
+            for s in (1.0, -1.0)]
+    return math.inf if any(tp.area < 0.05 for tp in tips) else tips[0].distance(tips[1])
+
+
+@pytest.mark.parametrize("knuckle", ["middle -z", pytest.param("middle +z", marks=pytest.mark.xfail(
+    strict=True, reason="known gap (issue 11 review): the +z middle C has no upper tip (it stood alone over the groove "
+    "ceiling's void), so it is open by more than the pin: it does not keep the pin radially")), "outer -z", "outer +z"])
+def test_c_bosses_are_narrower_than_the_pin(paper_chain, knuckle):
+    """Measured on the sections at every joint: each C boss (the element ahead's in the middle knuckles, running hole;
+    the element behind's in the outer knuckles, press-fit hole) opens towards its neighbour by less than the pin's
+    diameter, so the pin cannot leave its hole sideways without springing the C open."""
+    geo = paper_chain.geometry
+    w2, k2, W2 = (0.5 * v * 1e3 for v in (geo.groove_width_m, geo.knuckle_width_m, geo.block_width_m))
+    c, rho, d_pin = geo.joint_clearance_m * 1e3, geo.boss_radius_m * 1e3, geo.pin_diameter_m * 1e3
+    where, side = knuckle.split()
+    z = (0.5 * (w2 + c + k2) if where == "middle" else 0.5 * (k2 + c + W2)) * (1.0 if side == "+z" else -1.0)
+    for j in range(geo.n_elements - 1):
+        q, n = paper_chain.pins[j], paper_chain.normals[j + 1]
+        t = np.array([-n[1], n[0]])  # towards C
+        el, towards = (paper_chain.elements[j + 1], -t) if where == "middle" else (paper_chain.elements[j], t)
+        sec = Polygon()
+        for p in el.slice(z).to_polygons():
+            sec = sec.symmetric_difference(Polygon(p))
+        opening = _c_opening_mm(sec, q, towards, n, rho)
+        assert opening < d_pin, f"joint {j + 1}, {knuckle}: open by {opening:.3f} mm for a {d_pin:.1f} mm pin"
 
 
 def _thin_surface_mm2(solid, limit, keep):
