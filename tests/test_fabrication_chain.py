@@ -307,6 +307,22 @@ def test_no_knife_edge_at_the_pin_below_the_groove(paper_chain):
         assert thin < 0.3, f"element {i + 1}: {thin:.2f} mm^2 thinner than {mw:.1f} mm below the groove"
 
 
+
+KNOWN_THIN_BY_ALL_FACES = {1: 1.2, 2: 1.6, 3: 1.7, 4: 1.9}  # mm^2 measured at review (issue 11), element -> surface
+
+
+@pytest.mark.parametrize("k", [pytest.param(k, marks=pytest.mark.xfail(strict=True, reason=(
+    f"known gap (issue 11 review): ~{KNOWN_THIN_BY_ALL_FACES[k]} mm^2 of element {k}'s surface is thinner than "
+    "min_wall, counted on every face: wedges where the 45 deg groove ceiling of the element behind a joint meets its "
+    "upright socket wall (the report's sampled wall_thickness counts a strided triangle's area once, so its 1 mm^2 "
+    "allowance lets them through)"))) if k in KNOWN_THIN_BY_ALL_FACES else k for k in range(1, 6)])
+def test_thin_surface_counted_on_every_face(paper_chain, k):
+    """The kit's wall rule (at most 1 mm^2 of an element's surface thinner than min_wall: wedge edges, not walls),
+    counted with a ray from every face of the element instead of the report's sample."""
+    mw = paper_chain.geometry.min_wall_m * 1e3
+    thin = _thin_surface_mm2(paper_chain.elements[k - 1], mw, lambda c: True)
+    assert thin <= 1.0, f"element {k}: {thin:.2f} mm^2 thinner than {mw:.1f} mm"
+
 def test_wall_thickness_detects_thin_plate():
     from manifold3d import Manifold
 

@@ -189,13 +189,7 @@ def test_the_knuckles_overhang_less_than_full_rings(paper_chain_kit):
     assert free_area / el.surface_area() <= 0.01
 
 
-KNOWN_THIN = {f"element_{i}": "known gap (issue 11): near each pin the 45 deg groove ceiling of the +z flange cuts "
-                               "the vertical running hole, socket walls and the joint-line step of the ceiling cut at "
-                               "45 deg: acute wedges of 0.4-0.9 mm, more than 1 mm^2 of them" for i in (2, 3, 4, 5)}
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_THIN[n], strict=True))
-                                  if n in KNOWN_THIN else n for n in PARTS])
+@pytest.mark.parametrize("name", PARTS)
 def test_min_wall_per_part(paper_kit, name):
     p = paper_kit[1].parts[name]
     assert p["min_wall_mm"] >= 1.2 - 1e-3, f"{name}: {p['min_wall_mm']:.2f} mm"

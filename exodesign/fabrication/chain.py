@@ -552,6 +552,19 @@ def _ceiling_cutters(lay: _Layout, geo: ChainGeometry, i: int) -> list:
                                                                       (-R - 1.0, R + 1.0))]))
         tip = _disc(lay.pins[i - 1], R, up) ^ quad
         out.append(tip.extrude(k2 - w2).translate((0.0, 0.0, w2 + 0.02)))
+        # above the groove bottom, around the pin, the 45 deg ceiling, the knuckle's 45 deg top and the flat faces of the
+        # knuckles and gaps all meet the upright running hole and socket walls in acute wedges (0.4-0.9 mm). A 45 deg
+        # cone about the pin axis, falling away from it, clears them: it meets the hole and socket walls and the
+        # ceiling at blunt angles, and on the socket wall it lies min_wall / sqrt(2) above the gap layer, so the flat
+        # faces there are a wall's thickness from it. The element ahead only: it turns on the pin over the core
+        # half of the running hole (u < 0) and on the -z side.
+        r_s = (rho + c) / math.cos(math.pi / _SEGS)
+        a = k2 + c - w2 + r_s + geo.min_wall_m * MM / math.sqrt(2.0)  # apex height above z = w/2 [mm]
+        from manifold3d import Manifold
+
+        p = lay.pins[i - 1]
+        cone = Manifold.cylinder(a + 0.3, a + 0.3, 0.0, 2 * _SEGS).translate((float(p[0]), float(p[1]), w2 - 0.3))
+        out.append(cone ^ _band(lay, geo, i, H, core=0.0).extrude(a + 0.6).translate((0.0, 0.0, w2 - 0.3)))
     return out
 
 
