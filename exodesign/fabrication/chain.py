@@ -425,7 +425,8 @@ def _c_boss(lay: _Layout, geo: ChainGeometry, j: int, side: int, rho: float):
     The ring wraps the pin over the element's own half plus ``_BOSS_TIP`` on either side (a C): only the
     tips reach past the joint line, where the knuckle prints over the neighbour's knuckle (an overhang), and
     the opening (narrower than the pin) still keeps the pin in its hole. Not on the +z middle knuckle: its upper
-    tip is cut off with the groove ceiling (:func:`_ceiling_cutters`), so that C is open by more than the pin. The
+    tip is cut off with the groove ceiling and the cone about the pin clears its quarter above the groove bottom
+    (:func:`_ceiling_cutters`), so there the element holds the pin over the core side only (about 125 deg). The
     opening faces the neighbour, which is where the pin bears when the lock faces carry the tendon's bending
     moment (the pin pulls the two elements together at the axis): there only the tips hold it.
     """
