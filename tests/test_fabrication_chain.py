@@ -238,9 +238,90 @@ def test_boss_ring_wall(paper_chain):
     for deg in np.arange(135.0, 226.0, 10.0):   # the opening, towards the neighbour
         assert not sec.contains(at(0.5 * (r_pin + rho), deg)), deg
     assert not any(sec.contains(at(rho + 0.1, d)) for d in np.arange(100.0, 261.0, 10.0))  # nothing past rho
-    opening = 2 * r_pin * math.sin(math.radians(90.0 - 35.0))
-    assert opening < geo.pin_diameter_m * 1e3
+    # the opening measured between the two tips (not the design formula 2 r sin 55 deg)
+    assert _c_opening_mm(sec, q, t, n, rho) < geo.pin_diameter_m * 1e3
 
+
+def _c_opening_mm(sec, q, t, n, rho):
+    """Width of a C boss's opening towards ``t`` [mm]: the distance between its two tips past the joint line (the
+    normal line through the pin ``q``), within ``rho`` + 0.3 of the pin; inf if a tip is missing."""
+    near = Point(*q).buffer(rho + 0.3, 64)
+    tips = [sec.intersection(near).intersection(Polygon([q, q + 8 * t, q + 8 * (t + s * n), q + 8 * s * n]))
+            for s in (1.0, -1.0)]
+    return math.inf if any(tp.area < 0.05 for tp in tips) else tips[0].distance(tips[1])
+
+
+@pytest.mark.parametrize("knuckle", ["middle -z", pytest.param("middle +z", marks=pytest.mark.xfail(
+    strict=True, reason="known gap (issue 11 review): the +z middle C has no upper tip (it stood alone over the groove "
+    "ceiling's void), so it is open by more than the pin: it does not keep the pin radially")), "outer -z", "outer +z"])
+def test_c_bosses_are_narrower_than_the_pin(paper_chain, knuckle):
+    """Measured on the sections at every joint: each C boss (the element ahead's in the middle knuckles, running hole;
+    the element behind's in the outer knuckles, press-fit hole) opens towards its neighbour by less than the pin's
+    diameter, so the pin cannot leave its hole sideways without springing the C open."""
+    geo = paper_chain.geometry
+    w2, k2, W2 = (0.5 * v * 1e3 for v in (geo.groove_width_m, geo.knuckle_width_m, geo.block_width_m))
+    c, rho, d_pin = geo.joint_clearance_m * 1e3, geo.boss_radius_m * 1e3, geo.pin_diameter_m * 1e3
+    where, side = knuckle.split()
+    z = (0.5 * (w2 + c + k2) if where == "middle" else 0.5 * (k2 + c + W2)) * (1.0 if side == "+z" else -1.0)
+    for j in range(geo.n_elements - 1):
+        q, n = paper_chain.pins[j], paper_chain.normals[j + 1]
+        t = np.array([-n[1], n[0]])  # towards C
+        el, towards = (paper_chain.elements[j + 1], -t) if where == "middle" else (paper_chain.elements[j], t)
+        sec = Polygon()
+        for p in el.slice(z).to_polygons():
+            sec = sec.symmetric_difference(Polygon(p))
+        opening = _c_opening_mm(sec, q, towards, n, rho)
+        assert opening < d_pin, f"joint {j + 1}, {knuckle}: open by {opening:.3f} mm for a {d_pin:.1f} mm pin"
+
+
+def _thin_surface_mm2(solid, limit, keep):
+    """Surface [mm^2] of the triangles (centroid ``keep``-selected) whose inward normal ray leaves the solid within
+    ``limit`` [mm]: every triangle, no sampling and no quantile (independent of ``wall_thickness``'s scheme)."""
+    m = solid.to_mesh()
+    v = np.asarray(m.vert_properties)[:, :3].astype(float)
+    tri = v[np.asarray(m.tri_verts, dtype=np.int64)]
+    nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    a2 = np.linalg.norm(nrm, axis=1)
+    ok = a2 > 1e-9
+    cen, nrm, a2 = tri[ok].mean(axis=1), nrm[ok] / a2[ok, None], a2[ok]
+    total = 0.0
+    for c, nv, a in zip(cen, nrm, a2):
+        if not keep(c):
+            continue
+        o = c - 1e-4 * nv
+        hits = solid.ray_cast(tuple(o), tuple(o - 100.0 * nv))
+        if hits and hits[0].distance * 100.0 < limit:
+            total += 0.5 * a
+    return total
+
+
+def test_no_knife_edge_at_the_pin_below_the_groove(paper_chain):
+    """Below the groove (z < -w/2, no ceiling cut there) an interior element has (almost) no surface thinner than the
+    minimum wall: in the outer knuckles of the element ahead, the material kept outside the neighbour's swept C is a
+    50 deg wedge pointing at the pin, cut back to where it is min_wall wide (before: ~1 mm^2 of 0.5-1.1 mm knife edge
+    per element; what is left are rounding seams, < 0.3 mm^2)."""
+    geo = paper_chain.geometry
+    w2, mw = 0.5 * geo.groove_width_m * 1e3, geo.min_wall_m * 1e3
+    for i in range(1, geo.n_elements):
+        thin = _thin_surface_mm2(paper_chain.elements[i], mw, lambda c: c[2] < -w2 - 0.1)
+        assert thin < 0.3, f"element {i + 1}: {thin:.2f} mm^2 thinner than {mw:.1f} mm below the groove"
+
+
+
+KNOWN_THIN_BY_ALL_FACES = {1: 1.2, 2: 1.6, 3: 1.7, 4: 1.9}  # mm^2 measured at review (issue 11), element -> surface
+
+
+@pytest.mark.parametrize("k", [pytest.param(k, marks=pytest.mark.xfail(strict=True, reason=(
+    f"known gap (issue 11 review): ~{KNOWN_THIN_BY_ALL_FACES[k]} mm^2 of element {k}'s surface is thinner than "
+    "min_wall, counted on every face: wedges where the 45 deg groove ceiling of the element behind a joint meets its "
+    "upright socket wall (the report's sampled wall_thickness counts a strided triangle's area once, so its 1 mm^2 "
+    "allowance lets them through)"))) if k in KNOWN_THIN_BY_ALL_FACES else k for k in range(1, 6)])
+def test_thin_surface_counted_on_every_face(paper_chain, k):
+    """The kit's wall rule (at most 1 mm^2 of an element's surface thinner than min_wall: wedge edges, not walls),
+    counted with a ray from every face of the element instead of the report's sample."""
+    mw = paper_chain.geometry.min_wall_m * 1e3
+    thin = _thin_surface_mm2(paper_chain.elements[k - 1], mw, lambda c: True)
+    assert thin <= 1.0, f"element {k}: {thin:.2f} mm^2 thinner than {mw:.1f} mm"
 
 def test_wall_thickness_detects_thin_plate():
     from manifold3d import Manifold

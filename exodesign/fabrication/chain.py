@@ -424,7 +424,11 @@ def _c_boss(lay: _Layout, geo: ChainGeometry, j: int, side: int, rho: float):
 
     The ring wraps the pin over the element's own half plus ``_BOSS_TIP`` on either side (a C): only the
     tips reach past the joint line, where the knuckle prints over the neighbour's knuckle (an overhang), and
-    the opening (narrower than the pin) still keeps the pin in its hole.
+    the opening (narrower than the pin) still keeps the pin in its hole. Not on the +z middle knuckle: its upper
+    tip is cut off with the groove ceiling and the cone about the pin clears its quarter above the groove bottom
+    (:func:`_ceiling_cutters`), so there the element holds the pin over the core side only (about 125 deg). The
+    opening faces the neighbour, which is where the pin bears when the lock faces carry the tendon's bending
+    moment (the pin pulls the two elements together at the axis): there only the tips hold it.
     """
     pin, up = lay.pins[j - 1], lay.n_out[j]
     tg = np.array([-up[1], up[0]])  # tangent towards C
@@ -456,8 +460,14 @@ def _socket(lay: _Layout, geo: ChainGeometry, j: int, side: int, r: float, gap: 
     sector = _cs_polygon(np.vstack([pin, pin + 3.0 * r * np.column_stack([np.cos(a), np.sin(a)])]))
     from manifold3d import JoinType
 
-    # around the pin the free sector keeps the running clearance (this element turns about the pin there)
-    run = _disc(pin, geo.hole_radius_m * MM / math.cos(math.pi / _SEGS), up)
+    # around the pin the free sector keeps the running clearance (this element turns about the pin there); the kept
+    # sector is a wedge pointing at the pin (2 pi - 2 half - fold, 50 deg by default): its apex is cut back to where the
+    # wedge is min_wall wide, else a knife edge of material under 1.2 mm stands next to the hole
+    kept = 2.0 * math.pi - 2.0 * half - f
+    r_run = geo.hole_radius_m * MM / math.cos(math.pi / _SEGS)
+    if 0.0 < kept < math.pi:
+        r_run = max(r_run, geo.min_wall_m * MM / (2.0 * math.sin(0.5 * kept)))
+    run = _disc(pin, r_run, up)
     return (_disc(pin, r, up) ^ sector.offset(gap, JoinType.Round, 2.0, _SEGS)) + run
 
 
@@ -543,6 +553,19 @@ def _ceiling_cutters(lay: _Layout, geo: ChainGeometry, i: int) -> list:
                                                                       (-R - 1.0, R + 1.0))]))
         tip = _disc(lay.pins[i - 1], R, up) ^ quad
         out.append(tip.extrude(k2 - w2).translate((0.0, 0.0, w2 + 0.02)))
+        # above the groove bottom, around the pin, the 45 deg ceiling, the knuckle's 45 deg top and the flat faces of the
+        # knuckles and gaps all meet the upright running hole and socket walls in acute wedges (0.4-0.9 mm). A 45 deg
+        # cone about the pin axis, falling away from it, clears them: it meets the hole and socket walls and the
+        # ceiling at blunt angles, and on the socket wall it lies min_wall / sqrt(2) above the gap layer, so the flat
+        # faces there are a wall's thickness from it. The element ahead only: it turns on the pin over the core
+        # half of the running hole (u < 0) and on the -z side.
+        r_s = (rho + c) / math.cos(math.pi / _SEGS)
+        a = k2 + c - w2 + r_s + geo.min_wall_m * MM / math.sqrt(2.0)  # apex height above z = w/2 [mm]
+        from manifold3d import Manifold
+
+        p = lay.pins[i - 1]
+        cone = Manifold.cylinder(a + 0.3, a + 0.3, 0.0, 2 * _SEGS).translate((float(p[0]), float(p[1]), w2 - 0.3))
+        out.append(cone ^ _band(lay, geo, i, H, core=0.0).extrude(a + 0.6).translate((0.0, 0.0, w2 - 0.3)))
     return out
 
 
