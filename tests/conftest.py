@@ -72,3 +72,25 @@ def paper_kit(reference_design, tmp_path_factory):
 def paper_chain_kit(paper_kit):
     """The reference design's Kit (parts in the profile frame)."""
     return paper_kit[0]
+
+
+_FIT_OPTIMA = {}
+
+
+@pytest.fixture
+def remembered_optimum(monkeypatch):
+    """``exodesign.optimize.optimize_design`` solving once per session (for tests of what ``fit`` does after it).
+
+    The first call solves; every later call, whatever its arguments, returns that result: use it only
+    with one set of ``fit`` arguments.
+    """
+    import exodesign.optimize
+
+    real = exodesign.optimize.optimize_design
+
+    def once(*a, **k):
+        if "res" not in _FIT_OPTIMA:
+            _FIT_OPTIMA["res"] = real(*a, **k)
+        return _FIT_OPTIMA["res"]
+
+    monkeypatch.setattr(exodesign.optimize, "optimize_design", once)

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 
 from ..checks import InfeasibleDesignError, InputError
+from .workers import Worker, can_fork
 
 __all__ = ["register", "cmd_fit", "cmd_check"]
 
@@ -49,20 +51,76 @@ def cmd_fit(args) -> int:
     design_path, report_path, cad_dir = _fit_paths(args, name)
     outputs = _fit_outputs(design_path, report_path, cad_dir)
     preflight(outputs, force=args.force)  # every location, before any work (and before CasADi is imported)
-    from ..design import design_from_optimization, save_design
-    from ..optimize import optimize_design, required_force_map
+    parallel = not args.serial
+    t_start = time.perf_counter()
+    # the helpers fork now (no threads yet, CasADi not imported) and import matplotlib / trimesh on the
+    # second core while the optimizer runs on this one; each is stopped before the staging is removed
+    with Worker("report", _REPORT_IMPORTS, parallel=parallel) as report_w, \
+            Worker("kit", _KIT_IMPORTS if cad_dir is not None else (), parallel=parallel and cad_dir is not None) as kit_w:
+        t_forked = time.perf_counter()
+        from ..design import design_from_optimization, save_design
+        from ..optimize import optimize_design
 
-    postures = posture_limits(args.postures, payload_kg=payload)
-    print(f"subject: {height:.2f} m, {mass:.1f} kg{mass_note}, sex {subject.sex}; payload {payload:g} kg; "
-          f"assistance {assist * 100:.0f} %; postures {postures.name!r}", flush=True)
+        postures = posture_limits(args.postures, payload_kg=payload)
+        print(f"subject: {height:.2f} m, {mass:.1f} kg{mass_note}, sex {subject.sex}; payload {payload:g} kg; "
+              f"assistance {assist * 100:.0f} %; postures {postures.name!r}", flush=True)
 
-    def progress(line):
-        print("  " + line, file=sys.stderr, flush=True)
+        def progress(line):
+            print("  " + line, file=sys.stderr, flush=True)
 
-    res = optimize_design(subject, tissue=tissue, margin_m=margin, protrusion_max_m=protrusion, assist=assist,
-                          require_assist=require, postures=postures, n_starts=starts, standoff_max_m=standoff,
-                          travel_max_m=travel_max, warm_start=not args.cold, progress=progress)
-    design = design_from_optimization(res, subject, name=name, postures=postures)
+        t0 = time.perf_counter()
+        res = optimize_design(subject, tissue=tissue, margin_m=margin, protrusion_max_m=protrusion, assist=assist,
+                              require_assist=require, postures=postures, n_starts=starts, standoff_max_m=standoff,
+                              travel_max_m=travel_max, warm_start=not args.cold, progress=progress)
+        t_opt = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        design = design_from_optimization(res, subject, name=name, postures=postures)
+        t_record = time.perf_counter() - t0
+        _print_fit(design, res)
+        if not res.success:
+            ev = res.evaluation
+            raise InfeasibleDesignError(
+                f"the optimum fails the dense check (clearance {ev.min_clearance_m * 1e3:.1f} mm, protrusion "
+                f"{ev.max_protrusion_m * 1e3:.1f} mm)", constraint="clearance")
+        ev, base = res.evaluation, res.baseline  # the optimizer's dense check: not evaluated again
+        kit = None
+        with staged(outputs, force=args.force) as st:  # all outputs or none
+            try:
+                t0 = time.perf_counter()
+                if cad_dir is not None:  # the kit first: it is the longer job
+                    kit_w.submit(_kit_job, design, str(st.folder(cad_dir)))
+                report_w.submit(_report_job, design, res.tissue, subject, postures,
+                                (ev.theta_deg, ev.capacity_Nm, ev.demand_Nm / assist),
+                                (base.theta_deg, base.moment_arm_m), dpi)
+                save_design(design, st.file(design_path))
+                st.file(report_path).write_bytes(report_w.result())  # inline: the report before the kit
+                if cad_dir is not None:
+                    kit = kit_w.result()
+                t_out = time.perf_counter() - t0
+            except BaseException:
+                kit_w.stop()  # no helper may write into the staging folders while they are removed
+                report_w.stop()
+                raise
+    print(f"wrote {design_path}")
+    print(f"wrote {report_path}")
+    if kit is not None:
+        n_files, summary = kit
+        print(f"wrote the kit of {design.n_elements} elements ({n_files} files) to {cad_dir}")
+        print(summary)
+    if args.timings:
+        _print_timings(parallel and can_fork(), time.perf_counter() - t_start, t_forked - t_start, t_opt, t_record,
+                       t_out, report_w.times, kit_w.times if cad_dir is not None else None)
+    return 0
+
+
+#: Modules the helpers import while the optimizer runs (each also imported by its job, if this failed).
+_REPORT_IMPORTS = ("matplotlib.figure", "matplotlib.backends.backend_agg", "shapely", "exodesign.plots",
+                   "exodesign.plots.design", "exodesign.plots.device", "exodesign.tissue", "exodesign.optimize")
+_KIT_IMPORTS = ("trimesh", "manifold3d", "exodesign.fabrication", "exodesign.cli.export", "exodesign.plots")
+
+
+def _print_fit(design, res) -> None:
+    """The design, its figures against the scaled Table I, and the optimizer's outcome (stdout)."""
     ev, base = res.evaluation, res.baseline
     print(design.profile.summary())
     a = design.attachment
@@ -93,49 +151,29 @@ def cmd_fit(args) -> int:
     print("  active constraints (multiplier [N per unit]): " + ("; ".join(
         f"{a['name']}" + ("" if a["theta_deg"] is None else f" at {a['theta_deg']:.0f} deg")
         + f" ({a['multiplier']:.3g} N/{a['unit']})" for a in res.active[:8]) or "none"))
-    if not res.success:
-        raise InfeasibleDesignError(
-            f"the optimum fails the dense check (clearance {ev.min_clearance_m * 1e3:.1f} mm, protrusion "
-            f"{ev.max_protrusion_m * 1e3:.1f} mm)", constraint="clearance")
+
+
+def _print_timings(parallel, total, fork, opt, record, out, report, kit) -> None:
+    """``--timings``: the stages of this run on stderr [s] (``bench/bench_fit.py`` reads them)."""
+    mode = "parallel (report and kit in helper processes)" if parallel else "serial (one process)"
+    parts = [f"fork {fork:.2f}", f"optimizer {opt:.2f}", f"record {record:.2f}",
+             f"report {report['job_s']:.2f} (helper imports {report['prepare_s']:.2f})"]
+    if kit is not None:
+        parts.append(f"kit {kit['job_s']:.2f} (helper imports {kit['prepare_s']:.2f})")
+    parts += [f"outputs {out:.2f}", f"total {total:.2f}"]
+    print(f"timings [s], {mode}: " + "; ".join(parts), file=sys.stderr)
+
+
+def _report_job(design, tissue, subject, postures, capacity, baseline, dpi) -> bytes:
+    """The report PNG: the required-force map over the design's envelope, masked where nothing balances."""
+    from ..human import torque_map
+    from ..optimize import required_force_map
     from ..plots import report_png
 
-    with staged(outputs, force=args.force) as st:  # all outputs or none
-        save_design(design, st.file(design_path))
-        # the kit (in a forked process) and the report (here) are built at the same time
-        kit_job, pool, kit = None, None, None
-        if cad_dir is not None:
-            pool = _kit_pool()
-            if pool is not None:
-                kit_job = pool.submit(_kit_job, design, str(st.folder(cad_dir)))
-        try:
-            fmap = required_force_map(subject, design.profile, design.attachment, postures=postures)
-            png = report_png(design, res.tissue, force_map=fmap,
-                             capacity=(ev.theta_deg, ev.capacity_Nm, ev.demand_Nm / assist),
-                             baseline=(base.theta_deg, base.moment_arm_m), dpi=dpi)
-            st.file(report_path).write_bytes(png)
-            if cad_dir is not None:
-                kit = kit_job.result() if kit_job is not None else _kit_job(design, str(st.folder(cad_dir)))
-        finally:
-            if pool is not None:
-                pool.shutdown(cancel_futures=True)
-    print(f"wrote {design_path}")
-    print(f"wrote {report_path}")
-    if kit is not None:
-        n_files, summary = kit
-        print(f"wrote the kit of {design.n_elements} elements ({n_files} files) to {cad_dir}")
-        print(summary)
-    return 0
-
-
-def _kit_pool():
-    """A one-process pool (forked, so nothing is re-imported) for the kit, or None without fork."""
-    import multiprocessing as mp
-
-    if "fork" not in mp.get_all_start_methods():
-        return None
-    from concurrent.futures import ProcessPoolExecutor
-
-    return ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("fork"))
+    ada, kfa, force = required_force_map(subject, design.profile, design.attachment, postures=postures)
+    _, balanced = torque_map(subject, ada, kfa, postures=postures)  # the same envelope as the map
+    return report_png(design, tissue, force_map=(ada, kfa, force, balanced), capacity=capacity, baseline=baseline,
+                      dpi=dpi)
 
 
 def _kit_job(design, folder):
@@ -242,6 +280,9 @@ def register(sub) -> None:
     f.add_argument("--cad", default="cad_out", help="directory for the meshes (default cad_out)")
     f.add_argument("--no-cad", action="store_true", help="do not write meshes")
     f.add_argument("--force", action="store_true", help="overwrite existing files")
+    f.add_argument("--serial", action="store_true",
+                   help="build the report and the kit one after the other in this process (slower; the same files)")
+    f.add_argument("--timings", action="store_true", help="print the time of each stage on stderr")
     f.set_defaults(func=cmd_fit)
 
     k = sub.add_parser("check", help="check a design for a person (clearance, protrusion, force)")

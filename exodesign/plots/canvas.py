@@ -17,9 +17,14 @@ def figure(figsize):
     return fig
 
 
-def png(fig, dpi) -> bytes:
-    """The figure as PNG bytes at ``dpi`` (>= 100 for reports)."""
-    fig.tight_layout()
+def png(fig, dpi, *, tight: bool = True) -> bytes:
+    """The figure as PNG bytes at ``dpi`` (>= 100 for reports).
+
+    ``tight=False`` keeps the figure's own layout (its grid's margins): no ``tight_layout`` pass,
+    which measures every label once more before the drawing (about a third of a large figure's time).
+    """
+    if tight:
+        fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
     return buf.getvalue()

@@ -347,7 +347,10 @@ def report_png(design, tissue, *, force_map, capacity, baseline=None, angles_deg
 
     dpi = max(dpi, 100)  # a report below 100 dpi is not legible
     fig = _figure(figsize=(16, 10.5))
-    gs = fig.add_gridspec(3, 4, height_ratios=(0.07, 1.25, 1))
+    # a fixed layout (margins in figure fractions, for this 16 x 10.5 in figure and its fonts) instead of
+    # tight_layout's measuring pass: the same panels in about half the time (`exodesign fit`'s budget)
+    gs = fig.add_gridspec(3, 4, height_ratios=(0.07, 1.25, 1), left=0.05, right=0.99, bottom=0.095, top=0.935,
+                          wspace=0.3, hspace=0.2)
     axs = [fig.add_subplot(gs[1, i]) for i in range(len(angles_deg))]
     handles, labels = plot_device_poses(tissue, design.profile, design.attachment, np.radians(angles_deg), axs,
                                         n_elements=design.n_elements, quad_segs=16)
@@ -374,5 +377,5 @@ def report_png(design, tissue, *, force_map, capacity, baseline=None, angles_deg
     fig.suptitle(
         f"{design.name}: peak force {m.get('max_required_force_N', float('nan')):.0f} N at 100 % assistance, "
         f"deliverable assistance {m.get('max_assist_fraction', float('nan')) * 100:.0f} %, "
-        f"min clearance {m.get('min_clearance_m', float('nan')) * 1e3:.1f} mm", fontsize="large")
-    return _png(fig, dpi)
+        f"min clearance {m.get('min_clearance_m', float('nan')) * 1e3:.1f} mm", fontsize="large", y=0.985)
+    return _png(fig, dpi, tight=False)

@@ -1,0 +1,191 @@
+"""Helper processes of a command: forked early, importing their libraries while the main process works.
+
+``exodesign fit`` spends its first seconds in the optimizer, on one core. A :class:`Worker` forked
+before that (before CasADi is imported, while the process has no threads) imports what its job
+needs (matplotlib for the report, trimesh and manifold3d for the kit) on the other core, then
+waits for one job. The main process sends the job when its inputs exist and collects the result.
+
+Clean-up is the point of this module, not an afterthought:
+
+- :meth:`Worker.stop` terminates the process (SIGTERM, then SIGKILL) and waits for it; a command
+  calls it before its staging folders are removed, so no helper writes into a folder being deleted.
+- A helper resets SIGTERM to its default action (it dies at once) and ignores SIGINT and SIGHUP
+  (a Ctrl-C or a closed terminal reaches the main process, whose clean-up stops the helpers).
+- On Linux a helper asks the kernel for SIGTERM when its parent dies (``PR_SET_PDEATHSIG``), and
+  everywhere it exits when its pipe to the parent closes: a killed parent leaves no helper running.
+- An exception in the job is sent back and raised again in the main process, with the helper's
+  traceback as its ``__cause__`` (shown with ``--debug``).
+
+Without ``fork`` (Windows), or with ``parallel=False``, a :class:`Worker` runs its job inline when
+the result is asked for: the same functions, in the same order, in one process.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+import traceback
+
+__all__ = ["Worker", "can_fork"]
+
+
+def can_fork() -> bool:
+    """Whether helpers can be forked here (``multiprocessing``'s ``fork`` start method exists)."""
+    import multiprocessing as mp
+
+    return "fork" in mp.get_all_start_methods()
+
+
+class _RemoteTraceback(Exception):
+    """The traceback of an exception raised in a helper process (its text)."""
+
+    def __str__(self):
+        return self.args[0]
+
+
+def _die_with_parent() -> None:
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # 1 = PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+
+
+def _serve(conn, parent_end, prepare, parent_pid) -> None:
+    """The helper's life: prepare (import), wait for one job, run it, send back the outcome."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    for sig in (signal.SIGINT, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_IGN)
+    _die_with_parent()
+    parent_end.close()  # so that recv() sees EOF when the parent goes
+    if os.getppid() != parent_pid:  # the parent died before the death signal was armed
+        os._exit(1)
+    t0 = time.perf_counter()
+    for name in prepare:
+        try:
+            __import__(name)
+        except Exception:  # noqa: BLE001 - the job imports it again and its error goes back to the parent
+            pass
+    t_prep = time.perf_counter() - t0
+    try:
+        fn, args = conn.recv()
+    except (EOFError, OSError):
+        os._exit(0)  # no job came: the command ended early (bad input, infeasible, a signal)
+    t0 = time.perf_counter()
+    try:
+        out = ("ok", fn(*args))
+    except BaseException as exc:  # noqa: BLE001 - every outcome goes back to the main process
+        out = ("err", exc, "".join(traceback.format_exception(exc)))
+    times = {"prepare_s": t_prep, "job_s": time.perf_counter() - t0}
+    try:
+        try:
+            conn.send((*out, times))
+        except Exception as exc:  # noqa: BLE001 - an unpicklable result or exception: send its text
+            conn.send(("err", RuntimeError(f"helper process: {type(exc).__name__}: {exc}"),
+                       out[-1] if out[0] == "err" else "", times))
+    except OSError:
+        pass
+    os._exit(0)
+
+
+class Worker:
+    """One helper process for one job (see the module docstring).
+
+    Parameters
+    ----------
+    name : str, what it does (in error messages)
+    prepare : tuple of str, modules to import while waiting for the job
+    parallel : bool, fork a process; False: run the job inline in :meth:`result`
+
+    Attributes
+    ----------
+    times : dict, ``prepare_s`` (imports in the helper), ``job_s`` (the job), ``wait_s`` (the main
+        process waiting in :meth:`result`) [s]
+    """
+
+    def __init__(self, name: str, prepare=(), *, parallel: bool = True):
+        self.name = name
+        self.times: dict = {}
+        self._job = None
+        self._proc = self._conn = None
+        self._inline = not (parallel and can_fork())
+        if not self._inline:
+            import multiprocessing as mp
+
+            ctx = mp.get_context("fork")
+            ours, theirs = ctx.Pipe()
+            for stream in (sys.stdout, sys.stderr):  # a buffer copied into the child would be written twice
+                try:
+                    stream.flush()
+                except (OSError, ValueError):
+                    pass
+            self._proc = ctx.Process(target=_serve, args=(theirs, ours, tuple(prepare), os.getpid()),
+                                     name=f"exodesign-{name}", daemon=True)
+            self._proc.start()
+            theirs.close()
+            self._conn = ours
+
+    @property
+    def pid(self):
+        """The helper's process id, or None when the job runs inline."""
+        return None if self._proc is None else self._proc.pid
+
+    def submit(self, fn, *args) -> None:
+        """Start ``fn(*args)`` in the helper (``fn`` and ``args`` are pickled), or keep it for :meth:`result`."""
+        if self._inline:
+            self._job = (fn, args)
+            return
+        if self._proc is None:
+            raise RuntimeError(f"the {self.name} process was stopped")
+        self._conn.send((fn, args))
+
+    def result(self):
+        """The job's return value; its exception is raised here."""
+        t0 = time.perf_counter()
+        if self._inline:
+            fn, args = self._job
+            out = fn(*args)
+            self.times = {"prepare_s": 0.0, "job_s": time.perf_counter() - t0, "wait_s": time.perf_counter() - t0}
+            return out
+        if self._proc is None:
+            raise RuntimeError(f"the {self.name} process was stopped")
+        try:
+            msg = self._conn.recv()
+        except (EOFError, OSError):
+            self._proc.join(1.0)
+            raise RuntimeError(f"the {self.name} process ended without a result "
+                               f"(exit code {self._proc.exitcode})") from None
+        self.times = {**msg[-1], "wait_s": time.perf_counter() - t0}
+        self.stop()
+        if msg[0] == "ok":
+            return msg[1]
+        exc = msg[1]
+        exc.__cause__ = _RemoteTraceback(msg[2])
+        raise exc
+
+    def stop(self, timeout: float = 2.0) -> None:
+        """Terminate the helper if it runs and wait for it (idempotent)."""
+        p, self._proc = self._proc, None
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
+        if p is None:
+            return
+        if p.is_alive():
+            p.terminate()
+            p.join(timeout)
+            if p.is_alive():
+                p.kill()
+        p.join()
+        p.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+        return False

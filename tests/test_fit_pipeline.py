@@ -1,0 +1,201 @@
+"""``exodesign fit``'s pipeline: the report and the kit in helper processes (exodesign.cli.workers).
+
+The parallel run writes what the serial run writes (the JSON numbers exactly, the same PNG, the
+same meshes), and no helper outlives a failure, a SIGTERM or a killed parent.
+"""
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from exodesign.checks import InputError, check_range
+from exodesign.cli import main
+from exodesign.cli.workers import Worker, can_fork
+
+pytestmark = pytest.mark.skipif(not can_fork(), reason="helpers need the fork start method")
+
+FIT = ["fit", "--height", "1.75", "--mass", "75", "--starts", "1"]
+
+
+def _children(pid):
+    """Live (not zombie) child processes of ``pid``, from /proc."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != "Z":
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _alive(pid):
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return False
+    return fields[0] != "Z"
+
+
+def _drop_seconds(obj):
+    """``obj`` without its ``seconds`` entries (wall times, the only thing two runs may differ in)."""
+    if isinstance(obj, dict):
+        return {k: _drop_seconds(v) for k, v in obj.items() if k != "seconds"}
+    if isinstance(obj, list):
+        return [_drop_seconds(v) for v in obj]
+    return obj
+
+
+def _files(folder):
+    return sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*"))
+
+
+def test_parallel_fit_writes_what_a_serial_fit_writes(tmp_path, capsys):
+    from PIL import Image
+
+    par, ser = tmp_path / "par", tmp_path / "ser"
+    assert main([*FIT, "--out", str(par / "designs"), "--cad", str(par / "cad"), "--timings"]) == 0
+    err = capsys.readouterr().err
+    assert re.search(r"timings \[s\], parallel .*report [0-9.]+ \(helper imports [0-9.]+\); kit [0-9.]+", err), err
+    assert _children(os.getpid()) == []  # both helpers are gone
+    assert main([*FIT, "--out", str(ser / "designs"), "--cad", str(ser / "cad"), "--serial", "--timings"]) == 0
+    assert "timings [s], serial (one process)" in capsys.readouterr().err
+    assert _files(par) == _files(ser)
+    # the design JSON: every number identical, only the optimizer's wall time may differ
+    jp = json.loads((par / "designs" / "exo-175cm-M.json").read_text())
+    js = json.loads((ser / "designs" / "exo-175cm-M.json").read_text())
+    assert _drop_seconds(jp) == _drop_seconds(js) and jp != {}
+    # the report: the same pixels, of the size the report promises (16 x 10.5 in at 100 dpi)
+    png = (par / "designs" / "exo-175cm-M_report.png").read_bytes()
+    assert png == (ser / "designs" / "exo-175cm-M_report.png").read_bytes()
+    with Image.open(par / "designs" / "exo-175cm-M_report.png") as im:
+        assert im.format == "PNG" and im.size == (1600, 1050)
+    # the kit: the same meshes byte for byte, the same BOM and report (but for its timing)
+    kp, ks = par / "cad" / "exo-175cm-M", ser / "cad" / "exo-175cm-M"
+    for name in _files(kp):
+        a, b = (kp / name).read_bytes(), (ks / name).read_bytes()
+        if name == "report.json":
+            assert _drop_seconds(json.loads(a)) == _drop_seconds(json.loads(b))
+        elif name == "plate.3mf":  # a zip whose model carries fresh UUIDs per run
+            import zipfile
+
+            def model(p):
+                with zipfile.ZipFile(p) as z:
+                    return re.sub(rb'p:UUID="[^"]*"', b"", z.read("3D/3dmodel.model"))
+
+            assert model(kp / name) == model(ks / name)
+        elif name == "report.txt":
+            assert re.sub(r"[0-9.]+ s\b", "", a.decode()) == re.sub(r"[0-9.]+ s\b", "", b.decode())
+        else:
+            assert a == b, name
+
+
+def test_a_failing_report_stops_the_running_kit(tmp_path, tmp_path_factory, monkeypatch, capsys, remembered_optimum):
+    """The report fails while the kit is being built: the kit's helper is stopped, not awaited."""
+    import exodesign.cli.export as export_cmd
+    import exodesign.plots
+
+    marks = tmp_path_factory.mktemp("marks")
+
+    def slow_kit(design, folder, **kw):  # in the kit's helper
+        (Path(folder) / "element_1.stl").write_bytes(b"half a kit")
+        (marks / "kit_pid").write_text(str(os.getpid()))
+        time.sleep(120)
+
+    def broken_report(*a, **k):  # in the report's helper
+        deadline = time.monotonic() + 60
+        while not (marks / "kit_pid").exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        (marks / "failed_at").write_text(repr(time.monotonic()))
+        raise RuntimeError("the figure could not be drawn")
+
+    monkeypatch.setattr(export_cmd, "write_kit", slow_kit)
+    monkeypatch.setattr(exodesign.plots, "report_png", broken_report)
+    rc = main([*FIT, "--out", str(tmp_path / "designs"), "--cad", str(tmp_path / "cad")])
+    returned = time.monotonic()
+    err = capsys.readouterr().err
+    assert rc == 3 and "internal error: RuntimeError: the figure could not be drawn" in err
+    assert returned - float((marks / "failed_at").read_text()) < 15  # not the kit's 120 s
+    assert not _alive(int((marks / "kit_pid").read_text()))
+    assert _children(os.getpid()) == []
+    assert list(tmp_path.iterdir()) == []  # no design, no report, no half kit, no staging folder
+
+
+def test_sigterm_during_the_kit_leaves_no_file_and_no_process(tmp_path):
+    out, cad = tmp_path / "designs", tmp_path / "cad"
+    p = subprocess.Popen([sys.executable, "-m", "exodesign.cli", *FIT, "--out", str(out), "--cad", str(cad)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 240
+        while not cad.exists() and time.monotonic() < deadline and p.poll() is None:  # the kit has begun
+            time.sleep(0.02)
+        time.sleep(0.2)
+        helpers = _children(p.pid)
+        assert len(helpers) == 2, helpers  # the report's and the kit's
+        p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 128 + signal.SIGTERM, err
+    assert "terminated by signal 15; nothing was written" in err
+    assert not any(_alive(h) for h in helpers)
+    assert list(tmp_path.iterdir()) == []
+
+
+# ------------------------------------------------------------------ the helper itself
+def test_a_helper_returns_the_result_and_raises_the_error():
+    with Worker("power") as w:
+        assert w.pid is not None and _alive(w.pid)
+        w.submit(pow, 2, 10)
+        assert w.result() == 1024
+        assert w.times["prepare_s"] >= 0 and w.times["job_s"] >= 0
+    w = Worker("check", ("json",))
+    w.submit(check_range, "--x", 5.0, 0.0, 1.0, "m")
+    with pytest.raises(InputError, match=r"--x = 5 m is outside the valid range \[0, 1\] m") as info:
+        w.result()
+    assert "check_range" in str(info.value.__cause__)  # the helper's traceback, for --debug
+    assert w.pid is None
+
+
+def test_inline_helper_runs_in_this_process():
+    w = Worker("inline", parallel=False)
+    assert w.pid is None
+    w.submit(os.getpid)
+    assert w.result() == os.getpid()
+
+
+def test_stop_terminates_a_busy_helper():
+    w = Worker("sleeper")
+    pid = w.pid
+    w.submit(time.sleep, 120)
+    time.sleep(0.2)
+    t0 = time.monotonic()
+    w.stop()
+    assert time.monotonic() - t0 < 5 and not _alive(pid)
+    with pytest.raises(RuntimeError, match="the sleeper process was stopped"):
+        w.result()
+
+
+def test_a_helper_dies_with_its_killed_parent(tmp_path):
+    """SIGKILL leaves the parent no clean-up: the kernel (PR_SET_PDEATHSIG) or the closed pipe ends the helper."""
+    code = ("import sys, time; from exodesign.cli.workers import Worker; w = Worker('orphan'); "
+            "w.submit(time.sleep, 120) if sys.argv[1] == 'busy' else None; print(w.pid, flush=True); time.sleep(120)")
+    for state in ("busy", "idle"):
+        p = subprocess.Popen([sys.executable, "-c", code, state], stdout=subprocess.PIPE, text=True)
+        pid = int(p.stdout.readline())
+        assert _alive(pid)
+        p.send_signal(signal.SIGKILL)
+        p.wait(timeout=30)
+        deadline = time.monotonic() + 10
+        while _alive(pid) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not _alive(pid), state
