@@ -1,13 +1,25 @@
-"""End-to-end benchmark of `exodesign fit --height 1.89` and its split by stage.
+"""End-to-end benchmark of `exodesign fit --height 1.89`, its split by stage, and its optimum.
 
-Run: python bench/bench_fit.py [n_starts]
-Prints the wall time of the whole command (target <= 5 s on the 2-core machine), then the
-stages measured in-process in the same run: imports, optimization (warm start from the shipped
-table, n_starts, default 2 here), the record, the report PNG and the meshes; and the peak force
-against an 8-start run without the warm start (target: within 0.5 %). The machine is shared:
-compare the ratios of one run, not absolute seconds across runs.
+Run: python bench/bench_fit.py [n_starts] [--repeat N] [--no-optimum]
+
+1. The command as a user runs it (a fresh interpreter each time), N times each (default 2), the two
+   pipelines alternating so that both see the same load:
+   - parallel (the default): the report and the kit in helper processes forked before the optimizer
+     (they import matplotlib / trimesh meanwhile), built at the same time;
+   - serial (``--serial``): the report, then the kit, in the one process (the baseline).
+   Each prints its stages (``--timings``); the table gives the median of each and the ratio
+   serial / parallel. "start-up" is the wall time outside ``main`` (interpreter, imports, exit).
+   Target: the whole command <= 5 s on the 2-core machine; without the optimizer about 3-3.5 s.
+2. The report figure in this process: its fixed layout against the same figure laid out by
+   ``tight_layout`` (the earlier report), the ratio of the medians of 3.
+3. The peak force of the n-start warm run against an 8-start cold run (target: within 0.5 %), and
+   the optimized design against the scaled Table I under the dense check (``--no-optimum`` skips).
+
+The machine is shared: compare the ratios of one run, not absolute seconds across runs.
 """
 
+import re
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -15,55 +27,101 @@ import time
 import warnings
 from pathlib import Path
 
-t_imp0 = time.perf_counter()
-import numpy as np  # noqa: E402
+STAGES = ("start-up", "optimizer", "record", "report", "report helper imports", "kit", "kit helper imports",
+          "outputs", "total")
 
-from exodesign.design import default_mass_kg, design_from_optimization  # noqa: E402
-from exodesign.human import Subject  # noqa: E402
-from exodesign.optimize import optimize_design, required_force_map  # noqa: E402
 
-t_imp = time.perf_counter() - t_imp0
+def run_fit(d: Path, n: int, serial: bool) -> dict:
+    """One `exodesign fit --height 1.89` in a fresh interpreter; its stages [s]."""
+    args = [sys.executable, "-m", "exodesign.cli", "fit", "--height", "1.89", "--starts", str(n), "--timings",
+            "--out", str(d / "designs"), "--cad", str(d / "cad"), "--force"] + (["--serial"] if serial else [])
+    t0 = time.perf_counter()
+    r = subprocess.run(args, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    assert r.returncode == 0, r.stderr
+    line = [ln for ln in r.stderr.splitlines() if ln.startswith("timings [s]")][-1]
+    got = {k: float(v) for k, v in re.findall(r"(\w+) ([0-9.]+)", line.split(":", 1)[1])}
+    helper = dict(re.findall(r"(report|kit) [0-9.]+ \(helper imports ([0-9.]+)\)", line))
+    return {"start-up": wall - got["total"], "optimizer": got["optimizer"], "record": got["record"],
+            "report": got["report"], "report helper imports": float(helper["report"]), "kit": got["kit"],
+            "kit helper imports": float(helper["kit"]), "outputs": got["outputs"], "total": wall}
 
-if __name__ == "__main__":
-    n = int(sys.argv[1]) if len(sys.argv) > 1 else 2
-    with tempfile.TemporaryDirectory() as d:
-        t0 = time.perf_counter()
-        r = subprocess.run([sys.executable, "-m", "exodesign.cli", "fit", "--height", "1.89", "--starts", str(n),
-                            "--out", str(Path(d) / "designs"), "--cad", str(Path(d) / "cad")],
-                           capture_output=True, text=True)
-        t_cli = time.perf_counter() - t0
-        assert r.returncode == 0, r.stderr
-        s = Subject(1.89, default_mass_kg(1.89), "M")
-        stages = {"imports (exodesign, numpy, casadi)": t_imp}
-        t0 = time.perf_counter()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            res = optimize_design(s, n_starts=n)
-        stages[f"optimize_design ({n} starts, warm start {res.options['warm_start']})"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        design = design_from_optimization(res, s, name="bench")
-        stages["design record"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        from exodesign.plots import report_png
 
-        ev = res.evaluation
-        fmap = required_force_map(s, design.profile, design.attachment)
-        report_png(design, res.tissue, force_map=fmap, capacity=(ev.theta_deg, ev.capacity_Nm, ev.demand_Nm),
-                   baseline=(res.baseline.theta_deg, res.baseline.moment_arm_m))
-        stages["report PNG"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        from exodesign.cli.export import write_kit
+def bench_pipelines(n: int, repeat: int) -> None:
+    runs = {"parallel": [], "serial": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeat):
+            for mode in ("parallel", "serial") if i % 2 == 0 else ("serial", "parallel"):
+                runs[mode].append(run_fit(Path(tmp) / mode, n, mode == "serial"))
+    med = {m: {k: statistics.median(r[k] for r in rs) for k in STAGES} for m, rs in runs.items()}
+    print(f"exodesign fit --height 1.89 --starts {n}: median of {repeat} runs each, alternating [s]")
+    print(f"  {'stage':26s}{'parallel':>10s}{'serial':>10s}{'ratio':>8s}")
+    for k in STAGES:
+        p, s = med["parallel"][k], med["serial"][k]
+        ratio = f"{s / p:7.2f}x" if p > 0.05 else ""
+        print(f"  {k:26s}{p:10.2f}{s:10.2f}{ratio:>8s}")
+    p, s = med["parallel"], med["serial"]
+    print(f"  {'without the optimizer':26s}{p['total'] - p['optimizer']:10.2f}{s['total'] - s['optimizer']:10.2f}"
+          f"{(s['total'] - s['optimizer']) / (p['total'] - p['optimizer']):7.2f}x   (target about 3-3.5 s)")
+    print(f"  whole command: {p['total']:.1f} s parallel, {s['total']:.1f} s serial (target <= 5 s: "
+          f"{'met' if p['total'] <= 5.0 else 'not met'})")
+    print("  (report and kit: each helper's own job time; in parallel they overlap, 'outputs' is the wall "
+          "time from the optimum to every file staged)")
 
-        (Path(d) / "kit").mkdir()
-        write_kit(design, Path(d) / "kit")
-        stages["the kit (in parallel with the report in fit)"] = time.perf_counter() - t0
-    print(f"exodesign fit --height 1.89 --starts {n}, end to end: {t_cli:.1f} s   (target <= 5 s)")
-    for k, v in stages.items():
-        print(f"  {k:48s} {v:6.2f} s")
-    per = np.array([st.seconds for st in res.starts])
-    print(f"  per IPOPT solve: median {np.median(per):.2f} s, max {per.max():.2f} s over {per.size} solves")
+
+def bench_report() -> None:
+    import exodesign.plots.design as pd
+    from exodesign.body.postures import posture_limits
+    from exodesign.cli.fit import _report_job
+    from exodesign.design import default_mass_kg, design_from_optimization
+    from exodesign.human import Subject
+    from exodesign.optimize import optimize_design
+    from exodesign.plots import canvas
+
+    s = Subject(1.89, default_mass_kg(1.89), "M")
+    post = posture_limits("lifting", payload_kg=20.0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
+        res = optimize_design(s, n_starts=1, postures=post)
+    design = design_from_optimization(res, s, name="bench", postures=post)
+    ev, base = res.evaluation, res.baseline
+    args = (design, res.tissue, s, post, (ev.theta_deg, ev.capacity_Nm, ev.demand_Nm),
+            (base.theta_deg, base.moment_arm_m), 72)
+
+    def timed():
+        t0 = time.perf_counter()
+        png = _report_job(*args)
+        return time.perf_counter() - t0, len(png)
+
+    timed()  # fonts and caches, as the helper has them after its imports
+    fixed = [timed()[0] for _ in range(3)]
+    own_figure, own_png = pd._figure, pd._png
+
+    def earlier_figure(figsize):  # the earlier report: a grid without margins, then tight_layout
+        fig = own_figure(figsize)
+        grid = fig.add_gridspec
+        fig.add_gridspec = lambda *a, **k: grid(*a, height_ratios=k["height_ratios"])
+        return fig
+
+    pd._figure, pd._png = earlier_figure, (lambda fig, dpi, tight=True: canvas.png(fig, dpi, tight=True))
+    try:
+        tight = [timed()[0] for _ in range(3)]
+    finally:
+        pd._figure, pd._png = own_figure, own_png
+    f, t = statistics.median(fixed), statistics.median(tight)
+    print(f"report PNG (force map, mask and figure, 1600 x 1050 px): fixed layout {f:.2f} s, with tight_layout "
+          f"{t:.2f} s: {t / f:.2f}x")
+
+
+def bench_optimum(n: int) -> None:
+    from exodesign.design import default_mass_kg
+    from exodesign.human import Subject
+    from exodesign.optimize import optimize_design
+
+    s = Subject(1.89, default_mass_kg(1.89), "M")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = optimize_design(s, n_starts=n)
         ref = optimize_design(s, n_starts=8, warm_start=False)
     a, b = res.evaluation.peak_force_N, ref.evaluation.peak_force_N
     print(f"peak force: {a:.1f} N ({n} starts, warm) vs {b:.1f} N (8 starts, cold): {100 * (a / b - 1):+.2f} % "
@@ -78,3 +136,19 @@ if __name__ == "__main__":
                              ("deliverable assistance [%]", e.max_assist_fraction * 100, bl.max_assist_fraction * 100,
                               "{:.1f}")):
         print(f"{label:36s}{f.format(v1):>12s}{f.format(v2):>16s}")
+
+
+if __name__ == "__main__":
+    argv = sys.argv[1:]
+    repeat = 2
+    if "--repeat" in argv:
+        i = argv.index("--repeat")
+        repeat = int(argv[i + 1])
+        del argv[i:i + 2]
+    skip_optimum = "--no-optimum" in argv
+    argv = [a for a in argv if a != "--no-optimum"]
+    n = int(argv[0]) if argv else 2
+    bench_pipelines(n, repeat)
+    bench_report()
+    if not skip_optimum:
+        bench_optimum(n)

@@ -199,3 +199,16 @@ def test_a_helper_dies_with_its_killed_parent(tmp_path):
         while _alive(pid) and time.monotonic() < deadline:
             time.sleep(0.05)
         assert not _alive(pid), state
+
+
+def test_a_helper_stopped_at_once_never_runs_its_parents_code():
+    """SIGTERM right after the fork (a command failing at once): the new process dies, it never returns
+    into the parent's code (where, as a copy of the parent, it would go on with the parent's work)."""
+    code = ("import os, signal; from exodesign.cli import main; from exodesign.cli.workers import Worker\n"
+            "signal.signal(signal.SIGTERM, lambda *a: 1 / 0)  # as main() does: the handler raises\n"
+            "for _ in range(40):\n"
+            "    Worker('x').stop()\n"
+            "print('done', os.getpid(), flush=True)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["done", r.stdout.split()[1]] and r.stderr == "", (r.stdout, r.stderr)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -51,7 +52,8 @@ def cmd_fit(args) -> int:
     design_path, report_path, cad_dir = _fit_paths(args, name)
     outputs = _fit_outputs(design_path, report_path, cad_dir)
     preflight(outputs, force=args.force)  # every location, before any work (and before CasADi is imported)
-    parallel = not args.serial
+    # fork only a single-threaded process (a thread holding a lock at the fork would hang the child)
+    parallel = not args.serial and threading.active_count() == 1
     t_start = time.perf_counter()
     # the helpers fork now (no threads yet, CasADi not imported) and import matplotlib / trimesh on the
     # second core while the optimizer runs on this one; each is stopped before the staging is removed
@@ -108,7 +110,7 @@ def cmd_fit(args) -> int:
         print(f"wrote the kit of {design.n_elements} elements ({n_files} files) to {cad_dir}")
         print(summary)
     if args.timings:
-        _print_timings(parallel and can_fork(), time.perf_counter() - t_start, t_forked - t_start, t_opt, t_record,
+        _print_timings(report_w.parallel, time.perf_counter() - t_start, t_forked - t_start, t_opt, t_record,
                        t_out, report_w.times, kit_w.times if cad_dir is not None else None)
     return 0
 

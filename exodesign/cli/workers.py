@@ -10,7 +10,8 @@ Clean-up is the point of this module, not an afterthought:
 - :meth:`Worker.stop` terminates the process (SIGTERM, then SIGKILL) and waits for it; a command
   calls it before its staging folders are removed, so no helper writes into a folder being deleted.
 - A helper resets SIGTERM to its default action (it dies at once) and ignores SIGINT and SIGHUP
-  (a Ctrl-C or a closed terminal reaches the main process, whose clean-up stops the helpers).
+  (a Ctrl-C or a closed terminal reaches the main process, whose clean-up stops the helpers). The
+  three are blocked over the fork, so that none can run the parent's handler in the new process.
 - On Linux a helper asks the kernel for SIGTERM when its parent dies (``PR_SET_PDEATHSIG``), and
   everywhere it exits when its pipe to the parent closes: a killed parent leaves no helper running.
 - An exception in the job is sent back and raised again in the main process, with the helper's
@@ -55,11 +56,17 @@ def _die_with_parent() -> None:
             pass
 
 
+#: Blocked in the parent from just before the fork until the child has its own handlers: a signal in
+#: between would otherwise run the parent's handler (an exception) in the child, outside its job.
+_SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
+
+
 def _serve(conn, parent_end, prepare, parent_pid) -> None:
     """The helper's life: prepare (import), wait for one job, run it, send back the outcome."""
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     for sig in (signal.SIGINT, signal.SIGHUP):
         signal.signal(sig, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)  # a SIGTERM sent meanwhile ends it now
     _die_with_parent()
     parent_end.close()  # so that recv() sees EOF when the parent goes
     if os.getppid() != parent_pid:  # the parent died before the death signal was armed
@@ -103,6 +110,7 @@ class Worker:
 
     Attributes
     ----------
+    parallel : bool, the job runs in a helper process (False: inline)
     times : dict, ``prepare_s`` (imports in the helper), ``job_s`` (the job), ``wait_s`` (the main
         process waiting in :meth:`result`) [s]
     """
@@ -113,6 +121,7 @@ class Worker:
         self._job = None
         self._proc = self._conn = None
         self._inline = not (parallel and can_fork())
+        self.parallel = not self._inline
         if not self._inline:
             import multiprocessing as mp
 
@@ -125,9 +134,18 @@ class Worker:
                     pass
             self._proc = ctx.Process(target=_serve, args=(theirs, ours, tuple(prepare), os.getpid()),
                                      name=f"exodesign-{name}", daemon=True)
-            self._proc.start()
+            blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+            try:
+                self._proc.start()
+            except OSError:  # no process to be had (EAGAIN, ENOMEM): the job runs inline
+                self._proc = None
+                ours.close()
+                self._inline, self.parallel = True, False
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, blocked)  # a pending signal reaches us here
             theirs.close()
-            self._conn = ours
+            if self._proc is not None:
+                self._conn = ours
 
     @property
     def pid(self):
