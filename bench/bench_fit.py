@@ -1,6 +1,6 @@
 """End-to-end benchmark of `exodesign fit --height 1.89`, its split by stage, and its optimum.
 
-Run: python bench/bench_fit.py [n_starts] [--repeat N] [--no-optimum]
+Run: python bench/bench_fit.py [n_starts] [--repeat N] [--against REV] [--no-optimum]
 
 1. The command as a user runs it (a fresh interpreter each time), N times each (default 2), the two
    pipelines alternating so that both see the same load:
@@ -9,6 +9,9 @@ Run: python bench/bench_fit.py [n_starts] [--repeat N] [--no-optimum]
    - serial (``--serial``): the report, then the kit, in the one process (the baseline).
    Each prints its stages (``--timings``); the table gives the median of each and the ratio
    serial / parallel. "start-up" is the wall time outside ``main`` (interpreter, imports, exit).
+   ``--against REV`` also times the command of an earlier git revision (its ``exodesign/`` extracted
+   and put first on PYTHONPATH) in the same alternation, e.g. ``--against b9f2be7``, the pipeline
+   before the helpers (report in the main process, the kit forked after the optimizer).
    Target: the whole command <= 5 s on the 2-core machine; without the optimizer about 3-3.5 s.
 2. The report figure in this process: its fixed layout against the same figure laid out by
    ``tight_layout`` (the earlier report), the ratio of the medians of 3.
@@ -31,14 +34,21 @@ STAGES = ("start-up", "optimizer", "record", "report", "report helper imports", 
           "outputs", "total")
 
 
-def run_fit(d: Path, n: int, serial: bool) -> dict:
-    """One `exodesign fit --height 1.89` in a fresh interpreter; its stages [s]."""
-    args = [sys.executable, "-m", "exodesign.cli", "fit", "--height", "1.89", "--starts", str(n), "--timings",
-            "--out", str(d / "designs"), "--cad", str(d / "cad"), "--force"] + (["--serial"] if serial else [])
+def run_fit(d: Path, n: int, serial: bool, source=None) -> dict:
+    """One `exodesign fit --height 1.89` in a fresh interpreter; its stages [s] (``source``: an older
+    checkout of the package to run instead, timed as a whole)."""
+    args = ["fit", "--height", "1.89", "--starts", str(n), "--out", str(d / "designs"), "--cad", str(d / "cad"),
+            "--force"]
+    if source is None:
+        args = [sys.executable, "-m", "exodesign.cli", *args, "--timings"] + (["--serial"] if serial else [])
+    else:
+        args = [sys.executable, "-c", _FROM_SOURCE, str(source), *args]
     t0 = time.perf_counter()
     r = subprocess.run(args, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     assert r.returncode == 0, r.stderr
+    if source is not None:
+        return {"total": wall}
     line = [ln for ln in r.stderr.splitlines() if ln.startswith("timings [s]")][-1]
     got = {k: float(v) for k, v in re.findall(r"(\w+) ([0-9.]+)", line.split(":", 1)[1])}
     helper = dict(re.findall(r"(report|kit) [0-9.]+ \(helper imports ([0-9.]+)\)", line))
@@ -47,12 +57,40 @@ def run_fit(d: Path, n: int, serial: bool) -> dict:
             "kit helper imports": float(helper["kit"]), "outputs": got["outputs"], "total": wall}
 
 
-def bench_pipelines(n: int, repeat: int) -> None:
+#: ``python -c`` code running the CLI of the package under argv[1] (the editable install's finder,
+#: which would find this checkout first, set aside)
+_FROM_SOURCE = ("import sys; sys.meta_path[:] = [f for f in sys.meta_path if '__editable__' not in "
+                "getattr(f, '__module__', '')]; sys.path.insert(0, sys.argv.pop(1)); "
+                "import exodesign; from exodesign.cli import main; sys.exit(main(sys.argv[1:]))")
+
+
+def _checkout(rev: str, into: Path) -> Path:
+    """The package ``exodesign/`` of git revision ``rev`` extracted under ``into`` (for PYTHONPATH)."""
+    root = Path(__file__).resolve().parents[1]
+    tar = subprocess.run(["git", "-C", str(root), "archive", rev, "exodesign"], capture_output=True, check=True).stdout
+    into.mkdir(parents=True, exist_ok=True)
+    subprocess.run(["tar", "-x", "-C", str(into)], input=tar, check=True)
+    code = _FROM_SOURCE.replace("from exodesign.cli import main; sys.exit(main(sys.argv[1:]))",
+                                "print(exodesign.__file__)")
+    out = subprocess.run([sys.executable, "-c", code, str(into)], capture_output=True, text=True, check=True).stdout
+    assert Path(out.strip()).is_relative_to(into), out  # the old source, not this checkout
+    return into
+
+
+def bench_pipelines(n: int, repeat: int, against=None) -> None:
     runs = {"parallel": [], "serial": []}
     with tempfile.TemporaryDirectory() as tmp:
+        old = None if against is None else _checkout(against, Path(tmp) / "old")
+        if old is not None:
+            runs["old"] = []
         for i in range(repeat):
-            for mode in ("parallel", "serial") if i % 2 == 0 else ("serial", "parallel"):
-                runs[mode].append(run_fit(Path(tmp) / mode, n, mode == "serial"))
+            modes = list(runs) if i % 2 == 0 else list(runs)[::-1]
+            for mode in modes:
+                runs[mode].append(run_fit(Path(tmp) / mode, n, mode == "serial", old if mode == "old" else None))
+    if against is not None:
+        o = statistics.median(r["total"] for r in runs.pop("old"))
+        p = statistics.median(r["total"] for r in runs["parallel"])
+        print(f"exodesign fit at {against} (the earlier pipeline), same runs: {o:.2f} s; now {p:.2f} s: {o / p:.2f}x")
     med = {m: {k: statistics.median(r[k] for r in rs) for k in STAGES} for m, rs in runs.items()}
     print(f"exodesign fit --height 1.89 --starts {n}: median of {repeat} runs each, alternating [s]")
     print(f"  {'stage':26s}{'parallel':>10s}{'serial':>10s}{'ratio':>8s}")
@@ -145,10 +183,15 @@ if __name__ == "__main__":
         i = argv.index("--repeat")
         repeat = int(argv[i + 1])
         del argv[i:i + 2]
+    against = None
+    if "--against" in argv:
+        i = argv.index("--against")
+        against = argv[i + 1]
+        del argv[i:i + 2]
     skip_optimum = "--no-optimum" in argv
     argv = [a for a in argv if a != "--no-optimum"]
     n = int(argv[0]) if argv else 2
-    bench_pipelines(n, repeat)
+    bench_pipelines(n, repeat, against)
     bench_report()
     if not skip_optimum:
         bench_optimum(n)
