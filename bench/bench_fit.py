@@ -8,7 +8,8 @@ Run: python bench/bench_fit.py [n_starts] [--repeat N] [--against REV] [--no-opt
      (they import matplotlib / trimesh meanwhile), built at the same time;
    - serial (``--serial``): the report, then the kit, in the one process (the baseline).
    Each prints its stages (``--timings``); the table gives the median of each and the ratio
-   serial / parallel. "start-up" is the wall time outside ``main`` (interpreter, imports, exit).
+   serial / parallel. "start-up" is the wall time outside ``main`` (interpreter, imports, exit);
+   "CPU" the user + system time of the command and its helpers (the work, whatever the load).
    ``--against REV`` also times the command of an earlier git revision (its ``exodesign/`` extracted
    and put first on PYTHONPATH) in the same alternation, e.g. ``--against b9f2be7``, the pipeline
    before the helpers (report in the main process, the kit forked after the optimizer).
@@ -21,7 +22,9 @@ Run: python bench/bench_fit.py [n_starts] [--repeat N] [--against REV] [--no-opt
 The machine is shared: compare the ratios of one run, not absolute seconds across runs.
 """
 
+import os
 import re
+import resource
 import statistics
 import subprocess
 import sys
@@ -31,7 +34,7 @@ import warnings
 from pathlib import Path
 
 STAGES = ("start-up", "optimizer", "record", "report", "report helper imports", "kit", "kit helper imports",
-          "outputs", "total")
+          "outputs", "total", "CPU, all processes")
 
 
 def run_fit(d: Path, n: int, serial: bool, source=None) -> dict:
@@ -43,18 +46,22 @@ def run_fit(d: Path, n: int, serial: bool, source=None) -> dict:
         args = [sys.executable, "-m", "exodesign.cli", *args, "--timings"] + (["--serial"] if serial else [])
     else:
         args = [sys.executable, "-c", _FROM_SOURCE, str(source), *args]
+    ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     r = subprocess.run(args, capture_output=True, text=True)
     wall = time.perf_counter() - t0
+    ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)  # the command and the helpers it waited for
+    cpu = (ru1.ru_utime + ru1.ru_stime) - (ru0.ru_utime + ru0.ru_stime)
     assert r.returncode == 0, r.stderr
     if source is not None:
-        return {"total": wall}
+        return {"total": wall, "CPU, all processes": cpu}
     line = [ln for ln in r.stderr.splitlines() if ln.startswith("timings [s]")][-1]
     got = {k: float(v) for k, v in re.findall(r"(\w+) ([0-9.]+)", line.split(":", 1)[1])}
     helper = dict(re.findall(r"(report|kit) [0-9.]+ \(helper imports ([0-9.]+)\)", line))
     return {"start-up": wall - got["total"], "optimizer": got["optimizer"], "record": got["record"],
             "report": got["report"], "report helper imports": float(helper["report"]), "kit": got["kit"],
-            "kit helper imports": float(helper["kit"]), "outputs": got["outputs"], "total": wall}
+            "kit helper imports": float(helper["kit"]), "outputs": got["outputs"], "total": wall,
+            "CPU, all processes": cpu}
 
 
 #: ``python -c`` code running the CLI of the package under argv[1] (the editable install's finder,
@@ -88,9 +95,11 @@ def bench_pipelines(n: int, repeat: int, against=None) -> None:
             for mode in modes:
                 runs[mode].append(run_fit(Path(tmp) / mode, n, mode == "serial", old if mode == "old" else None))
     if against is not None:
-        o = statistics.median(r["total"] for r in runs.pop("old"))
-        p = statistics.median(r["total"] for r in runs["parallel"])
-        print(f"exodesign fit at {against} (the earlier pipeline), same runs: {o:.2f} s; now {p:.2f} s: {o / p:.2f}x")
+        olds = runs.pop("old")
+        o, oc = (statistics.median(r[k] for r in olds) for k in ("total", "CPU, all processes"))
+        p, pc = (statistics.median(r[k] for r in runs["parallel"]) for k in ("total", "CPU, all processes"))
+        print(f"exodesign fit at {against} (the earlier pipeline), same runs: {o:.2f} s ({oc:.2f} s CPU); "
+              f"now {p:.2f} s ({pc:.2f} s CPU): {o / p:.2f}x wall, {oc / pc:.2f}x CPU")
     med = {m: {k: statistics.median(r[k] for r in rs) for k in STAGES} for m, rs in runs.items()}
     print(f"exodesign fit --height 1.89 --starts {n}: median of {repeat} runs each, alternating [s]")
     print(f"  {'stage':26s}{'parallel':>10s}{'serial':>10s}{'ratio':>8s}")
@@ -191,6 +200,8 @@ if __name__ == "__main__":
     skip_optimum = "--no-optimum" in argv
     argv = [a for a in argv if a != "--no-optimum"]
     n = int(argv[0]) if argv else 2
+    la = os.getloadavg()
+    print(f"load average {la[0]:.1f} / {la[1]:.1f} (1 / 5 min) on {os.cpu_count()} cores before the runs")
     bench_pipelines(n, repeat, against)
     bench_report()
     if not skip_optimum:

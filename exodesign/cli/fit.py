@@ -28,7 +28,12 @@ def _fit_outputs(design_path, report_path, cad_dir):
 
 
 def cmd_fit(args) -> int:
-    """Size a design for one person: optimize, record, report figure, chain meshes."""
+    """Size a design for one person: optimize, record, report figure, chain meshes.
+
+    The report and the kit are built in two helper processes (:mod:`exodesign.cli.workers`), forked
+    after the preflight: they import matplotlib and trimesh while the optimizer runs, then build at the
+    same time. ``--serial`` builds both here, one after the other: the same files.
+    """
     from ..body.postures import posture_limits
     from ..checks import check_int, check_range
     from ..design import check_name
@@ -58,7 +63,7 @@ def cmd_fit(args) -> int:
     # the helpers fork now (no threads yet, CasADi not imported) and import matplotlib / trimesh on the
     # second core while the optimizer runs on this one; each is stopped before the staging is removed
     with Worker("report", _REPORT_IMPORTS, parallel=parallel) as report_w, \
-            Worker("kit", _KIT_IMPORTS if cad_dir is not None else (), parallel=parallel and cad_dir is not None) as kit_w:
+            Worker("kit", _KIT_IMPORTS, parallel=parallel and cad_dir is not None) as kit_w:
         t_forked = time.perf_counter()
         from ..design import design_from_optimization, save_design
         from ..optimize import optimize_design
