@@ -113,7 +113,8 @@ def bench_pipelines(n: int, repeat: int, against=None) -> None:
     print(f"  whole command: {p['total']:.1f} s parallel, {s['total']:.1f} s serial (target <= 5 s: "
           f"{'met' if p['total'] <= 5.0 else 'not met'})")
     print("  (report and kit: each helper's own job time; in parallel they overlap, 'outputs' is the wall "
-          "time from the optimum to every file staged)")
+          "time from the optimum to every file staged; a helper imports at idle priority (Linux), so its "
+          "imports take whatever CPU is left)")
 
 
 def bench_report() -> None:

@@ -212,3 +212,15 @@ def test_a_helper_stopped_at_once_never_runs_its_parents_code():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == ["done", r.stdout.split()[1]] and r.stderr == "", (r.stdout, r.stderr)
+
+
+@pytest.mark.skipif(not hasattr(os, "SCHED_IDLE"), reason="Linux scheduling classes")
+def test_a_helper_imports_idle_and_works_at_normal_priority():
+    from exodesign.cli.workers import _can_leave_idle
+
+    with Worker("prio", ("json",)) as w:
+        time.sleep(0.2)
+        waiting = os.sched_getscheduler(w.pid)
+        w.submit(os.sched_getscheduler, 0)
+        assert w.result() == os.SCHED_OTHER  # never a job starved by the idle class
+    assert waiting == (os.SCHED_IDLE if _can_leave_idle() else os.SCHED_OTHER)

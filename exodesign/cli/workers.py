@@ -3,7 +3,9 @@
 ``exodesign fit`` spends its first seconds in the optimizer, on one core. A :class:`Worker` forked
 before that (before CasADi is imported, while the process has no threads) imports what its job
 needs (matplotlib for the report, trimesh and manifold3d for the kit) on the other core, then
-waits for one job. The main process sends the job when its inputs exist and collects the result.
+waits for one job. On Linux it imports in the idle scheduling class where it may leave it again
+(root, or an RLIMIT_NICE allowing nice 0), so that on a loaded machine the imports never take CPU
+from the optimizer; the job itself runs at normal priority. The main process sends the job when its inputs exist and collects the result.
 
 Clean-up is the point of this module, not an afterthought:
 
@@ -61,6 +63,29 @@ def _die_with_parent() -> None:
 _SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
 
 
+def _can_leave_idle() -> bool:
+    """Whether a process of ours may leave SCHED_IDLE again: the kernel allows it to root, or with an
+    RLIMIT_NICE that permits nice 0 (>= 20; the default 0 does not), else a helper would stay idle."""
+    if not hasattr(os, "SCHED_IDLE"):
+        return False
+    import resource
+
+    soft = resource.getrlimit(resource.RLIMIT_NICE)[0]
+    return os.geteuid() == 0 or soft == resource.RLIM_INFINITY or soft >= 20
+
+
+def _set_idle(pid: int, idle: bool) -> None:
+    """Linux: put process ``pid`` (0: this one) in or out of the idle scheduling class (SCHED_IDLE).
+
+    Only where it can leave it again (:func:`_can_leave_idle`); elsewhere, or if refused, nothing changes.
+    """
+    if _can_leave_idle():
+        try:
+            os.sched_setscheduler(pid, os.SCHED_IDLE if idle else os.SCHED_OTHER, os.sched_param(0))
+        except OSError:
+            pass
+
+
 def _serve(conn, parent_end, prepare, parent_pid) -> None:
     """The helper's life: prepare (import), wait for one job, run it, send back the outcome."""
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -71,6 +96,7 @@ def _serve(conn, parent_end, prepare, parent_pid) -> None:
     parent_end.close()  # so that recv() sees EOF when the parent goes
     if os.getppid() != parent_pid:  # the parent died before the death signal was armed
         os._exit(1)
+    _set_idle(0, True)  # the imports take only CPU nobody else wants: never slow the optimizer down
     t0 = time.perf_counter()
     for name in prepare:
         try:
@@ -159,6 +185,7 @@ class Worker:
             return
         if self._proc is None:
             raise RuntimeError(f"the {self.name} process was stopped")
+        _set_idle(self._proc.pid, False)  # the job runs at normal priority (its imports may still be going)
         self._conn.send((fn, args))
 
     def result(self):
