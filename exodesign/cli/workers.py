@@ -1,0 +1,236 @@
+"""Helper processes of a command: forked early, importing their libraries while the main process works.
+
+``exodesign fit`` spends its first seconds in the optimizer, on one core. A :class:`Worker` forked
+before that (before CasADi is imported, while the process has no threads) imports what its job
+needs (matplotlib for the report, trimesh and manifold3d for the kit) on the other core, then
+waits for one job. On Linux it imports in the idle scheduling class where it may leave it again
+(root, or an RLIMIT_NICE allowing nice 0), so that on a loaded machine the imports never take CPU
+from the optimizer; the job itself runs at normal priority. The main process sends the job when its inputs exist and collects the result.
+
+Clean-up is the point of this module, not an afterthought:
+
+- :meth:`Worker.stop` terminates the process (SIGTERM, then SIGKILL) and waits for it; a command
+  calls it before its staging folders are removed, so no helper writes into a folder being deleted.
+- A helper resets SIGTERM to its default action (it dies at once) and ignores SIGINT and SIGHUP
+  (a Ctrl-C or a closed terminal reaches the main process, whose clean-up stops the helpers). The
+  three are blocked over the fork, so that none can run the parent's handler in the new process.
+- On Linux a helper asks the kernel for SIGTERM when its parent dies (``PR_SET_PDEATHSIG``), and
+  everywhere it exits when its pipe to the parent closes: a killed parent leaves no helper running.
+- An exception in the job is sent back and raised again in the main process, with the helper's
+  traceback as its ``__cause__`` (shown with ``--debug``).
+
+Without ``fork`` (Windows), or with ``parallel=False``, a :class:`Worker` runs its job inline when
+the result is asked for: the same functions, in the same order, in one process.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+import traceback
+
+__all__ = ["Worker", "can_fork"]
+
+
+def can_fork() -> bool:
+    """Whether helpers can be forked here (``multiprocessing``'s ``fork`` start method exists)."""
+    import multiprocessing as mp
+
+    return "fork" in mp.get_all_start_methods()
+
+
+class _RemoteTraceback(Exception):
+    """The traceback of an exception raised in a helper process (its text)."""
+
+    def __str__(self):
+        return self.args[0]
+
+
+def _die_with_parent() -> None:
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # 1 = PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+
+
+#: Blocked in the parent from just before the fork until the child has its own handlers: a signal in
+#: between would otherwise run the parent's handler (an exception) in the child, outside its job.
+_SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
+
+
+def _can_leave_idle() -> bool:
+    """Whether a process of ours may leave SCHED_IDLE again: the kernel allows it to root, or with an
+    RLIMIT_NICE that permits nice 0 (>= 20; the default 0 does not), else a helper would stay idle."""
+    if not hasattr(os, "SCHED_IDLE"):
+        return False
+    import resource
+
+    soft = resource.getrlimit(resource.RLIMIT_NICE)[0]
+    return os.geteuid() == 0 or soft == resource.RLIM_INFINITY or soft >= 20
+
+
+def _set_idle(pid: int, idle: bool) -> None:
+    """Linux: put process ``pid`` (0: this one) in or out of the idle scheduling class (SCHED_IDLE).
+
+    Only where it can leave it again (:func:`_can_leave_idle`); elsewhere, or if refused, nothing changes.
+    """
+    if _can_leave_idle():
+        try:
+            os.sched_setscheduler(pid, os.SCHED_IDLE if idle else os.SCHED_OTHER, os.sched_param(0))
+        except OSError:
+            pass
+
+
+def _serve(conn, parent_end, prepare, parent_pid) -> None:
+    """The helper's life: prepare (import), wait for one job, run it, send back the outcome."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    for sig in (signal.SIGINT, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)  # a SIGTERM sent meanwhile ends it now
+    _die_with_parent()
+    parent_end.close()  # so that recv() sees EOF when the parent goes
+    if os.getppid() != parent_pid:  # the parent died before the death signal was armed
+        os._exit(1)
+    _set_idle(0, True)  # the imports take only CPU nobody else wants: never slow the optimizer down
+    t0 = time.perf_counter()
+    for name in prepare:
+        try:
+            __import__(name)
+        except Exception:  # noqa: BLE001 - the job imports it again and its error goes back to the parent
+            pass
+    t_prep = time.perf_counter() - t0
+    try:
+        fn, args = conn.recv()
+    except (EOFError, OSError):
+        os._exit(0)  # no job came: the command ended early (bad input, infeasible, a signal)
+    t0 = time.perf_counter()
+    try:
+        out = ("ok", fn(*args))
+    except BaseException as exc:  # noqa: BLE001 - every outcome goes back to the main process
+        out = ("err", exc, "".join(traceback.format_exception(exc)))
+    times = {"prepare_s": t_prep, "job_s": time.perf_counter() - t0}
+    try:
+        try:
+            conn.send((*out, times))
+        except Exception as exc:  # noqa: BLE001 - an unpicklable result or exception: send its text
+            conn.send(("err", RuntimeError(f"helper process: {type(exc).__name__}: {exc}"),
+                       out[-1] if out[0] == "err" else "", times))
+    except OSError:
+        pass
+    os._exit(0)
+
+
+class Worker:
+    """One helper process for one job (see the module docstring).
+
+    Parameters
+    ----------
+    name : str, what it does (in error messages)
+    prepare : tuple of str, modules to import while waiting for the job
+    parallel : bool, fork a process; False: run the job inline in :meth:`result`
+
+    Attributes
+    ----------
+    parallel : bool, the job runs in a helper process (False: inline)
+    times : dict, ``prepare_s`` (imports in the helper), ``job_s`` (the job), ``wait_s`` (the main
+        process waiting in :meth:`result`) [s]
+    """
+
+    def __init__(self, name: str, prepare=(), *, parallel: bool = True):
+        self.name = name
+        self.times: dict = {}
+        self._job = None
+        self._proc = self._conn = None
+        self._inline = not (parallel and can_fork())
+        self.parallel = not self._inline
+        if not self._inline:
+            import multiprocessing as mp
+
+            ctx = mp.get_context("fork")
+            ours, theirs = ctx.Pipe()
+            for stream in (sys.stdout, sys.stderr):  # a buffer copied into the child would be written twice
+                try:
+                    stream.flush()
+                except (OSError, ValueError):
+                    pass
+            self._proc = ctx.Process(target=_serve, args=(theirs, ours, tuple(prepare), os.getpid()),
+                                     name=f"exodesign-{name}", daemon=True)
+            blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+            try:
+                self._proc.start()
+            except OSError:  # no process to be had (EAGAIN, ENOMEM): the job runs inline
+                self._proc = None
+                ours.close()
+                self._inline, self.parallel = True, False
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, blocked)  # a pending signal reaches us here
+            theirs.close()
+            if self._proc is not None:
+                self._conn = ours
+
+    @property
+    def pid(self):
+        """The helper's process id, or None when the job runs inline."""
+        return None if self._proc is None else self._proc.pid
+
+    def submit(self, fn, *args) -> None:
+        """Start ``fn(*args)`` in the helper (``fn`` and ``args`` are pickled), or keep it for :meth:`result`."""
+        if self._inline:
+            self._job = (fn, args)
+            return
+        if self._proc is None:
+            raise RuntimeError(f"the {self.name} process was stopped")
+        _set_idle(self._proc.pid, False)  # the job runs at normal priority (its imports may still be going)
+        self._conn.send((fn, args))
+
+    def result(self):
+        """The job's return value; its exception is raised here."""
+        t0 = time.perf_counter()
+        if self._inline:
+            fn, args = self._job
+            out = fn(*args)
+            self.times = {"prepare_s": 0.0, "job_s": time.perf_counter() - t0, "wait_s": time.perf_counter() - t0}
+            return out
+        if self._proc is None:
+            raise RuntimeError(f"the {self.name} process was stopped")
+        try:
+            msg = self._conn.recv()
+        except (EOFError, OSError):
+            self._proc.join(1.0)
+            raise RuntimeError(f"the {self.name} process ended without a result "
+                               f"(exit code {self._proc.exitcode})") from None
+        self.times = {**msg[-1], "wait_s": time.perf_counter() - t0}
+        self.stop()
+        if msg[0] == "ok":
+            return msg[1]
+        exc = msg[1]
+        exc.__cause__ = _RemoteTraceback(msg[2])
+        raise exc
+
+    def stop(self, timeout: float = 2.0) -> None:
+        """Terminate the helper if it runs and wait for it (idempotent)."""
+        p, self._proc = self._proc, None
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
+        if p is None:
+            return
+        if p.is_alive():
+            p.terminate()
+            p.join(timeout)
+            if p.is_alive():
+                p.kill()
+        p.join()
+        p.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+        return False
