@@ -214,9 +214,9 @@ def test_groove_above_bottom_is_empty_in_slot_and_flanges_rise(paper_chain):
 
 # ---------------------------------------------------------------------------- walls
 def test_boss_ring_wall(paper_chain):
-    """In an outer knuckle the boss around the press-fit pin hole is a C of wall boss_wall_m: material from the hole
-    to rho over the element's own half and 35 deg past the joint line either side, open towards the neighbour by an
-    opening narrower than the pin (it keeps the pin), nothing beyond rho past the joint line (shapely sections)."""
+    """In an outer knuckle the boss around the press-fit pin hole is a full ring of wall boss_wall_m: material from
+    the hole to rho all round (it carries the pin where the locked joint loads it, towards the neighbour), nothing
+    beyond rho past the joint line (shapely sections)."""
     geo = paper_chain.geometry
     z = -(0.5 * geo.block_width_m * 1e3 - 1.0)  # the -z outer knuckle
     j = 1                                       # element 2 (index 1) is behind joint 2: its outer knuckle has the boss
@@ -232,14 +232,11 @@ def test_boss_ring_wall(paper_chain):
         a = own + math.radians(deg)
         return Point(*(q + r * np.array([math.cos(a), math.sin(a)])))
 
-    for deg in np.arange(-120.0, 121.0, 10.0):  # the wrap: 90 + 35 deg either side of the own direction
+    for deg in np.arange(-180.0, 180.0, 10.0):  # all round, the side towards the neighbour included
         assert sec.contains(at(r_pin + 0.1, deg)) and sec.contains(at(rho - 0.1, deg)), deg
         assert not sec.contains(at(r_pin - 0.05, deg))
-    for deg in np.arange(135.0, 226.0, 10.0):   # the opening, towards the neighbour
-        assert not sec.contains(at(0.5 * (r_pin + rho), deg)), deg
     assert not any(sec.contains(at(rho + 0.1, d)) for d in np.arange(100.0, 261.0, 10.0))  # nothing past rho
-    # the opening measured between the two tips (not the design formula 2 r sin 55 deg)
-    assert _c_opening_mm(sec, q, t, n, rho) < geo.pin_diameter_m * 1e3
+    assert _c_opening_mm(sec, q, t, n, rho) == 0.0  # measured between the two halves past the joint line: closed
 
 
 def _c_opening_mm(sec, q, t, n, rho):
@@ -252,12 +249,13 @@ def _c_opening_mm(sec, q, t, n, rho):
 
 
 @pytest.mark.parametrize("knuckle", ["middle -z", pytest.param("middle +z", marks=pytest.mark.xfail(
-    strict=True, reason="known gap (issue 11 review): the +z middle C has no upper tip (it stood alone over the groove "
-    "ceiling's void), so it is open by more than the pin: it does not keep the pin radially")), "outer -z", "outer +z"])
-def test_c_bosses_are_narrower_than_the_pin(paper_chain, knuckle):
-    """Measured on the sections at every joint: each C boss (the element ahead's in the middle knuckles, running hole;
-    the element behind's in the outer knuckles, press-fit hole) opens towards its neighbour by less than the pin's
-    diameter, so the pin cannot leave its hole sideways without springing the C open."""
+    strict=True, reason="known gap (issue 11 review): the 45 deg cone about the pin that keeps the +z flange's walls "
+    ">= 1.2 mm cuts the +z middle ring's quarter above the groove bottom; the -z middle ring and both outer rings "
+    "are closed")), "outer -z", "outer +z"])
+def test_bosses_close_around_the_pin(paper_chain, knuckle):
+    """Measured on the sections at every joint: each boss (the element ahead's in the middle knuckles, running hole;
+    the element behind's in the outer knuckles, press-fit hole) is closed towards its neighbour, where the pin bears
+    when the lock faces carry the tendon's bending moment (a C open there would hold the joint by its tips)."""
     geo = paper_chain.geometry
     w2, k2, W2 = (0.5 * v * 1e3 for v in (geo.groove_width_m, geo.knuckle_width_m, geo.block_width_m))
     c, rho, d_pin = geo.joint_clearance_m * 1e3, geo.boss_radius_m * 1e3, geo.pin_diameter_m * 1e3
@@ -271,7 +269,7 @@ def test_c_bosses_are_narrower_than_the_pin(paper_chain, knuckle):
         for p in el.slice(z).to_polygons():
             sec = sec.symmetric_difference(Polygon(p))
         opening = _c_opening_mm(sec, q, towards, n, rho)
-        assert opening < d_pin, f"joint {j + 1}, {knuckle}: open by {opening:.3f} mm for a {d_pin:.1f} mm pin"
+        assert opening == 0.0, f"joint {j + 1}, {knuckle}: open by {opening:.3f} mm for a {d_pin:.1f} mm pin"
 
 
 def _thin_surface_mm2(solid, limit, keep):

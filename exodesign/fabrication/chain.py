@@ -23,12 +23,11 @@ on the tendon side, ``N = -n`` the inward one):
   towards C carries a boss disc of radius ``rho = hole radius + boss_wall``
   around the axis and the element towards A a socket of radius
   ``rho + joint_clearance``; in the outer knuckles the roles swap; an axial gap
-  of ``joint_clearance`` separates them. Printed on its side (pin axis vertical), a knuckle above its
-  neighbour's knuckle hangs in the air wherever it lies past the joint line or over its own socket, so
-  the bosses are C-shaped (the own half and ``_BOSS_TIP`` either side, open towards the neighbour by
-  less than the pin) and in the axial gap and outer knuckles a socket is only where the neighbour's C
-  reaches over the free fold (plus the clearance): outside it the element keeps material that carries its
-  knuckle above. In the groove slot the element ends
+  of ``joint_clearance`` separates them. The bosses are full rings: when the lock faces carry the
+  tendon's bending moment the pin pulls the two elements together, i.e. it bears on the side of each
+  boss that faces the neighbour. (A C open there prints without support, but holds the loaded joint by
+  its tips alone; the rings' cost is about 1.3 % of unsupported surface on the interior elements, over
+  the 1 % rule.) In the groove slot the element ends
   are plain: the two groove segments meet at ``Q_j`` with only the edge
   rounding between them, so the groove bottom is continuous across the joint.
 * **Locking.** Below the axis both end faces lie on the same normal line: in
@@ -100,7 +99,7 @@ _SEGS = 48  # circular segments of pin holes and boss discs
 _ROUND_SEGS = 16  # segments per full circle of the edge rounding
 _SIMPLIFY_MM = 1e-4  # edge collapse tolerance after the booleans [mm]
 _LAYER_SHRINK_MM = 1e-3  # per-layer inset of the stacked slabs [mm]
-_BOSS_TIP = math.radians(35.0)  # a knuckle boss wraps its pin by 180 deg + 2 x this (a C, open to the neighbour)
+_BOSS_TIP = math.radians(35.0)  # half-width past 90 deg of the sector the +z ceiling foot is cut over (_socket)
 
 
 # ---------------------------------------------------------------------------- parameters
@@ -419,31 +418,9 @@ def _disc(centre, r, up):
     return _cs_polygon(np.column_stack([centre[0] + r * np.cos(a), centre[1] + r * np.sin(a)]))
 
 
-def _c_boss(lay: _Layout, geo: ChainGeometry, j: int, side: int, rho: float):
-    """Knuckle boss of radius ``rho`` around joint ``j``'s pin, open towards the neighbour [mm].
-
-    The ring wraps the pin over the element's own half plus ``_BOSS_TIP`` on either side (a C): only the
-    tips reach past the joint line, where the knuckle prints over the neighbour's knuckle (an overhang), and
-    the opening (narrower than the pin) still keeps the pin in its hole. Not on the +z middle knuckle: its upper
-    tip is cut off with the groove ceiling and the cone about the pin clears its quarter above the groove bottom
-    (:func:`_ceiling_cutters`), so there the element holds the pin over the core side only (about 125 deg). The
-    opening faces the neighbour, which is where the pin bears when the lock faces carry the tendon's bending
-    moment (the pin pulls the two elements together at the axis): there only the tips hold it.
-    """
-    pin, up = lay.pins[j - 1], lay.n_out[j]
-    tg = np.array([-up[1], up[0]])  # tangent towards C
-    away = -side * tg               # towards the neighbour
-    half = 0.5 * math.pi - _BOSS_TIP
-    a0 = math.atan2(away[1], away[0])
-    reach = 3.0 * rho
-    a = np.linspace(a0 - half, a0 + half, 9)
-    wedge = _cs_polygon(np.vstack([pin, pin + reach * np.column_stack([np.cos(a), np.sin(a)])]))
-    return _disc(pin, rho, up) - wedge
-
-
 def _socket(lay: _Layout, geo: ChainGeometry, j: int, side: int, r: float, gap: float):
-    """Socket of radius ``r`` for the neighbour's C boss at joint ``j``: where that C reaches over the free fold, plus
-    ``gap`` [mm].
+    """The sector of radius ``r`` about joint ``j``'s pin that a C of ``90 deg + _BOSS_TIP`` either side of the
+    neighbour's direction sweeps over the free fold, plus ``gap`` [mm] (where the +z ceiling's foot is cut).
 
     In this element's frame the neighbour turns by ``[0, fold]`` (this element ahead, ``side`` +1) or ``[-fold, 0]``
     (behind); the C covers ``90 deg + _BOSS_TIP`` either side of the neighbour's direction. Outside the swept
@@ -637,14 +614,14 @@ def _section(lay: _Layout, geo: ChainGeometry, i: int, h: float, knuckle: str, e
         if knuckle == "gap_in" and side > 0:
             continue  # own material above and below: no socket (see the docstring)
         if boss:
-            bosses.append(_c_boss(lay, geo, j, side, rho))
+            # a full ring: the pin bears towards the neighbour under the tendon's bending moment, so the
+            # boss is closed there (a C open to the neighbour, which prints without the 1.3 % overhang, would
+            # hold the locked joint by its tips alone)
+            bosses.append(_disc(lay.pins[j - 1], rho, lay.n_out[j]))
         else:
             # sockets and running holes are circumscribed polygons: never narrower than nominal
             r_s = (rho + g) / math.cos(math.pi / _SEGS)
-            if knuckle in ("gap", "outer"):
-                cuts.append(_socket(lay, geo, j, side, r_s, g))
-            else:
-                cuts.append(_disc(lay.pins[j - 1], r_s, lay.n_out[j]))
+            cuts.append(_disc(lay.pins[j - 1], r_s, lay.n_out[j]))
     if cuts:
         sec = CrossSection.batch_boolean([sec] + cuts, OpType.Subtract)
     if bosses:
