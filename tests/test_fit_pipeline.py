@@ -58,7 +58,25 @@ def _files(folder):
     return sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*"))
 
 
-def test_parallel_fit_writes_what_a_serial_fit_writes(tmp_path, capsys):
+def _ran_alone(request) -> bool:
+    """Run this test again in a fresh, single-threaded pytest process when this one has other threads.
+
+    ``fit`` forks its helpers only from a single-threaded process (it runs both jobs inline otherwise); a
+    pytest-xdist worker has threads of its own. True when the child ran the test (and it passed).
+    """
+    import threading
+
+    if threading.active_count() == 1:
+        return False
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "no:xdist",
+                        request.node.nodeid], cwd=request.config.rootpath, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-2000:]
+    return True
+
+
+def test_parallel_fit_writes_what_a_serial_fit_writes(tmp_path, capsys, request):
+    if _ran_alone(request):
+        return
     from PIL import Image
 
     par, ser = tmp_path / "par", tmp_path / "ser"
@@ -98,8 +116,11 @@ def test_parallel_fit_writes_what_a_serial_fit_writes(tmp_path, capsys):
             assert a == b, name
 
 
-def test_a_failing_report_stops_the_running_kit(tmp_path, tmp_path_factory, monkeypatch, capsys, remembered_optimum):
+def test_a_failing_report_stops_the_running_kit(tmp_path, tmp_path_factory, monkeypatch, capsys, request):
     """The report fails while the kit is being built: the kit's helper is stopped, not awaited."""
+    if _ran_alone(request):
+        return
+    request.getfixturevalue("remembered_optimum")
     import exodesign.cli.export as export_cmd
     import exodesign.plots
 

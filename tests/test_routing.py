@@ -176,7 +176,9 @@ def test_closed_form_equals_brute_force_in_every_state_and_junction():
     seen, kinds, rejected = Counter(), Counter(), Counter()
 
     def check_kind(kind):
-        @settings(max_examples=30, deadline=None, database=None, derandomize=True)
+        # 60 per kind: the derandomized stream differs between a lone run and a full suite (the rarest
+        # state was drawn 9 times of 120 in one suite run, 14 alone), so the counts below keep a margin
+        @settings(max_examples=60, deadline=None, database=None, derandomize=True)
         @given(geometries(kind), st.data())
         def check(geom, data):
             prof, att, _ = geom
@@ -200,7 +202,7 @@ def test_closed_form_equals_brute_force_in_every_state_and_junction():
     for kind in KINDS:
         check_kind(kind)
     assert all(seen[s] >= 10 for s in ex.CONTACT_STATES), seen
-    assert all(kinds[k] >= 20 for k in KINDS), kinds
+    assert all(kinds[k] >= 40 for k in KINDS), kinds
     assert sum(rejected.values()) <= 0.2 * sum(kinds.values()), rejected
 
 
