@@ -360,10 +360,10 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     nlp = design_nlp(NLPStructure.of(tissue, kfa, sec, n_chain_samples=n_chain_samples, max_iter=max_iter))
     t_build = time.perf_counter() - t_build
 
-    def params(margin, protrusion, force_cap_N, mean_w=mean_weight):
+    def params(margin, protrusion, force_cap_N, mean_w=mean_weight, travel_w=travel_weight):
         return nlp.parameters(tissue, assist * tau, force_scale_N=fs, belt_extension_m=opts["belt_extension_m"],
                               standoff_min_m=max(margin, THIGH_MOUNT_DEPTH_M), standoff_max_m=standoff_max_m,
-                              travel_weight=travel_weight, margin_m=margin, protrusion_max_m=protrusion,
+                              travel_weight=travel_w, margin_m=margin, protrusion_max_m=protrusion,
                               force_cap_N=force_cap_N, travel_max_m=travel_max_m, mean_weight=mean_w)
 
     lo, hi = np.array(space.lower), np.array(space.upper)
@@ -406,8 +406,8 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
             nlp.solver("cold")  # built here, before the workers fork, not in each of them
         return [first] + _run_parallel(solve, inits[1:], labels[1:], workers=workers)
 
-    if require_assist is not None:  # screen by the peak force alone (see below)
-        state["p"] = params(margin_m, protrusion_max_m, None, mean_w=0.0)
+    if require_assist is not None:  # screen by the peak force alone (see below): no mean, no travel term
+        state["p"] = params(margin_m, protrusion_max_m, None, mean_w=0.0, travel_w=0.0)
     starts = run_starts()
     if z_table is not None and not any(s.success for s in starts):
         # the nearest tabulated optimum can be a poor start for this subject: fall back on Table I

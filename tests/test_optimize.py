@@ -173,6 +173,22 @@ def test_require_assist_binds_between_free_optimum_and_maximum():
         assert ev.max_assist_fraction == pytest.approx(want, abs=0.005)
 
 
+def test_require_assist_screens_on_the_capacity_alone_with_a_travel_weight():
+    """With a tendon-travel weight the free optimum delivers less than the space can; the screening
+    for ``require_assist`` must ask what the space can deliver (the peak force alone), not what the
+    travel-weighted objective happens to reach, so a level between the two is found and delivered
+    (checked densely: P tau <= F_cap L_a at every 1 deg)."""
+    s = Subject(1.75, 75.0, "M")
+    pmax = optimize_design(s, n_starts=1, mean_weight=0.0).evaluation.max_assist_fraction
+    p_trav = optimize_design(s, n_starts=1, travel_weight=100.0).evaluation.max_assist_fraction
+    assert p_trav < pmax - 0.02
+    want = 0.5 * (p_trav + pmax)
+    r = optimize_design(s, n_starts=1, travel_weight=100.0, require_assist=want)
+    assert r.evaluation.max_assist_fraction >= want - 0.005
+    assert np.all(r.evaluation.force_N * want <= force_capacity_N() * (1 + 0.01))
+    assert r.objective_terms["travel_term_N"] > 0  # the travel term is back in the final objective
+
+
 def test_pareto_trade_off_is_monotone():
     p = pareto_protrusion(Subject(1.75, 75.0, "M"), [0.035, 0.05, 0.065], n_starts=1)
     assert p.success.all()
