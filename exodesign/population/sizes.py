@@ -42,7 +42,7 @@ from ..design import Design, load_design
 from ..human import HEIGHT_RANGE_M, Subject
 from ..tissue import knee_tissue
 from .anthropometry import Person, person_from_measures, survey_range
-from .sizing_task import check_design, matrix_task, sizing_options, sweep_task
+from .sizing_task import check_design, matrix_task, serves_mask, sizing_options, sweep_task
 
 __all__ = [
     "CHART_SCHEMA",
@@ -350,7 +350,8 @@ def build_chart(population, indices, executor, *, max_sizes: int, target_assist:
         if progress:
             progress("check sample", k + 1, len(batches))
     q = np.array([res[i] for i in indices])  # (n, m, 3)
-    served = (q[..., 0] >= o["margin_m"]) & (q[..., 1] <= o["protrusion_max_m"]) & (q[..., 2] >= target)
+    served = serves_mask(q[..., 0], q[..., 1], q[..., 2], margin_m=o["margin_m"], protrusion_max_m=o["protrusion_max_m"],
+                         target_assist=target)
     h = np.array([population.people[i].stature_m for i in indices])
     g = np.array([population.people[i].tissue().measures_m["lower_thigh_circumference"] for i in indices])
     n = len(indices)

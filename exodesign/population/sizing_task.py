@@ -13,6 +13,7 @@ same item gives the same row in any process, local or on a Dask worker.
 
 from __future__ import annotations
 
+import inspect
 import time
 import traceback
 import warnings
@@ -23,6 +24,7 @@ from ..checks import InfeasibleDesignError, InputError, InputTypeError
 from ..design import Design, design_from_optimization
 from ..human import DEFAULT_PAYLOAD_KG, Subject
 from ..optimize import evaluate_design, optimize_design
+from ..sizing.evaluate import DENSE_TOL_M
 from ..tissue import KneeTissue
 from .anthropometry import Person, person_from_measures
 
@@ -30,6 +32,7 @@ __all__ = [
     "SIZING_DEFAULTS",
     "size_subject",
     "check_design",
+    "serves_mask",
     "check_matrix",
     "sizing_options",
     "sweep_task",
@@ -37,9 +40,10 @@ __all__ = [
     "ROW_COLUMNS",
 ]
 
-#: Options of the sizing, their defaults and units (the population runs one start per subject).
+#: Options of the sizing, their defaults and units (the population runs one start per subject; the
+#: IPOPT iteration limit is optimize_design's own, so that a person sized here is sized as ``fit`` would).
 SIZING_DEFAULTS = {"margin_m": 0.010, "protrusion_max_m": 0.050, "assist": 1.0, "payload_kg": DEFAULT_PAYLOAD_KG,
-                   "n_starts": 1, "max_iter": 300}
+                   "n_starts": 1, "max_iter": inspect.signature(optimize_design).parameters["max_iter"].default}
 
 #: Columns of a sweep row (units in the names; profile and attachment constants in m).
 ROW_COLUMNS = ("index", "subject_id", "sex", "stature_mm", "mass_kg", "lower_thigh_circumference_mm",
@@ -113,21 +117,52 @@ def size_subject(subject: Subject, tissue: KneeTissue, seed: int, *, name: str =
     return row
 
 
+def serves_mask(min_clearance_m, max_protrusion_m, max_assist_fraction, *, margin_m: float,
+                protrusion_max_m: float, target_assist: float = 0.0):
+    """Whether designs serve people: the pass rule of ``exodesign check`` plus the assistance target.
+
+    Clearance and protrusion pass within :data:`exodesign.sizing.evaluate.DENSE_TOL_M` (0.5 mm) of
+    the margin and the limit, as ``exodesign check`` and ``fit``'s dense check accept them, so that a
+    size chart counts as served exactly the people ``exodesign check`` passes.
+
+    Parameters
+    ----------
+    min_clearance_m, max_protrusion_m : array_like float, dense-check figures [m] (any shape, broadcast)
+    max_assist_fraction : array_like float, deliverable assistance (fraction of the demand)
+    margin_m, protrusion_max_m : float, clearance margin and protrusion limit [m]
+    target_assist : float, assistance fraction that must be deliverable
+
+    Returns
+    -------
+    bool ndarray of the broadcast shape
+    """
+    return ((np.asarray(min_clearance_m) >= margin_m - DENSE_TOL_M)
+            & (np.asarray(max_protrusion_m) <= protrusion_max_m + DENSE_TOL_M)
+            & (np.asarray(max_assist_fraction) >= target_assist))
+
+
 def check_design(design: Design, subject: Subject, tissue: KneeTissue, *, margin_m: float = 0.010,
                  protrusion_max_m: float = 0.050, target_assist: float = 0.0, payload_kg: float = DEFAULT_PAYLOAD_KG,
                  use_shapely: bool = False) -> dict:
     """The checks of ``exodesign check`` (and the assistance target) of one design on one person.
+
+    The design's own belt (``design.elastic``, Type 1 when absent) gives the deliverable assistance,
+    and the pass rule is :func:`serves_mask`'s (``exodesign check``'s 0.5 mm tolerance).
 
     Returns
     -------
     dict, ``serves`` (bool), ``failed`` (list of "clearance", "protrusion", "assist"),
     ``min_clearance_m``, ``max_protrusion_m``, ``max_assist_fraction``
     """
+    from ..elastic import ElasticElement
+
+    belt = ElasticElement.from_dict(design.elastic) if design.elastic else None  # the design's own belt
     ev = evaluate_design(design.profile, design.attachment, subject, tissue=tissue, payload_kg=payload_kg,
-                         use_shapely=use_shapely)
-    failed = [n for n, bad in (("clearance", ev.min_clearance_m < margin_m),
-                               ("protrusion", ev.max_protrusion_m > protrusion_max_m),
-                               ("assist", ev.max_assist_fraction < target_assist)) if bad]
+                         elastic=belt, use_shapely=use_shapely)
+    lim = dict(margin_m=margin_m, protrusion_max_m=protrusion_max_m)
+    failed = [n for n, ok in (("clearance", serves_mask(ev.min_clearance_m, -np.inf, np.inf, **lim)),
+                              ("protrusion", serves_mask(np.inf, ev.max_protrusion_m, np.inf, **lim)),
+                              ("assist", ev.max_assist_fraction >= target_assist)) if not ok]
     return {"serves": not failed, "failed": failed, "min_clearance_m": ev.min_clearance_m,
             "max_protrusion_m": ev.max_protrusion_m, "max_assist_fraction": ev.max_assist_fraction}
 
