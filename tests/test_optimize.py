@@ -334,3 +334,41 @@ def test_warm_start_far_from_the_table_runs_every_start(monkeypatch):
     assert r.options["starts_run"] == 2 and len([x for x in r.starts if x.label.startswith("start")]) == 2
     monkeypatch.setattr(opt, "warm_start_row", lambda subject: real)
     assert optimize_design(s, n_starts=2, workers=1).options["starts_run"] == 1
+
+
+def test_threads_sharing_the_cached_nlp_get_their_own_solves():
+    """A Dask worker runs tasks in threads of one process, all on the cached NLP: two subjects solved
+    at once in two threads give exactly the status, iterations and optimum of the same solves in turn."""
+    import threading
+
+    from exodesign.sizing.evaluate import demand_curve
+    from exodesign.sizing.nlp import NLPStructure, design_nlp
+    from exodesign.sizing.space import warm_start_vector
+
+    kfa = np.radians(np.arange(0.0, 145.0 + 1e-9, 5.0))
+    cases = []
+    for s in (Subject(1.62, 65.6, "F"), Subject(1.89, 89.3, "M")):
+        t = ex.knee_tissue(s.height_m, s.sex)
+        nlp = design_nlp(NLPStructure.of(t, kfa, ChainSection(), n_chain_samples=28))
+        p = nlp.parameters(t, demand_curve(s, kfa)[0], force_scale_N=1500.0, belt_extension_m=0.11,
+                           standoff_min_m=0.0118, standoff_max_m=0.03, travel_weight=0.0, margin_m=0.010,
+                           protrusion_max_m=0.050)
+        sp = DesignSpace.for_subject(s, t)
+        cases.append((np.clip(warm_start_vector(s), sp.lower, sp.upper), p, sp.lower, sp.upper))
+    assert len({id(design_nlp(NLPStructure.of(ex.knee_tissue(1.62, "F"), kfa, ChainSection(), n_chain_samples=28))),
+                id(nlp)}) == 1  # one NLP for both subjects
+    serial = [nlp.solve(z, 0.5, p, lo, hi) for z, p, lo, hi in cases]
+    out = [None, None]
+
+    def run(i):
+        out[i] = nlp.solve(cases[i][0], 0.5, *cases[i][1:])
+
+    threads = [threading.Thread(target=run, args=(i,)) for i in range(2)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    assert serial[0]["iterations"] != serial[1]["iterations"] or serial[0]["f"] != serial[1]["f"]
+    for a, b in zip(serial, out):
+        assert (b["status"], b["iterations"]) == (a["status"], a["iterations"])
+        np.testing.assert_array_equal(b["z"], a["z"])

@@ -243,6 +243,10 @@ class DesignNLP:
         self._nlp = {"x": x, "p": P, "f": f, "g": gx}
         self._opts = dict(IPOPT_OPTIONS, **{"ipopt.max_iter": st.max_iter, "expand": True}, **(ipopt_options or {}))
         self._solvers = {}
+        # one solve at a time per NLP: a Dask worker runs tasks in threads, and the nlpsol's stats()
+        # (status, iterations) are those of its memory 0, not of the caller's solve; MUMPS is not
+        # re-entrant either. Threads of one process then share the build, not the solve.
+        self._solve_lock = threading.RLock()
         if with_solver:
             self.solver("warm")
         self.n_g = gx.shape[0]
@@ -320,10 +324,11 @@ class DesignNLP:
         """
         import casadi as ca
 
-        slv = self._solvers.get(start)
-        if slv is None:
-            opts = dict(self._opts, **({"ipopt.mu_init": MU_INIT[start]} if MU_INIT.get(start) else {}))
-            slv = self._solvers[start] = ca.nlpsol(f"design_{start}", "ipopt", self._nlp, opts)
+        with self._solve_lock:
+            slv = self._solvers.get(start)
+            if slv is None:
+                opts = dict(self._opts, **({"ipopt.mu_init": MU_INIT[start]} if MU_INIT.get(start) else {}))
+                slv = self._solvers[start] = ca.nlpsol(f"design_{start}", "ipopt", self._nlp, opts)
         return slv
 
     def solve(self, z0, peak0, p, lower, upper, *, start: str = "warm"):
@@ -340,9 +345,10 @@ class DesignNLP:
         t0 = time.perf_counter()
         x0 = np.r_[np.asarray(z0, dtype=float), float(peak0)]
         lbx, ubx = np.r_[np.asarray(lower, dtype=float), 0.0], np.r_[np.asarray(upper, dtype=float), 100.0]
-        slv = self.solver(start)
-        sol = slv(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=0.0, ubg=np.inf)
-        st = slv.stats()
+        with self._solve_lock:
+            slv = self.solver(start)
+            sol = slv(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=0.0, ubg=np.inf)
+            st = slv.stats()
         status = st.get("return_status", "unknown")
         x = np.asarray(sol["x"], dtype=float).ravel()
         return dict(z=x[:9], peak=float(x[9]), f=float(sol["f"]), g=np.asarray(sol["g"], dtype=float).ravel(),
@@ -379,4 +385,5 @@ def design_nlp(structure: NLPStructure) -> DesignNLP:
 
 def clear_nlp_cache() -> None:
     """Forget the built NLPs (the next :func:`design_nlp` builds afresh)."""
-    _CACHE.clear()
+    with _LOCK:
+        _CACHE.clear()
