@@ -114,23 +114,29 @@ plt.tight_layout()
 # required tendon force over the knee range (plus a mean-force term, because the peak alone is
 # degenerate), subject to ≥ 10 mm clearance at every KFA, the chain within 50 mm of the skin
 # (protrusion), C0/C1 at B by construction, A below the knee and the chain fully formed at 145°.
-# Eight starts (Table I scaled to the subject, plus seeded perturbations) show how repeatable the
-# optimum is; the best is checked densely with the NumPy geometry and shapely.
+# It starts, as `exodesign fit` does, from the shipped table of multistart optima
+# (`exodesign/data/fit_warm_starts.csv`, the nearest stature), and accepts that one solve alone when it
+# converges within 3 % of the table's optimum scaled to the body weight; otherwise the seeded
+# perturbed starts run too. How repeatable the optimum is (8 cold starts from the scaled Table I
+# against this fast path, within 0.5 %) is measured in `tests/test_optimize.py` and
+# `bench/bench_optimizer.py --sweep`, not here: 8 cold starts take minutes on a shared machine.
+# The optimum is checked densely with the NumPy geometry and shapely.
 
 # %%
 t0 = time.perf_counter()
-res = opt.optimize_design(subject, accept_warm_start=False)  # all 8 starts, to show the spread
+res = opt.optimize_design(subject)  # the fit path: the table's warm start, the other starts only if needed
 print(f"optimize_design: {time.perf_counter() - t0:.1f} s, success {res.success}, status {res.status}, "
       f"{res.iterations} iterations (best start)")
-print(f"{'start':>6s} {'status':26s} {'peak force [N]':>14s} {'iter':>5s} {'time [s]':>9s}")
+row = opt.warm_start_row(subject)
+print(f"warm start: the table's {row['height_m']:.2f} m {subject.sex} optimum, {row['peak_force_N']:.1f} N at BMI 25 "
+      f"-> {row['peak_force_N'] * subject.mass_kg / (25 * row['height_m'] ** 2):.1f} N scaled to {subject.mass_kg:.0f} kg")
+print(f"{'start':>6s} {'label':22s} {'status':26s} {'peak force [N]':>14s} {'iter':>5s} {'time [s]':>9s}")
 for i, s in enumerate(res.starts, 1):
-    print(f"{i:6d} {s.status:26s} {s.peak_force_N:14.1f} {s.iterations:5d} {s.seconds:9.2f}")
-n0 = res.options["n_starts"]
-pk = np.array([s.peak_force_N for s in res.starts[:n0] if s.success])
-print(f"multistart spread of the peak force over {pk.size}/{n0} converged starts: {pk.min():.1f} .. {pk.max():.1f} N "
-      f"({(pk.max() - pk.min()) / pk.min() * 100:.2f} %)")
-if len(res.starts) > n0:
-    print(f"rows {n0 + 1}..{len(res.starts)} are refinements: the dense 1-deg check found the 5-deg NLP grid slightly "
+    print(f"{i:6d} {s.label[:22]:22s} {s.status:26s} {s.peak_force_N:14.1f} {s.iterations:5d} {s.seconds:9.2f}")
+n0, n_run = res.options["n_starts"], res.options["starts_run"]
+print(f"starts run: {n_run} of {n0}" + (" (the warm start was accepted alone)" if n_run == 1 else ""))
+if len(res.starts) > n_run:
+    print(f"rows {n_run + 1}..{len(res.starts)} are refinements: the dense 1-deg check found the 5-deg NLP grid slightly "
           f"over a limit, so the limits were tightened and the optimum re-solved -> {res.starts[-1].peak_force_N:.1f} N")
 
 # %%
@@ -192,13 +198,14 @@ print(f"fraction of the balanced (ADA, KFA) postures within 400 N at 100 %: {np.
 # The peak force is roughly the knee torque near 90° divided by (knee radius + protrusion): a chain
 # that stands further off the leg gives a longer lever and needs less tendon force, but it is bulkier,
 # catches on things and sits less well under clothes. The protrusion limit is therefore the knob a
-# designer chooses on. Below, the optimum is recomputed for 30, 40 and 60 mm (2 starts each); the
-# 50 mm point is the 8-start optimum above. Every point is feasible (≥ 10 mm clearance).
+# designer chooses on. Below, the optimum is recomputed for 40, 60 and 70 mm (one start each, the
+# table's 50 mm optimum); the 50 mm point is the optimum above. Every point is feasible (≥ 10 mm
+# clearance).
 
 # %%
 t0 = time.perf_counter()
-par = opt.pareto_protrusion(subject, [0.04, 0.06, 0.07], n_starts=2)  # below 40 mm the felt protrusion and the body clearance leave no design
-print(f"pareto_protrusion, 3 limits x 2 starts: {time.perf_counter() - t0:.1f} s")
+par = opt.pareto_protrusion(subject, [0.04, 0.06, 0.07], n_starts=1)  # below 40 mm the felt protrusion and the body clearance leave no design
+print(f"pareto_protrusion, 3 limits x 1 start: {time.perf_counter() - t0:.1f} s")
 lim = np.r_[par.protrusion_max_m, 0.05]
 peak = np.r_[par.peak_force_N, ev.peak_force_N]
 clear = np.r_[par.min_clearance_m, ev.min_clearance_m]
