@@ -42,7 +42,7 @@ from ..tissue import KneeTissue, primitive_distances_ca, skin_bridge_segments, s
 from .space import STRAIGHT_RADIUS_M, YE_M, sym_hull
 
 __all__ = ["NLPStructure", "DesignNLP", "design_nlp", "LIMITS", "NO_CAP", "IPOPT_OPTIONS", "MU_INIT",
-           "clear_nlp_cache"]
+           "clear_nlp_cache", "MU_STRATEGY"]
 
 #: Limits that are NLP parameters (cheap re-solves): name -> index in the ``lim`` block.
 LIMITS = {"margin": 0, "protrusion": 1, "force_cap": 2, "travel": 3, "mean_weight": 4}
@@ -53,6 +53,8 @@ IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
                  "ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 5}
 #: IPOPT's initial barrier parameter by kind of start (None: IPOPT's default, 0.1); see DesignNLP.solver.
 MU_INIT = {"warm": 1e-3, "cold": None}
+#: IPOPT's barrier update by kind of start (None: IPOPT's default, "monotone"); see DesignNLP.solver.
+MU_STRATEGY = {"warm": None, "cold": "adaptive"}
 _EXTRA = ("fs", "belt_extension", "standoff_min", "standoff_max", "travel_weight")
 _SymPrimitive = namedtuple("_SymPrimitive", "name body p0 p1 radius kind")
 _SymTissue = namedtuple("_SymTissue", "primitives")
@@ -321,13 +323,19 @@ class DesignNLP:
         start near the optimum far into the interior and then takes hundreds of iterations back
         (1.89 m from the table: 456 iterations, and the refinement failed after 1000; with 1e-3: 73,
         and 63 for the refinement); from a far start the default is the robust one.
+
+        A cold start updates the barrier adaptively (:data:`MU_STRATEGY`): from the scaled Table I for
+        1.89 m, 100 kg the monotone update took 858 iterations, the adaptive one 92 (each about twice
+        as dear), to the same optimum (dense peak force 1743.6 N against 1750.1 N with the refinement);
+        near an optimum the monotone update from a small mu is the quicker one.
         """
         import casadi as ca
 
         with self._solve_lock:
             slv = self._solvers.get(start)
             if slv is None:
-                opts = dict(self._opts, **({"ipopt.mu_init": MU_INIT[start]} if MU_INIT.get(start) else {}))
+                opts = dict(self._opts, **({"ipopt.mu_init": MU_INIT[start]} if MU_INIT.get(start) else {}),
+                            **({"ipopt.mu_strategy": MU_STRATEGY[start]} if MU_STRATEGY.get(start) else {}))
                 slv = self._solvers[start] = ca.nlpsol(f"design_{start}", "ipopt", self._nlp, opts)
         return slv
 
