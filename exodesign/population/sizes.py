@@ -46,7 +46,7 @@ from ..design import Design, load_design
 from ..human import HEIGHT_RANGE_M, Subject
 from ..tissue import knee_tissue
 from .anthropometry import Person, person_from_measures, survey_range
-from .sizing_task import check_design, matrix_task, sizing_options, sweep_task
+from .sizing_task import check_design, matrix_task, serves_mask, sizing_options, sweep_task
 
 __all__ = [
     "CHART_SCHEMA",
@@ -395,7 +395,8 @@ def choose_chart(population, indices, rows, checks, *, max_sizes: int, target_as
     if q.shape != (len(indices), len(good), 3):
         raise InputError(f"checks has shape {q.shape}, expected {(len(indices), len(good), 3)} (people x sized "
                          "prototypes x 3)")
-    served = (q[..., 0] >= o["margin_m"]) & (q[..., 1] <= o["protrusion_max_m"]) & (q[..., 2] >= target)
+    served = serves_mask(q[..., 0], q[..., 1], q[..., 2], margin_m=o["margin_m"], protrusion_max_m=o["protrusion_max_m"],
+                         target_assist=target)
     h = np.array([population.people[i].stature_m for i in indices])
     g = np.array([population.people[i].tissue().measures_m["lower_thigh_circumference"] for i in indices])
     n = len(indices)
