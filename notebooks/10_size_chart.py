@@ -17,7 +17,7 @@
 #    sized by the optimizer 5 mm inside the margin and the protrusion limit;
 # 2. **who is served**: a design serves a person when it clears their tissue by the 10 mm margin,
 #    stands at most 50 mm off the skin and delivers the target assistance (the checks of
-#    `exodesign check`);
+#    `exodesign check`, which pass within 0.5 mm of the margin and the limit: `serves_mask`);
 # 3. **choice**: for each K the K candidates that serve the most people;
 # 4. **the tape-measure rule**: stature bands x lower-thigh-circumference bands -> a size;
 # 5. **cross-validation**: the choice and the rule made without a fold of people, counted on it.
@@ -45,6 +45,8 @@ from exodesign.plots import size_chart_png
 from exodesign.population.anthropometry import person_from_measures
 from exodesign.population.executor import LocalExecutor
 from exodesign.population.sizes import check_candidates, choose_chart, load_chart, write_chart
+from exodesign.population.sizing_task import serves_mask
+from exodesign.sizing.evaluate import DENSE_TOL_M
 from exodesign.population.survey import load_population, sample_population
 
 # notebooks/data of this checkout (pip install -e)
@@ -76,13 +78,14 @@ print(f"sample: {N} of the {len(pop)} ANSUR II subjects, seed {SEED}; criteria: 
 
 # %%
 q = check_candidates(pop, idx, designs, LocalExecutor(1), payload_kg=options["payload_kg"])
-served = (q[..., 0] >= options["margin_m"]) & (q[..., 1] <= options["protrusion_max_m"]) & (q[..., 2] >= TARGET)
+served = serves_mask(q[..., 0], q[..., 1], q[..., 2], margin_m=options["margin_m"],
+                     protrusion_max_m=options["protrusion_max_m"], target_assist=TARGET)
 for i, s in zip(idx, served):
     p = pop.people[i]
     print(f"subject {i:5d} {p.sex}: stature {p.measure('stature_mm'):.0f} mm, lower thigh "
           f"{p.measure('lower_thigh_circumference_mm'):.0f} mm: served by {' '.join('1' if v else '0' for v in s)}")
-fail = {"clearance": int((q[..., 0] < options["margin_m"]).sum()),
-        "protrusion": int((q[..., 1] > options["protrusion_max_m"]).sum()),
+fail = {"clearance": int((q[..., 0] < options["margin_m"] - DENSE_TOL_M).sum()),
+        "protrusion": int((q[..., 1] > options["protrusion_max_m"] + DENSE_TOL_M).sum()),
         "assistance": int((q[..., 2] < TARGET).sum())}
 print(f"of the {served.size} pairs {int(served.sum())} serve; failed checks: {fail}")
 

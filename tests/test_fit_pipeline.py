@@ -46,9 +46,9 @@ def _alive(pid):
 
 
 def _drop_seconds(obj):
-    """``obj`` without its ``seconds`` entries (wall times, the only thing two runs may differ in)."""
+    """``obj`` without its wall times (``seconds``, ``nlp_build_s``: the only things two runs may differ in)."""
     if isinstance(obj, dict):
-        return {k: _drop_seconds(v) for k, v in obj.items() if k != "seconds"}
+        return {k: _drop_seconds(v) for k, v in obj.items() if k not in ("seconds", "nlp_build_s")}
     if isinstance(obj, list):
         return [_drop_seconds(v) for v in obj]
     return obj

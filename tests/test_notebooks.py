@@ -467,7 +467,8 @@ def check_size_chart(text: str):
         ok = []
         for d in designs:  # exodesign check, plus the assistance target
             ev = evaluate(d, person)
-            bad = (ev.min_clearance_m < o["margin_m"], ev.max_protrusion_m > o["protrusion_max_m"],
+            # exodesign check passes clearance and protrusion within 0.5 mm (its dense-check tolerance)
+            bad = (ev.min_clearance_m < o["margin_m"] - 0.5e-3, ev.max_protrusion_m > o["protrusion_max_m"] + 0.5e-3,
                    ev.max_assist_fraction < target)
             fails.append(bad)
             ok.append(not any(bad))
