@@ -137,9 +137,10 @@ __all__ = [
 #: converged and its peak force is at most this fraction above the table's optimum, scaled to the
 #: subject's body weight (the demand, and so the force, is proportional to it at a given stature;
 #: the table is for BMI 25). Otherwise all ``n_starts`` run. bench/bench_optimizer.py checks the
-#: accepted solves against 8 cold starts over 1.50-2.00 m, both sexes. 1 %, not more: the 1.89 m /
-#: 100 kg problem has a local optimum 4.5 % above its best (1810.8 vs 1732.6 N), inside a 3 % window
-#: of the scaled table (1762 N), and issue 9 allows 0.5 % against the 8-start optimum.
+#: accepted solves against 8 cold starts over 1.50-2.00 m, both sexes. A heuristic: at 3 % the 1.89 m /
+#: 100 kg problem let through a local optimum 4.5 % above its best (1810.8 vs 1732.6 N; the scaled
+#: table says 1762 N). 1 % of the scaled table still admits up to 2.7 % above that best; issue 9's
+#: 0.5 % against the 8-start optimum is what the bench sweep and tests/test_optimize.py check.
 WARM_ACCEPT_FRACTION = 0.01
 
 

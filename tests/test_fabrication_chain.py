@@ -249,8 +249,9 @@ def _c_opening_mm(sec, q, t, n, rho):
 
 
 @pytest.mark.parametrize("knuckle", ["middle -z", pytest.param("middle +z", marks=pytest.mark.xfail(
-    strict=True, reason="known gap (issue 11 review): the 45 deg cone about the pin that keeps the +z flange's walls "
-    ">= 1.2 mm cuts the +z middle ring's quarter above the groove bottom; the -z middle ring and both outer rings "
+    strict=True, reason="known gap (issue 11 review): the +z middle ring is open on the loaded side: its upper quarter past "
+    "the joint line is cut (it would be a fin over the groove ceiling's void), and the 45 deg cone that keeps the +z "
+    "flange's walls >= 1.2 mm cuts its quarter above the groove bottom; the -z middle ring and both outer rings "
     "are closed")), "outer -z", "outer +z"])
 def test_bosses_close_around_the_pin(paper_chain, knuckle):
     """Measured on the sections at every joint: each boss (the element ahead's in the middle knuckles, running hole;

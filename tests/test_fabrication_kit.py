@@ -286,8 +286,8 @@ def test_pin_and_knuckle_clearance_by_sections(paper_chain_kit):
     k2 = 0.5 * geo.knuckle_width_m * 1e3
     ahead = chain.elements[2]
     sec = shapely_section(ahead, 0.5 * (k2 + 0.5 * geo.groove_width_m * 1e3 + 0.3))  # in its middle knuckle boss
-    # the C boss is open towards the element behind: the pin's axis lies outside the section, its nearest material
-    # is the running hole's wall
+    # the +z middle ring is cut open towards the element behind (its upper quarter past the joint line): the pin's
+    # axis lies outside the section, its nearest material is the running hole's wall
     radial = shapely.distance(Point(*q), sec) - 0.5 * geo.pin_diameter_m * 1e3  # the pin's vertices are nominal
     assert 2 * radial == pytest.approx(0.3, abs=2e-3)  # diametral: the hole's flats are at the nominal radius
     behind = chain.elements[1]

@@ -68,9 +68,12 @@ def _ran_alone(request) -> bool:
 
     if threading.active_count() == 1:
         return False
+    # the child must not recurse: it runs the test itself or fails
+    assert os.environ.get("EXODESIGN_TEST_ALONE") != "1", f"{threading.active_count()} threads in the rerun"
     r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "no:xdist",
-                        request.node.nodeid], cwd=request.config.rootpath, capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-2000:]
+                        request.node.nodeid], cwd=request.config.rootpath, capture_output=True, text=True,
+                       env={**os.environ, "EXODESIGN_TEST_ALONE": "1"})
+    assert r.returncode == 0 and re.search(r"\b1 passed\b", r.stdout), r.stdout[-4000:] + r.stderr[-2000:]
     return True
 
 

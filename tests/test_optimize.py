@@ -157,8 +157,8 @@ def test_require_assist_binds_between_free_optimum_and_maximum():
 
     Both ends are measured in this run (not pinned to one optimizer version): 1.75 m / 75 kg, one start
     from the shipped warm start (deterministic), a heavy mean-force weight (10) that pulls the free
-    optimum's assistance down, against the peak force alone (mean_weight 0), whose optimum is the most
-    assistance the drive gives. The problem is multimodal: a level low in the gap lets the constrained
+    optimum's assistance down, against the peak-force-only optimum (mean_weight 0, one start), the most
+    assistance found (a local optimum, so the level below it is feasible: that solve reaches it). The problem is multimodal: a level low in the gap lets the constrained
     solve end in a basin where the constraint is slack (with the optimizer of 2026-12, levels at 90 % and
     95 % of the gap ended 0.07 and 0.05 points above the level), so the level sits 0.05 points below the
     maximum, well above the free optimum (the gap is > 1 point): every feasible design is then next to

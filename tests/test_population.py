@@ -272,6 +272,7 @@ def test_sweep_writes_parquet_when_pyarrow_is_there(local_sweep):
     assert t.num_rows == 2 and t.column("subject_id").to_pylist() == ["a1", "b2"]
 
 
+@pytest.mark.xdist_group("chart")  # one worker builds the module fixture once
 def test_write_chart_checks_every_path_first_and_refuses_nan(chart_dir, tmp_path):
     """``write_chart`` (the library's, also used by notebook 10): an existing file of the set is refused
     before anything is written (all or nothing), ``force`` replaces them, and a non-finite figure in the

@@ -420,7 +420,9 @@ def _disc(centre, r, up):
 
 def _socket(lay: _Layout, geo: ChainGeometry, j: int, side: int, r: float, gap: float):
     """The sector of radius ``r`` about joint ``j``'s pin that a C of ``90 deg + _BOSS_TIP`` either side of the
-    neighbour's direction sweeps over the free fold, plus ``gap`` [mm] (where the +z ceiling's foot is cut).
+    neighbour's direction sweeps over the free fold, plus ``gap`` [mm]: where the +z ceiling's foot is cut.
+    (A leftover of the C-shaped bosses, which were withdrawn: the sockets are full discs now; this sector only
+    bounds the foot, and could become the full disc.)
 
     In this element's frame the neighbour turns by ``[0, fold]`` (this element ahead, ``side`` +1) or ``[-fold, 0]``
     (behind); the C covers ``90 deg + _BOSS_TIP`` either side of the neighbour's direction. Outside the swept
@@ -521,8 +523,10 @@ def _ceiling_cutters(lay: _Layout, geo: ChainGeometry, i: int) -> list:
             math.pi / _SEGS), c)
         if not foot.is_empty():
             out.append(_warped_slab(foot, line, lambda u, top: np.where(top, z_top, k2 + u_f - u)))
-        # the C's upper tip past the joint line would stand alone over the groove ceiling's void: a thin fin that
-        # prints in the air. Without it the +z middle knuckle bears on the pin over its lower half and own side.
+        # the ring's upper quarter past the joint line would stand alone over the groove ceiling's void: a thin fin
+        # that prints in the air. Without it the +z middle knuckle bears on the pin over its lower half and own
+        # side only, i.e. it is open on the side the locked joint loads (the -z middle and both outer rings are
+        # closed there: tests/test_fabrication_chain.py, a strict xfail for this one).
         q, up = lay.q[i], lay.n_out[i]
         tg = np.array([-up[1], up[0]])
         R = rho + 0.5 * c
