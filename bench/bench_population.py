@@ -6,9 +6,10 @@ Prints
 * the vectorised perturbed moment-arm rate (donning offsets + moving knee) against the
   plain fixed-knee ``routing.moment_arm`` on the same number of angles, measured in the same
   run (the machine may be shared: compare the ratio, not the absolute figure);
-* the sizing cost per subject of ``exodesign sweep`` (one start), in one process with the NLP rebuilt
-  per subject (the baseline, as before the parametric NLP) and built once (now), on the same
-  subjects in the same run; then N survey subjects through the local executor with W workers,
+* the sizing cost per subject of ``exodesign sweep`` (one start), in one process, started as before
+  the anchors (stage 1's nearest-stature optimum, a primal start: the baseline) and from the nearest
+  anchor with its multipliers (now), on the same subjects in the same run; then N survey subjects
+  through the local executor with W workers,
   and the projections for the whole survey (4247 subjects) on this machine and on a 64-core Dask
   cluster (the median per-subject time divided over the cores, plus one NLP build per worker);
 * with --sizes N, ``exodesign sizes --sample N`` end to end;
@@ -57,31 +58,50 @@ def bench_moment_arm(samples: int):
     print(f"  ratio perturbed / baseline time: {pert_t / base:.2f}")
 
 
+def _stage1_row(subject, tissue=None):
+    """The start before the anchors: stage 1's nearest-stature optimum, no multipliers."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("mws", os.path.join(ROOT, "bench", "make_warm_starts.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod._stage1_row(subject, tissue)
+
+
 def bench_sizing(subjects: int, workers: int):
+    import exodesign.optimize as opt
+    import exodesign.sizing.nlp as nlp_mod
     from exodesign.population.sizing_task import sweep_task, SIZING_DEFAULTS
-    from exodesign.sizing.nlp import clear_nlp_cache
 
     pop = load_population("ansur2")
     idx = sample_population(pop, sample=subjects, seed=1)
-    # in this process, serially: the baseline (the NLP rebuilt for every subject, as before the
-    # parametric NLP) and now (built once, reused), on the same subjects, in the same run
-    items = [(int(i), pop.people[int(i)].to_dict(), dict(SIZING_DEFAULTS)) for i in idx[:min(4, len(idx))]]
-    per = {}
-    for mode in ("rebuilt per subject (before)", "built once, reused (now)"):
-        clear_nlp_cache()
-        sweep_task(items[0])  # build once outside the timing for "now"; "before" rebuilds below anyway
-        ts = []
+    # in this process, serially, on the same subjects: the start before the anchors (stage 1's
+    # nearest-stature optimum, a primal start with IPOPT's mu_init 1e-3) and now (the nearest anchor's
+    # optimum with its multipliers, mu_init 1e-5); the NLP is built once for both
+    items = [(int(i), pop.people[int(i)].to_dict(), dict(SIZING_DEFAULTS)) for i in idx[:min(8, len(idx))]]
+    sweep_task(items[0])  # the NLP's build and the solvers outside the timing
+    per, peaks = {}, {}
+    real_row, mu = opt.warm_start_row, dict(nlp_mod.MU_INIT)
+    for mode in ("stage-1 table, primal, mu 1e-3 (before)", "anchors, primal-dual (now)"):
+        before = mode.endswith("(before)")
+        opt.warm_start_row = _stage1_row if before else real_row
+        nlp_mod.MU_INIT["warm"] = 1e-3 if before else mu["warm"]
+        for n in nlp_mod._CACHE.values():
+            n._solvers.clear()
+        sweep_task(items[0])  # this mode's solvers built outside the timing
+        ts, pk = [], []
         for it in items:
-            if mode.startswith("rebuilt"):
-                clear_nlp_cache()
             c0 = time.process_time()
             row = sweep_task(it)
             ts.append(time.process_time() - c0)
-        per[mode] = np.array(ts)
-        print(f"  per subject, {mode:30s}: {np.mean(ts):.2f} s CPU ({len(ts)} subjects, one process; last status "
-              f"{row['status']})")
-    before, now = per.values()
-    print(f"  ratio now / before: {now.mean() / before.mean():.2f}")
+            pk.append(row.get("peak_force_N", np.nan))
+        per[mode], peaks[mode] = np.array(ts), np.array(pk)
+        print(f"  per subject, {mode:40s}: {np.mean(ts):.2f} s CPU mean, {np.median(ts):.2f} median "
+              f"({len(ts)} subjects, one process)")
+    opt.warm_start_row, nlp_mod.MU_INIT["warm"] = real_row, mu["warm"]
+    (b, bt), (n_, nt) = per.items()
+    print(f"  ratio now / before (mean CPU): {nt.mean() / bt.mean():.2f}; peak force now / before: "
+          f"{np.nanmin(peaks[n_] / peaks[b]):.4f}-{np.nanmax(peaks[n_] / peaks[b]):.4f}")
     with tempfile.TemporaryDirectory() as tmp:
         ex = LocalExecutor(workers)
         try:
@@ -96,15 +116,20 @@ def bench_sizing(subjects: int, workers: int):
     print(f"  sweep of {subjects} subjects, {workers} worker(s): wall {wall:.1f} s, {ok}/{subjects} sized; per task "
           f"{np.median(sec):.2f} s wall median ({sec.min():.2f}-{sec.max():.2f}), {np.median(cpu):.2f} s CPU median "
           "(the first task of each worker also builds the NLP)")
-    build = max(float(cpu.max() - np.median(cpu)), 0.0)
+    # the survey's time is the sum over its subjects: the mean per subject (a few slow ones count),
+    # less the first task of each worker, which also builds the NLP (counted once per worker)
+    firsts = sorted(cpu)[-workers:]
+    build = max(float(np.mean(firsts) - np.median(cpu)), 0.0)
+    per_cpu = float((cpu.sum() - build * workers) / cpu.size)
+    per_wall = float((sec.sum() - build * workers) / sec.size)
+    print(f"  per subject (mean, the NLP build taken out): {per_wall:.2f} s wall, {per_cpu:.2f} s CPU")
     n = len(pop)
-    for label, t in (("as measured (shared machine, wall)", np.median(sec)), ("unshared cores (CPU time)",
-                                                                              np.median(cpu))):
+    for label, t in (("as measured (shared machine, wall)", per_wall), ("unshared cores (CPU time)", per_cpu)):
         here = n * t / workers + build
         print(f"  whole survey ({n} subjects), {workers} worker(s), {label}: {here / 60:.1f} min projected "
               f"(target 15 min: {'met' if here <= 900 else 'NOT met'})")
     cores = 64
-    print(f"  whole survey on a {cores}-core Dask cluster: {(n * np.median(cpu) / cores + build) / 60:.1f} min "
+    print(f"  whole survey on a {cores}-core Dask cluster: {(n * per_cpu / cores + build) / 60:.1f} min "
           f"projected from the CPU time (+ one NLP build per worker, {build:.1f} s), a core as fast as one here")
 
 

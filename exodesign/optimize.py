@@ -70,16 +70,17 @@ Clearance counts the chain's body: with the default :class:`ChainSection`
 groove bottom, and the margin is measured from it. The unformed elements, which
 lie along the tendon beyond E, are not modelled.
 
-Multistart from the shipped table of optima (``data/fit_warm_starts.csv``, the
-nearest stature) or the subject-scaled Table I, with seeded perturbations (the
-other starts run in forked workers). With the table's start, the solve is
-accepted alone when it converged and its peak force is within
-:data:`WARM_ACCEPT_FRACTION` of the table's optimum scaled to the body weight;
-otherwise (it failed, or it landed far above the table: another basin) the
-other starts run, and if none converged, the scaled Table I. A sweep does not
-start a subject from the previous subject's optimum: a row must not depend on
-which subjects a worker solved before it (issue 12: identical results on any
-executor).
+Multistart from the nearest shipped anchor (:func:`exodesign.sizing.space.warm_start_row`:
+optima of survey subjects and of ``fit --height`` subjects, with their constraint multipliers) or
+the subject-scaled Table I, with seeded perturbations (the other starts run in forked workers). The
+first start is the anchor's optimum with its multipliers (a primal-dual start,
+:meth:`exodesign.sizing.nlp.DesignNLP.solver`), which IPOPT finishes in a few iterations when the
+anchor is close. It is accepted alone when it converged and its peak force is within
+:data:`WARM_ACCEPT_FRACTION` of the anchor's optimum scaled to the body weight; otherwise (it failed,
+or it landed far above the anchor: another basin) the other starts run, and if none converged, the
+scaled Table I. A sweep does not start a subject from the previous subject's optimum: a row must not
+depend on which subjects a worker solved before it (issue 12: identical results on any executor);
+the anchors are package data, the same for every worker.
 """
 
 from __future__ import annotations
@@ -135,9 +136,9 @@ __all__ = [
 ]
 
 #: The warm start is accepted alone (the other starts skipped, ``accept_warm_start``) when its solve
-#: converged and its peak force is at most this fraction above the table's optimum, scaled to the
-#: subject's body weight (the demand, and so the force, is proportional to it at a given stature;
-#: the table is for BMI 25). Otherwise all ``n_starts`` run. bench/bench_optimizer.py checks the
+#: converged and its peak force is at most this fraction above the anchor's optimum, scaled to the
+#: subject's body weight (the demand, and so the force, is proportional to it at a given stature).
+#: Otherwise all ``n_starts`` run. bench/bench_optimizer.py checks the
 #: accepted solves against 8 cold starts over 1.50-2.00 m, both sexes. A heuristic: at 3 % the 1.89 m /
 #: 100 kg problem let through a local optimum 4.5 % above its best (1810.8 vs 1732.6 N; the scaled
 #: table says 1762 N). 1 % of the scaled table still admits up to 2.7 % above that best; issue 9's
@@ -282,7 +283,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
                     travel_max_m: float | None = None, elastic: ElasticElement | None = None, max_iter: int = 1000,
                     n_chain_samples: int = 28, standoff_max_m: float = 0.03, section: ChainSection | None = None,
                     warm_start: bool = True, accept_warm_start: bool = True, shapely_check: bool = True,
-                    workers: int = 2, progress=None) -> OptimizationResult:
+                    workers: int = 2, expand: bool = True, progress=None) -> OptimizationResult:
     """Choose the profile and attachment for one subject (see the module docstring).
 
     Parameters
@@ -308,15 +309,20 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         extension) [m], in [0.05, 2]; None: unconstrained
     elastic : ElasticElement or None, the belt (default Type 1) for the capacity and the travel
     section : ChainSection or None, the chain section (body depth and flange height)
-    warm_start : bool, start from the shipped table of optima (:func:`warm_start_vector`) when it
-        covers the subject's sex, else from the scaled Table I
+    warm_start : bool, start from the nearest shipped anchor (:func:`warm_start_row`, its optimum and
+        multipliers) when there is one of the subject's sex, else from the scaled Table I
     accept_warm_start : bool, with a warm start, stop after its solve when it converged and its peak
-        force is within :data:`WARM_ACCEPT_FRACTION` of the table's optimum scaled to the subject;
-        otherwise (it failed, or landed far above the table) the other ``n_starts - 1`` starts run
+        force is within :data:`WARM_ACCEPT_FRACTION` of the anchor's optimum scaled to the subject;
+        otherwise (it failed, or landed far above the anchor) the other ``n_starts - 1`` starts run
         (``options["starts_run"]`` records how many did)
     shapely_check : bool, cross-check the optimum's clearance with shapely (``evaluation.shapely_clearance_m``)
     max_iter : int, IPOPT iteration limit per solve (1000: a few subjects need 400-600 iterations)
     workers : int, processes for the multistart (forked; 1 runs serially)
+    expand : bool, solve the first start and the refinements on the NLP expanded to one SX graph
+        (about 1.9 s to build once per process, 20 ms per IPOPT iteration) or, with False, on its MX
+        graph (0.9 s, 48 ms): False suits one subject solved from a close anchor in a fresh process
+        (``exodesign fit``); the other starts always run expanded
+        (:meth:`exodesign.sizing.nlp.DesignNLP.solver`)
     progress : callable(str) or None, called with a line per start
 
     Returns
@@ -364,11 +370,16 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     kfa = np.radians(np.arange(0.0, 145.0 + 1e-9, kfa_step_deg))
     if kfa[-1] < math.radians(145.0) - 1e-9:
         kfa = np.append(kfa, math.radians(145.0))
-    tau, _ = demand_curve(subject, kfa, postures=lim_post)
+    # the dense check's demand (1 deg grid) once, for the baseline and every check of the optimum; the
+    # NLP's grid takes its values where it is on the 1 deg grid (the scan is per angle: the same numbers)
+    tau_dense, _ = demand_curve(subject, np.radians(np.arange(0.0, 146.0, 1.0)), postures=lim_post)
+    kdeg = np.degrees(kfa)
+    if np.all(np.abs(kdeg - np.round(kdeg)) < 1e-9):
+        tau = tau_dense[np.round(kdeg).astype(int)]
+    else:
+        tau, _ = demand_curve(subject, kfa, postures=lim_post)
     cap = force_capacity_N(el)
     base_prof, base_att = scaled_baseline(subject)
-    # the dense check's demand (1 deg grid) once, for the baseline and every check of the optimum
-    tau_dense, _ = demand_curve(subject, np.radians(np.arange(0.0, 146.0, 1.0)), postures=lim_post)
     common = dict(tissue=tissue, assist=assist, postures=lim_post, elastic=el, section=sec, demand_Nm=tau_dense)
     baseline = evaluate_design(base_prof, base_att, subject, use_shapely=False, **common)
     force_cap = None if require_assist is None else cap * assist / require_assist
@@ -389,15 +400,23 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
                               force_cap_N=force_cap_N, travel_max_m=travel_max_m, mean_weight=mean_w)
 
     lo, hi = np.array(space.lower), np.array(space.upper)
-    row = warm_start_row(subject) if warm_start else None
+    row = warm_start_row(subject, tissue) if warm_start else None
     z_table = None if row is None else row["z"]
+    lam0 = None  # the anchor's multipliers, when they belong to this NLP's constraint layout
+    if row is not None and row["fingerprint"] == nlp.fingerprint and row["multipliers"].shape == (nlp.n_g,):
+        lam0 = row["multipliers"]
     z0 = np.clip(profile_to_vector(base_prof, base_att) if z_table is None else z_table, lo, hi)
     rng = np.random.default_rng(seed)
     p_nlp = max(protrusion_max_m - GRID_PROTRUSION_BACKOFF_M, 0.005)  # the first solves' limit (see the constant)
     state = {"p": None}  # the parameters of the next solves (set by sized_starts and the refinement)
 
-    def solve(zk, label, start="cold"):
-        r = nlp.solve(zk, baseline.peak_force_N / fs, state["p"], lo, hi, start=start)
+    # the anchor's optimum scaled to this subject (the force is proportional to the body weight)
+    expected_any = None if row is None else row["peak_force_N"] * subject.mass_kg / row["mass_kg"]
+    peak0 = (baseline.peak_force_N if expected_any is None else expected_any) / fs
+
+    def solve(zk, label, start="cold", lam=None, quick=False):
+        r = nlp.solve(zk, peak0 if start == "dual" else baseline.peak_force_N / fs, state["p"], lo, hi,
+                      start=start, lam_g0=lam, expand=expand or not quick)
         ok = r["success"]
         pk = float(np.max(nlp.evaluate(r["z"], r["peak"], state["p"])[2])) if ok else float("inf")
         res = StartResult(label=label, status=r["status"], success=ok, cost=r["f"] * fs, peak_force_N=pk,
@@ -409,18 +428,20 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
 
     inits = [z0] + [np.clip(z0 * (1 + 0.15 * rng.standard_normal(9)), lo, hi) for _ in range(n_starts - 1)]
     labels = [f"start {i + 1}/{n_starts}" for i in range(n_starts)]
-    # the table's optimum scaled to this subject: the force is proportional to the body weight
     expected = None
     table_options = (margin_m == 0.010 and protrusion_max_m == 0.050 and standoff_max_m == 0.03 and assist == 1.0
                      and require_assist is None and mean_weight == 0.5 and travel_weight == 0.0 and travel_max_m is None
                      and kfa_step_deg == 5.0 and n_chain_samples == 28 and section is None and elastic is None
                      and lim_post == posture_limits("lifting"))
     if row is not None and table_options:  # the table holds optima of the default options only
-        expected = row["peak_force_N"] * subject.mass_kg / (25.0 * row["height_m"] ** 2)
+        expected = expected_any
+
+    # the first start: the anchor's optimum with its multipliers, or without them, or Table I
+    first_start = ("dual", lam0) if lam0 is not None else ("warm" if z_table is not None else "cold", None)
 
     def run_starts():
         """The first start; the others unless the warm start is accepted alone."""
-        first = solve(inits[0], labels[0], "warm" if z_table is not None else "cold")
+        first = solve(inits[0], labels[0], *first_start, quick=True)
         accepted = (accept_warm_start and z_table is not None and first.success and expected is not None
                     and first.peak_force_N <= expected * (1 + WARM_ACCEPT_FRACTION))
         if accepted:
@@ -453,7 +474,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
             state["p"] = params(margin_m, p_lim, force_cap)
             # solve with the capacity constraint and the full objective from the same starts (the
             # screening optima maximise the assistance: from there the constraint would rarely bind)
-            starts = [solve(inits[0], labels[0], "warm" if z_table is not None else "cold")]
+            starts = [solve(inits[0], labels[0], *first_start, quick=True)]
             if n_starts > 1:
                 nlp.solver("cold")
             starts += _run_parallel(solve, inits[1:], labels[1:], workers=workers)
@@ -501,7 +522,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         p_in -= max(over_p, 0.0) + (1e-4 if over_p > 2e-4 else 0.0)
         state["p"] = params(m_in, max(p_in, 0.005), force_cap)
         label = f"refine {k + 1} (margin {m_in * 1e3:.1f} mm, protrusion {p_in * 1e3:.1f} mm)"
-        ref = solve(best.z, label, "warm")
+        ref = solve(best.z, label, "dual", best.lam, quick=True)  # from the optimum and its multipliers
         if not ref.success:  # the small barrier start can stall when the limits moved far: the robust one
             starts.append(ref)  # reported: the failed warm solve's iterations and status
             ref = solve(best.z, label + ", cold", "cold")
@@ -525,6 +546,8 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         starts=tuple(starts), iterations=best.iterations, seconds=time.perf_counter() - t_start, tissue=tissue,
         options=dict(opts, n_starts=n_starts, seed=seed, kfa_step_deg=kfa_step_deg, payload_kg=lim_post.payload_kg,
                      require_assist=require_assist, postures=lim_post.name, warm_start=z_table is not None,
+                     warm_start_anchor=None if row is None else row["source"],
+                     warm_start_multipliers=lam0 is not None,
                      starts_run=n_run, nlp_build_s=t_build, protrusion_backoff_m=protrusion_max_m - p_nlp,
                      nlp_margin_m=best_lim[0], nlp_protrusion_max_m=best_lim[1]),
         space=space, on_bounds=space.on_bounds(best.z), active=_active(nlp.info, best.g, best.lam, fs),

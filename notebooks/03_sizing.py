@@ -114,10 +114,11 @@ plt.tight_layout()
 # required tendon force over the knee range (plus a mean-force term, because the peak alone is
 # degenerate), subject to ≥ 10 mm clearance at every KFA, the chain within 50 mm of the skin
 # (protrusion), C0/C1 at B by construction, A below the knee and the chain fully formed at 145°.
-# It starts, as `exodesign fit` does, from the shipped table of multistart optima
-# (`exodesign/data/fit_warm_starts.csv`, the nearest stature), and accepts that one solve alone when it
-# converges within 3 % of the table's optimum scaled to the body weight; otherwise the seeded
-# perturbed starts run too. How repeatable the optimum is (8 cold starts from the scaled Table I
+# It starts, as `exodesign fit` does, from the nearest shipped anchor (`exodesign/data/sizing_anchors.csv`:
+# multistart optima of survey subjects and of `fit --height` subjects, with their constraint
+# multipliers, so that IPOPT restarts near a primal-dual solution), and accepts that one solve alone
+# when it converges within 1 % of the anchor's optimum scaled to the body weight; otherwise the
+# seeded perturbed starts run too. How repeatable the optimum is (8 cold starts from the scaled Table I
 # against this fast path, within 0.5 %) is measured in `tests/test_optimize.py` and
 # `bench/bench_optimizer.py --sweep`, not here: 8 cold starts take minutes on a shared machine.
 # The optimum is checked densely with the NumPy geometry and shapely.
@@ -127,9 +128,10 @@ t0 = time.perf_counter()
 res = opt.optimize_design(subject)  # the fit path: the table's warm start, the other starts only if needed
 print(f"optimize_design: {time.perf_counter() - t0:.1f} s, success {res.success}, status {res.status}, "
       f"{res.iterations} iterations (best start)")
-row = opt.warm_start_row(subject)
-print(f"warm start: the table's {row['height_m']:.2f} m {subject.sex} optimum, {row['peak_force_N']:.1f} N at BMI 25 "
-      f"-> {row['peak_force_N'] * subject.mass_kg / (25 * row['height_m'] ** 2):.1f} N scaled to {subject.mass_kg:.0f} kg")
+row = opt.warm_start_row(subject, res.tissue)
+print(f"warm start: the anchor '{row['source']}' ({row['height_m']:.2f} m, {row['mass_kg']:.1f} kg, scaled distance "
+      f"{row['distance']:.2f}), {row['peak_force_N']:.1f} N -> {row['peak_force_N'] * subject.mass_kg / row['mass_kg']:.1f} N "
+      f"scaled to {subject.mass_kg:.0f} kg")
 print(f"{'start':>6s} {'label':22s} {'status':26s} {'peak force [N]':>14s} {'iter':>5s} {'time [s]':>9s}")
 for i, s in enumerate(res.starts, 1):
     print(f"{i:6d} {s.label[:22]:22s} {s.status:26s} {s.peak_force_N:14.1f} {s.iterations:5d} {s.seconds:9.2f}")

@@ -129,8 +129,8 @@ def test_felt_protrusion_at_A_is_the_shin_distance():
 
 
 def test_eight_starts_report_spread_and_the_fast_path_finds_their_optimum():
-    """8 cold starts from the scaled Table I (no table) report their spread; `fit`'s fast path (the
-    table's warm start, accepted alone when it lands near the table) reaches their peak force within
+    """8 cold starts from the scaled Table I (no anchor) report their spread; `fit`'s fast path (the
+    anchor's start, accepted alone when it lands near the anchor) reaches their peak force within
     0.5 % (issue 9's acceptance; bench/bench_optimizer.py --sweep checks 1.50-2.00 m, both sexes)."""
     s = Subject(1.89, 100.0, "M")
     r = optimize_design(s, n_starts=8, warm_start=False)
@@ -140,7 +140,7 @@ def test_eight_starts_report_spread_and_the_fast_path_finds_their_optimum():
     assert lo <= hi < 1.1 * lo
     # the paper's Table I, scaled, does not clear the 1.89 m tissue model; the optimum does
     assert r.baseline.min_clearance_m < 0.010 <= r.evaluation.min_clearance_m + 5e-4
-    fast = optimize_design(s, n_starts=2)
+    fast = optimize_design(s, n_starts=2, expand=False)  # fit's path: the anchor, the MX solver
     assert fast.success and fast.options["warm_start"] and fast.options["starts_run"] in (1, 2)
     assert fast.evaluation.peak_force_N <= r.evaluation.peak_force_N * 1.005
 
@@ -155,7 +155,7 @@ def test_require_assist_binds_between_free_optimum_and_maximum():
     """Requiring a level between the free optimum's assistance and the maximum makes the capacity
     constraint active: its multiplier is reported and the design delivers the level.
 
-    Both ends are measured in this run (not pinned to one optimizer version): 1.62 m / 65.6 kg F, one start
+    Both ends are measured in this run (not pinned to one optimizer version): 1.55 m / 60 kg F, one start
     from the shipped warm start (deterministic), a heavy mean-force weight (10) that pulls the free
     optimum's assistance down, against the peak-force-only optimum (mean_weight 0, one start), the most
     assistance found (a local optimum, so the level below it is feasible: that solve reaches it). The problem is multimodal: a level low in the gap lets the constrained
@@ -164,9 +164,11 @@ def test_require_assist_binds_between_free_optimum_and_maximum():
     maximum, well above the free optimum (the gap is > 1 point): every feasible design is then next to
     the maximum, and the mean-force term pulls it onto the constraint. (With the protrusion backoff of
     2026-12, 1.75 m / 75 kg M, the subject before, had a gap of 0.8 points only and its constrained solve
-    ended in a basin above the peak-only optimum, slack: 1.62 m F has a gap of 3 points.)
+    ended in a basin above the peak-only optimum, slack: 1.62 m F had a gap of 3 points. From the shipped
+    anchors with their multipliers, both solves of 1.62 m F stay next to the anchor's optimum, 0.4 points
+    apart; 1.55 m / 60 kg F has a gap of 1.25 points.)
     """
-    s = Subject(1.62, 65.6, "F")
+    s = Subject(1.55, 60.0, "F")
     free = optimize_design(s, n_starts=1, mean_weight=10.0)
     best = optimize_design(s, n_starts=1, mean_weight=0.0)
     lo, hi = free.evaluation.max_assist_fraction, best.evaluation.max_assist_fraction
@@ -270,7 +272,7 @@ def test_parametric_nlp_equals_a_fresh_build_and_the_numpy_geometry():
                 DesignSpace.for_subject(b, tb).upper)
     tau = demand_curve(b, kfa)[0]
     got = _nlp_at(b, tb, cached, z, tau)
-    fresh = _nlp_at(b, tb, DesignNLP(st, with_solver=False), z, tau)
+    fresh = _nlp_at(b, tb, DesignNLP(st, shipped=False), z, tau)  # built from the sources, not loaded
     for u, v in zip(got, fresh):
         np.testing.assert_array_equal(np.asarray(u), np.asarray(v))
     # independent: NumPy routing and distances at the same design
@@ -302,10 +304,10 @@ def test_parametric_nlp_equals_a_fresh_build_and_the_numpy_geometry():
 
 
 def test_fast_path_is_the_eight_start_optimum():
-    """`fit`'s path (the table's warm start, accepted alone when it lands near the table) against 8
+    """`fit`'s path (the anchor's start, accepted alone when it lands near the anchor) against 8
     cold starts from the scaled Table I, an independent search: the peak force within 0.5 %."""
     for s in (Subject(1.62, 65.6, "F"),):  # and 1.89 m, 100 kg above
-        fast = optimize_design(s, n_starts=2)
+        fast = optimize_design(s, n_starts=2, expand=False)  # fit's path
         ref = optimize_design(s, n_starts=8, warm_start=False)
         assert fast.success and ref.success
         assert fast.options["warm_start"] and fast.options["starts_run"] in (1, 2)
@@ -335,16 +337,16 @@ def test_d_stands_off_the_thigh_by_the_mount_depth(monkeypatch):
 
 
 def test_warm_start_far_from_the_table_runs_every_start(monkeypatch):
-    """The documented fallback: a warm-start solve landing far above the table's optimum (here a table
-    row claiming half the force this subject can reach) is not accepted alone; every start runs."""
+    """The documented fallback: a warm-start solve landing far above the anchor's optimum (here an
+    anchor claiming half the force this subject can reach) is not accepted alone; every start runs."""
     import exodesign.optimize as opt
 
     s = Subject(1.89, 89.3, "M")
     real = opt.warm_start_row(s)
-    monkeypatch.setattr(opt, "warm_start_row", lambda subject: dict(real, peak_force_N=0.5 * real["peak_force_N"]))
+    monkeypatch.setattr(opt, "warm_start_row", lambda subject, tissue=None: dict(real, peak_force_N=0.5 * real["peak_force_N"]))
     r = optimize_design(s, n_starts=2, workers=1)
     assert r.options["starts_run"] == 2 and len([x for x in r.starts if x.label.startswith("start")]) == 2
-    monkeypatch.setattr(opt, "warm_start_row", lambda subject: real)
+    monkeypatch.setattr(opt, "warm_start_row", lambda subject, tissue=None: real)
     assert optimize_design(s, n_starts=2, workers=1).options["starts_run"] == 1
 
 

@@ -81,7 +81,8 @@ def cmd_fit(args) -> int:
         t0 = time.perf_counter()
         res = optimize_design(subject, tissue=tissue, margin_m=margin, protrusion_max_m=protrusion, assist=assist,
                               require_assist=require, postures=postures, n_starts=starts, standoff_max_m=standoff,
-                              travel_max_m=travel_max, warm_start=not args.cold, progress=progress)
+                              travel_max_m=travel_max, warm_start=not args.cold, progress=progress,
+                              expand=bool(args.cold))  # one subject from its anchor: the MX solver builds quicker
         t_opt = time.perf_counter() - t0
         t0 = time.perf_counter()
         design = design_from_optimization(res, subject, name=name, postures=postures)

@@ -28,6 +28,7 @@ cost of a build, about 2 s, paid once per process instead of once per subject.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import threading
 import time
@@ -42,20 +43,34 @@ from ..tissue import KneeTissue, primitive_distances_ca, skin_bridge_segments, s
 from .space import STRAIGHT_RADIUS_M, YE_M, sym_hull
 
 __all__ = ["NLPStructure", "DesignNLP", "design_nlp", "LIMITS", "NO_CAP", "IPOPT_OPTIONS", "MU_INIT",
-           "clear_nlp_cache", "MU_STRATEGY"]
+           "clear_nlp_cache", "MU_STRATEGY", "DUAL_OPTIONS", "SHIPPED_NLP", "NLP_SOURCES", "nlp_source_hash",
+           "write_shipped"]
 
 #: Limits that are NLP parameters (cheap re-solves): name -> index in the ``lim`` block.
 LIMITS = {"margin": 0, "protrusion": 1, "force_cap": 2, "travel": 3, "mean_weight": 4}
 #: The value of a force cap or travel limit that is not set [N, m].
 NO_CAP = 1e9
-#: IPOPT options: exact Hessian (MUMPS), tol 1e-4 on the scaled problem (forces / F_s, lengths in m).
-IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.tol": 1e-4,
-                 "ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 5}
+#: IPOPT options: exact Hessian (MUMPS), tol 1e-3 on the scaled problem (forces / F_s, lengths in m;
+#: the constraint violation keeps IPOPT's 1e-4 m, and the dense NumPy check of the optimum is the
+#: guarantee of the limits). Measured on 24 survey subjects from their anchors: tol 1e-4 took 742
+#: IPOPT iterations in all (one subject 326), 1e-3 took 291 (at most 30), to peak forces within
+#: 0.05 % (the three that moved went down).
+IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.tol": 1e-3,
+                 "ipopt.acceptable_tol": 1e-2, "ipopt.acceptable_iter": 5}
 #: IPOPT's initial barrier parameter by kind of start (None: IPOPT's default, 0.1); see DesignNLP.solver.
-MU_INIT = {"warm": 1e-3, "cold": None}
+MU_INIT = {"warm": 1e-5, "dual": 1e-5, "cold": None}
 #: IPOPT's barrier update by kind of start (None: IPOPT's default, "monotone"); see DesignNLP.solver.
-MU_STRATEGY = {"warm": None, "cold": "adaptive"}
+MU_STRATEGY = {"warm": None, "dual": None, "cold": "adaptive"}
+#: IPOPT's options of a primal-dual start (``"dual"``: the start's multipliers are given); see DesignNLP.solver.
+DUAL_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-4,
+                "ipopt.warm_start_mult_bound_push": 1e-4, "ipopt.warm_start_slack_bound_push": 1e-4}
 _EXTRA = ("fs", "belt_extension", "standoff_min", "standoff_max", "travel_weight")
+#: The serialized functions of the default structure in ``exodesign/data`` (CasADi's text form,
+#: gzipped) and their record (the structure, the sources' hash, the constraint list); made by
+#: ``python bench/make_warm_starts.py nlp``.
+SHIPPED_NLP = ("sizing_nlp.casadi.gz", "sizing_nlp.json")
+#: The modules whose source makes the NLP (their hash keys the shipped copy: any edit invalidates it).
+NLP_SOURCES = ("sizing/nlp.py", "sizing/space.py", "routing_casadi.py", "routing.py", "tissue.py", "elastic.py")
 _SymPrimitive = namedtuple("_SymPrimitive", "name body p0 p1 radius kind")
 _SymTissue = namedtuple("_SymTissue", "primitives")
 
@@ -106,12 +121,21 @@ class DesignNLP:
     structure : NLPStructure
     info : list of (name, theta_deg, unit, scale), one per constraint ``g >= 0`` (``g * scale`` in unit)
     n_p : int, parameter count
+    fingerprint : str, hash of the constraint layout (``info``'s names and angles): multipliers stored
+        for one NLP (the shipped anchors') fit another only when the fingerprints agree
     build_seconds : float, wall time of the build [s]
     """
 
-    def __init__(self, st: NLPStructure, *, with_solver: bool = True, ipopt_options: dict | None = None):
-        """Build the NLP of ``st``; ``with_solver=False`` builds its functions only (no IPOPT set-up);
-        ``ipopt_options`` update :data:`IPOPT_OPTIONS` (for benchmarks of the options)."""
+    def __init__(self, st: NLPStructure, *, with_solver: bool = False, ipopt_options: dict | None = None,
+                 shipped: bool = True):
+        """Build the NLP of ``st``: its functions, and with ``with_solver`` the expanded ``"dual"``
+        solver too (otherwise each solver is built on its first use, :meth:`solver`);
+        ``ipopt_options`` update :data:`IPOPT_OPTIONS` (for benchmarks of the options).
+
+        With ``shipped``, the functions of the default structure are loaded from the package's
+        serialized copy (:data:`SHIPPED_NLP`, about 0.1 s) when it was made from exactly this
+        structure and these sources (:func:`nlp_source_hash`); otherwise they are built (about 0.7 s).
+        """
         import casadi as ca
 
         t0 = time.perf_counter()
@@ -125,8 +149,37 @@ class DesignNLP:
             self._sl[name] = slice(off, off + size)
             off += size
         self.n_p = off
-        # the shared parameters (everything but the per-angle demand), symbolic, for the SX functions
+        loaded = _load_shipped(st, self.n_p) if shipped else None
+        if loaded is None:
+            self._build(st)
+        else:
+            self.fun, self.info, self._n_once, self._n_angle = loaded
+            x, P = ca.MX.sym("x", 10), ca.MX.sym("p", self.n_p)
+            out = self.fun(x, P)
+            self._nlp = {"x": x, "p": P, "f": out[0], "g": out[1]}
+        self.shipped = loaded is not None
+        # the constraint layout (names and angles), to which stored multipliers (the anchors') belong
+        self.fingerprint = hashlib.sha1(repr([(nm, None if th != th else round(th, 6)) for nm, th, _, _ in self.info])
+                                        .encode()).hexdigest()[:16]
+        self._opts = dict(IPOPT_OPTIONS, **{"ipopt.max_iter": st.max_iter, "expand": True}, **(ipopt_options or {}))
+        self._solvers = {}
+        # one solve at a time per NLP: a Dask worker runs tasks in threads, and the nlpsol's stats()
+        # (status, iterations) are those of its memory 0, not of the caller's solve; MUMPS is not
+        # re-entrant either. Threads of one process then share the build, not the solve.
+        self._solve_lock = threading.RLock()
+        if with_solver:
+            self.solver("dual")
+        self.n_g = int(self._nlp["g"].shape[0])
+        self.build_seconds = time.perf_counter() - t0
+
+    def _build(self, st: NLPStructure) -> None:
+        """Build the NLP's functions from the CasADi routing and tissue (about 0.7 s)."""
+        import casadi as ca
+
+        k, nb = len(st.primitives), st.n_bridges
+        n = len(st.kfa)
         ns = self._sl["tau"].start
+        # the shared parameters (everything but the per-angle demand), symbolic, for the SX functions
         sh = ca.SX.sym("shared", ns + len(_EXTRA))
         lim = sh[self._sl["lim"]]
         tis = sh[self._sl["tissue"]]
@@ -243,16 +296,7 @@ class DesignNLP:
         self.fun = ca.Function("design_nlp", [x, P], [f, gx, FF.T, terms, travel],
                                ["x", "p"], ["f", "g", "force", "terms", "travel"])
         self._nlp = {"x": x, "p": P, "f": f, "g": gx}
-        self._opts = dict(IPOPT_OPTIONS, **{"ipopt.max_iter": st.max_iter, "expand": True}, **(ipopt_options or {}))
-        self._solvers = {}
-        # one solve at a time per NLP: a Dask worker runs tasks in threads, and the nlpsol's stats()
-        # (status, iterations) are those of its memory 0, not of the caller's solve; MUMPS is not
-        # re-entrant either. Threads of one process then share the build, not the solve.
-        self._solve_lock = threading.RLock()
-        if with_solver:
-            self.solver("warm")
-        self.n_g = gx.shape[0]
-        self.build_seconds = time.perf_counter() - t0
+
 
     def scales(self, force_scale_N: float) -> np.ndarray:
         """Per-constraint factor to the constraint's unit (the force constraints are scaled by F_s)."""
@@ -315,34 +359,53 @@ class DesignNLP:
             q[self._sl["extra"].start + 2] = standoff_min_m
         return q
 
-    def solver(self, start: str = "warm"):
-        """The IPOPT solver for a ``"warm"`` start (near an optimum: the table's, a refinement's) or a
-        ``"cold"`` one (the scaled Table I, a perturbed start), built on first use.
+    def solver(self, start: str = "warm", *, expand: bool = True):
+        """The IPOPT solver for a ``"warm"`` start (a point near an optimum), a ``"dual"`` one (a point
+        and its constraint multipliers, near an optimum: a neighbour's from the shipped anchors, or the
+        optimum a refinement starts from) or a ``"cold"`` one (the scaled Table I, a perturbed start),
+        built on first use.
 
-        They differ in the barrier parameter's start, :data:`MU_INIT`: IPOPT's default 0.1 pushes a
-        start near the optimum far into the interior and then takes hundreds of iterations back
-        (1.89 m from the table: 456 iterations, and the refinement failed after 1000; with 1e-3: 73,
-        and 63 for the refinement); from a far start the default is the robust one.
+        They differ in the barrier parameter's start, :data:`MU_INIT`. IPOPT's default 0.1 pushes a
+        start near the optimum far into the interior and then takes hundreds of iterations back. A
+        small one keeps it there: restarted at the 1.89 m optimum, IPOPT took 72 iterations with 1e-3,
+        20 with 1e-4 and 14 with 1e-5; from the shipped table's rows for 12 survey subjects 1509
+        iterations in all with 1e-3 and 675 with 1e-5, to optima 0-5 % lower (bench/bench_optimizer.py).
+        Given the multipliers too (:data:`DUAL_OPTIONS`, IPOPT's warm-start initial point, the bound
+        pushes at 1e-4), the restart at the 1.89 m optimum took 6 iterations, and the 12 subjects
+        started from their nearest of 60 solved survey subjects 258 in all (0.5 s per subject).
 
         A cold start updates the barrier adaptively (:data:`MU_STRATEGY`): from the scaled Table I for
         1.89 m, 100 kg the monotone update took 858 iterations, the adaptive one 92 (each about twice
         as dear), to the same optimum (dense peak force 1743.6 N against 1750.1 N with the refinement);
         near an optimum the monotone update from a small mu is the quicker one.
+
+        ``expand``: IPOPT on the NLP expanded to one SX graph (exact derivatives of the whole graph),
+        or on the MX graph of the mapped per-angle function. Measured for 1.89 m on this machine: the
+        expanded solver takes about 1.9 s to build and 20 ms per iteration, the MX one 0.9 s and 48 ms.
+        So the MX solver suits a few iterations once in a process (``exodesign fit`` from its anchor:
+        4 iterations), the expanded one every solve of a population or a multistart.
         """
         import casadi as ca
 
         with self._solve_lock:
-            slv = self._solvers.get(start)
+            if start not in MU_INIT:
+                raise ValueError(f"start = {start!r}: expected one of {sorted(MU_INIT)}")
+            key = (start, bool(expand))
+            slv = self._solvers.get(key)
             if slv is None:
                 opts = dict(self._opts, **({"ipopt.mu_init": MU_INIT[start]} if MU_INIT.get(start) else {}),
-                            **({"ipopt.mu_strategy": MU_STRATEGY[start]} if MU_STRATEGY.get(start) else {}))
-                slv = self._solvers[start] = ca.nlpsol(f"design_{start}", "ipopt", self._nlp, opts)
+                            **({"ipopt.mu_strategy": MU_STRATEGY[start]} if MU_STRATEGY.get(start) else {}),
+                            **(DUAL_OPTIONS if start == "dual" else {}), expand=bool(expand))
+                slv = self._solvers[key] = ca.nlpsol(f"design_{start}{'' if expand else '_mx'}", "ipopt",
+                                                     self._nlp, opts)
         return slv
 
-    def solve(self, z0, peak0, p, lower, upper, *, start: str = "warm"):
+    def solve(self, z0, peak0, p, lower, upper, *, start: str = "warm", lam_g0=None, expand: bool = True):
         """One IPOPT run from ``z0`` (9,) and ``peak0`` (scaled peak) with parameters ``p``.
 
-        ``start`` is ``"warm"`` or ``"cold"`` (:meth:`solver`).
+        ``start`` is ``"warm"``, ``"dual"`` or ``"cold"`` (:meth:`solver`); a ``"dual"`` start takes the
+        constraint multipliers ``lam_g0`` (n_g,) of the scaled problem; ``expand`` chooses the expanded
+        or the MX solver (:meth:`solver`).
 
         Returns
         -------
@@ -352,10 +415,15 @@ class DesignNLP:
         """
         t0 = time.perf_counter()
         x0 = np.r_[np.asarray(z0, dtype=float), float(peak0)]
+        if (start == "dual") != (lam_g0 is not None):
+            raise ValueError("a 'dual' start, and only it, takes the multipliers lam_g0")
+        extra = {} if lam_g0 is None else {"lam_g0": np.asarray(lam_g0, dtype=float).reshape(-1)}
+        if lam_g0 is not None and extra["lam_g0"].shape != (self.n_g,):
+            raise ValueError(f"lam_g0 has {extra['lam_g0'].size} multipliers, the NLP {self.n_g} constraints")
         lbx, ubx = np.r_[np.asarray(lower, dtype=float), 0.0], np.r_[np.asarray(upper, dtype=float), 100.0]
         with self._solve_lock:
-            slv = self.solver(start)
-            sol = slv(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=0.0, ubg=np.inf)
+            slv = self.solver(start, expand=expand)
+            sol = slv(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=0.0, ubg=np.inf, **extra)
             st = slv.stats()
         status = st.get("return_status", "unknown")
         x = np.asarray(sol["x"], dtype=float).ravel()
@@ -369,6 +437,64 @@ class DesignNLP:
         """``(f, g, force (n,), terms (3,), travel)`` at a point (scaled as built; NumPy)."""
         out = self.fun(np.r_[np.asarray(z, dtype=float), float(peak)], p)
         return tuple(np.asarray(v, dtype=float).ravel() if i in (1, 2, 3) else float(v) for i, v in enumerate(out))
+
+
+def nlp_source_hash() -> str:
+    """SHA-1 of the sources that make the NLP (:data:`NLP_SOURCES`, as installed)."""
+    from importlib import resources
+
+    h = hashlib.sha1()
+    for rel in NLP_SOURCES:
+        h.update(rel.encode())
+        h.update((resources.files("exodesign") / rel).read_bytes())
+    return h.hexdigest()
+
+
+def _structure_record(st: NLPStructure) -> str:
+    return repr(st)
+
+
+def _load_shipped(st: NLPStructure, n_p: int):
+    """The shipped functions of ``st``: (fun, info, n_once, n_angle), or None when there are none for this
+    structure and these sources, or CasADi cannot read them (another serialization version)."""
+    import gzip
+    import json
+    from importlib import resources
+
+    import casadi as ca
+
+    data = resources.files("exodesign") / "data"
+    try:
+        rec = json.loads((data / SHIPPED_NLP[1]).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return None
+    if rec.get("structure") != _structure_record(st) or rec.get("sources") != nlp_source_hash() or rec["n_p"] != n_p:
+        return None
+    try:
+        fun = ca.Function.deserialize(gzip.decompress((data / SHIPPED_NLP[0]).read_bytes()).decode())
+    except Exception:  # noqa: BLE001 - another CasADi's serialization: build instead
+        return None
+    info = [(nm, float("nan") if th is None else th, unit, scale) for nm, th, unit, scale in rec["info"]]
+    return fun, info, rec["n_once"], rec["n_angle"]
+
+
+def write_shipped(nlp: "DesignNLP", folder) -> list:
+    """Write ``nlp``'s functions and record to ``folder`` (:data:`SHIPPED_NLP`); returns the paths."""
+    import gzip
+    import json
+    from pathlib import Path
+
+    import casadi as ca
+
+    folder = Path(folder)
+    rec = {"structure": _structure_record(nlp.structure), "sources": nlp_source_hash(), "n_p": nlp.n_p,
+           "n_g": nlp.n_g, "fingerprint": nlp.fingerprint, "casadi": ca.__version__,
+           "n_once": nlp._n_once, "n_angle": nlp._n_angle,
+           "info": [(nm, None if th != th else th, unit, scale) for nm, th, unit, scale in nlp.info]}
+    paths = [folder / SHIPPED_NLP[0], folder / SHIPPED_NLP[1]]
+    paths[0].write_bytes(gzip.compress(nlp.fun.serialize().encode(), 6, mtime=0))
+    paths[1].write_text(json.dumps(rec, indent=0) + "\n", encoding="utf-8")
+    return paths
 
 
 _CACHE: dict = {}

@@ -38,6 +38,8 @@ __all__ = [
     "scaled_baseline",
     "warm_start_vector",
     "warm_start_row",
+    "anchor_features",
+    "ANCHOR_FEATURES",
 ]
 
 #: Fixed ellipse offset [m] (Table I); only ye + c1 matters.
@@ -217,39 +219,88 @@ def scaled_baseline(subject: Subject) -> tuple[ChainProfile, Attachment]:
     return ChainProfile.paper().scaled(k), Attachment(att.c1 * k, att.c2 * k, c3, att.c4 * k)
 
 
-def warm_start_row(subject: Subject):
-    """The shipped table's optimum nearest to ``subject`` (:func:`warm_start_vector`) with its figures.
+#: Shipped anchors of the warm start: (file in ``exodesign/data``, the features' names).
+ANCHORS_FILE = "sizing_anchors.csv"
+#: The features by which the nearest anchor is chosen (same sex), and their scales (about one
+#: ANSUR II standard deviation, so that each counts alike): stature [m], mass [kg], and the tissue's
+#: lower-thigh, calf and thigh circumferences and knee height [m].
+ANCHOR_FEATURES = {"stature_m": 0.07, "mass_kg": 14.0, "lower_thigh_circumference_m": 0.03,
+                   "calf_circumference_m": 0.025, "thigh_circumference_m": 0.05, "knee_height_m": 0.03}
+
+
+def anchor_features(subject: Subject, tissue) -> np.ndarray:
+    """The anchor features of a subject and its tissue, in :data:`ANCHOR_FEATURES`' order [m, kg]."""
+    m = tissue.measures_m
+    return np.array([subject.height_m, subject.mass_kg, m["lower_thigh_circumference"], m["calf_circumference"],
+                     m["thigh_circumference"], m["knee_height"]], dtype=float)
+
+
+def _read_anchors():
+    """The shipped anchors: (fingerprint, rows); each row a dict (see :func:`warm_start_row`)."""
+    import io
+    from importlib import resources
+
+    data = resources.files("exodesign") / "data"
+    try:
+        text = (data / ANCHORS_FILE).read_text(encoding="utf-8")
+        npz = np.load(io.BytesIO((data / ANCHORS_FILE.replace(".csv", "_multipliers.npz")).read_bytes()))
+    except FileNotFoundError:
+        return None, []
+    fingerprint = str(npz["fingerprint"])
+    lam = np.asarray(npz["lam_g"], dtype=float)
+    lines = [ln.split(",") for ln in text.splitlines() if ln.strip() and not ln.startswith("#")]
+    head, lines = lines[0], lines[1:]
+    if len(lines) != lam.shape[0]:
+        raise RuntimeError(f"{ANCHORS_FILE}: {len(lines)} anchors but {lam.shape[0]} rows of multipliers")
+    rows = []
+    for cells, lm in zip(lines, lam):
+        r = dict(zip(head, cells))
+        rows.append({"sex": r["sex"], "features": np.array([float(r[k]) for k in ANCHOR_FEATURES]),
+                     "z": np.array([float(r[n]) for n in DESIGN_VARIABLES]), "height_m": float(r["stature_m"]),
+                     "mass_kg": float(r["mass_kg"]), "peak_force_N": float(r["peak_force_N"]),
+                     "multipliers": lm, "source": r["source"]})
+    return fingerprint, rows
+
+
+_ANCHORS = {}
+
+
+def warm_start_row(subject: Subject, tissue=None):
+    """The shipped anchor (``data/sizing_anchors.csv``) nearest to ``subject``, or None.
+
+    The anchors are optima of the default sizing (``bench/make_warm_starts.py``): survey subjects
+    spread over the ANSUR II (the members nearest to k-means centres of each sex's features) and
+    the BMI-25 subjects of ``exodesign fit --height`` every 0.05 m, each with the constraint
+    multipliers of its optimum. The nearest is the one of the subject's sex at the smallest scaled
+    distance (:data:`ANCHOR_FEATURES`) from the subject's stature, mass and ``tissue``'s measures
+    (default: the tissue predicted from stature and sex).
 
     Returns
     -------
-    None, or dict ``z`` (9,) [m, rad], ``height_m`` [m] and ``peak_force_N`` [N] (the tabulated
-    optimum's dense peak force at 100 % assistance, for a subject of BMI 25)
+    None, or dict ``z`` (9,) [m, rad]; ``height_m`` [m], ``mass_kg`` [kg] and ``peak_force_N`` [N] of
+    the anchor (its optimum's dense peak force at 100 % assistance); ``multipliers`` ((n_g,) float,
+    the constraint multipliers of the scaled NLP at the optimum, ``data/sizing_anchors_multipliers.npz``)
+    and ``fingerprint`` (the constraint layout they belong to,
+    :attr:`exodesign.sizing.nlp.DesignNLP.fingerprint`); ``source``
+    (str) and ``distance`` (the scaled distance)
     """
-    from importlib import resources
-
-    try:
-        text = (resources.files("exodesign") / "data" / "fit_warm_starts.csv").read_text(encoding="utf-8")
-    except FileNotFoundError:
-        return None
-    rows = [ln.split(",") for ln in text.splitlines() if ln.strip() and not ln.startswith("#")]
-    head, rows = rows[0], rows[1:]
-    rows = [r for r in rows if r[head.index("sex")] == subject.sex]
+    if "rows" not in _ANCHORS:  # read once per process: the file is package data, it does not change
+        _ANCHORS["fingerprint"], _ANCHORS["rows"] = _read_anchors()
+    rows = [r for r in _ANCHORS["rows"] if r["sex"] == subject.sex]
     if not rows:
         return None
-    h = np.array([float(r[head.index("height_m")]) for r in rows])
-    # the nearest tabulated stature: neighbouring optima can be different shape families, whose
-    # average is no design at all
-    r = rows[int(np.argmin(np.abs(h - subject.height_m)))]
-    return {"z": np.array([float(r[head.index(n)]) for n in DESIGN_VARIABLES]),
-            "height_m": float(r[head.index("height_m")]), "peak_force_N": float(r[head.index("peak_force_N")])}
+    if tissue is None:
+        from ..tissue import knee_tissue
+
+        tissue = knee_tissue(subject.height_m, subject.sex)
+    f = anchor_features(subject, tissue)
+    scale = np.array(list(ANCHOR_FEATURES.values()))
+    d = [float(np.sqrt(np.sum(((r["features"] - f) / scale) ** 2))) for r in rows]
+    k = int(np.argmin(d))
+    return dict(rows[k], fingerprint=_ANCHORS["fingerprint"], distance=d[k])
 
 
-def warm_start_vector(subject: Subject):
-    """A start from the shipped table of optima (``data/fit_warm_starts.csv``), or None.
-
-    The table holds the design vector of multistart optima (default options, ``"lifting"``
-    postures, BMI 25) over stature for each sex; the start is the optimum of the nearest
-    tabulated stature. ``bench/make_warm_starts.py`` rebuilds it.
-    """
-    row = warm_start_row(subject)
+def warm_start_vector(subject: Subject, tissue=None):
+    """A start from the shipped anchors (:func:`warm_start_row`), or None."""
+    row = warm_start_row(subject, tissue)
     return None if row is None else row["z"]
