@@ -52,6 +52,18 @@ def test_reference_refuses_overwrite(tmp_path):
     assert out.read_text() == "user data"
 
 
+def test_table_without_the_repository_uses_the_packaged_reference(monkeypatch, capsys, reference_design_path, tmp_path):
+    """An install away from the repository (a wheel) has no designs/ folder: `exodesign table` reads the
+    package's copy, which is the repository's file byte for byte."""
+    import exodesign.cli.reference as ref
+    from importlib import resources
+
+    packaged = resources.files("exodesign") / "data" / ref.PACKAGED_REFERENCE
+    assert packaged.read_bytes() == reference_design_path.read_bytes()
+    monkeypatch.setattr(ref, "REFERENCE_DESIGN", tmp_path / "no-repo" / "exo-muscle-paper.json")
+    assert main(["table", "--step", "145"]) == 0
+    assert "design: " in capsys.readouterr().out
+
 @pytest.mark.parametrize("args, match", [
     (["--step", "0"], r"--step = 0 deg is outside the valid range \[1, 145\] deg"),
     (["DIR"], "cannot be read"),

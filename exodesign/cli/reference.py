@@ -12,11 +12,21 @@ __all__ = ["register", "cmd_table", "cmd_reference", "REFERENCE_DESIGN"]
 REFERENCE_DESIGN = Path(__file__).resolve().parent.parent.parent / "designs" / "exo-muscle-paper.json"
 
 
+#: The same design shipped as package data, for an install away from the repository (a wheel).
+PACKAGED_REFERENCE = "exo-muscle-paper.json"
+
+
 def _reference_path() -> Path:
-    if not REFERENCE_DESIGN.exists():  # e.g. a non-editable install away from the repository
-        raise InputError(f"reference design {REFERENCE_DESIGN} not found; give a design file, or write one "
-                         "with `exodesign reference --out PATH`")
-    return REFERENCE_DESIGN
+    """The repository's reference design, or the package's copy of it when there is no repository."""
+    if REFERENCE_DESIGN.exists():
+        return REFERENCE_DESIGN
+    from importlib import resources
+
+    packaged = resources.files("exodesign") / "data" / PACKAGED_REFERENCE
+    if not packaged.is_file():
+        raise InputError(f"reference design {REFERENCE_DESIGN} not found, nor the package's copy; give a design "
+                         "file, or write one with `exodesign reference --out PATH`")
+    return Path(str(packaged))
 
 
 def cmd_table(args) -> int:
