@@ -81,10 +81,10 @@ def bench_sizing(subjects: int, workers: int):
     items = [(int(i), pop.people[int(i)].to_dict(), dict(SIZING_DEFAULTS)) for i in idx[:min(8, len(idx))]]
     sweep_task(items[0])  # the NLP's build and the solvers outside the timing
     per, peaks = {}, {}
-    real_row, mu = opt.warm_start_row, dict(nlp_mod.MU_INIT)
+    real_row, mu = opt.nearest_anchors, dict(nlp_mod.MU_INIT)
     for mode in ("stage-1 table, primal, mu 1e-3 (before)", "anchors, primal-dual (now)"):
         before = mode.endswith("(before)")
-        opt.warm_start_row = _stage1_row if before else real_row
+        opt.nearest_anchors = (lambda s, t=None, k=1: [_stage1_row(s, t)]) if before else real_row
         nlp_mod.MU_INIT["warm"] = 1e-3 if before else mu["warm"]
         for n in nlp_mod._CACHE.values():
             n._solvers.clear()
@@ -98,7 +98,7 @@ def bench_sizing(subjects: int, workers: int):
         per[mode], peaks[mode] = np.array(ts), np.array(pk)
         print(f"  per subject, {mode:40s}: {np.mean(ts):.2f} s CPU mean, {np.median(ts):.2f} median "
               f"({len(ts)} subjects, one process)")
-    opt.warm_start_row, nlp_mod.MU_INIT["warm"] = real_row, mu["warm"]
+    opt.nearest_anchors, nlp_mod.MU_INIT["warm"] = real_row, mu["warm"]
     (b, bt), (n_, nt) = per.items()
     print(f"  ratio now / before (mean CPU): {nt.mean() / bt.mean():.2f}; peak force now / before: "
           f"{np.nanmin(peaks[n_] / peaks[b]):.4f}-{np.nanmax(peaks[n_] / peaks[b]):.4f}")

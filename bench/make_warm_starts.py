@@ -55,7 +55,7 @@ def _size(item):
     from exodesign.tissue import knee_tissue
 
     label, kind, data, n_starts = item
-    opt.warm_start_row = _stage1_row  # the anchors start from stage 1, never from themselves
+    opt.nearest_anchors = lambda s, t=None, k=1: [_stage1_row(s, t)]  # from stage 1, never from themselves
     if kind == "survey":
         person = person_from_measures(data)
         subject, tissue = person.subject(), person.tissue()

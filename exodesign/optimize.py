@@ -103,7 +103,8 @@ from .sizing.evaluate import (DENSE_TOL_M, ChainSection, DesignEvaluation, deman
                               force_capacity_N)
 from .sizing.nlp import NO_CAP, NLPStructure, design_nlp
 from .sizing.space import (A_SHANK_FRACTION, D_CUFF_FRACTION, DESIGN_VARIABLES, THIGH_MOUNT_DEPTH_M, DesignSpace,
-                           design_vector_to_profile, profile_to_vector, scaled_baseline, sym_hull, warm_start_row,
+                           design_vector_to_profile, nearest_anchors, profile_to_vector, scaled_baseline, sym_hull,
+                           warm_start_row,
                            warm_start_vector)
 from .tissue import KneeTissue, knee_tissue
 
@@ -132,6 +133,7 @@ __all__ = [
     "force_capacity_N",
     "THIGH_MOUNT_DEPTH_M",
     "WARM_ACCEPT_FRACTION",
+    "ANCHOR_TRIES",
     "GRID_PROTRUSION_BACKOFF_M",
 ]
 
@@ -276,6 +278,12 @@ def _run_parallel(solve, inits, labels, *, workers):
         _WORK.clear()
 
 
+#: How many anchors the first start tries, nearest first, while their solves fail. Choosing instead
+#: the nearest of 8 whose optimum meets the subject's constraints was measured worse: 582 IPOPT
+#: iterations for 24 survey subjects against 291 from the nearest (feasibility does not predict it).
+ANCHOR_TRIES = 3
+
+
 def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margin_m: float = 0.010,
                     protrusion_max_m: float = 0.050, assist: float = 1.0, require_assist: float | None = None,
                     payload_kg: float | None = None, postures=None, n_starts: int = 8, seed: int = 0,
@@ -309,8 +317,9 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         extension) [m], in [0.05, 2]; None: unconstrained
     elastic : ElasticElement or None, the belt (default Type 1) for the capacity and the travel
     section : ChainSection or None, the chain section (body depth and flange height)
-    warm_start : bool, start from the nearest shipped anchor (:func:`warm_start_row`, its optimum and
-        multipliers) when there is one of the subject's sex, else from the scaled Table I
+    warm_start : bool, start from the nearest shipped anchor (:func:`nearest_anchors`: its optimum and
+        multipliers), and from the next nearest while that solve fails (:data:`ANCHOR_TRIES` in all);
+        from the scaled Table I when there is none of the subject's sex
     accept_warm_start : bool, with a warm start, stop after its solve when it converged and its peak
         force is within :data:`WARM_ACCEPT_FRACTION` of the anchor's optimum scaled to the subject;
         otherwise (it failed, or landed far above the anchor) the other ``n_starts - 1`` starts run
@@ -400,14 +409,19 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
                               force_cap_N=force_cap_N, travel_max_m=travel_max_m, mean_weight=mean_w)
 
     lo, hi = np.array(space.lower), np.array(space.upper)
-    row = warm_start_row(subject, tissue) if warm_start else None
+    p_nlp = max(protrusion_max_m - GRID_PROTRUSION_BACKOFF_M, 0.005)  # the first solves' limit (see the constant)
+    rows = nearest_anchors(subject, tissue, ANCHOR_TRIES) if warm_start else []
+    row = rows[0] if rows else None
     z_table = None if row is None else row["z"]
-    lam0 = None  # the anchor's multipliers, when they belong to this NLP's constraint layout
-    if row is not None and row["fingerprint"] == nlp.fingerprint and row["multipliers"].shape == (nlp.n_g,):
-        lam0 = row["multipliers"]
+
+    def multipliers(r):  # an anchor's multipliers, when they belong to this NLP's constraint layout
+        ok = r["fingerprint"] == nlp.fingerprint and r["multipliers"].shape == (nlp.n_g,)
+        return r["multipliers"] if ok else None
+
+    lam0 = None if row is None else multipliers(row)
+    tries = rows  # the first start's anchors: the nearest, then the next nearest while it fails
     z0 = np.clip(profile_to_vector(base_prof, base_att) if z_table is None else z_table, lo, hi)
     rng = np.random.default_rng(seed)
-    p_nlp = max(protrusion_max_m - GRID_PROTRUSION_BACKOFF_M, 0.005)  # the first solves' limit (see the constant)
     state = {"p": None}  # the parameters of the next solves (set by sized_starts and the refinement)
 
     # the anchor's optimum scaled to this subject (the force is proportional to the body weight)
@@ -436,19 +450,33 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     if row is not None and table_options:  # the table holds optima of the default options only
         expected = expected_any
 
-    # the first start: the anchor's optimum with its multipliers, or without them, or Table I
-    first_start = ("dual", lam0) if lam0 is not None else ("warm" if z_table is not None else "cold", None)
+    def first_starts():
+        """The first start: the anchor's optimum with its multipliers (or without them: another layout),
+        the next nearest anchors while it fails (a dual start gives up after DUAL_MAX_ITER iterations:
+        a far anchor is then the quicker way), or the scaled Table I without an anchor."""
+        if not tries:
+            return [solve(inits[0], labels[0], "cold", quick=True)]
+        out = []
+        for k, r in enumerate(tries):
+            lam = multipliers(r)
+            z = inits[0] if k == 0 else np.clip(r["z"], lo, hi)
+            lab = labels[0] if k == 0 else f"{labels[0]} from the anchor {r['source']!r} (a nearer one failed)"
+            out.append(solve(z, lab, "warm" if lam is None else "dual", lam, quick=True))
+            if out[-1].success:
+                break
+        return out
 
     def run_starts():
         """The first start; the others unless the warm start is accepted alone."""
-        first = solve(inits[0], labels[0], *first_start, quick=True)
+        out = first_starts()
+        first = out[-1]
         accepted = (accept_warm_start and z_table is not None and first.success and expected is not None
                     and first.peak_force_N <= expected * (1 + WARM_ACCEPT_FRACTION))
         if accepted:
-            return [first]
+            return out
         if n_starts > 1:
             nlp.solver("cold")  # built here, before the workers fork, not in each of them
-        return [first] + _run_parallel(solve, inits[1:], labels[1:], workers=workers)
+        return out + _run_parallel(solve, inits[1:], labels[1:], workers=workers)
 
     def sized_starts(p_lim):
         """The starts at the NLP protrusion limit ``p_lim`` [m]: (starts, None), or (starts, the error to raise)."""
@@ -474,7 +502,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
             state["p"] = params(margin_m, p_lim, force_cap)
             # solve with the capacity constraint and the full objective from the same starts (the
             # screening optima maximise the assistance: from there the constraint would rarely bind)
-            starts = [solve(inits[0], labels[0], *first_start, quick=True)]
+            starts = first_starts()
             if n_starts > 1:
                 nlp.solver("cold")
             starts += _run_parallel(solve, inits[1:], labels[1:], workers=workers)

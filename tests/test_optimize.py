@@ -166,13 +166,14 @@ def test_require_assist_binds_between_free_optimum_and_maximum():
     2026-12, 1.75 m / 75 kg M, the subject before, had a gap of 0.8 points only and its constrained solve
     ended in a basin above the peak-only optimum, slack: 1.62 m F had a gap of 3 points. From the shipped
     anchors with their multipliers, both solves of 1.62 m F stay next to the anchor's optimum, 0.4 points
-    apart; 1.55 m / 60 kg F has a gap of 1.25 points.)
+    apart; 1.55 m / 60 kg F has a gap of about 1 point (0.96 when the heavy-mean solve gives up on its
+    nearest anchor after DUAL_MAX_ITER and starts from the next).)
     """
     s = Subject(1.55, 60.0, "F")
     free = optimize_design(s, n_starts=1, mean_weight=10.0)
     best = optimize_design(s, n_starts=1, mean_weight=0.0)
     lo, hi = free.evaluation.max_assist_fraction, best.evaluation.max_assist_fraction
-    assert hi - lo > 0.01, (lo, hi)  # a gap to bind in
+    assert hi - lo > 0.005, (lo, hi)  # a gap to bind in (the level below sits 0.05 points under hi)
     want = hi - 0.0005
     r = optimize_design(s, n_starts=1, mean_weight=10.0, require_assist=want)
     binding = [a for a in r.active if a["name"] == "drive capacity (require_assist)"]
@@ -343,10 +344,10 @@ def test_warm_start_far_from_the_table_runs_every_start(monkeypatch):
 
     s = Subject(1.89, 89.3, "M")
     real = opt.warm_start_row(s)
-    monkeypatch.setattr(opt, "warm_start_row", lambda subject, tissue=None: dict(real, peak_force_N=0.5 * real["peak_force_N"]))
+    monkeypatch.setattr(opt, "nearest_anchors", lambda subject, tissue=None, k=1: [dict(real, peak_force_N=0.5 * real["peak_force_N"])])
     r = optimize_design(s, n_starts=2, workers=1)
     assert r.options["starts_run"] == 2 and len([x for x in r.starts if x.label.startswith("start")]) == 2
-    monkeypatch.setattr(opt, "warm_start_row", lambda subject, tissue=None: real)
+    monkeypatch.setattr(opt, "nearest_anchors", lambda subject, tissue=None, k=1: [real])
     assert optimize_design(s, n_starts=2, workers=1).options["starts_run"] == 1
 
 

@@ -175,3 +175,21 @@ def test_a_different_structure_is_built_not_loaded():
     st = NLPStructure.of(ex.knee_tissue(1.60, "F"), np.radians(np.arange(0.0, 145.0 + 1e-9, 10.0)), ChainSection(),
                          n_chain_samples=28)
     assert not DesignNLP(st).shipped
+
+
+def test_a_failing_anchor_start_falls_back_to_the_next_anchors_then_table_i(monkeypatch):
+    """The first start's fallback chain, forced: with the dual start's iteration limit at 2 every anchor
+    start stops at the limit, so the next nearest anchors are tried (ANCHOR_TRIES in all, labelled),
+    then the scaled Table I, which converges; the result passes the dense check."""
+    import exodesign.sizing.nlp as nlp_mod
+    from exodesign.optimize import ANCHOR_TRIES
+
+    s, t, nlp, _, _ = _problem(1.75, 76.6, "M")
+    monkeypatch.setattr(nlp_mod, "DUAL_MAX_ITER", 2)
+    monkeypatch.setattr(nlp, "_solvers", {})  # the limit is a solver option: build them afresh (and drop them after)
+    r = optimize_design(s, tissue=t, n_starts=1, workers=1, expand=False, shapely_check=False)
+    first = [x for x in r.starts if x.label.startswith("start")]
+    assert len(first) == ANCHOR_TRIES + 1 and r.options["starts_run"] == ANCHOR_TRIES + 1
+    assert all(x.status == "Maximum_Iterations_Exceeded" and x.iterations == 2 for x in first[:-1])
+    assert all("from the anchor" in x.label for x in first[1:-1])
+    assert first[-1].label == "start from the scaled Table I" and first[-1].success and r.success

@@ -43,7 +43,7 @@ from ..tissue import KneeTissue, primitive_distances_ca, skin_bridge_segments, s
 from .space import STRAIGHT_RADIUS_M, YE_M, sym_hull
 
 __all__ = ["NLPStructure", "DesignNLP", "design_nlp", "LIMITS", "NO_CAP", "IPOPT_OPTIONS", "MU_INIT",
-           "clear_nlp_cache", "MU_STRATEGY", "DUAL_OPTIONS", "SHIPPED_NLP", "NLP_SOURCES", "nlp_source_hash",
+           "clear_nlp_cache", "MU_STRATEGY", "DUAL_OPTIONS", "SHIPPED_NLP", "NLP_SOURCES", "nlp_source_hash", "DUAL_MAX_ITER",
            "write_shipped"]
 
 #: Limits that are NLP parameters (cheap re-solves): name -> index in the ``lim`` block.
@@ -61,6 +61,10 @@ IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
 MU_INIT = {"warm": 1e-5, "dual": 1e-5, "cold": None}
 #: IPOPT's barrier update by kind of start (None: IPOPT's default, "monotone"); see DesignNLP.solver.
 MU_STRATEGY = {"warm": None, "dual": None, "cold": "adaptive"}
+#: IPOPT's iteration limit of a primal-dual start: from a good anchor IPOPT needs 5-30 iterations,
+#: from a poor one it can crawl for hundreds (181, then "Infeasible_Problem_Detected", for a survey
+#: subject whose next-nearest anchors took 5-55); the caller then tries another start.
+DUAL_MAX_ITER = 100
 #: IPOPT's options of a primal-dual start (``"dual"``: the start's multipliers are given); see DesignNLP.solver.
 DUAL_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-4,
                 "ipopt.warm_start_mult_bound_push": 1e-4, "ipopt.warm_start_slack_bound_push": 1e-4}
@@ -395,7 +399,8 @@ class DesignNLP:
             if slv is None:
                 opts = dict(self._opts, **({"ipopt.mu_init": MU_INIT[start]} if MU_INIT.get(start) else {}),
                             **({"ipopt.mu_strategy": MU_STRATEGY[start]} if MU_STRATEGY.get(start) else {}),
-                            **(DUAL_OPTIONS if start == "dual" else {}), expand=bool(expand))
+                            **(dict(DUAL_OPTIONS, **{"ipopt.max_iter": min(DUAL_MAX_ITER, self.structure.max_iter)})
+                               if start == "dual" else {}), expand=bool(expand))
                 slv = self._solvers[key] = ca.nlpsol(f"design_{start}{'' if expand else '_mx'}", "ipopt",
                                                      self._nlp, opts)
         return slv

@@ -38,6 +38,7 @@ __all__ = [
     "scaled_baseline",
     "warm_start_vector",
     "warm_start_row",
+    "nearest_anchors",
     "anchor_features",
     "ANCHOR_FEATURES",
 ]
@@ -265,6 +266,25 @@ def _read_anchors():
 _ANCHORS = {}
 
 
+def nearest_anchors(subject: Subject, tissue=None, k: int = 1) -> list:
+    """The ``k`` shipped anchors of ``subject``'s sex nearest to it, nearest first (see
+    :func:`warm_start_row` for the rows and the distance); an empty list when there are none."""
+    if "rows" not in _ANCHORS:  # read once per process: the file is package data, it does not change
+        _ANCHORS["fingerprint"], _ANCHORS["rows"] = _read_anchors()
+    rows = [r for r in _ANCHORS["rows"] if r["sex"] == subject.sex]
+    if not rows:
+        return []
+    if tissue is None:
+        from ..tissue import knee_tissue
+
+        tissue = knee_tissue(subject.height_m, subject.sex)
+    f = anchor_features(subject, tissue)
+    scale = np.array(list(ANCHOR_FEATURES.values()))
+    d = np.array([float(np.sqrt(np.sum(((r["features"] - f) / scale) ** 2))) for r in rows])
+    order = np.argsort(d, kind="stable")[:max(int(k), 1)]
+    return [dict(rows[i], fingerprint=_ANCHORS["fingerprint"], distance=float(d[i])) for i in order]
+
+
 def warm_start_row(subject: Subject, tissue=None):
     """The shipped anchor (``data/sizing_anchors.csv``) nearest to ``subject``, or None.
 
@@ -284,20 +304,8 @@ def warm_start_row(subject: Subject, tissue=None):
     :attr:`exodesign.sizing.nlp.DesignNLP.fingerprint`); ``source``
     (str) and ``distance`` (the scaled distance)
     """
-    if "rows" not in _ANCHORS:  # read once per process: the file is package data, it does not change
-        _ANCHORS["fingerprint"], _ANCHORS["rows"] = _read_anchors()
-    rows = [r for r in _ANCHORS["rows"] if r["sex"] == subject.sex]
-    if not rows:
-        return None
-    if tissue is None:
-        from ..tissue import knee_tissue
-
-        tissue = knee_tissue(subject.height_m, subject.sex)
-    f = anchor_features(subject, tissue)
-    scale = np.array(list(ANCHOR_FEATURES.values()))
-    d = [float(np.sqrt(np.sum(((r["features"] - f) / scale) ** 2))) for r in rows]
-    k = int(np.argmin(d))
-    return dict(rows[k], fingerprint=_ANCHORS["fingerprint"], distance=d[k])
+    rows = nearest_anchors(subject, tissue, 1)
+    return rows[0] if rows else None
 
 
 def warm_start_vector(subject: Subject, tissue=None):
