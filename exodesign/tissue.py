@@ -85,6 +85,8 @@ __all__ = [
     "signed_distance",
     "segment_distance",
     "polyline_distance",
+    "segment_distances",
+    "polyline_segments",
     "skin_distance_along",
     "signed_distance_ca",
     "primitive_distances_ca",
@@ -397,6 +399,54 @@ def _segments_distance(P0, P1, R, a, b):
                     P0[..., 0], P0[..., 1], P1[..., 0], P1[..., 1]) - R
 
 
+def segment_distances(tissue: KneeTissue, p, q, theta):
+    """Signed distance from each segment ``p q`` to each tissue primitive [m].
+
+    Parameters
+    ----------
+    p, q : (..., 2) float, segment ends, knee frame [m]
+    theta : (...) float, knee flexion [rad], broadcastable with ``p[..., 0]``
+
+    Returns
+    -------
+    (..., k) float, one column per primitive of ``tissue.primitives`` [m]; the minimum over the
+    last axis is :func:`segment_distance`
+    """
+    p = _check_points("p", p)
+    q = _check_points("q", q)
+    th = np.broadcast_to(np.asarray(theta, dtype=float), np.broadcast_shapes(p.shape[:-1], q.shape[:-1],
+                                                                             np.shape(theta)))
+    P0, P1, R = primitive_positions(tissue, th)
+    return _segments_distance(P0, P1, R, p, q)
+
+
+def polyline_segments(points):
+    """The segments of polylines without the repeats of an identical segment.
+
+    A polyline padded with its last point (``formed_chain``) has many identical zero-length
+    segments at its end; an identical segment has identical distances, so one copy of each run
+    gives the same minimum, bit for bit, for about half the work on a formed chain.
+
+    Parameters
+    ----------
+    points : (b, m, 2) float, b polylines of m >= 2 vertices [m]
+
+    Returns
+    -------
+    a, b : (s, 2) float, segment ends, the polylines' segments in order [m]
+    row : (s,) int, the polyline of each segment
+    start : (b,) int, index of each polyline's first segment (for ``np.minimum.reduceat``)
+    """
+    pts = np.asarray(points, dtype=float)
+    a, b = pts[:, :-1], pts[:, 1:]
+    same = np.all(a == b, axis=-1)  # (b, m-1) zero-length segments
+    keep = np.ones(same.shape, dtype=bool)
+    keep[:, 1:] = ~(same[:, 1:] & same[:, :-1] & np.all(a[:, 1:] == a[:, :-1], axis=-1))
+    row = np.nonzero(keep)[0]
+    start = np.r_[0, np.cumsum(keep.sum(axis=1))[:-1]]
+    return a[keep], b[keep], row, start
+
+
 def segment_distance(tissue: KneeTissue, p, q, theta, *, return_index: bool = False):
     """Signed distance from the segment ``p q`` (e.g. the free tendon D-E) to the tissue [m].
 
@@ -412,12 +462,7 @@ def segment_distance(tissue: KneeTissue, p, q, theta, *, return_index: bool = Fa
     -------
     (...) float [m] (and (...) int, index of the nearest primitive)
     """
-    p = _check_points("p", p)
-    q = _check_points("q", q)
-    th = np.broadcast_to(np.asarray(theta, dtype=float), np.broadcast_shapes(p.shape[:-1], q.shape[:-1],
-                                                                             np.shape(theta)))
-    P0, P1, R = primitive_positions(tissue, th)
-    d = _segments_distance(P0, P1, R, p, q)
+    d = segment_distances(tissue, p, q, theta)
     return (d.min(axis=-1), d.argmin(axis=-1)) if return_index else d.min(axis=-1)
 
 
@@ -440,9 +485,16 @@ def polyline_distance(tissue: KneeTissue, points, theta, *, return_index: bool =
     if pts.shape[-2] == 1:
         pts = np.concatenate([pts, pts], axis=-2)
     th = np.broadcast_to(np.asarray(theta, dtype=float), np.broadcast_shapes(pts.shape[:-2], np.shape(theta)))
-    P0, P1, R = primitive_positions(tissue, th[..., None])  # (..., 1, k, 2)
-    d = _segments_distance(P0, P1, R, pts[..., :-1, :], pts[..., 1:, :])  # (..., m-1, k)
-    d = d.min(axis=-2)
+    pts = np.broadcast_to(pts, th.shape + pts.shape[-2:]).reshape(-1, *pts.shape[-2:])
+    # one copy of each run of identical segments (the padding of a formed chain): the same minimum
+    a, b, row, start = polyline_segments(pts)
+    thf = th.reshape(-1)
+    if thf.size == 0:
+        d = np.empty(th.shape + (len(tissue.primitives),))
+        return (d.min(axis=-1), d.argmin(axis=-1)) if return_index else d.min(axis=-1)
+    P0, P1, R = primitive_positions(tissue, thf[row])  # (s, k, 2)
+    d = np.minimum.reduceat(_segments_distance(P0, P1, R, a, b), start, axis=0)  # (b, k)
+    d = d.reshape(th.shape + d.shape[-1:])
     return (d.min(axis=-1), d.argmin(axis=-1)) if return_index else d.min(axis=-1)
 
 
@@ -552,7 +604,8 @@ def skin_distance_along(tissue: KneeTissue, points, directions, theta):
     for q0, q1 in _bridge_segments(tissue, np.broadcast_to(th, shape)):
         t, hit = _ray_segment(p[..., 0], p[..., 1], d[..., 0], d[..., 1], q0, q1)
         out = np.where(hit & (t < out), t, out)
-    inside = signed_distance(tissue, p, th)
+    # signed_distance's formula on the primitives already placed (the same numbers, one placement)
+    inside = (_pt_seg(px, py, P0[..., 0], P0[..., 1], P1[..., 0], P1[..., 1]) - R).min(axis=-1)
     return np.where(inside < 0, inside, out)
 
 

@@ -41,9 +41,7 @@ def test_check_matrix_is_evaluate_design(reference_design):
         q = check_matrix([reference_design, d2], p.subject(), p.tissue())
         for d, row in zip((reference_design, d2), q):
             ev = evaluate_design(d.profile, d.attachment, p.subject(), tissue=p.tissue(), use_shapely=False)
-            assert row[0] == pytest.approx(ev.min_clearance_m, abs=2e-5)  # 120 vs 400 hull samples
-            assert row[1] == pytest.approx(ev.max_protrusion_m, abs=1e-12)
-            assert row[2] == pytest.approx(ev.max_assist_fraction, rel=1e-12)
+            assert tuple(row) == (ev.min_clearance_m, ev.max_protrusion_m, ev.max_assist_fraction)  # exactly
 
 
 # ---------------------------------------------------------------------------- choice and rule

@@ -34,6 +34,8 @@ __all__ = [
     "check_design",
     "serves_mask",
     "check_matrix",
+    "design_geometries",
+    "geometry_figures",
     "sizing_options",
     "sweep_task",
     "matrix_task",
@@ -167,32 +169,82 @@ def check_design(design: Design, subject: Subject, tissue: KneeTissue, *, margin
             "max_protrusion_m": ev.max_protrusion_m, "max_assist_fraction": ev.max_assist_fraction}
 
 
-def check_matrix(designs, subject: Subject, tissue: KneeTissue, *, payload_kg: float = DEFAULT_PAYLOAD_KG):
+def design_geometries(designs) -> list:
+    """The person-independent part of the dense check of each design, each with its own belt
+    (:func:`exodesign.sizing.evaluate.design_geometry`): compute it once and pass it to
+    :func:`check_matrix` for every person.
+
+    Parameters
+    ----------
+    designs : sequence of Design
+
+    Returns
+    -------
+    list of DesignGeometry
+    """
+    from ..elastic import ElasticElement
+    from ..sizing.evaluate import design_geometry
+
+    return [design_geometry(d.profile, d.attachment, elastic=ElasticElement.from_dict(d.elastic) if d.elastic else None)
+            for d in designs]
+
+
+def check_matrix(designs, subject: Subject, tissue: KneeTissue, *, payload_kg: float = DEFAULT_PAYLOAD_KG,
+                 geometries=None):
     """Clearance, protrusion and deliverable assistance of several designs on one person.
 
     Exactly the checks of ``exodesign check`` (:func:`exodesign.sizing.evaluate.evaluate_design`,
-    every 1 deg, NumPy, without the shapely cross-check), each design with its own belt.
+    every 1 deg, NumPy, without the shapely cross-check), each design with its own belt: the same
+    numbers bit for bit, from the designs' :class:`~exodesign.sizing.evaluate.DesignGeometry` (routing,
+    formed chains, normals, moment arm and capacity, which do not depend on the person) and the
+    person's demand, both computed once.
+
+    Parameters
+    ----------
+    designs : sequence of Design (m of them)
+    subject : Subject
+    tissue : KneeTissue, the person's tissue
+    payload_kg : float, payload in the hands [kg]
+    geometries : list of DesignGeometry or None, :func:`design_geometries` of ``designs`` (None
+        computes them: pass them to check many people)
 
     Returns
     -------
     (m, 3) float: min clearance [m], max protrusion [m], max assist fraction, one row per design
     """
-    from ..elastic import ElasticElement
-    from ..sizing.evaluate import evaluate_design
-
     from ..body.postures import posture_limits
     from ..sizing.evaluate import demand_curve
 
-    out = np.empty((len(designs), 3))
+    geoms = design_geometries(designs) if geometries is None else list(geometries)
+    if len(geoms) != len(designs):
+        raise InputError(f"geometries: {len(geoms)} for {len(designs)} designs")
+    out = np.empty((len(geoms), 3))
     # the subject's demand once, for every design (the workspace scan does not depend on the design)
-    tau, _ = demand_curve(subject, np.radians(np.arange(0.0, 146.0, 1.0)),
-                          postures=posture_limits(None, payload_kg=payload_kg))
-    for i, d in enumerate(designs):
-        belt = ElasticElement.from_dict(d.elastic) if d.elastic else None
-        ev = evaluate_design(d.profile, d.attachment, subject, tissue=tissue, payload_kg=payload_kg, elastic=belt,
-                             use_shapely=False, demand_Nm=tau)
-        out[i] = (ev.min_clearance_m, ev.max_protrusion_m, min(ev.max_assist_fraction, 10.0))
+    th = np.radians(np.arange(0.0, 146.0, 1.0))
+    lim = posture_limits(None, payload_kg=payload_kg)
+    tau, _ = demand_curve(subject, th, postures=lim)
+    for i, g in enumerate(geoms):
+        out[i] = geometry_figures(g, tissue, tau)
     return out
+
+
+def geometry_figures(geometry, tissue: KneeTissue, tau) -> tuple:
+    """Min clearance [m], max protrusion [m] and deliverable assistance (at most 10) of one design's
+    :class:`~exodesign.sizing.evaluate.DesignGeometry` on a person's tissue and demand ``tau``
+    ((146,) float [N m] on the 1 deg grid): the figures of ``evaluate_design`` without the rest of its
+    record (the routing, chains and rays are the geometry's)."""
+    from ..sizing.evaluate import _assist_fraction, _demand, rays_protrusion
+    from ..tissue import segment_distance, segment_distances
+
+    g = geometry
+    tau = _demand(None, g.theta, None, tau)
+    off = g.section.body_depth_m
+    dt = segment_distance(tissue, g.D, g.E, g.theta)
+    dc = np.minimum.reduceat(segment_distances(tissue, g.seg_a, g.seg_b, g.seg_theta).min(axis=-1), g.seg_start)
+    clear = np.minimum(dt, dc - off)
+    protr = rays_protrusion(tissue, g.ray_points, g.ray_directions, g.ray_theta, g.ray_ok, g.ray_start,
+                            g.section.groove_depth_m)
+    return float(clear.min()), float(protr.max()), min(_assist_fraction(g.capacity_N * g.moment_arm_m, tau), 10.0)
 
 
 # ---------------------------------------------------------------------------- executor tasks
@@ -210,8 +262,10 @@ def matrix_task(item) -> dict:
     """Executor task: ``item = (key, [(index, person dict)], design dicts, payload_kg)`` -> check rows."""
     key, people, design_dicts, payload_kg = item
     designs = [Design.from_json_dict(d) for d in design_dicts]
+    geoms = design_geometries(designs)  # once per task, for every person of it
     rows = {}
     for index, pdata in people:
         person = person_from_measures(pdata)
-        rows[int(index)] = check_matrix(designs, person.subject(), person.tissue(), payload_kg=payload_kg).tolist()
+        rows[int(index)] = check_matrix(designs, person.subject(), person.tissue(), payload_kg=payload_kg,
+                                        geometries=geoms).tolist()
     return {"key": key, "rows": rows}

@@ -36,13 +36,18 @@ from ..human import Subject, scan_workspace
 from ..paper import ACTUATOR_FORCE_N
 from ..profile import ChainProfile
 from ..routing import Attachment, moment_arm, route
-from ..tissue import clearance_check, formed_chain, knee_tissue, skin_distance_along
+from ..tissue import clearance_check, formed_chain, knee_tissue, polyline_segments, skin_distance_along
 
 __all__ = [
     "DENSE_TOL_M",
     "DENSE_HULL_POINTS",
     "ChainSection",
     "DesignEvaluation",
+    "DesignGeometry",
+    "design_geometry",
+    "evaluate_geometry",
+    "protrusion_rays",
+    "rays_protrusion",
     "demand_curve",
     "evaluate_design",
     "force_capacity_N",
@@ -144,6 +149,61 @@ def chain_normals(chain):
     return np.stack([-t[..., 1], t[..., 0]], axis=-1)
 
 
+def protrusion_rays(profile: ChainProfile, attachment: Attachment, theta, *, n_hull: int = 120):
+    """The rays :func:`felt_protrusion` casts, without the repeats of an identical ray (design only).
+
+    From each formed-chain point (``n_hull`` hull samples) along the groove's inward normal; the
+    chain is padded with E, and a padded point repeats E and its normal, so one copy of each run
+    gives the same largest distance, bit for bit.
+
+    Parameters
+    ----------
+    profile, attachment : the design
+    theta : (n,) float, knee flexion [rad]
+    n_hull : int, hull samples of the formed chain
+
+    Returns
+    -------
+    points, directions : (s, 2) float, ray origins [m] and directions (unnormalised inward normals;
+        1 where the normal is not finite) [m/m]
+    theta : (s,) float, knee flexion of each ray [rad]
+    ok : (s,) bool, the normal is finite (else the ray does not count)
+    start : (n,) int, index of each angle's first ray (for ``np.maximum.reduceat``)
+    """
+    th = np.asarray(theta, dtype=float)
+    r = route(profile, attachment, th)
+    chain = formed_chain(profile, attachment, r.E, n_hull=n_hull)
+    nrm = chain_normals(chain)
+    ok = np.all(np.isfinite(nrm), axis=-1)
+    nrm = np.where(ok[..., None], nrm, 1.0)
+    keep = np.ones(ok.shape, dtype=bool)
+    keep[:, 1:] = ~(np.all(chain[:, 1:] == chain[:, :-1], axis=-1) & np.all(nrm[:, 1:] == nrm[:, :-1], axis=-1)
+                    & (ok[:, 1:] == ok[:, :-1]))
+    thb = np.broadcast_to(th[:, None], chain.shape[:2])
+    start = np.r_[0, np.cumsum(keep.sum(axis=1))[:-1]]
+    return chain[keep], nrm[keep], thb[keep], ok[keep], start
+
+
+def rays_protrusion(tissue, points, directions, theta, ok, start, groove_depth_m: float):
+    """The largest outer-surface distance from the skin per group of rays [m] (the tissue part).
+
+    Parameters
+    ----------
+    tissue : KneeTissue
+    points, directions, theta, ok, start : the rays of :func:`protrusion_rays` (several designs' rays
+        may be concatenated, their ``start`` offset)
+    groove_depth_m : float, flange height above the groove bottom [m]
+
+    Returns
+    -------
+    (n,) float, per group: the largest ray distance to the skin plus the flange height [m]; rays with
+    no skin under them are skipped
+    """
+    d = skin_distance_along(tissue, points, directions, theta)
+    d = np.where(ok & np.isfinite(d), d, -np.inf)
+    return np.maximum.reduceat(d, start) + groove_depth_m
+
+
 def felt_protrusion(tissue, profile: ChainProfile, attachment: Attachment, theta, section: ChainSection | None = None,
                     *, n_hull: int = 120):
     """The chain's outer surface distance from the skin under it, per knee angle [m] (module docstring).
@@ -162,15 +222,80 @@ def felt_protrusion(tissue, profile: ChainProfile, attachment: Attachment, theta
     plus the flange height); points with no skin under them are skipped
     """
     sec = section or ChainSection()
-    th = np.asarray(theta, dtype=float)
+    return rays_protrusion(tissue, *protrusion_rays(profile, attachment, theta, n_hull=n_hull), sec.groove_depth_m)
+
+
+@dataclass(frozen=True)
+class DesignGeometry:
+    """What the dense check of one design computes without a person (1 deg steps over 0-145 deg).
+
+    Build it with :func:`design_geometry`; :func:`evaluate_geometry` checks it on a person, and many
+    people reuse one (the size chart's design x person checks).
+
+    Attributes
+    ----------
+    profile, attachment : the design
+    section : ChainSection
+    theta : (146,) float, knee flexion 0-145 deg [rad]
+    moment_arm_m : (146,) float [m]
+    capacity_N : float, the drive's largest tendon force (:func:`force_capacity_N` of the belt) [N]
+    D, E : (146, 2) float, Bowden termination and tangent point [m]
+    chain : (146, m, 2) float, the formed chain at :data:`DENSE_HULL_POINTS`, padded with E [m]
+    seg_a, seg_b : (s, 2) float, its segments without repeats (:func:`exodesign.tissue.polyline_segments`) [m]
+    seg_theta : (s,) float [rad]; seg_start : (146,) int, first segment of each angle
+    ray_points, ray_directions, ray_theta, ray_ok, ray_start : the protrusion rays
+        (:func:`protrusion_rays`, 120 hull samples)
+    """
+
+    profile: ChainProfile
+    attachment: Attachment
+    section: ChainSection
+    theta: np.ndarray
+    moment_arm_m: np.ndarray
+    capacity_N: float
+    D: np.ndarray
+    E: np.ndarray
+    chain: np.ndarray
+    seg_a: np.ndarray
+    seg_b: np.ndarray
+    seg_theta: np.ndarray
+    seg_start: np.ndarray
+    ray_points: np.ndarray
+    ray_directions: np.ndarray
+    ray_theta: np.ndarray
+    ray_ok: np.ndarray
+    ray_start: np.ndarray
+
+    @property
+    def theta_deg(self) -> np.ndarray:
+        """(146,) float, the grid [deg]."""
+        return np.arange(0.0, 146.0, 1.0)
+
+
+def design_geometry(profile: ChainProfile, attachment: Attachment, *, section: ChainSection | None = None,
+                    elastic: ElasticElement | None = None) -> DesignGeometry:
+    """The person-independent part of :func:`evaluate_design`: routing, formed chains, normals, moment arm
+    and capacity on the 1 deg grid 0-145 deg.
+
+    Parameters
+    ----------
+    profile, attachment : the design (eqs. 1-3) [m]
+    section : ChainSection or None (default :class:`ChainSection`)
+    elastic : ElasticElement or None, the belt for the capacity (default Type 1)
+
+    Returns
+    -------
+    DesignGeometry
+    """
+    sec = section or ChainSection()
+    th = np.radians(np.arange(0.0, 146.0, 1.0))
+    la = moment_arm(profile, attachment, th)
     r = route(profile, attachment, th)
-    chain = formed_chain(profile, attachment, r.E, n_hull=n_hull)
-    nrm = chain_normals(chain)
-    ok = np.all(np.isfinite(nrm), axis=-1)
-    nrm = np.where(ok[..., None], nrm, 1.0)
-    d = skin_distance_along(tissue, chain, nrm, np.broadcast_to(th[:, None], chain.shape[:2]))
-    d = np.where(ok & np.isfinite(d), d, -np.inf)
-    return d.max(axis=1) + sec.groove_depth_m
+    chain = formed_chain(profile, attachment, r.E, n_hull=DENSE_HULL_POINTS)
+    a, b, row, start = polyline_segments(chain)
+    rays = protrusion_rays(profile, attachment, th)
+    return DesignGeometry(profile, attachment, sec, r.theta, la, force_capacity_N(elastic), r.D, r.E, chain,
+                          a, b, r.theta[row], start, *rays)
 
 
 @dataclass(frozen=True)
@@ -247,12 +372,13 @@ def evaluate_design(profile: ChainProfile, attachment: Attachment, subject: Subj
         For an assistance level out of range, or a subject who needs no extension torque anywhere.
     """
     assist = check_range("assist", assist, 1e-3, 1.0)
-    lim = posture_limits(postures, payload_kg=payload_kg)
-    sec = section or ChainSection()
-    tissue = tissue or knee_tissue(subject.height_m, subject.sex)
-    thd = np.arange(0.0, 146.0, 1.0)
-    th = np.radians(thd)
-    la = moment_arm(profile, attachment, th)
+    geometry = design_geometry(profile, attachment, section=section, elastic=elastic)
+    return evaluate_geometry(geometry, subject, tissue=tissue, assist=assist, payload_kg=payload_kg, postures=postures,
+                             use_shapely=use_shapely, demand_Nm=demand_Nm)
+
+
+def _demand(subject, th, lim, demand_Nm):
+    """The subject's demand ``tau`` (100 %) on the grid ``th``, computed or checked [N m]."""
     if demand_Nm is None:
         tau, _ = demand_curve(subject, th, postures=lim)
     else:
@@ -261,25 +387,50 @@ def evaluate_design(profile: ChainProfile, attachment: Attachment, subject: Subj
             raise InputError(f"demand_Nm must be {th.size} finite torques on the 1 deg grid [N m], got shape {tau.shape}")
     if not np.any(tau > 0):
         raise InputError("no knee flexion of the workspace needs extension torque: nothing to assist")
+    return tau
+
+
+def _assist_fraction(capacity_Nm, tau) -> float:
+    """Largest P with P tau <= capacity at every KFA (at most 10)."""
+    with np.errstate(divide="ignore"):
+        ratio = np.where(tau > 0, capacity_Nm / np.where(tau > 0, tau, 1.0), np.inf)
+    return float(min(ratio.min(), 10.0))
+
+
+def evaluate_geometry(geometry: DesignGeometry, subject: Subject, *, tissue=None, assist: float = 1.0,
+                      payload_kg: float | None = None, postures=None, use_shapely: bool = True,
+                      demand_Nm=None) -> DesignEvaluation:
+    """The person's part of :func:`evaluate_design`: a :class:`DesignGeometry` checked on a subject.
+
+    ``evaluate_design(p, a, s, ...)`` is ``evaluate_geometry(design_geometry(p, a, ...), s, ...)``, the
+    same numbers bit for bit; the parameters are :func:`evaluate_design`'s.
+
+    Returns
+    -------
+    DesignEvaluation
+    """
+    assist = check_range("assist", assist, 1e-3, 1.0)
+    lim = posture_limits(postures, payload_kg=payload_kg)
+    g = geometry
+    sec = g.section
+    tissue = tissue or knee_tissue(subject.height_m, subject.sex)
+    thd, th, la = g.theta_deg, g.theta, g.moment_arm_m
+    tau = _demand(subject, th, lim, demand_Nm)
     demand = assist * tau
     force = demand / la
-    r = route(profile, attachment, th)
-    chain = formed_chain(profile, attachment, r.E, n_hull=DENSE_HULL_POINTS)
-    rep = clearance_check(tissue, r.theta, r.D, r.E, chain, use_shapely=use_shapely,
-                          chain_offset_m=sec.body_depth_m)
+    rep = clearance_check(tissue, th, g.D, g.E, g.chain, use_shapely=use_shapely, chain_offset_m=sec.body_depth_m)
     # the groove bottom's clearance: the same distances without the body (one routing, one distance pass)
     groove = float(np.min(np.minimum(rep.tendon_m, rep.chain_m + sec.body_depth_m)))
-    cap = force_capacity_N(elastic) * la
-    with np.errstate(divide="ignore"):
-        ratio = np.where(tau > 0, cap / np.where(tau > 0, tau, 1.0), np.inf)
-    protr = felt_protrusion(tissue, profile, attachment, th, sec)
+    cap = g.capacity_N * la
+    protr = rays_protrusion(tissue, g.ray_points, g.ray_directions, g.ray_theta, g.ray_ok, g.ray_start,
+                            sec.groove_depth_m)
     return DesignEvaluation(
         theta_deg=thd, moment_arm_m=la, demand_Nm=demand, force_N=force,
         peak_force_N=float(force.max()), mean_force_N=float(force[tau > 0].mean()),
         min_clearance_m=rep.min_clearance_m,
         shapely_clearance_m=float(rep.shapely_m.min()) if use_shapely else rep.min_clearance_m,
         clearance_at_deg=rep.theta_at_min_deg, part_at_min=rep.part_at_min,
-        max_protrusion_m=float(protr.max()), capacity_Nm=cap, max_assist_fraction=float(min(ratio.min(), 10.0)),
+        max_protrusion_m=float(protr.max()), capacity_Nm=cap, max_assist_fraction=_assist_fraction(cap, tau),
         max_shapely_diff_m=rep.max_shapely_diff_m, groove_clearance_m=groove,
         protrusion_m=protr, postures=lim, section=sec,
     )

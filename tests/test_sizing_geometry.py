@@ -1,0 +1,134 @@
+"""The split of ``evaluate_design`` into a design-only part (:class:`DesignGeometry`) and a tissue part,
+and the size chart's batched ``check_matrix``: the same numbers, bit for bit.
+
+The reference is stored: ``tests/data/evaluate_reference.json`` holds every figure of
+``evaluate_design`` for 4 designs x 6 people, computed with the code before the split (main at
+0e8fa80, the function unchanged since), as float hex strings and, for the per-angle arrays, the
+SHA-256 of their bytes. ``python tests/test_sizing_geometry.py --write OUT`` writes the same record
+from the code installed (it was run once on 0e8fa80; rerunning it on new code proves nothing).
+"""
+
+import dataclasses
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from exodesign.checks import InputError
+
+DATA = Path(__file__).parent / "data"
+ROOT = Path(__file__).parent.parent
+
+
+def _designs():
+    from exodesign.design import load_design
+    from exodesign.routing import Attachment
+
+    paper = load_design(ROOT / "designs" / "exo-muscle-paper.json")
+    a = paper.attachment
+    moved = paper.replace(name="moved", attachment=Attachment(a.c1 + 0.004, a.c2 + 0.003, a.c3, a.c4 + 0.005))
+    return [paper, moved] + [load_design(DATA / "fits" / f) for f in ("exo-162cm-M.json", "exo-200cm-M.json")]
+
+
+#: people: (label, measures) -- two built from stature, four survey subjects (indices into ansur2)
+PEOPLE = (("1.50 m F", {"sex": "F", "stature_mm": 1500, "mass_kg": 56.25}),
+          ("1.89 m M", {"sex": "M", "stature_mm": 1890, "mass_kg": 100.0}))
+SURVEY = (17, 905, 2400, 4100)
+
+
+def _people():
+    from exodesign.population.anthropometry import person_from_measures
+    from exodesign.population.survey import load_population
+
+    pop = load_population("ansur2")
+    return ([(lab, person_from_measures(m)) for lab, m in PEOPLE]
+            + [(f"ansur2[{i}]", pop.people[i]) for i in SURVEY])
+
+
+def _digest(a) -> str:
+    a = np.ascontiguousarray(np.asarray(a, dtype=float))
+    return hashlib.sha256(a.tobytes()).hexdigest()
+
+
+def _record(ev) -> dict:
+    out = {}
+    for f in dataclasses.fields(ev):
+        v = getattr(ev, f.name)
+        if isinstance(v, np.ndarray):
+            out[f.name] = _digest(v)
+        elif isinstance(v, float):
+            out[f.name] = float(v).hex()
+        elif isinstance(v, str):
+            out[f.name] = v
+    return out
+
+
+def _evaluate_all():
+    from exodesign.sizing.evaluate import evaluate_design
+
+    recs = {}
+    for d in _designs():
+        for lab, p in _people():
+            ev = evaluate_design(d.profile, d.attachment, p.subject(), tissue=p.tissue(), use_shapely=False)
+            recs[f"{d.name} / {lab}"] = _record(ev)
+    return recs
+
+
+if __name__ == "__main__" and "--write" in sys.argv:
+    out = Path(sys.argv[sys.argv.index("--write") + 1])
+    out.write_text(json.dumps({"source": "evaluate_design (use_shapely=False) at exodesign main 0e8fa80, before the "
+                               "DesignGeometry split; floats as float.hex, arrays as sha256 of their float64 bytes",
+                               "pairs": _evaluate_all()}, indent=1) + "\n")
+
+
+def test_evaluate_design_is_unchanged_bit_for_bit():
+    """Every figure of evaluate_design for 4 designs x 6 people equals the stored record of the code
+    before the split (floats exactly, per-angle arrays by the SHA-256 of their bytes)."""
+    ref = json.loads((DATA / "evaluate_reference.json").read_text())["pairs"]
+    got = _evaluate_all()
+    assert sorted(got) == sorted(ref) and len(ref) == 24
+    for key in ref:
+        assert got[key] == ref[key], key
+
+
+def test_check_matrix_rows_are_evaluate_design_exactly():
+    """The size chart's batched path (geometries once, then per person) gives evaluate_design's
+    figures exactly, for 4 designs x 6 people, with the geometries passed and computed inside."""
+    from exodesign.population.sizing_task import check_matrix, design_geometries
+    from exodesign.sizing.evaluate import evaluate_design
+
+    designs = _designs()
+    geoms = design_geometries(designs)
+    for lab, p in _people():
+        q = check_matrix(designs, p.subject(), p.tissue(), geometries=geoms)
+        for d, row in zip(designs, q):
+            ev = evaluate_design(d.profile, d.attachment, p.subject(), tissue=p.tissue(), use_shapely=False)
+            assert tuple(row) == (ev.min_clearance_m, ev.max_protrusion_m, ev.max_assist_fraction), (d.name, lab)
+    assert np.array_equal(check_matrix(designs[:2], p.subject(), p.tissue()), q[:2])
+    with pytest.raises(InputError, match=r"geometries: 4 for 2 designs"):
+        check_matrix(designs[:2], p.subject(), p.tissue(), geometries=geoms)
+
+
+def test_polyline_distance_drops_only_repeated_segments(rng):
+    """polyline_distance skips the repeats of an identical segment; the distances and nearest primitives
+    are those of every segment taken one by one (segment_distance), on random polylines padded with
+    runs of repeated points in the middle and at the end."""
+    from exodesign.tissue import knee_tissue, polyline_distance, polyline_segments, segment_distance
+
+    tissue = knee_tissue(1.75, "M")
+    pts = rng.uniform(-0.08, 0.12, (30, 12, 2))
+    pts[:, 4:7] = pts[:, 4:5]  # a run of repeats inside
+    pts[:, 9:] = pts[:, 9:10]  # padding at the end
+    th = rng.uniform(0.0, np.radians(145.0), 30)
+    d, i = polyline_distance(tissue, pts, th, return_index=True)
+    each = segment_distance(tissue, pts[:, :-1], pts[:, 1:], th[:, None])  # (30, 11), every segment
+    assert np.array_equal(d, each.min(axis=1))
+    a, b, row, start = polyline_segments(pts)
+    assert len(a) == 30 * (11 - 1 - 1)  # one of the two repeats inside and one of the two at the end go
+    assert np.array_equal(start, np.arange(30) * 9) and np.array_equal(row, np.repeat(np.arange(30), 9))
+    _, i_each = segment_distance(tissue, pts[np.arange(30), each.argmin(axis=1)],
+                                 pts[np.arange(30), each.argmin(axis=1) + 1], th, return_index=True)
+    assert np.array_equal(i, i_each)
