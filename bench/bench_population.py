@@ -1,6 +1,7 @@
 """Population benchmarks: moment-arm evaluation rate, sizing time per subject, survey projections.
 
 Run: python bench/bench_population.py [--subjects N] [--workers W] [--samples S] [--sizes 600] [--convergence]
+     python bench/bench_population.py --checks 12 [--designs 12] [--against 0e8fa80] [--only-checks]
 
 Prints
 * the vectorised perturbed moment-arm rate (donning offsets + moving knee) against the
@@ -11,6 +12,11 @@ Prints
   subjects in the same run; then N survey subjects through the local executor with W workers,
   and the projections for the whole survey (4247 subjects) on this machine and on a 64-core Dask
   cluster (the median per-subject time divided over the cores, plus one NLP build per worker);
+* with --checks N, the size chart's check stage (``matrix_task``: every candidate design on N survey
+  people, one task as a worker runs it) in this tree and at ``--against REV`` (the per-pair
+  ``evaluate_design`` before the DesignGeometry split), each in a fresh subprocess, alternating, the
+  best of 2 CPU times each; the rows of both must agree bit for bit. Prints the pairs per CPU second,
+  the ratio, and the projected check time of ``sizes --sample 600`` on 2 workers;
 * with --sizes N, ``exodesign sizes --sample N`` end to end;
 * with --convergence, the old table: status and figures of the optimum for statures 1.50-2.00 m.
 """
@@ -125,6 +131,84 @@ def bench_sizes(sample: int, workers: int):
     print("  " + "\n  ".join(ln for ln in r.stdout.splitlines() if "chart" in ln)[:400])
 
 
+_CHECK_CHILD = r"""
+import json, sys, time
+from exodesign.population.sizing_task import matrix_task
+from exodesign.population.survey import load_population, sample_population
+spec = json.load(open(sys.argv[1]))
+pop = load_population("ansur2")
+idx = sample_population(pop, sample=spec["people"], seed=0)
+people = [(int(i), pop.people[int(i)].to_dict()) for i in idx]
+matrix_task((0, people[:1], spec["designs"][:1], spec["payload_kg"]))  # warm imports and caches
+c0 = time.process_time()
+out = matrix_task((0, people, spec["designs"], spec["payload_kg"]))
+cpu = time.process_time() - c0
+rows = {str(k): [[float(x).hex() for x in r] for r in v] for k, v in out["rows"].items()}
+print(json.dumps({"cpu_s": cpu, "rows": rows}))
+"""
+
+
+def _check_designs(n: int) -> list:
+    """``n`` candidate designs from the repository's three (the paper's and two fits), their
+    attachments moved by a few mm (the size chart's candidates differ by about as much)."""
+    from exodesign.routing import Attachment
+
+    base = [load_design(os.path.join(ROOT, "designs", "exo-muscle-paper.json"))] + [
+        load_design(os.path.join(ROOT, "tests", "data", "fits", f)) for f in ("exo-162cm-M.json", "exo-200cm-M.json")]
+    out = []
+    for i in range(n):
+        d = base[i % 3]
+        k = i // 3
+        a = d.attachment
+        out.append(d.replace(name=f"cand-{i}", attachment=Attachment(a.c1 + 0.001 * (k % 3), a.c2 + 0.001 * (k // 3),
+                                                                     a.c3, a.c4 + 0.002 * (k % 2))))
+    return out
+
+
+def bench_checks(people: int, n_designs: int, against: str, workers: int):
+    """The check stage of ``exodesign sizes``, here and at ``against`` (module docstring)."""
+    import json
+    import subprocess
+    import sys
+
+    from exodesign.human import DEFAULT_PAYLOAD_KG
+
+    designs = [d.to_json_dict() for d in _check_designs(n_designs)]
+    pairs = people * n_designs
+    with tempfile.TemporaryDirectory() as tmp:
+        old_tree = os.path.join(tmp, "old")
+        os.makedirs(old_tree)
+        arch = subprocess.run(["git", "-C", ROOT, "archive", against, "exodesign"], capture_output=True, check=True)
+        subprocess.run(["tar", "-x", "-C", old_tree], input=arch.stdout, check=True)
+        spec = os.path.join(tmp, "spec.json")
+        with open(spec, "w") as f:
+            json.dump({"people": people, "designs": designs, "payload_kg": DEFAULT_PAYLOAD_KG}, f)
+        child = os.path.join(tmp, "child.py")
+        with open(child, "w") as f:
+            f.write(_CHECK_CHILD)
+        trees = {"now": ROOT, f"{against} (per-pair evaluate_design)": old_tree}
+        best, rows = {}, {}
+        for _ in range(2):  # alternate, so that both see the same load
+            for label, tree in trees.items():
+                env = dict(os.environ, PYTHONPATH=tree)
+                r = subprocess.run([sys.executable, child, spec], capture_output=True, text=True, env=env, cwd=tmp)
+                assert r.returncode == 0, r.stderr[-2000:]
+                res = json.loads(r.stdout.strip().splitlines()[-1])
+                best[label] = min(best.get(label, float("inf")), res["cpu_s"])
+                rows[label] = res["rows"]
+    now, old = (best[k] for k in trees)
+    same = rows["now"] == rows[f"{against} (per-pair evaluate_design)"]
+    for label, t in best.items():
+        print(f"  {label:40s}: {t:6.2f} s CPU for {people} people x {n_designs} designs = {pairs / t:6.1f} pairs/s "
+              "(one matrix_task, geometries included, best of 2)")
+    print(f"  ratio old / now CPU time: {old / now:.2f}; rows identical bit for bit: {same}")
+    assert same, "the check rows differ from the old code path"
+    for m in sorted({12, 18, n_designs}):
+        t = 600 * m * now / pairs / workers
+        print(f"  projected `sizes --sample 600` check stage, {m} candidates, {workers} workers: {t:5.1f} s "
+              f"(was {600 * m * old / pairs / workers:5.1f} s; CPU time divided over unshared cores)")
+
+
 def convergence(starts: int):
     print(f"{'sex':>3} {'H [m]':>6} {'status':>26} {'peak [N]':>9} {'base [N]':>9} {'clear [mm]':>10} "
           f"{'base clear':>10} {'protr [mm]':>10} {'assist [%]':>10} {'t [s]':>6}")
@@ -152,8 +236,17 @@ if __name__ == "__main__":
     ap.add_argument("--convergence", action="store_true", help="also the stature sweep of the optimizer")
     ap.add_argument("--starts", type=int, default=4, help="starts of the convergence table (default 4)")
     ap.add_argument("--sizes", type=int, default=0, help="also time `exodesign sizes --sample N` (0: skip)")
+    ap.add_argument("--checks", type=int, default=0, help="also time the size chart's checks on N people (0: skip)")
+    ap.add_argument("--designs", type=int, default=12, help="candidate designs of --checks (default 12)")
+    ap.add_argument("--against", default="0e8fa80", help="git revision of the old check path (default 0e8fa80)")
+    ap.add_argument("--only-checks", action="store_true", help="skip the moment-arm and sizing parts")
     a = ap.parse_args()
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} (shared: figures are noisy)")
+    if a.checks:
+        print("size-chart checks")
+        bench_checks(a.checks, a.designs, a.against, a.workers)
+    if a.only_checks:
+        raise SystemExit(0)
     print("moment-arm evaluation rate")
     bench_moment_arm(a.samples)
     print("sizing")

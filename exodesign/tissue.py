@@ -87,7 +87,9 @@ __all__ = [
     "polyline_distance",
     "segment_distances",
     "polyline_segments",
+    "polyline_min_distance",
     "skin_distance_along",
+    "skin_distance_max",
     "signed_distance_ca",
     "primitive_distances_ca",
     "skin_distance_along_ca",
@@ -311,6 +313,20 @@ def primitive_positions(tissue: KneeTissue, theta):
     return rot(P0), rot(P1), R
 
 
+def _placed(tissue: KneeTissue, theta):
+    """:func:`primitive_positions` at ``theta`` (any shape) with each distinct angle placed once.
+
+    The same numbers (a gather of the same rotations); pays when angles repeat, as the points of
+    a formed chain share their knee angle.
+    """
+    th = np.asarray(theta, dtype=float)
+    u, inv = np.unique(th.reshape(-1), return_inverse=True)
+    if 4 * u.size > th.size:
+        return primitive_positions(tissue, th)
+    P0, P1, R = primitive_positions(tissue, u)
+    return P0[inv].reshape(th.shape + P0.shape[-2:]), P1[inv].reshape(th.shape + P1.shape[-2:]), R
+
+
 def _check_theta(theta):
     th = np.asarray(theta, dtype=float)
     bad = ~((th >= math.radians(-30)) & (th <= math.radians(180)))
@@ -447,6 +463,51 @@ def polyline_segments(points):
     return a[keep], b[keep], row, start
 
 
+#: Slack of the pruning bound of :func:`polyline_min_distance` [m]: far above the rounding of the bound
+#: (~1e-16 m), far below the spread it prunes (segments of ~1 mm).
+_PRUNE_SLACK_M = 1e-9
+
+
+def polyline_min_distance(tissue: KneeTissue, a, b, theta, start) -> float:
+    """The smallest signed distance of connected polylines to the tissue [m], exactly, by pruning.
+
+    The same number, bit for bit, as the minimum of :func:`segment_distances` over every segment and
+    primitive, from far fewer exact segment distances. Each vertex's distance to a primitive is one of
+    the terms of its segments' exact distance, so their minimum ``U`` bounds the answer from above;
+    the distance is 1-Lipschitz along a segment, so ``(d(a) + d(b) - |ab|) / 2`` bounds a segment's
+    from below. Only the (segment, primitive) pairs whose lower bound is within
+    ``U + 1e-9 m`` get the exact distance, and the minimiser is always among them.
+
+    Parameters
+    ----------
+    a, b, theta, start : connected polylines' segments as :func:`polyline_segments` gives them (the
+        end of each segment is the start of the next one of its polyline): ends (s, 2) [m], knee
+        flexion (s,) [rad], first segment of each polyline (p,) int
+
+    Returns
+    -------
+    float [m]
+    """
+    a, b = _check_points("a", a), _check_points("b", b)
+    th = np.asarray(theta, dtype=float)
+    start = np.asarray(start, dtype=int)
+    if a.ndim != 2 or a.shape != b.shape or th.shape != a.shape[:1] or len(a) == 0:
+        raise InputError(f"a, b (s, 2) and theta (s,) must agree, s >= 1: got {a.shape}, {b.shape}, {th.shape}")
+    last = np.r_[start[1:] - 1, len(a) - 1]
+    nxt = np.r_[1:len(a) + 1]
+    nxt[last] = len(a) + np.arange(len(last))  # a polyline's last end: an extra vertex
+    V = np.concatenate([a, b[last]])
+    P0, P1, R = _placed(tissue, np.concatenate([th, th[last]]))
+    dv = _pt_seg(V[:, None, 0], V[:, None, 1], P0[..., 0], P0[..., 1], P1[..., 0], P1[..., 1]) - R  # (s + p, k)
+    U = float(dv.min())
+    seg_len = np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1])
+    lower = 0.5 * (dv[:len(a)] + dv[nxt] - seg_len[:, None])
+    i, k = np.nonzero(lower <= U + _PRUNE_SLACK_M)
+    P0, P1 = P0[i, k], P1[i, k]
+    d = _seg_seg(a[i, 0], a[i, 1], b[i, 0], b[i, 1], P0[:, 0], P0[:, 1], P1[:, 0], P1[:, 1]) - R[k]
+    return float(d.min())
+
+
 def segment_distance(tissue: KneeTissue, p, q, theta, *, return_index: bool = False):
     """Signed distance from the segment ``p q`` (e.g. the free tendon D-E) to the tissue [m].
 
@@ -492,7 +553,7 @@ def polyline_distance(tissue: KneeTissue, points, theta, *, return_index: bool =
     if thf.size == 0:
         d = np.empty(th.shape + (len(tissue.primitives),))
         return (d.min(axis=-1), d.argmin(axis=-1)) if return_index else d.min(axis=-1)
-    P0, P1, R = primitive_positions(tissue, thf[row])  # (s, k, 2)
+    P0, P1, R = _placed(tissue, thf[row])  # (s, k, 2)
     d = np.minimum.reduceat(_segments_distance(P0, P1, R, a, b), start, axis=0)  # (b, k)
     d = d.reshape(th.shape + d.shape[-1:])
     return (d.min(axis=-1), d.argmin(axis=-1)) if return_index else d.min(axis=-1)
@@ -553,6 +614,91 @@ def _ray_segment(px, py, dx, dy, q0, q1, op=None):
     return t, (np.abs(den) > 1e-15) & (t >= 0) & (v >= 0) & (v <= 1)
 
 
+def _ray_hits(px, py, dx, dy, P0, P1, R):
+    """First hit ``t`` >= 0 of rays ``p + t d`` (unit d) on each capsule, inf where none [m] (broadcast)."""
+    best = np.full(np.broadcast_shapes(np.shape(px), np.shape(R), P0.shape[:-1]), np.inf)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for c in (P0, P1):  # the end discs
+            wx, wy = px - c[..., 0], py - c[..., 1]
+            b = wx * dx + wy * dy
+            disc = b * b - (wx * wx + wy * wy - R * R)
+            t = -b - np.sqrt(disc)
+            best = np.where((disc >= 0) & (t >= 0) & (t < best), t, best)
+        ax, ay = P1[..., 0] - P0[..., 0], P1[..., 1] - P0[..., 1]
+        L = np.hypot(ax, ay)
+        ux, uy = ax / np.where(L > 0, L, 1.0), ay / np.where(L > 0, L, 1.0)
+        mx, my = -uy, ux
+        for sgn in (1.0, -1.0):  # the two sides of a capsule
+            dm = dx * mx + dy * my
+            t = (sgn * R - ((px - P0[..., 0]) * mx + (py - P0[..., 1]) * my)) / dm
+            s = (px + t * dx - P0[..., 0]) * ux + (py + t * dy - P0[..., 1]) * uy
+            hit = (L > 0) & (np.abs(dm) > 1e-12) & (t >= 0) & (s >= 0) & (s <= L) & (t < best)
+            best = np.where(hit, t, best)
+    return best
+
+
+def _rays(points, directions, theta):
+    """Ray origins, unit directions and angles, checked."""
+    p = _check_points("points", points)
+    d = _check_points("directions", directions)
+    nd = np.linalg.norm(d, axis=-1, keepdims=True)
+    if np.any(nd <= 0):
+        raise InputError("directions must be non-zero vectors")
+    return p, d / nd, np.asarray(theta, dtype=float)
+
+
+#: Every this many rays, :func:`skin_distance_max` casts one exactly first (its lower bound).
+_COARSE_RAYS = 8
+
+
+def skin_distance_max(tissue: KneeTissue, points, directions, theta, valid) -> float:
+    """The largest finite :func:`skin_distance_along` over the valid rays [m], exactly, by pruning.
+
+    The same number, bit for bit, as ``max(d[valid & isfinite(d)])`` of ``skin_distance_along`` over
+    every ray (``-inf`` if there is none), from far fewer full ray casts. Every 8th ray is cast
+    fully: the largest, ``L``, bounds the answer from below, and each ray's nearest primitive there
+    is remembered. A ray's distance is at most its hit on any one primitive (it is the nearest hit,
+    or negative inside the tissue), so every ray is cast on the primitive its coarse neighbour hit
+    first, and only the rays whose hit is at least ``L`` (or that miss it) are cast fully.
+
+    Parameters
+    ----------
+    points, directions : (s, 2) float, ray origins [m] and directions (normalised here)
+    theta : (s,) float, knee flexion of each ray [rad]
+    valid : (s,) bool, the rays that count
+
+    Returns
+    -------
+    float [m]
+    """
+    raw = _check_points("directions", directions)  # skin_distance_along normalises these itself
+    p, d, th = _rays(points, raw, theta)
+    valid = np.asarray(valid, dtype=bool)
+    n = len(p)
+    if p.ndim != 2 or d.shape != p.shape or th.shape != (n,) or valid.shape != (n,):
+        raise InputError(f"points, directions (s, 2), theta and valid (s,) must agree: got {p.shape}, {d.shape}, "
+                         f"{th.shape}, {valid.shape}")
+    if n == 0:
+        return -np.inf
+    coarse = np.arange(0, n, _COARSE_RAYS)
+    dc = skin_distance_along(tissue, p[coarse], raw[coarse], th[coarse])
+    ok = valid[coarse] & np.isfinite(dc)
+    lower = float(dc[ok].max()) if np.any(ok) else -np.inf
+    # the coarse rays' nearest primitive (only to choose the bound; any primitive gives a valid one)
+    P0, P1, R = _placed(tissue, th[coarse])
+    q = _ray_hits(p[coarse, None, 0], p[coarse, None, 1], d[coarse, None, 0], d[coarse, None, 1], P0, P1, R).argmin(-1)
+    q = q[np.arange(n) // _COARSE_RAYS]
+    P0, P1, R = _placed(tissue, th)
+    i = np.arange(n)
+    upper = _ray_hits(p[:, 0], p[:, 1], d[:, 0], d[:, 1], P0[i, q], P1[i, q], R[q])
+    cand = np.nonzero(valid & (upper >= lower))[0]
+    if cand.size == 0:
+        return lower
+    dd = skin_distance_along(tissue, p[cand], raw[cand], th[cand])
+    dd = dd[np.isfinite(dd)]
+    return max(lower, float(dd.max())) if dd.size else lower
+
+
 def skin_distance_along(tissue: KneeTissue, points, directions, theta):
     """Distance from points to the skin along given directions (a ray cast) [m].
 
@@ -571,36 +717,12 @@ def skin_distance_along(tissue: KneeTissue, points, directions, theta):
     -------
     (...) float [m]
     """
-    p = _check_points("points", points)
-    d = _check_points("directions", directions)
-    nd = np.linalg.norm(d, axis=-1, keepdims=True)
-    if np.any(nd <= 0):
-        raise InputError("directions must be non-zero vectors")
-    d = d / nd
-    th = np.asarray(theta, dtype=float)
+    p, d, th = _rays(points, directions, theta)
     shape = np.broadcast_shapes(p.shape[:-1], d.shape[:-1], th.shape)
     p, d = np.broadcast_to(p, shape + (2,)), np.broadcast_to(d, shape + (2,))
-    P0, P1, R = primitive_positions(tissue, np.broadcast_to(th, shape))  # (..., k, 2)
+    P0, P1, R = _placed(tissue, np.broadcast_to(th, shape))  # (..., k, 2)
     px, py, dx, dy = p[..., None, 0], p[..., None, 1], d[..., None, 0], d[..., None, 1]
-    best = np.full(shape + (len(R),), np.inf)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        for c in (P0, P1):  # the end discs
-            wx, wy = px - c[..., 0], py - c[..., 1]
-            b = wx * dx + wy * dy
-            disc = b * b - (wx * wx + wy * wy - R * R)
-            t = -b - np.sqrt(disc)
-            best = np.where((disc >= 0) & (t >= 0) & (t < best), t, best)
-        ax, ay = P1[..., 0] - P0[..., 0], P1[..., 1] - P0[..., 1]
-        L = np.hypot(ax, ay)
-        ux, uy = ax / np.where(L > 0, L, 1.0), ay / np.where(L > 0, L, 1.0)
-        mx, my = -uy, ux
-        for sgn in (1.0, -1.0):  # the two sides of a capsule
-            dm = dx * mx + dy * my
-            t = (sgn * R - ((px - P0[..., 0]) * mx + (py - P0[..., 1]) * my)) / dm
-            s = (px + t * dx - P0[..., 0]) * ux + (py + t * dy - P0[..., 1]) * uy
-            hit = (L > 0) & (np.abs(dm) > 1e-12) & (t >= 0) & (s >= 0) & (s <= L) & (t < best)
-            best = np.where(hit, t, best)
-    out = best.min(axis=-1)
+    out = _ray_hits(px, py, dx, dy, P0, P1, R).min(axis=-1)
     for q0, q1 in _bridge_segments(tissue, np.broadcast_to(th, shape)):
         t, hit = _ray_segment(p[..., 0], p[..., 1], d[..., 0], d[..., 1], q0, q1)
         out = np.where(hit & (t < out), t, out)

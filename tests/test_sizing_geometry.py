@@ -132,3 +132,33 @@ def test_polyline_distance_drops_only_repeated_segments(rng):
     _, i_each = segment_distance(tissue, pts[np.arange(30), each.argmin(axis=1)],
                                  pts[np.arange(30), each.argmin(axis=1) + 1], th, return_index=True)
     assert np.array_equal(i, i_each)
+
+
+def test_pruned_minimum_and_maximum_are_the_brute_force_ones(rng):
+    """polyline_min_distance and skin_distance_max (the chart's pruned searches) give exactly the
+    minimum and maximum of the full distance arrays, over random chains about the knee (some points
+    inside the tissue, some rays that miss it, some rays not counted)."""
+    from exodesign.tissue import (knee_tissue, polyline_min_distance, polyline_segments, segment_distances,
+                                  skin_distance_along, skin_distance_max)
+
+    for trial in range(24):
+        tissue = knee_tissue(float(rng.uniform(1.45, 1.95)), "MF"[trial % 2])
+        # 20 angles x a wavy chain of 50 points in front of the knee, padded at the end
+        th = np.radians(rng.uniform(0.0, 145.0, 20))
+        s = np.linspace(-1.0, 1.0, 50)
+        x0 = rng.uniform(0.03, 0.08, (20, 1))
+        pts = np.stack([x0 + 0.02 * np.sin(5 * s + rng.uniform(0, 6, (20, 1))), 0.09 * s + 0 * x0], axis=-1)
+        pts[:, 40:] = pts[:, 40:41]
+        a, b, row, start = polyline_segments(pts)
+        full = segment_distances(tissue, a, b, th[row]).min()
+        assert polyline_min_distance(tissue, a, b, th[row], start) == full
+        dirs = rng.normal(size=(len(a), 2))
+        valid = rng.random(len(a)) > 0.2
+        d = skin_distance_along(tissue, a, dirs, th[row])
+        assert np.any(d < 0) or trial  # the first trial's chain dips into the tissue
+        want = d[valid & np.isfinite(d)].max()
+        assert np.any(~np.isfinite(d)) and skin_distance_max(tissue, a, dirs, th[row], valid) == want
+    with pytest.raises(InputError, match=r"a, b \(s, 2\) and theta \(s,\) must agree"):
+        polyline_min_distance(tissue, a, b, th, start)
+    with pytest.raises(InputError, match=r"points, directions \(s, 2\), theta and valid \(s,\) must agree"):
+        skin_distance_max(tissue, a, dirs, th[row], valid[:3])
