@@ -20,6 +20,12 @@ height is added. Over the shank this is the distance to the shin (A is mounted
 over the calf), over the knee in flexion the distance to the kneecap and the
 femoral condyles in front of it: not the distance to the nearest tissue in any
 direction, which near A is the femur circle centred on the knee axis.
+
+Two parts. :func:`design_geometry` computes what does not depend on the person (the routing,
+the formed chains, their normals and rays, the moment arm and the capacity) as a
+:class:`DesignGeometry`; :func:`evaluate_geometry` checks it on a person (the tissue distances
+and the demand). :func:`evaluate_design` is the two in a row, and the size chart computes a
+design's geometry once for many people.
 """
 
 from __future__ import annotations
