@@ -143,7 +143,7 @@ def _sections(solid, zs):
     return [_shapely(solid.slice(float(z))) if lo < z < hi else Polygon() for z in zs]
 
 
-def interference_sweep(kit_parts, chain, profile, attachment, theta_deg=SWEEP_DEG, zs=None) -> SweepResult:
+def interference_sweep(kit_parts, chain, profile, attachment, theta_deg=SWEEP_DEG, zs=None, *, curve=None) -> SweepResult:
     """Check that no two parts of the kit overlap at any knee angle of ``theta_deg``.
 
     Parameters
@@ -155,6 +155,7 @@ def interference_sweep(kit_parts, chain, profile, attachment, theta_deg=SWEEP_DE
     theta_deg : (n,) float, knee flexion [deg]
     zs : (m,) float or None, section heights [mm] (default: every 1 mm over the parts' z range and the
         middle of every chain layer)
+    curve : samples of eq. 1 (internal, as :func:`~.strength.joint_loads` takes them), or None to sample here
 
     Returns
     -------
@@ -165,13 +166,12 @@ def interference_sweep(kit_parts, chain, profile, attachment, theta_deg=SWEEP_DE
     at the sections through the press-fit knuckles (the outer ones, ``knuckle_width / 2 <= |z| <= block_width / 2``).
     """
     import shapely
-    from shapely import affinity
 
     from .geometry import _SEGS, _layers
 
     th = np.radians(np.asarray(theta_deg, dtype=float))
     r = route(profile, attachment, th)
-    curve = _curve(profile)
+    curve = _curve(profile) if curve is None else curve
     names = list(kit_parts)
     if zs is None:
         zlo = min(kit_parts[nm][0].bounding_box()[2] for nm in names)
@@ -217,8 +217,8 @@ def interference_sweep(kit_parts, chain, profile, attachment, theta_deg=SWEEP_DE
                 key = (a, b, round(math.atan2(rel[1, 0], rel[0, 0]), 7), round(rel[0, 2], 5), round(rel[1, 2], 5))
                 if key not in cache:
                     checked += 1
-                    m = [rel[0, 0], rel[0, 1], rel[1, 0], rel[1, 1], rel[0, 2], rel[1, 2]]
-                    moved = np.array([affinity.affine_transform(g, m) for g in secs[b]], dtype=object)
+                    # every section of b at once (one numpy transform of all their coordinates)
+                    moved = shapely.transform(secs[b], lambda xy, R=rel[:2, :2].T, t=rel[:2, 2]: xy @ R + t)
                     area = shapely.area(shapely.intersection(secs[a], moved))
                     excess = area - allowed.get((a, b), allowed.get((b, a), no_allowance))
                     j = int(np.argmax(excess))

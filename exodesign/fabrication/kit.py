@@ -24,7 +24,7 @@ import numpy as np
 
 from ..checks import InputError
 from ..routing import path_length, route
-from .assembly import SWEEP_DEG, interference_sweep
+from .assembly import SWEEP_DEG, _curve, interference_sweep
 from .bom import bill_of_materials, bom_csv
 from .chain import ASSEMBLY_NAME, ChainGeometry, build_chain, check_n_elements, to_frame
 from .mounts import MountGeometry, calf_mount, end_cap, thigh_mount
@@ -488,15 +488,16 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True):
     layout = layout_plate({n: tuple(m.bounds[1][:2] - m.bounds[0][:2]) for n, m in meshes.items()
                            if n != ASSEMBLY_NAME}, bed)
     plate = dict(bed_mm=list(bed), fits=layout.fits, placed=list(layout.placed), unplaced=list(layout.unplaced))
+    curve = _curve(kit.design.profile)  # sampled once for the sweep and the strength check
     if sweep:
-        sw = interference_sweep(kit.parts, chain, kit.design.profile, kit.design.attachment)
+        sw = interference_sweep(kit.parts, chain, kit.design.profile, kit.design.attachment, curve=curve)
         swd = dict(theta_deg=sw.theta_deg.tolist(), ok=sw.ok, interferences=[list(i) for i in sw.interferences],
                    locked=sw.locked.tolist(), pairs_checked=sw.pairs_checked)
     else:
         swd = dict(theta_deg=[], ok=None, interferences=[], locked=[], pairs_checked=0, skipped=True)
     fits = [dict(name=f.name, skin_gap_mm=f.skin_gap_mm, needed_mm=f.needed_mm, available_mm=f.available_mm,
                  ok=f.ok, note=f.note) for f in kit.fits]
-    strength = joint_strength(chain, kit.design, pp)
+    strength = joint_strength(chain, kit.design, pp, curve=curve)
     notes = list(kit.notes) + ([strength["note"]] if strength["note"] else [])
     if geo.press_fit_m < 2.0 * pp.print_error_m:  # a hole's diameter is off by up to 2 e: the fit may be loose or burst
         notes.append(f"pin retention: the press fit's {geo.press_fit_m * MM:.2f} mm diametral interference is smaller "

@@ -87,14 +87,17 @@ class JointLoads:
     lever_m: float
 
 
-def joint_loads(chain, profile, attachment, tendon_N: float, theta_deg=SWEEP_DEG) -> JointLoads:
-    """Each joint's lock and pin forces at its worst angle of ``theta_deg`` [deg] (see the module docstring)."""
+def joint_loads(chain, profile, attachment, tendon_N: float, theta_deg=SWEEP_DEG, *, curve=None) -> JointLoads:
+    """Each joint's lock and pin forces at its worst angle of ``theta_deg`` [deg] (see the module docstring).
+
+    ``curve``: samples of eq. 1 (internal, shared with :func:`~.assembly.interference_sweep`), or None to sample here.
+    """
     geo = chain.geometry
     L = geo.core_height_m - 0.5 * geo.lock_band_m
     th = np.radians(np.asarray(theta_deg, dtype=float))
     r = route(profile, attachment, th)
     off = attachment.offset
-    pts, s_pts = _curve(profile)
+    pts, s_pts = _curve(profile) if curve is None else curve
     s_pin = np.array([_arc_length_of(pts, s_pts, p) for p in chain.pins])
     pins = chain.pins / MM
     tg = chain.tangents[1:-1]
@@ -118,7 +121,7 @@ def joint_loads(chain, profile, attachment, tendon_N: float, theta_deg=SWEEP_DEG
     return JointLoads(float(tendon_N), best["th"], best["M"], best["FL"], best["FP"], L)
 
 
-def joint_strength(chain, design, print_profile, theta_deg=SWEEP_DEG) -> dict:
+def joint_strength(chain, design, print_profile, theta_deg=SWEEP_DEG, *, curve=None) -> dict:
     """The strength check of every joint, JSON-ready (forces [N], stresses [MPa], margins [-]).
 
     Returns
@@ -132,7 +135,7 @@ def joint_strength(chain, design, print_profile, theta_deg=SWEEP_DEG) -> dict:
     geo = chain.geometry
     pp = print_profile
     T, src = peak_tendon_force_N(design)
-    loads = joint_loads(chain, design.profile, design.attachment, T, theta_deg)
+    loads = joint_loads(chain, design.profile, design.attachment, T, theta_deg, curve=curve)
     d = geo.pin_diameter_m
     b_mid = 0.5 * (geo.knuckle_width_m - geo.groove_width_m) - geo.joint_clearance_m
     b_out = 0.5 * (geo.block_width_m - geo.knuckle_width_m) - geo.joint_clearance_m

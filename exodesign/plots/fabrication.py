@@ -71,7 +71,9 @@ def exploded_view(kit, report=None, meshes=None, *, spread_mm: float = 30.0, dpi
                   f" plate: {'fits' if report.plate['fits'] else 'does not fit'}")
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8, loc="lower left")
-    return _png(fig, dpi)
+    # fixed margins (this figure size and its fonts) instead of tight_layout's measuring pass (the kit's 5 s budget)
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.07, top=0.93)
+    return _png(fig, dpi, tight=False)
 
 
 def section_view(kit, report=None, meshes=None, *, dpi: int = 110) -> bytes:
@@ -111,7 +113,8 @@ def section_view(kit, report=None, meshes=None, *, dpi: int = 110) -> bytes:
     ax2.set_title("along joint 1's pin axis", fontsize=9)
     ax2.set_xlabel("w [mm] (along the chain)")
     ax2.set_ylabel("z [mm]")
-    return _png(fig, dpi)
+    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.12, top=0.9, wspace=0.3)  # fixed: see exploded_view
+    return _png(fig, dpi, tight=False)
 
 
 #: The figures a kit export writes: file stem -> callable(kit, report, meshes) -> PNG bytes.
