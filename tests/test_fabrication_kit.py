@@ -161,13 +161,18 @@ def test_overhang_rule_per_part(paper_kit, name):
     assert p["overhang_fraction"] <= 0.01, f"{name}: {p['overhang_mm2']:.1f} mm^2 ({100 * p['overhang_fraction']:.2f} %)"
 
 
-#: element 2 of the 1.62 m and 2.00 m fits: 1.08 % and 1.01 % (was 1.19 % and 1.12 %): the element behind joint 2's
-#: +z outer knuckle boss floats over the gap layer's socket (about 20 mm^2 unsupported at z = +3.8 mm); the paper
-#: design's element 2, with the same free pieces, is at 0.62 %: the measure counts them differently there (not
-#: analysed). Every other part of both fits meets 1 %.
+#: element 2 of the 1.62 m and 2.00 m fits: 1.08 % and 1.01 %. Which faces count (slices of the print pose): the +z outer
+#: knuckle boss of the element behind joint 2 (profile z = +3.8 mm), a 19.7 mm^2 annulus over the gap layer's socket that
+#: rests on this element only along one arc (the socket rim on its own side; past the joint line it is a cantilever).
+#: The paper design's elements 2-4 and the fits' elements 3-4 have the same piece; `overhang` counts it there as a bridge
+#: only because a 0.05 mm^2 floating sliver of the flange top (itself unsupported, z = +3.7 mm) splits the resting arc
+#: into "two separate edges". The sliver comes and goes with the joint's geometry (and with the ceiling cutter's
+#: mesh refinement: at 1.0 mm instead of 0.5 mm the paper's elements 2-4 go from 0.62 % to 1.12 %), not with anything
+#: printable. Strands (verify_bridges) span about half of that annulus in either case.
 _FIT_ELEMENT_2 = pytest.mark.xfail(strict=True, reason=(
     "known gap (issue 11): element 2 of the 1.62 m and 2.00 m fits is at 1.01-1.08 % unsupported (rule: 1 %): the +z "
-    "outer knuckle boss of the element behind joint 2 floats over the gap layer's socket"))
+    "outer knuckle boss of the element behind joint 2 floats over the gap layer's socket (elsewhere a floating sliver "
+    "makes the same piece a 'bridge')"))
 
 
 @pytest.mark.parametrize("design", FIT_DESIGNS)
@@ -185,6 +190,55 @@ def test_overhang_rule_per_part_of_the_fits_but_element_2(fit_kit_reports, desig
     bad = {n: round(100 * p["overhang_fraction"], 2) for n, p in rep.parts.items()
            if p["overhang_fraction"] > 0.01 and n != "element_2"}
     assert not bad, f"{design}: overhang [%] {bad}"
+
+
+#: elements 2-4 of the paper design: the +z middle knuckle's ring of the element ahead of each joint (13 mm^2 at
+#: z = +1.6 mm in the print pose's profile height) stands on its own core over one quarter of its circumference and
+#: hangs over the cleared cone and the neighbour's socket over the other three; `overhang` counts it as a bridge (it
+#: rests along two separate edges), no strand spans it. With it, and the unspanned part of the +z outer boss of the
+#: element behind (about 9 of 19 mm^2 at z = +4.0 mm), elements 2-4 are at 1.13-1.18 % of their surface (the fits'
+#: elements 2-4: 1.03-1.40 %; element 5, which has the ring but no outer boss behind, 0.70-0.78 %).
+_FALSE_BRIDGES = pytest.mark.xfail(strict=True, reason=(
+    "known gap (issue 11): overhang() counts the cantilevered +z knuckle rings of the elements ahead of a joint as "
+    "bridges; spanned by strands, elements 2-4 are at 1.13-1.18 % unsupported"))
+
+
+_SPAN_PARTS = [n for n in PARTS if n == "pin_1" or not n.startswith("pin_")]  # every pin is the same solid
+
+
+@pytest.fixture(scope="module")
+def spanned_checks(paper_chain_kit):
+    """name -> (Overhang, verify_bridges list, unsupported fraction with the unspanned bridge area added)."""
+    from exodesign.fabrication.printability import overhang, print_pose, verify_bridges
+
+    kit, out = paper_chain_kit, {}
+    for name in _SPAN_PARTS:
+        posed, _ = print_pose(kit.parts[name][0], kit.down[name])
+        ov = overhang(posed, kit.print_profile)
+        checked = verify_bridges(posed, ov, kit.print_profile)
+        unspanned = sum((1.0 - b["spanned"]) * b["area_mm2"] for b in checked)
+        out[name] = (ov, checked, (ov.area_mm2 + unspanned) / ov.surface_mm2)
+    return out
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=_FALSE_BRIDGES) if n in ("element_2", "element_3", "element_4")
+                                  else n for n in _SPAN_PARTS])
+def test_overhang_rule_with_the_bridges_spanned_by_strands(spanned_checks, name):
+    """The 1 % rule again, with every piece `overhang` calls a bridge checked by straight strands <= max_bridge whose
+    two ends rest on the part (rays down the mesh, :func:`verify_bridges`): what no strand spans counts as unsupported."""
+    ov, checked, fraction = spanned_checks[name]
+    assert fraction <= 0.01, f"{name}: {100 * fraction:.2f} % ({checked})"
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=_FALSE_BRIDGES) if n.startswith("element_") and n != "element_1"
+                                  else n for n in _SPAN_PARTS])
+def test_every_counted_bridge_is_spanned_by_strands(spanned_checks, paper_chain_kit, name):
+    """Each piece of more than 1 mm^2 that `overhang` counts as a bridge (the mounts' strap-slot roofs) is spanned at
+    >= 90 % of its sampled points by strands no longer than max_bridge. Elements 2-5 (the element ahead of a joint) fail:
+    the +z middle knuckle ring (13 mm^2) is a cantilever, 0 % spanned."""
+    _, checked, _ = spanned_checks[name]
+    assert all(b["spanned"] >= 0.9 for b in checked if b["area_mm2"] > 1.0), checked
+    assert all(b["longest_mm"] <= paper_chain_kit.print_profile.max_bridge_m * 1e3 for b in checked)
 
 
 @pytest.mark.parametrize("name", PARTS)

@@ -10,6 +10,7 @@ from manifold3d import CrossSection, Manifold
 
 from exodesign.checks import InputError
 from exodesign.fabrication import PrintProfile, flat_faces, overhang, print_pose, to_trimesh
+from exodesign.fabrication.printability import verify_bridges
 
 PP = PrintProfile()
 
@@ -47,6 +48,49 @@ def test_a_slot_roof_is_a_bridge_up_to_the_limit(width, bridged):
         assert ov.area_mm2 < 1e-6 and ov.bridge_mm2 == pytest.approx(roof, rel=0.03)
     else:
         assert ov.area_mm2 == pytest.approx(roof, rel=0.03) and ov.bridge_mm2 == 0.0
+
+
+@pytest.mark.parametrize("width", [3.0, 9.0])
+def test_verify_bridges_spans_a_slot_roof(width):
+    """The slot roof above: every point lies on a strand across the slot, ``width`` long (+ the sampling step)."""
+    block = Manifold.cube((width + 10.0, 10.0, 8.0)) - Manifold.cube((width, 12.0, 3.0)).translate((5.0, -1.0, 2.0))
+    ov = overhang(block, PP)
+    (b,) = verify_bridges(block, ov, PP)
+    assert b["spanned"] == 1.0
+    assert width - 0.4 <= b["longest_mm"] <= width + 0.15
+
+
+def test_overhang_phase_moves_the_slices_not_the_answer_of_a_clean_part():
+    """A part with no face on a slicing plane gives the same figures at any slicing phase; a bad phase is refused."""
+    block = Manifold.cube((16.0, 10.0, 8.05)) - Manifold.cube((6.0, 12.0, 3.0)).translate((5.0, -1.0, 2.05))
+    ref = overhang(block, PP)
+    for ph in (0.2, 0.8):
+        ov = overhang(block, PP, phase=ph)
+        assert ov.area_mm2 == pytest.approx(ref.area_mm2, abs=1e-6)
+        assert ov.bridge_mm2 == pytest.approx(ref.bridge_mm2, rel=1e-6)
+    for bad in (0.0, 1.0, True, "0.5"):
+        with pytest.raises(InputError, match=r"phase = .* must be a number in \(0, 1\)"):
+            overhang(block, PP, phase=bad)
+
+
+def _ring_on_a_sector():
+    """An annulus (r 1.2-2.7 mm, 2 mm high) standing on a post under one quarter of it: a cantilevered C."""
+    ring = (Manifold.cylinder(2.0, 2.7, 2.7, 96) - Manifold.cylinder(4.0, 1.2, 1.2, 96).translate((0, 0, -1.0)))
+    post = (Manifold.cube((6.0, 6.0, 3.0)).translate((0.0, 0.0, 0.0))
+            - Manifold.cylinder(8.0, 1.2, 1.2, 96).translate((0, 0, -1.0)))  # the quadrant x, y >= 0
+    return (post + ring.translate((0.0, 0.0, 3.0))).translate((3.0, 3.0, 0.0))
+
+
+def test_verify_bridges_rejects_a_cantilevered_ring_the_edge_rule_accepts():
+    """The quarter post carries the ring along two separate edges (its two straight sides) and every point of the ring is
+    within half a bridge of it, so :func:`overhang`'s rule calls the three free quarters a bridge; no straight strand
+    inside the ring reaches the post at both ends through them (the pin hole is in the way), so it is a cantilever."""
+    solid = _ring_on_a_sector()
+    ov = overhang(solid, PP)
+    free = 0.75 * math.pi * (2.7 ** 2 - 1.2 ** 2)  # three quarters of the annulus [mm^2]
+    assert ov.bridge_mm2 == pytest.approx(free, rel=0.1) and ov.area_mm2 < 0.05 * free
+    (b,) = verify_bridges(solid, ov, PP)
+    assert b["spanned"] <= 0.2, b
 
 
 def test_print_pose_lays_the_face_down_and_centres():

@@ -222,3 +222,22 @@ def test_the_load_is_what_the_belt_passes_not_what_full_assistance_would_need(re
     beltless = dataclasses.replace(needy, elastic=None)
     T, src = peak_tendon_force_N(beltless)
     assert T == 1569.0 and "max_required_force_N" in src
+
+
+def test_the_two_lock_levers_are_one_band(paper_kit):
+    """The report's two levers of a lock: ``lock.lever_mm`` (a face error turns the lock about the contact nearest the
+    pin, measured on the sections) and the strength check's ``lever_mm`` (the lock band's centroid, where the contact
+    pressure's resultant acts). Both lie on the measured contact, which is the designed band (within the edge
+    rounding), and the strength lever is that band's centroid, from the geometry's own numbers."""
+    kit, rep = paper_kit[0], paper_kit[1]
+    geo, lk, st = kit.chain.geometry, rep.lock, rep.strength
+    core = (geo.block_height_m - geo.groove_depth_m) * 1e3
+    top = core - geo.lock_band_m * 1e3
+    r_e = geo.edge_radius_m * 1e3
+    assert lk["band_mm"] == pytest.approx([top, core])
+    assert st["lever_mm"] == pytest.approx(lk["strength_lever_mm"]) == pytest.approx(0.5 * (top + core))
+    for lever, (near, far) in zip(lk["lever_mm"], lk["contact_mm"]):
+        assert top - 1e-6 <= near <= top + r_e and core - r_e <= far <= core + 1e-6
+        assert near < lever < far and near < st["lever_mm"] < far
+        assert abs(0.5 * (near + far) - st["lever_mm"]) <= r_e  # the measured contact's centroid
+    assert "the strength check takes the band's centroid" in rep.summary()

@@ -237,7 +237,11 @@ class KitReport:
         each joint about its lock contact, ``per_joint_deg`` = ``radial / lever``, and ``unloaded_worst_deg``, their
         sum with every pin free in its hole; ``loaded_deg`` 0: under the tendon every pin bears on the side towards
         the neighbour, the same side every time, so shims chosen with the joints loaded take that offset out),
-        ``combined_unloaded_deg`` (``profile_error_deg + unloaded_worst_deg``: the unloaded chain's worst case)
+        ``combined_unloaded_deg`` (``profile_error_deg + unloaded_worst_deg``: the unloaded chain's worst case),
+        ``band_mm`` (the designed lock band, ``[core - lock_band, core]`` below the pin), ``contact_mm`` per joint (the
+        measured lock contact on the z = 0 sections, ``[near, far]`` below the pin) and ``strength_lever_mm`` (the
+        strength check's lever, the band's centroid ``core - lock_band / 2``: the lever of the contact pressure's
+        resultant, where ``lever_mm`` is the lever of the contact a face error moves first; both lie on the contact)
     plate : dict(bed_mm, fits, placed, unplaced)
     sweep : dict(theta_deg, ok, interferences, locked, pairs_checked)
     fits : list of dict, mount fit on the body
@@ -299,6 +303,11 @@ class KitReport:
                  f"{len(lk['lever_mm'])} joints" + (" before shimming" if lk["shim"]["built"] else "")
                  + f"; target {lk['target_deg']:.1f} deg{' with the shims' if lk['shim']['built'] else ''}: "
                    f"{'met' if lk['ok'] else 'NOT met'}")
+        L.append(f"  levers: a face error turns a lock about its contact nearest the pin, {min(lk['lever_mm']):.2f}-"
+                 f"{max(lk['lever_mm']):.2f} mm below it (measured; the contact runs "
+                 f"{min(c[0] for c in lk['contact_mm']):.2f}-{max(c[1] for c in lk['contact_mm']):.2f} mm below the "
+                 f"pin); the strength check takes the band's centroid, {lk['strength_lever_mm']:.2f} mm (the "
+                 f"{lk['band_mm'][0]:.2f}-{lk['band_mm'][1]:.2f} mm band under uniform pressure)")
         sh = lk["shim"]
         pl_ = lk["pin_play"]
         L.append(f"  pin play (separate, not in the figure above): {pl_['radial_mm']:.2f} mm radial in the running "
@@ -362,11 +371,17 @@ def _rotate_about(solid, centre, deg):
 
 def _lock_levers(chain, error_mm):
     """Effective lever of each lock [mm]: ``2 e / phi``, with ``phi`` the unbending that clears an interference
-    of ``2 e`` (both faces ``e`` too fat), from the z = 0 sections (the lock runs through the groove slot).
+    of ``2 e`` (both faces ``e`` too fat), from the z = 0 sections (the lock runs through the groove slot); and the
+    contact it is measured on.
 
     Every vertex of the element ahead that lies within ``2 e`` of the element behind must open by
     ``(2 e - gap) / r`` (``r`` its distance from the pin); ``phi`` is the largest such opening. With a shim seat
     (``lock_shim_m`` > 0) the designed set-back of the lock band is not a gap: the shim fills it.
+
+    Returns
+    -------
+    (levers [mm] per joint, contacts: per joint ``[near, far]``, the depth below the pin of the first and the last of
+    those vertices [mm], i.e. the lock contact's extent along the end face)
     """
     from shapely.geometry import MultiPoint
 
@@ -374,17 +389,19 @@ def _lock_levers(chain, error_mm):
 
     geo = chain.geometry
     band_top = -(geo.core_height_m - geo.lock_band_m) * MM + 1e-6
-    out = []
+    out, contacts = [], []
     for j, q in enumerate(chain.pins):
         a = _shapely(chain.elements[j].slice(0.0))
         pts = np.vstack([np.asarray(p) for p in chain.elements[j + 1].slice(0.0).to_polygons()])
         d = np.array([a.distance(p) for p in MultiPoint(pts).geoms])
-        d = np.where((pts - q) @ chain.normals[j + 1] < band_top, d - geo.lock_shim_m * MM, d)
+        depth = -(pts - q) @ chain.normals[j + 1]
+        d = np.where(-depth < band_top, d - geo.lock_shim_m * MM, d)
         r = np.linalg.norm(pts - q, axis=1)
         near = (d < 2.0 * error_mm) & (r > 1e-6)
         phi = float(np.max((2.0 * error_mm - d[near]) / r[near])) if near.any() else 0.0
         out.append(2.0 * error_mm / phi if phi > 0 else float("inf"))
-    return out
+        contacts.append([float(depth[near].min()), float(depth[near].max())] if near.any() else [math.nan, math.nan])
+    return out, contacts
 
 
 def _shim_option(levers, error_mm, setback_mm):
@@ -457,10 +474,17 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True):
         c["ok"] = bool(c["measured_mm"] >= c["required_mm"] - 1e-3)  # 1 um for the faceting of round holes
     # lock accuracy: an error e on both faces of a lock needs an opening of 2 e / r at the contact nearest the pin
     e = pp.print_error_m * MM
-    levers = _lock_levers(chain, e)
+    levers, contacts = _lock_levers(chain, e)
     per = [math.degrees(2.0 * e / r) for r in levers]
     lock = dict(lever_mm=levers, print_error_mm=e, per_joint_deg=per, worst_deg=float(sum(per)),
                 rss_deg=float(math.sqrt(sum((math.degrees(e / r)) ** 2 * 2 for r in levers))), target_deg=1.0)
+    # one lock band, two levers: a face error turns the joint about the contact nearest the pin (lever_mm, measured),
+    # the tendon's moment is reacted by the pressure over the whole band, whose resultant acts at the band's
+    # centroid (the strength check's lever, core - band / 2); both lie on the measured contact
+    core, band = geo.core_height_m * MM, geo.lock_band_m * MM
+    lock["band_mm"] = [core - band, core]
+    lock["contact_mm"] = contacts
+    lock["strength_lever_mm"] = core - 0.5 * band
     # the running hole's play lets the pin shift towards or away from the neighbour: the joint turns about its lock
     # contact by play / lever. It is not the issue's print error and stays out of its figure and of ``ok``: under the
     # tendon the pin force points from each joint towards its neighbour at every loaded angle (strength.joint_loads),

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from ..checks import InputError
 from .print_profile import PrintProfile
 
 _NOISE_MM2 = 1e-2  # unsupported slivers below this area are boolean noise, not overhangs [mm^2]
@@ -27,6 +28,7 @@ __all__ = [
     "flat_faces",
     "overhang",
     "Overhang",
+    "verify_bridges",
     "wall_thickness",
     "gap",
     "mesh_ok",
@@ -114,14 +116,17 @@ class Overhang:
     surface_mm2 : float, the part's surface area [mm^2]
     fraction : float, ``area_mm2 / surface_mm2``
     worst_z_mm : float, height of the layer with the most unsupported area [mm]
+    bridges : tuple of ``(z_mm, piece, layer, below)``, every piece counted as a bridge: its height [mm], the piece,
+        its layer and the layer below as shapely polygons [mm] (for :func:`verify_bridges`)
     """
 
-    def __init__(self, area_mm2, bridge_mm2, surface_mm2, worst_z_mm):
+    def __init__(self, area_mm2, bridge_mm2, surface_mm2, worst_z_mm, bridges=()):
         self.area_mm2 = float(area_mm2)
         self.bridge_mm2 = float(bridge_mm2)
         self.surface_mm2 = float(surface_mm2)
         self.fraction = self.area_mm2 / max(self.surface_mm2, 1e-12)
         self.worst_z_mm = float(worst_z_mm)
+        self.bridges = tuple(bridges)
 
     def ok(self, limit: float = 0.01) -> bool:
         """True if the unsupported area is at most ``limit`` of the surface (1 %)."""
@@ -146,7 +151,7 @@ def _shapely(cs):
     return shapely.make_valid(out)
 
 
-def overhang(solid, profile: PrintProfile | None = None, *, max_layers: int = 300) -> Overhang:
+def overhang(solid, profile: PrintProfile | None = None, *, max_layers: int = 300, phase: float = 0.5) -> Overhang:
     """Unsupported down-facing area of a solid in its print pose (on z = 0, mm), by slicing.
 
     Parameters
@@ -155,6 +160,9 @@ def overhang(solid, profile: PrintProfile | None = None, *, max_layers: int = 30
     profile : PrintProfile or None (defaults)
     max_layers : int, most slices; a taller part is sliced every ``height / max_layers`` with the allowance
         ``step * tan(max_overhang)`` scaled alike
+    phase : float in (0, 1), where in each layer the slice is taken: at ``(k + phase) * step`` (a slicer's mid-layer:
+        0.5). A face of the part that lies on a slicing plane makes that slice ambiguous (slivers of both sides of
+        the face); another phase shows how much the figure depends on it
 
     Returns
     -------
@@ -163,6 +171,8 @@ def overhang(solid, profile: PrintProfile | None = None, *, max_layers: int = 30
     from shapely.ops import linemerge
 
     pp = PrintProfile() if profile is None else profile
+    if isinstance(phase, bool) or not isinstance(phase, (int, float)) or not 0.0 < phase < 1.0:
+        raise InputError(f"phase = {phase!r} must be a number in (0, 1) (where in a layer the slice is taken)")
     lh = pp.layer_height_m * 1e3
     step = pp.overhang_step_mm
     bridge = pp.max_bridge_m * 1e3
@@ -175,8 +185,9 @@ def overhang(solid, profile: PrintProfile | None = None, *, max_layers: int = 30
     below = None
     area = bridged = 0.0
     worst, worst_z = 0.0, 0.0
+    bridges = []
     for k in range(int(math.ceil(zmax / dz))):
-        z = (k + 0.5) * dz
+        z = (k + phase) * dz
         layer = solid.slice(z)
         if below is not None and not layer.is_empty():
             # 2D booleans in manifold3d (fast); shapely only for the rare unsupported pieces
@@ -198,13 +209,78 @@ def overhang(solid, profile: PrintProfile | None = None, *, max_layers: int = 30
                     n_edges = len(getattr(edges, "geoms", [edges])) if not edges.is_empty else 0
                     if narrow and n_edges >= 2:
                         bridged += pa
+                        bridges.append((z, ps, None, below_s))
                     else:
                         layer_area += pa
                 area += layer_area
                 if layer_area > worst:
                     worst, worst_z = layer_area, z
         below = layer
-    return Overhang(area, bridged, solid.surface_area(), worst_z)
+    bridges = [(z, ps, _shapely(solid.slice(z)), bs) for z, ps, _, bs in bridges]
+    return Overhang(area, bridged, solid.surface_area(), worst_z, bridges)
+
+
+def verify_bridges(solid, result: Overhang, profile: PrintProfile | None = None, *, n_points: int = 30,
+                   n_dirs: int = 18, seed: int = 0) -> list:
+    """Check every piece :func:`overhang` counted as a bridge by straight strands, the way a slicer lays a bridge [mm].
+
+    A point of a bridge piece is *spanned* if a straight strand through it, inside its layer, reaches material of the
+    layer below at both ends and is at most ``max_bridge`` long; both ends are confirmed on the mesh itself by a ray
+    cast straight down from the strand's end. ``n_points`` seeded random
+    points per piece, ``n_dirs`` strand directions over 180 deg. This is independent of :func:`overhang`'s own rule
+    (every point within half a bridge of the layer below and two separate resting edges), which a cantilevered ring
+    resting on one sector meets although no strand spans it. The ray starts inside the layer's material at the end;
+    the end rests on material if the ray meets no surface (the part's underside) within 0.9 of a layer height.
+
+    Returns
+    -------
+    list of dict(z_mm, area_mm2, spanned (fraction of the points [-]), longest_mm (the longest strand used [mm])),
+    one per bridge piece of ``result``
+    """
+    import shapely
+
+    pp = PrintProfile() if profile is None else profile
+    span = pp.max_bridge_m * 1e3
+    dz = max(pp.layer_height_m * 1e3, solid.bounding_box()[5] / 300)
+    rng = np.random.default_rng(seed)
+    ds = 0.05
+    t = np.arange(ds, span + ds, ds)  # distances along a strand from the point [mm]
+    ang = np.arange(n_dirs) * (math.pi / n_dirs)
+    dirs = np.column_stack([np.cos(ang), np.sin(ang)])
+    out = []
+    for z, piece, layer, below in result.bridges:
+        shapely.prepare(layer)
+        shapely.prepare(below)
+        x0, y0, x1, y1 = piece.bounds
+        pts = []
+        while len(pts) < n_points:
+            q = rng.uniform((x0, y0), (x1, y1), size=(4 * n_points, 2))
+            pts += list(q[shapely.contains_xy(piece, q[:, 0], q[:, 1])])
+        spanned, longest = 0, 0.0
+        for p in pts[:n_points]:
+            best = None
+            for d in dirs:
+                ends = []
+                for sgn in (1.0, -1.0):
+                    xy = p + sgn * t[:, None] * d
+                    on_below = shapely.contains_xy(below, xy[:, 0], xy[:, 1])
+                    in_layer = shapely.contains_xy(layer, xy[:, 0], xy[:, 1]) | on_below
+                    k_out = int(np.argmin(in_layer)) if not in_layer.all() else len(t)
+                    k_on = int(np.argmax(on_below)) if on_below.any() else len(t)
+                    ends.append((t[k_on], xy[k_on]) if k_on < k_out else None)
+                if ends[0] is None or ends[1] is None or ends[0][0] + ends[1][0] > span:
+                    continue
+                # the ends rest on the part: a ray straight down from each (it starts inside the layer's material)
+                # leaves the solid no sooner than a layer height below, i.e. the column under the end is material
+                if not any(solid.ray_cast((float(e[1][0]), float(e[1][1]), float(z)),
+                                          (float(e[1][0]), float(e[1][1]), float(z - 0.9 * dz))) for e in ends):
+                    length = ends[0][0] + ends[1][0]
+                    best = length if best is None else min(best, length)
+            if best is not None:
+                spanned += 1
+                longest = max(longest, best)
+        out.append(dict(z_mm=float(z), area_mm2=float(piece.area), spanned=spanned / n_points, longest_mm=longest))
+    return out
 
 
 def wall_thickness(solid, *, max_rays: int | None = None, reach: float = 100.0, min_width: float = 5e-3,

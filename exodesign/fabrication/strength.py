@@ -11,7 +11,9 @@ i.e. a net force ``T (t_ED - t)`` and a moment about the pin ``M = T (E - p) x t
 from the groove bottom cancels between the two). Near full flexion E is the chain's end C and the free leg leaves it at an angle
 (15 deg at 145 deg for the paper design): the two end forces include the kink's point force at C. ``M`` closes the joint (``n x t = 1`` by construction, and
 ``M > 0`` bends towards the profile's curvature): the lock faces react it with a contact force
-``F_L = M / L`` along ``t``, ``L`` the lever of the lock band's centroid below the pin, and the pins take the
+``F_L = M / L`` along ``t``, ``L`` the lever of the lock band's centroid below the pin (uniform contact pressure
+over the band; the kit report's ``lock.lever_mm`` is another lever of the same band, the contact nearest the pin,
+which a face error moves first: ``lock.strength_lever_mm`` is this ``L``, both on ``lock.contact_mm``), and the pins take the
 rest, ``F_P = -(T (t_ED - t) + F_L t)``. ``F_L`` is several times ``T`` (``L`` is a few mm, the wrap's lever
 tens of mm), so ``F_P`` pulls the two elements together: it bears on each boss on the side facing the
 neighbour.
