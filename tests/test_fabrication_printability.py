@@ -9,8 +9,7 @@ import pytest
 from manifold3d import CrossSection, Manifold
 
 from exodesign.checks import InputError
-from exodesign.fabrication import PrintProfile, flat_faces, overhang, print_pose, to_trimesh
-from exodesign.fabrication.printability import verify_bridges
+from exodesign.fabrication import PrintProfile, flat_faces, overhang, print_pose, to_trimesh, verify_bridges
 
 PP = PrintProfile()
 

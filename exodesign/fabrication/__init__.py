@@ -37,7 +37,7 @@ from .mounts import MountGeometry, calf_mount, end_cap, thigh_mount, thigh_mount
 from .pins import pin_length_mm, pin_solids
 from .plate import PlateLayout, layout_plate, plate_3mf
 from .print_profile import PrintProfile
-from .printability import flat_faces, gap, mesh_ok, overhang, print_pose, to_trimesh, wall_thickness
+from .printability import flat_faces, gap, mesh_ok, overhang, print_pose, to_trimesh, verify_bridges, wall_thickness
 from .strength import joint_loads, joint_strength, peak_tendon_force_N
 
 __all__ = [
@@ -50,4 +50,5 @@ __all__ = [
     "Kit", "KitReport", "build_kit", "check_kit", "export_kit", "kit_bom", "kit_file_names", "chord_frame_meshes",
     "KIT_FILE_PATTERNS", "thigh_mount_standoff_m",
     "joint_loads", "joint_strength", "peak_tendon_force_N",
+    "verify_bridges",
 ]

@@ -227,7 +227,8 @@ class KitReport:
     files : dict, file name -> Path (empty from :func:`check_kit`)
     parts : dict, part name -> dict(volume_mm3, print_time_min, min_wall_mm, overhang_mm2, overhang_fraction,
         bridge_mm2, watertight, on_bed, down_face_mm2, largest_face_mm2, bbox_mm)
-    clearances : list of dict(what, measured_mm, required_mm, ok)
+    clearances : list of dict(what, measured_mm, required_mm, ok); a gap is measured exactly up to twice the required
+        clearance + 0.1 mm, a larger one reads that distance (still a pass)
     lock : dict, lock accuracy: ``lever_mm`` per joint, ``print_error_mm``, ``worst_deg`` (every face off by
         the print error in the worst direction, summed over the chain, before shimming), ``rss_deg``,
         ``shim`` (the shims' residual, ``built`` when the seats are), ``profile_error_deg`` (issue 11's figure: what
@@ -370,6 +371,11 @@ def _rotate_about(solid, centre, deg):
 
 
 def _lock_levers(chain, error_mm):
+    """Effective lever of each lock [mm] (:func:`_lock_measure`'s first item)."""
+    return _lock_measure(chain, error_mm)[0]
+
+
+def _lock_measure(chain, error_mm):
     """Effective lever of each lock [mm]: ``2 e / phi``, with ``phi`` the unbending that clears an interference
     of ``2 e`` (both faces ``e`` too fat), from the z = 0 sections (the lock runs through the groove slot); and the
     contact it is measured on.
@@ -454,27 +460,31 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True):
             first_pin = parts[name]
     # clearances between surfaces that move against each other
     req = pp.clearance_m * MM
+    # min_gap's cost grows with its search distance: search a little past the required clearance. A gap below the
+    # search is measured exactly; a larger one reads the search distance, which is still above the requirement
+    search = 2.0 * req + 0.1
     cl = []
     pins = {(j, side): kit.parts[f"pin_{k}"][0] for k, (j, side, _) in enumerate(pin_solids(chain), start=1)}
     for j in range(1, geo.n_elements):
         behind, ahead = chain.elements[j - 1], chain.elements[j]
-        g_pin = 2.0 * min(gap(pins[(j, s)], ahead, 1.0) for s in (+1, -1))
+        g_pin = 2.0 * min(gap(pins[(j, s)], ahead, search) for s in (+1, -1))
         cl.append(dict(what=f"joint {j}: pin in the running hole (diametral)", measured_mm=g_pin, required_mm=req))
-        g_kn = min(gap(behind, _rotate_about(ahead, chain.pins[j - 1], d), 1.0) for d in _UNBEND_DEG)
+        g_kn = min(gap(behind, _rotate_about(ahead, chain.pins[j - 1], d), search) for d in _UNBEND_DEG)
         cl.append(dict(what=f"joint {j}: knuckles, boss and core (unbent {', '.join(f'{d:g}' for d in _UNBEND_DEG)} "
                             f"deg)", measured_mm=g_kn, required_mm=req))
     for j in range(1, geo.n_elements):
         cl.append(dict(what=f"joint {j}: pin in the press-fit hole (diametral interference)",
                        measured_mm=_press_interference_mm(chain, kit.parts, j), required_mm=pp.press_fit_m * MM))
-    cl.append(dict(what="element 1 in the calf mount", measured_mm=gap(chain.elements[0], kit.parts["calf_mount"][0]),
+    cl.append(dict(what="element 1 in the calf mount",
+                   measured_mm=gap(chain.elements[0], kit.parts["calf_mount"][0], search),
                    required_mm=req))
     cl.append(dict(what=f"element {geo.n_elements} in the end cap",
-                   measured_mm=gap(chain.elements[-1], kit.parts["end_cap"][0]), required_mm=req))
+                   measured_mm=gap(chain.elements[-1], kit.parts["end_cap"][0], search), required_mm=req))
     for c in cl:
         c["ok"] = bool(c["measured_mm"] >= c["required_mm"] - 1e-3)  # 1 um for the faceting of round holes
     # lock accuracy: an error e on both faces of a lock needs an opening of 2 e / r at the contact nearest the pin
     e = pp.print_error_m * MM
-    levers, contacts = _lock_levers(chain, e)
+    levers, contacts = _lock_measure(chain, e)
     per = [math.degrees(2.0 * e / r) for r in levers]
     lock = dict(lever_mm=levers, print_error_mm=e, per_joint_deg=per, worst_deg=float(sum(per)),
                 rss_deg=float(math.sqrt(sum((math.degrees(e / r)) ** 2 * 2 for r in levers))), target_deg=1.0)
