@@ -24,7 +24,7 @@ import numpy as np
 
 from ..checks import InputError
 from ..routing import path_length, route
-from .assembly import SWEEP_DEG, interference_sweep
+from .assembly import SWEEP_DEG, _curve, interference_sweep
 from .bom import bill_of_materials, bom_csv
 from .chain import ASSEMBLY_NAME, ChainGeometry, build_chain, check_n_elements, to_frame
 from .mounts import MountGeometry, calf_mount, end_cap, thigh_mount
@@ -227,7 +227,8 @@ class KitReport:
     files : dict, file name -> Path (empty from :func:`check_kit`)
     parts : dict, part name -> dict(volume_mm3, print_time_min, min_wall_mm, overhang_mm2, overhang_fraction,
         bridge_mm2, watertight, on_bed, down_face_mm2, largest_face_mm2, bbox_mm)
-    clearances : list of dict(what, measured_mm, required_mm, ok)
+    clearances : list of dict(what, measured_mm, required_mm, ok); a gap is measured exactly up to twice the required
+        clearance + 0.1 mm, a larger one reads that distance (still a pass)
     lock : dict, lock accuracy: ``lever_mm`` per joint, ``print_error_mm``, ``worst_deg`` (every face off by
         the print error in the worst direction, summed over the chain, before shimming), ``rss_deg``,
         ``shim`` (the shims' residual, ``built`` when the seats are), ``profile_error_deg`` (issue 11's figure: what
@@ -237,7 +238,11 @@ class KitReport:
         each joint about its lock contact, ``per_joint_deg`` = ``radial / lever``, and ``unloaded_worst_deg``, their
         sum with every pin free in its hole; ``loaded_deg`` 0: under the tendon every pin bears on the side towards
         the neighbour, the same side every time, so shims chosen with the joints loaded take that offset out),
-        ``combined_unloaded_deg`` (``profile_error_deg + unloaded_worst_deg``: the unloaded chain's worst case)
+        ``combined_unloaded_deg`` (``profile_error_deg + unloaded_worst_deg``: the unloaded chain's worst case),
+        ``band_mm`` (the designed lock band, ``[core - lock_band, core]`` below the pin), ``contact_mm`` per joint (the
+        measured lock contact on the z = 0 sections, ``[near, far]`` below the pin) and ``strength_lever_mm`` (the
+        strength check's lever, the band's centroid ``core - lock_band / 2``: the lever of the contact pressure's
+        resultant, where ``lever_mm`` is the lever of the contact a face error moves first; both lie on the contact)
     plate : dict(bed_mm, fits, placed, unplaced)
     sweep : dict(theta_deg, ok, interferences, locked, pairs_checked)
     fits : list of dict, mount fit on the body
@@ -299,6 +304,11 @@ class KitReport:
                  f"{len(lk['lever_mm'])} joints" + (" before shimming" if lk["shim"]["built"] else "")
                  + f"; target {lk['target_deg']:.1f} deg{' with the shims' if lk['shim']['built'] else ''}: "
                    f"{'met' if lk['ok'] else 'NOT met'}")
+        L.append(f"  levers: a face error turns a lock about its contact nearest the pin, {min(lk['lever_mm']):.2f}-"
+                 f"{max(lk['lever_mm']):.2f} mm below it (measured; the contact runs "
+                 f"{min(c[0] for c in lk['contact_mm']):.2f}-{max(c[1] for c in lk['contact_mm']):.2f} mm below the "
+                 f"pin); the strength check takes the band's centroid, {lk['strength_lever_mm']:.2f} mm (the "
+                 f"{lk['band_mm'][0]:.2f}-{lk['band_mm'][1]:.2f} mm band under uniform pressure)")
         sh = lk["shim"]
         pl_ = lk["pin_play"]
         L.append(f"  pin play (separate, not in the figure above): {pl_['radial_mm']:.2f} mm radial in the running "
@@ -361,12 +371,23 @@ def _rotate_about(solid, centre, deg):
 
 
 def _lock_levers(chain, error_mm):
+    """Effective lever of each lock [mm] (:func:`_lock_measure`'s first item)."""
+    return _lock_measure(chain, error_mm)[0]
+
+
+def _lock_measure(chain, error_mm):
     """Effective lever of each lock [mm]: ``2 e / phi``, with ``phi`` the unbending that clears an interference
-    of ``2 e`` (both faces ``e`` too fat), from the z = 0 sections (the lock runs through the groove slot).
+    of ``2 e`` (both faces ``e`` too fat), from the z = 0 sections (the lock runs through the groove slot); and the
+    contact it is measured on.
 
     Every vertex of the element ahead that lies within ``2 e`` of the element behind must open by
     ``(2 e - gap) / r`` (``r`` its distance from the pin); ``phi`` is the largest such opening. With a shim seat
     (``lock_shim_m`` > 0) the designed set-back of the lock band is not a gap: the shim fills it.
+
+    Returns
+    -------
+    (levers [mm] per joint, contacts: per joint ``[near, far]``, the depth below the pin of the first and the last of
+    those vertices [mm], i.e. the lock contact's extent along the end face)
     """
     from shapely.geometry import MultiPoint
 
@@ -374,17 +395,19 @@ def _lock_levers(chain, error_mm):
 
     geo = chain.geometry
     band_top = -(geo.core_height_m - geo.lock_band_m) * MM + 1e-6
-    out = []
+    out, contacts = [], []
     for j, q in enumerate(chain.pins):
         a = _shapely(chain.elements[j].slice(0.0))
         pts = np.vstack([np.asarray(p) for p in chain.elements[j + 1].slice(0.0).to_polygons()])
         d = np.array([a.distance(p) for p in MultiPoint(pts).geoms])
-        d = np.where((pts - q) @ chain.normals[j + 1] < band_top, d - geo.lock_shim_m * MM, d)
+        depth = -(pts - q) @ chain.normals[j + 1]
+        d = np.where(-depth < band_top, d - geo.lock_shim_m * MM, d)
         r = np.linalg.norm(pts - q, axis=1)
         near = (d < 2.0 * error_mm) & (r > 1e-6)
         phi = float(np.max((2.0 * error_mm - d[near]) / r[near])) if near.any() else 0.0
         out.append(2.0 * error_mm / phi if phi > 0 else float("inf"))
-    return out
+        contacts.append([float(depth[near].min()), float(depth[near].max())] if near.any() else [math.nan, math.nan])
+    return out, contacts
 
 
 def _shim_option(levers, error_mm, setback_mm):
@@ -437,30 +460,41 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True):
             first_pin = parts[name]
     # clearances between surfaces that move against each other
     req = pp.clearance_m * MM
+    # min_gap's cost grows with its search distance: search a little past the required clearance. A gap below the
+    # search is measured exactly; a larger one reads the search distance, which is still above the requirement
+    search = 2.0 * req + 0.1
     cl = []
     pins = {(j, side): kit.parts[f"pin_{k}"][0] for k, (j, side, _) in enumerate(pin_solids(chain), start=1)}
     for j in range(1, geo.n_elements):
         behind, ahead = chain.elements[j - 1], chain.elements[j]
-        g_pin = 2.0 * min(gap(pins[(j, s)], ahead, 1.0) for s in (+1, -1))
+        g_pin = 2.0 * min(gap(pins[(j, s)], ahead, search) for s in (+1, -1))
         cl.append(dict(what=f"joint {j}: pin in the running hole (diametral)", measured_mm=g_pin, required_mm=req))
-        g_kn = min(gap(behind, _rotate_about(ahead, chain.pins[j - 1], d), 1.0) for d in _UNBEND_DEG)
+        g_kn = min(gap(behind, _rotate_about(ahead, chain.pins[j - 1], d), search) for d in _UNBEND_DEG)
         cl.append(dict(what=f"joint {j}: knuckles, boss and core (unbent {', '.join(f'{d:g}' for d in _UNBEND_DEG)} "
                             f"deg)", measured_mm=g_kn, required_mm=req))
     for j in range(1, geo.n_elements):
         cl.append(dict(what=f"joint {j}: pin in the press-fit hole (diametral interference)",
                        measured_mm=_press_interference_mm(chain, kit.parts, j), required_mm=pp.press_fit_m * MM))
-    cl.append(dict(what="element 1 in the calf mount", measured_mm=gap(chain.elements[0], kit.parts["calf_mount"][0]),
+    cl.append(dict(what="element 1 in the calf mount",
+                   measured_mm=gap(chain.elements[0], kit.parts["calf_mount"][0], search),
                    required_mm=req))
     cl.append(dict(what=f"element {geo.n_elements} in the end cap",
-                   measured_mm=gap(chain.elements[-1], kit.parts["end_cap"][0]), required_mm=req))
+                   measured_mm=gap(chain.elements[-1], kit.parts["end_cap"][0], search), required_mm=req))
     for c in cl:
         c["ok"] = bool(c["measured_mm"] >= c["required_mm"] - 1e-3)  # 1 um for the faceting of round holes
     # lock accuracy: an error e on both faces of a lock needs an opening of 2 e / r at the contact nearest the pin
     e = pp.print_error_m * MM
-    levers = _lock_levers(chain, e)
+    levers, contacts = _lock_measure(chain, e)
     per = [math.degrees(2.0 * e / r) for r in levers]
     lock = dict(lever_mm=levers, print_error_mm=e, per_joint_deg=per, worst_deg=float(sum(per)),
                 rss_deg=float(math.sqrt(sum((math.degrees(e / r)) ** 2 * 2 for r in levers))), target_deg=1.0)
+    # one lock band, two levers: a face error turns the joint about the contact nearest the pin (lever_mm, measured),
+    # the tendon's moment is reacted by the pressure over the whole band, whose resultant acts at the band's
+    # centroid (the strength check's lever, core - band / 2); both lie on the measured contact
+    core, band = geo.core_height_m * MM, geo.lock_band_m * MM
+    lock["band_mm"] = [core - band, core]
+    lock["contact_mm"] = contacts
+    lock["strength_lever_mm"] = core - 0.5 * band
     # the running hole's play lets the pin shift towards or away from the neighbour: the joint turns about its lock
     # contact by play / lever. It is not the issue's print error and stays out of its figure and of ``ok``: under the
     # tendon the pin force points from each joint towards its neighbour at every loaded angle (strength.joint_loads),
@@ -488,15 +522,16 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True):
     layout = layout_plate({n: tuple(m.bounds[1][:2] - m.bounds[0][:2]) for n, m in meshes.items()
                            if n != ASSEMBLY_NAME}, bed)
     plate = dict(bed_mm=list(bed), fits=layout.fits, placed=list(layout.placed), unplaced=list(layout.unplaced))
+    curve = _curve(kit.design.profile)  # sampled once for the sweep and the strength check
     if sweep:
-        sw = interference_sweep(kit.parts, chain, kit.design.profile, kit.design.attachment)
+        sw = interference_sweep(kit.parts, chain, kit.design.profile, kit.design.attachment, curve=curve)
         swd = dict(theta_deg=sw.theta_deg.tolist(), ok=sw.ok, interferences=[list(i) for i in sw.interferences],
                    locked=sw.locked.tolist(), pairs_checked=sw.pairs_checked)
     else:
         swd = dict(theta_deg=[], ok=None, interferences=[], locked=[], pairs_checked=0, skipped=True)
     fits = [dict(name=f.name, skin_gap_mm=f.skin_gap_mm, needed_mm=f.needed_mm, available_mm=f.available_mm,
                  ok=f.ok, note=f.note) for f in kit.fits]
-    strength = joint_strength(chain, kit.design, pp)
+    strength = joint_strength(chain, kit.design, pp, curve=curve)
     notes = list(kit.notes) + ([strength["note"]] if strength["note"] else [])
     if geo.press_fit_m < 2.0 * pp.print_error_m:  # a hole's diameter is off by up to 2 e: the fit may be loose or burst
         notes.append(f"pin retention: the press fit's {geo.press_fit_m * MM:.2f} mm diametral interference is smaller "
