@@ -112,14 +112,16 @@ def test_a_primal_dual_restart_at_the_optimum_stays_there():
 
 
 def test_the_mx_solver_gives_the_expanded_solvers_optimum():
-    """`fit`'s MX solver and the population's expanded one: the same iterations to the same optimum."""
+    """`fit`'s MX solver (quasi-Newton Hessian) and the population's expanded one (exact Hessian), from
+    the same anchor: equally good optima (objective and peak within 0.1 %). Not the same z: the optimum is a
+    flat valley (for 1.89 m the two differ by 48 mm in the ellipse's a for objectives 0.05 % apart)."""
     s, t, nlp, p, sp = _problem(1.89, 89.3, "M")
     row = warm_start_row(s, t)
     z0, lam = np.clip(row["z"], sp.lower, sp.upper), row["multipliers"]
     a = nlp.solve(z0, 1.0, p, sp.lower, sp.upper, start="dual", lam_g0=lam, expand=True)
     b = nlp.solve(z0, 1.0, p, sp.lower, sp.upper, start="dual", lam_g0=lam, expand=False)
-    assert a["success"] and b["success"] and a["iterations"] == b["iterations"]
-    np.testing.assert_allclose(b["z"], a["z"], rtol=1e-8, atol=1e-10)
+    assert a["success"] and b["success"]
+    assert b["f"] == pytest.approx(a["f"], rel=1e-3) and b["peak"] == pytest.approx(a["peak"], rel=1e-3)
 
 
 def test_fit_starts_from_its_anchor_with_the_multipliers():

@@ -43,7 +43,7 @@ from ..tissue import KneeTissue, primitive_distances_ca, skin_bridge_segments, s
 from .space import STRAIGHT_RADIUS_M, YE_M, sym_hull
 
 __all__ = ["NLPStructure", "DesignNLP", "design_nlp", "LIMITS", "NO_CAP", "IPOPT_OPTIONS", "MU_INIT",
-           "clear_nlp_cache", "MU_STRATEGY", "DUAL_OPTIONS", "SHIPPED_NLP", "NLP_SOURCES", "nlp_source_hash", "DUAL_MAX_ITER",
+           "clear_nlp_cache", "MU_STRATEGY", "DUAL_OPTIONS", "SHIPPED_NLP", "NLP_SOURCES", "nlp_source_hash", "DUAL_MAX_ITER", "MX_HESSIAN",
            "write_shipped"]
 
 #: Limits that are NLP parameters (cheap re-solves): name -> index in the ``lim`` block.
@@ -65,6 +65,10 @@ MU_STRATEGY = {"warm": None, "dual": None, "cold": "adaptive"}
 #: from a poor one it can crawl for hundreds (181, then "Infeasible_Problem_Detected", for a survey
 #: subject whose next-nearest anchors took 5-55); the caller then tries another start.
 DUAL_MAX_ITER = 100
+#: IPOPT's Hessian on the MX solver (``expand=False``): a quasi-Newton (L-BFGS) one, whose build skips
+#: the exact Hessian's: for 1.89 m from its anchor (load 9) 1.1 s to build against 6.9 s, 14 iterations
+#: against 9 in about the same time, to a peak 0.015 % apart. The expanded solver keeps the exact one.
+MX_HESSIAN = "limited-memory"
 #: IPOPT's options of a primal-dual start (``"dual"``: the start's multipliers are given); see DesignNLP.solver.
 DUAL_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-4,
                 "ipopt.warm_start_mult_bound_push": 1e-4, "ipopt.warm_start_slack_bound_push": 1e-4}
@@ -384,10 +388,11 @@ class DesignNLP:
         near an optimum the monotone update from a small mu is the quicker one.
 
         ``expand``: IPOPT on the NLP expanded to one SX graph (exact derivatives of the whole graph),
-        or on the MX graph of the mapped per-angle function. Measured for 1.89 m on this machine: the
-        expanded solver takes about 1.9 s to build and 20 ms per iteration, the MX one 0.9 s and 48 ms.
-        So the MX solver suits a few iterations once in a process (``exodesign fit`` from its anchor:
-        4 iterations), the expanded one every solve of a population or a multistart.
+        or on the MX graph of the mapped per-angle function with a quasi-Newton Hessian
+        (:data:`MX_HESSIAN`). Measured for 1.89 m on this machine: the expanded solver takes about
+        1.9 s to build and 20 ms per iteration; the MX one with the exact Hessian 0.9 s and 48 ms, with
+        L-BFGS a sixth of that build. So the MX solver suits a few iterations once in a process
+        (``exodesign fit`` from its anchor), the expanded one every solve of a population or a multistart.
         """
         import casadi as ca
 
@@ -400,7 +405,8 @@ class DesignNLP:
                 opts = dict(self._opts, **({"ipopt.mu_init": MU_INIT[start]} if MU_INIT.get(start) else {}),
                             **({"ipopt.mu_strategy": MU_STRATEGY[start]} if MU_STRATEGY.get(start) else {}),
                             **(dict(DUAL_OPTIONS, **{"ipopt.max_iter": min(DUAL_MAX_ITER, self.structure.max_iter)})
-                               if start == "dual" else {}), expand=bool(expand))
+                               if start == "dual" else {}),
+                            **({} if expand else {"ipopt.hessian_approximation": MX_HESSIAN}), expand=bool(expand))
                 slv = self._solvers[key] = ca.nlpsol(f"design_{start}{'' if expand else '_mx'}", "ipopt",
                                                      self._nlp, opts)
         return slv
