@@ -175,3 +175,60 @@ def test_a_different_structure_is_built_not_loaded():
     st = NLPStructure.of(ex.knee_tissue(1.60, "F"), np.radians(np.arange(0.0, 145.0 + 1e-9, 10.0)), ChainSection(),
                          n_chain_samples=28)
     assert not DesignNLP(st).shipped
+
+
+def test_a_tissue_without_measures_gets_the_anchor_of_its_stature_and_mass():
+    """A KneeTissue made from primitives alone (no measures_m) chose no anchor before (KeyError); it
+    gets the anchor of the predicted tissue, the same as fit --height's subject."""
+    s = Subject(1.75, 76.6, "M")
+    t = ex.knee_tissue(s.height_m, s.sex)
+    bare = ex.KneeTissue(t.primitives, t.height_m, t.sex)
+    assert bare.measures_m == {}
+    got, ref = warm_start_row(s, bare), warm_start_row(s, t)
+    assert got["source"] == ref["source"] and got["distance"] == pytest.approx(ref["distance"], rel=1e-12)
+
+
+def test_the_fit_anchors_peak_force_is_the_dense_numpy_check():
+    """The anchors' peak forces (what a warm start is accepted against) are today's model's: the
+    NumPy dense check (no CasADi) of each fit anchor's design for its subject gives the CSV's figure.
+    A change of the model that moves an optimum (demand, tissue, routing) makes them stale: this fails
+    (rerun bench/make_warm_starts.py anchors)."""
+    from exodesign.sizing.evaluate import evaluate_design
+    from exodesign.sizing.space import design_vector_to_profile
+
+    rows, _ = _shipped()
+    for r in [r for r in rows if r["source"] in ("fit 1.60 m BMI 25", "fit 1.90 m BMI 25")]:
+        s = Subject(float(r["stature_m"]), float(r["mass_kg"]), r["sex"])
+        prof, att = design_vector_to_profile([float(r[n]) for n in ("a", "b", "t_B", "R", "dt_C", "c1", "c2", "c3",
+                                                                     "c4")])
+        ev = evaluate_design(prof, att, s, tissue=ex.knee_tissue(s.height_m, s.sex), use_shapely=False)
+        assert ev.peak_force_N == pytest.approx(float(r["peak_force_N"]), abs=0.006)  # the CSV's 2 decimals
+
+
+def test_the_shipped_multipliers_shorten_the_restart():
+    """At the 1.90 m fit anchor's own subject, its shipped multipliers take IPOPT to the optimum in fewer
+    iterations than the same start with zero multipliers or without any (a row of wrong or zeroed
+    multipliers would not)."""
+    s, t, nlp, p, sp = _problem(1.90, 90.25, "M")
+    row = warm_start_row(s, t)
+    assert row["source"] == "fit 1.90 m BMI 25"
+    z0, peak0 = np.clip(row["z"], sp.lower, sp.upper), row["peak_force_N"] / 1500.0
+    it = {k: nlp.solve(z0, peak0, p, sp.lower, sp.upper, start="dual", lam_g0=lam)
+          for k, lam in (("shipped", row["multipliers"]), ("zero", 0.0 * row["multipliers"]))}
+    it["none"] = nlp.solve(z0, peak0, p, sp.lower, sp.upper, start="warm")
+    assert all(v["success"] for v in it.values())
+    assert it["shipped"]["iterations"] < min(it["zero"]["iterations"], it["none"]["iterations"])
+    assert it["shipped"]["peak"] == pytest.approx(it["none"]["peak"], rel=1e-4)
+
+
+def test_another_casadi_builds_the_nlp(monkeypatch):
+    """The shipped copy is used with the CasADi version that wrote it only: under another, built."""
+    import casadi
+
+    from exodesign.sizing.nlp import DesignNLP
+
+    st = NLPStructure.of(ex.knee_tissue(1.60, "F"), KFA, ChainSection(), n_chain_samples=28)
+    monkeypatch.setattr(casadi, "__version__", casadi.__version__ + ".other")
+    assert not DesignNLP(st).shipped
+    monkeypatch.undo()
+    assert DesignNLP(st).shipped

@@ -456,7 +456,7 @@ def _structure_record(st: NLPStructure) -> str:
 
 def _load_shipped(st: NLPStructure, n_p: int):
     """The shipped functions of ``st``: (fun, info, n_once, n_angle), or None when there are none for this
-    structure and these sources, or CasADi cannot read them (another serialization version)."""
+    structure, these sources (:func:`nlp_source_hash`) and this CasADi version, or CasADi cannot read them."""
     import gzip
     import json
     from importlib import resources
@@ -469,6 +469,10 @@ def _load_shipped(st: NLPStructure, n_p: int):
     except FileNotFoundError:
         return None
     if rec.get("structure") != _structure_record(st) or rec.get("sources") != nlp_source_hash() or rec["n_p"] != n_p:
+        return None
+    # another CasADi may read the text form yet build another graph from it (its operations' meaning, its
+    # serializer's defaults): the copy is used with the CasADi that wrote it only, otherwise built (0.7 s)
+    if rec.get("casadi") != ca.__version__:
         return None
     try:
         fun = ca.Function.deserialize(gzip.decompress((data / SHIPPED_NLP[0]).read_bytes()).decode())

@@ -228,9 +228,26 @@ ANCHOR_FEATURES = {"stature_m": 0.07, "mass_kg": 14.0, "lower_thigh_circumferenc
                    "calf_circumference_m": 0.025, "thigh_circumference_m": 0.05, "knee_height_m": 0.03}
 
 
+_MEASURES = ("lower_thigh_circumference", "calf_circumference", "thigh_circumference", "knee_height")
+
+
 def anchor_features(subject: Subject, tissue) -> np.ndarray:
-    """The anchor features of a subject and its tissue, in :data:`ANCHOR_FEATURES`' order [m, kg]."""
+    """The anchor features of a subject and its tissue, in :data:`ANCHOR_FEATURES`' order [m, kg].
+
+    A tissue built from primitives alone (``KneeTissue.measures_m`` empty or partial) has no
+    measures to match: the missing ones are those of the tissue predicted from the subject's
+    stature and sex (:func:`exodesign.tissue.knee_tissue`), so the anchor is chosen by stature and
+    mass, as for a ``fit --height`` subject.
+
+    Returns
+    -------
+    (6,) float: stature [m], mass [kg], the three circumferences and knee height [m]
+    """
     m = tissue.measures_m
+    if not all(k in m for k in _MEASURES):
+        from ..tissue import knee_tissue
+
+        m = dict(knee_tissue(subject.height_m, subject.sex).measures_m, **m)
     return np.array([subject.height_m, subject.mass_kg, m["lower_thigh_circumference"], m["calf_circumference"],
                      m["thigh_circumference"], m["knee_height"]], dtype=float)
 
