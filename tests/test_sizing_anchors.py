@@ -232,3 +232,54 @@ def test_another_casadi_builds_the_nlp(monkeypatch):
     assert not DesignNLP(st).shipped
     monkeypatch.undo()
     assert DesignNLP(st).shipped
+
+
+def test_nlp_sources_hold_every_module_the_build_reads():
+    """NLP_SOURCES (the hash that keys the shipped copy) is a hand-kept list: a module that the build
+    starts to use and that is not in it would let a stale copy load silently. Trace the build (every
+    exodesign function it runs) and the names those functions import from other modules (constants
+    such as PULLEY_RADIUS_M run no code): all of their modules must be in the list."""
+    import ast
+    import sys
+    import types
+    from pathlib import Path
+
+    from exodesign.sizing.nlp import NLP_SOURCES, DesignNLP
+
+    st = NLPStructure.of(ex.knee_tissue(1.60, "F"), KFA, ChainSection(), n_chain_samples=28)
+    codes = {}
+
+    def prof(frame, event, arg):
+        if event == "call" and frame.f_globals.get("__name__", "").startswith("exodesign"):
+            codes.setdefault(frame.f_globals["__name__"], set()).add(frame.f_code)
+
+    sys.setprofile(prof)
+    try:
+        DesignNLP(st, shipped=False)
+    finally:
+        sys.setprofile(None)
+    root = Path(ex.__file__).parent
+
+    def rel(modname):
+        return modname.removeprefix("exodesign.").replace(".", "/") + ".py"
+
+    def names(co):
+        out = set(co.co_names)
+        for c in co.co_consts:
+            if isinstance(c, types.CodeType):
+                out |= names(c)
+        return out
+
+    need = set()
+    for mod, cos in codes.items():
+        need.add(rel(mod))
+        used = set().union(*(names(c) for c in cos))
+        pkg = mod.rsplit(".", 1)[0]
+        for node in ast.walk(ast.parse((root / rel(mod)).read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.level and any(a.name in used for a in node.names):
+                base = pkg.split(".")[: len(pkg.split(".")) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+                if (root / rel(target)).exists():
+                    need.add(rel(target))
+    assert {"sizing/nlp.py", "tissue.py", "routing_casadi.py", "elastic.py"} <= need  # the trace sees the build
+    assert need <= set(NLP_SOURCES), f"add {sorted(need - set(NLP_SOURCES))} to NLP_SOURCES"
