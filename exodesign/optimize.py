@@ -200,7 +200,11 @@ class OptimizationResult:
     iterations : int, IPOPT iterations of the best start
     seconds : float, total wall time [s]
     tissue : KneeTissue, the tissue model the design was checked against
-    options : dict, the options used
+    options : dict, the options used, and: ``warm_start_anchor`` (str or None, the anchor's ``source``,
+        :func:`warm_start_row`), ``warm_start_multipliers`` (bool, the first start had its multipliers),
+        ``starts_run`` (int), ``nlp_build_s`` [s] (the NLP's functions built or loaded from the shipped
+        copy in this call, about 0 when cached in the process; the IPOPT solvers are set up on their first use, and that
+        time is in the first solve's ``seconds``)
     space : DesignSpace, the subject's design space
     on_bounds : list of dict, design variables that ended on a bound (:meth:`DesignSpace.on_bounds`)
     active : list of dict, active constraints of the optimum: ``{name, theta_deg, value, unit,
@@ -322,7 +326,11 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         (about 1.9 s to build once per process, 20 ms per IPOPT iteration) or, with False, on its MX
         graph (0.9 s, 48 ms): False suits one subject solved from a close anchor in a fresh process
         (``exodesign fit``); the other starts always run expanded
-        (:meth:`exodesign.sizing.nlp.DesignNLP.solver`)
+        (:meth:`exodesign.sizing.nlp.DesignNLP.solver`). The two solvers evaluate the same functions in
+        another order: from the same start they take the same iterations to optima that agree to about
+        1e-7 (z [m, rad], the peak force [N]), not bit for bit, so ``fit`` (False) and a sweep's row
+        (True) of one subject and tissue can differ in the last digits; either is the same for any
+        process, worker or order of subjects
     progress : callable(str) or None, called with a line per start
 
     Returns

@@ -283,3 +283,23 @@ def test_nlp_sources_hold_every_module_the_build_reads():
                     need.add(rel(target))
     assert {"sizing/nlp.py", "tissue.py", "routing_casadi.py", "elastic.py"} <= need  # the trace sees the build
     assert need <= set(NLP_SOURCES), f"add {sorted(need - set(NLP_SOURCES))} to NLP_SOURCES"
+
+
+def test_a_solve_does_not_depend_on_what_the_process_solved_before():
+    """Issue 12: the solvers are built lazily and kept per process; a subject's solve from its anchor is
+    bit for bit the same before and after another subject's solve on the same solver (no state carried
+    over: the anchor, not the previous optimum, is the start)."""
+    def run(height, mass, sex):
+        s, t, nlp, p, sp = _problem(height, mass, sex)
+        row = warm_start_row(s, t)
+        peak0 = row["peak_force_N"] * s.mass_kg / row["mass_kg"] / 1500.0
+        return nlp.solve(np.clip(row["z"], sp.lower, sp.upper), peak0, p, sp.lower, sp.upper, start="dual",
+                         lam_g0=row["multipliers"])
+
+    first = run(1.63, 70.0, "F")
+    other = run(1.84, 95.0, "M")
+    again = run(1.63, 70.0, "F")
+    assert first["success"] and other["success"] and again["success"]
+    assert first["iterations"] == again["iterations"] and first["f"] == again["f"]
+    np.testing.assert_array_equal(first["z"], again["z"])
+    np.testing.assert_array_equal(first["lam_g"], again["lam_g"])
