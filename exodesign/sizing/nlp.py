@@ -54,9 +54,12 @@ NO_CAP = 1e9
 #: the constraint violation keeps IPOPT's 1e-4 m, and the dense NumPy check of the optimum is the
 #: guarantee of the limits). Measured on 24 survey subjects from their anchors: tol 1e-4 took 742
 #: IPOPT iterations in all (one subject 326), 1e-3 took 291 (at most 30), to peak forces within
-#: 0.05 % (the three that moved went down).
+#: 0.05 % (the three that moved went down). An "acceptable" stop (a stall, counted as success) must be as
+#: feasible as a converged one: IPOPT's acceptable_constr_viol_tol (default 1e-2: 10 mm of D's standoff
+#: or the moment arm, 1 % of the force scale on the drive capacity, which the dense clearance and
+#: protrusion check does not see) is set to the constraint violation of a converged solve, 1e-4.
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.tol": 1e-3,
-                 "ipopt.acceptable_tol": 1e-2, "ipopt.acceptable_iter": 5}
+                 "ipopt.acceptable_tol": 1e-2, "ipopt.acceptable_iter": 5, "ipopt.acceptable_constr_viol_tol": 1e-4}
 #: IPOPT's initial barrier parameter by kind of start (None: IPOPT's default, 0.1); see DesignNLP.solver.
 MU_INIT = {"warm": 1e-5, "dual": 1e-5, "cold": None}
 #: IPOPT's barrier update by kind of start (None: IPOPT's default, "monotone"); see DesignNLP.solver.
