@@ -195,3 +195,131 @@ def test_a_failing_anchor_start_falls_back_to_the_next_anchors_then_table_i(monk
     assert all(x.status == "Maximum_Iterations_Exceeded" and x.iterations == 2 for x in first[:-1])
     assert all("from the anchor" in x.label for x in first[1:-1])
     assert first[-1].label == "start from the scaled Table I" and first[-1].success and r.success
+
+
+def test_a_tissue_without_measures_gets_the_anchor_of_its_stature_and_mass():
+    """A KneeTissue made from primitives alone (no measures_m) chose no anchor before (KeyError); it
+    gets the anchor of the predicted tissue, the same as fit --height's subject."""
+    s = Subject(1.75, 76.6, "M")
+    t = ex.knee_tissue(s.height_m, s.sex)
+    bare = ex.KneeTissue(t.primitives, t.height_m, t.sex)
+    assert bare.measures_m == {}
+    got, ref = warm_start_row(s, bare), warm_start_row(s, t)
+    assert got["source"] == ref["source"] and got["distance"] == pytest.approx(ref["distance"], rel=1e-12)
+
+
+def test_the_fit_anchors_peak_force_is_the_dense_numpy_check():
+    """The anchors' peak forces (what a warm start is accepted against) are today's model's: the
+    NumPy dense check (no CasADi) of each fit anchor's design for its subject gives the CSV's figure.
+    A change of the model that moves an optimum (demand, tissue, routing) makes them stale: this fails
+    (rerun bench/make_warm_starts.py anchors)."""
+    from exodesign.sizing.evaluate import evaluate_design
+    from exodesign.sizing.space import design_vector_to_profile
+
+    rows, _ = _shipped()
+    for r in [r for r in rows if r["source"] in ("fit 1.60 m BMI 25", "fit 1.90 m BMI 25")]:
+        s = Subject(float(r["stature_m"]), float(r["mass_kg"]), r["sex"])
+        prof, att = design_vector_to_profile([float(r[n]) for n in ("a", "b", "t_B", "R", "dt_C", "c1", "c2", "c3",
+                                                                     "c4")])
+        ev = evaluate_design(prof, att, s, tissue=ex.knee_tissue(s.height_m, s.sex), use_shapely=False)
+        assert ev.peak_force_N == pytest.approx(float(r["peak_force_N"]), abs=0.006)  # the CSV's 2 decimals
+
+
+def test_the_shipped_multipliers_shorten_the_restart():
+    """At the 1.90 m fit anchor's own subject, its shipped multipliers take IPOPT to the optimum in fewer
+    iterations than the same start with zero multipliers or without any (a row of wrong or zeroed
+    multipliers would not)."""
+    s, t, nlp, p, sp = _problem(1.90, 90.25, "M")
+    row = warm_start_row(s, t)
+    assert row["source"] == "fit 1.90 m BMI 25"
+    z0, peak0 = np.clip(row["z"], sp.lower, sp.upper), row["peak_force_N"] / 1500.0
+    it = {k: nlp.solve(z0, peak0, p, sp.lower, sp.upper, start="dual", lam_g0=lam)
+          for k, lam in (("shipped", row["multipliers"]), ("zero", 0.0 * row["multipliers"]))}
+    it["none"] = nlp.solve(z0, peak0, p, sp.lower, sp.upper, start="warm")
+    assert all(v["success"] for v in it.values())
+    assert it["shipped"]["iterations"] < min(it["zero"]["iterations"], it["none"]["iterations"])
+    assert it["shipped"]["peak"] == pytest.approx(it["none"]["peak"], rel=1e-4)
+
+
+def test_another_casadi_builds_the_nlp(monkeypatch):
+    """The shipped copy is used with the CasADi version that wrote it only: under another, built."""
+    import casadi
+
+    from exodesign.sizing.nlp import DesignNLP
+
+    st = NLPStructure.of(ex.knee_tissue(1.60, "F"), KFA, ChainSection(), n_chain_samples=28)
+    monkeypatch.setattr(casadi, "__version__", casadi.__version__ + ".other")
+    assert not DesignNLP(st).shipped
+    monkeypatch.undo()
+    assert DesignNLP(st).shipped
+
+
+def test_nlp_sources_hold_every_module_the_build_reads():
+    """NLP_SOURCES (the hash that keys the shipped copy) is a hand-kept list: a module that the build
+    starts to use and that is not in it would let a stale copy load silently. Trace the build (every
+    exodesign function it runs) and the names those functions import from other modules (constants
+    such as PULLEY_RADIUS_M run no code): all of their modules must be in the list."""
+    import ast
+    import sys
+    import types
+    from pathlib import Path
+
+    from exodesign.sizing.nlp import NLP_SOURCES, DesignNLP
+
+    st = NLPStructure.of(ex.knee_tissue(1.60, "F"), KFA, ChainSection(), n_chain_samples=28)
+    codes = {}
+
+    def prof(frame, event, arg):
+        if event == "call" and frame.f_globals.get("__name__", "").startswith("exodesign"):
+            codes.setdefault(frame.f_globals["__name__"], set()).add(frame.f_code)
+
+    sys.setprofile(prof)
+    try:
+        DesignNLP(st, shipped=False)
+    finally:
+        sys.setprofile(None)
+    root = Path(ex.__file__).parent
+
+    def rel(modname):
+        return modname.removeprefix("exodesign.").replace(".", "/") + ".py"
+
+    def names(co):
+        out = set(co.co_names)
+        for c in co.co_consts:
+            if isinstance(c, types.CodeType):
+                out |= names(c)
+        return out
+
+    need = set()
+    for mod, cos in codes.items():
+        need.add(rel(mod))
+        used = set().union(*(names(c) for c in cos))
+        pkg = mod.rsplit(".", 1)[0]
+        for node in ast.walk(ast.parse((root / rel(mod)).read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.level and any(a.name in used for a in node.names):
+                base = pkg.split(".")[: len(pkg.split(".")) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+                if (root / rel(target)).exists():
+                    need.add(rel(target))
+    assert {"sizing/nlp.py", "tissue.py", "routing_casadi.py", "elastic.py"} <= need  # the trace sees the build
+    assert need <= set(NLP_SOURCES), f"add {sorted(need - set(NLP_SOURCES))} to NLP_SOURCES"
+
+
+def test_a_solve_does_not_depend_on_what_the_process_solved_before():
+    """Issue 12: the solvers are built lazily and kept per process; a subject's solve from its anchor is
+    bit for bit the same before and after another subject's solve on the same solver (no state carried
+    over: the anchor, not the previous optimum, is the start)."""
+    def run(height, mass, sex):
+        s, t, nlp, p, sp = _problem(height, mass, sex)
+        row = warm_start_row(s, t)
+        peak0 = row["peak_force_N"] * s.mass_kg / row["mass_kg"] / 1500.0
+        return nlp.solve(np.clip(row["z"], sp.lower, sp.upper), peak0, p, sp.lower, sp.upper, start="dual",
+                         lam_g0=row["multipliers"])
+
+    first = run(1.63, 70.0, "F")
+    other = run(1.84, 95.0, "M")
+    again = run(1.63, 70.0, "F")
+    assert first["success"] and other["success"] and again["success"]
+    assert first["iterations"] == again["iterations"] and first["f"] == again["f"]
+    np.testing.assert_array_equal(first["z"], again["z"])
+    np.testing.assert_array_equal(first["lam_g"], again["lam_g"])
