@@ -333,13 +333,12 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     workers : int, processes for the multistart (forked; 1 runs serially)
     expand : bool, solve the first start and the refinements on the NLP expanded to one SX graph
         (about 1.9 s to build once per process, 20 ms per IPOPT iteration) or, with False, on its MX
-        graph (0.9 s, 48 ms): False suits one subject solved from a close anchor in a fresh process
-        (``exodesign fit``); the other starts always run expanded
-        (:meth:`exodesign.sizing.nlp.DesignNLP.solver`). The two solvers evaluate the same functions in
-        another order: from the same start they take the same iterations to optima that agree to about
-        1e-7 (z [m, rad], the peak force [N]), not bit for bit, so ``fit`` (False) and a sweep's row
-        (True) of one subject and tissue can differ in the last digits; either is the same for any
-        process, worker or order of subjects
+        graph with IPOPT's L-BFGS Hessian (a sixth of the build; :data:`exodesign.sizing.nlp.MX_HESSIAN`):
+        False suits one subject solved from a close anchor in a fresh process (``exodesign fit``); the
+        other starts always run expanded (:meth:`exodesign.sizing.nlp.DesignNLP.solver`). The two reach
+        equally good optima (objective and peak within 0.05 % for 1.62-1.89 m) but not the same design:
+        the optimum is a flat valley, so ``fit`` (False) and a sweep's row (True) of one subject and
+        tissue can differ in the shape; either is the same for any process, worker or order of subjects
     progress : callable(str) or None, called with a line per start
 
     Returns

@@ -215,13 +215,17 @@ def test_rich_bar_without_tqdm(monkeypatch):
 
 def test_sizes_shows_a_bar_per_stage_and_counts_a_failed_prototype(tmp_path):
     """``exodesign sizes`` draws its stages with the bar (here the plain fallback, as without tqdm and rich),
-    and a prototype the optimizer could not size is counted as failed on it. 40 IPOPT iterations cannot
-    size the one prototype of a one-person, one-sex population, so the run is infeasible: exit 1, one
-    line naming the constraint, the bar's "1 failed", and no output folder."""
+    and a prototype the optimizer could not size is counted as failed on it. A 25 mm clearance margin with a
+    15 mm protrusion limit (the prototypes' 5 mm slack included) cannot hold (the chain's outer surface is
+    farther from the skin than its inner one), so the one prototype of a one-person, one-sex population
+    fails (10 IPOPT iterations per start keep it quick) and the run is infeasible: exit 1, one line
+    naming the constraint, the bar's "1 failed", and no output folder. (Two people: a chart's
+    cross-validation needs at least two, see the next test.)"""
     pop = tmp_path / "p.csv"
-    pop.write_text(HEAD + ROW)
+    pop.write_text(HEAD + ROW + "F,a2,1650,63.0,460,610,400,370\n")
     r = subprocess.run([sys.executable, "-m", "exodesign.cli", "sizes", "--population", str(pop), "--max-sizes", "1",
-                        "--grid-stature", "1", "--grid-girth", "1", "--sex", "F", "--folds", "2", "--max-iter", "40",
+                        "--grid-stature", "1", "--grid-girth", "1", "--sex", "F", "--folds", "2", "--max-iter", "10",
+                        "--margin", "0.02", "--protrusion", "0.02",
                         "--plain-progress", "--out", str(tmp_path / "s")], capture_output=True, text=True, timeout=300)
     assert r.returncode == 1, r.stderr
     assert ", 1 prototypes, on " in r.stdout, r.stdout  # one sex in the file: one prototype, not two
@@ -229,4 +233,17 @@ def test_sizes_shows_a_bar_per_stage_and_counts_a_failed_prototype(tmp_path):
     assert lines[0].startswith("size prototypes: 1/1 (100 %), 1 failed"), r.stderr
     assert len(lines) == 2 and re.match(r"exodesign: infeasible: none of the 1 prototypes could be sized: .*"
                                         r"\(constraint: \w+\)$", lines[1]), r.stderr
+    assert not (tmp_path / "s").exists()
+
+
+def test_sizes_of_one_person_is_bad_input(tmp_path):
+    """A chart's cross-validation chooses on some people and counts on others: a one-person selection is
+    bad input naming --sample (it was an internal error, an empty training fold), before any sizing."""
+    pop = tmp_path / "p.csv"
+    pop.write_text(HEAD + ROW)
+    r = subprocess.run([sys.executable, "-m", "exodesign.cli", "sizes", "--population", str(pop), "--max-sizes", "1",
+                        "--plain-progress", "--out", str(tmp_path / "s")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip().splitlines()[-1] == ("exodesign: error: --sample: the selection has 1 person; a size chart's "
+                                                 "cross-validation needs at least 2")
     assert not (tmp_path / "s").exists()

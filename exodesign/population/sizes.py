@@ -307,6 +307,9 @@ def _check_build_args(max_sizes, target_assist, indices):
     indices = [int(i) for i in indices]
     if not indices:
         raise InputError("--sample: the selection is empty")
+    if len(indices) < 2:  # the cross-validation chooses on some people and counts on others
+        raise InputError(f"--sample: the selection has {len(indices)} person; a size chart's cross-validation "
+                         "needs at least 2")
     return int(max_sizes), target, indices
 
 
