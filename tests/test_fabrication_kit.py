@@ -198,6 +198,8 @@ def test_overhang_rule_per_part_of_the_fits_but_element_2(fit_kit_reports, desig
 #: rests along two separate edges), no strand spans it. With it, and the unspanned part of the +z outer boss of the
 #: element behind (about 9 of 19 mm^2 at z = +4.0 mm), elements 2-4 are at 1.13-1.18 % of their surface (the fits'
 #: elements 2-4: 1.03-1.40 %; element 5, which has the ring but no outer boss behind, 0.70-0.78 %).
+#: (Review: the figure moves with verify_bridges' sampling, 1.13-1.28 % over seeds 0-3 at 30 points, 1.19-1.25 % at
+#: 100-200 points, and with the slicing phase, up to 1.46 %: always above 1 %, so the xfail stays strict.)
 _FALSE_BRIDGES = pytest.mark.xfail(strict=True, reason=(
     "known gap (issue 11): overhang() counts the cantilevered +z knuckle rings of the elements ahead of a joint as "
     "bridges; spanned by strands, elements 2-4 are at 1.13-1.18 % unsupported"))
@@ -239,6 +241,29 @@ def test_every_counted_bridge_is_spanned_by_strands(spanned_checks, paper_chain_
     _, checked, _ = spanned_checks[name]
     assert all(b["spanned"] >= 0.9 for b in checked if b["area_mm2"] > 1.0), checked
     assert all(b["longest_mm"] <= paper_chain_kit.print_profile.max_bridge_m * 1e3 for b in checked)
+
+
+#: the slice-based figure of the paper's elements 2-4 depends on where the slicing planes fall (review of s4-fab, same
+#: kit, overhang(phase=) at 0.25 / 0.3 / 0.4 / 0.5 / 0.6 / 0.75 of a layer): element 2 0.48 / 1.12 / 1.12 / 0.62 / 0.62 /
+#: 0.62 %, element 3 1.12 / 0.62 / 1.12 / 0.63 / 0.62 / 0.62 %, element 4 0.63 / 1.13 / 1.13 / 0.63 / 0.63 / 0.63 %;
+#: elements 1 and 5 move by < 0.01 %. The default phase (0.5) passes them only by the floating sliver described above.
+#: By strands (verify_bridges, 100 points) the same elements are at 1.19-1.46 % at every one of these phases.
+_PHASE_SENSITIVE = pytest.mark.xfail(strict=True, reason=(
+    "known gap (issue 11): with the slices 0.4 of a layer up instead of mid-layer, elements 2-4 of the paper design are "
+    "at 1.12-1.13 % unsupported (rule: 1 %): their 1 % pass at the default phase rests on a floating sliver"))
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=_PHASE_SENSITIVE) if n in ("element_2", "element_3", "element_4")
+                                  else n for n in PARTS if n.startswith("element_")])
+def test_overhang_rule_per_element_at_another_slicing_phase(paper_chain_kit, name):
+    """The 1 % rule with every slice 0.4 of a layer up instead of mid-layer: a printer's layer planes fall anywhere
+    on the part's faces, so a pass that holds at one phase only is not a pass."""
+    from exodesign.fabrication.printability import overhang, print_pose
+
+    kit = paper_chain_kit
+    posed, _ = print_pose(kit.parts[name][0], kit.down[name])
+    ov = overhang(posed, kit.print_profile, phase=0.4)
+    assert ov.fraction <= 0.01, f"{name}: {ov.area_mm2:.1f} mm^2 ({100 * ov.fraction:.2f} %) at phase 0.4"
 
 
 @pytest.mark.parametrize("name", PARTS)
@@ -330,6 +355,9 @@ def test_clearances_in_the_report(paper_kit):
             assert c["measured_mm"] >= 0.05 - 1e-3
         else:
             assert c["measured_mm"] >= 0.3 - 1e-3
+    # every figure is a measurement, not check_kit's search distance (0.7 mm, see the printability tests)
+    assert all(c["exact"] for c in rep.clearances)
+    assert ">0." not in rep.summary()
 
 
 @pytest.mark.parametrize("deg", [-5.0, -20.0, -40.0, -52.0])

@@ -148,3 +148,43 @@ def test_print_profile_derived():
     assert PP.overhang_step_mm == pytest.approx(0.2)
     assert PP.print_time_s(800.0) == pytest.approx(100.0)
     assert PP.replace(clearance_m=0.4e-3).clearance_m == 0.4e-3
+
+
+@pytest.mark.parametrize("g", [-0.5, 0.0, 0.29, 0.30, 0.31, 0.69, 0.71, 3.0])
+def test_the_kits_bounded_gap_search_is_exact_below_it_and_a_pass_above(g):
+    """check_kit's clearances search ``min_gap`` only to twice the clearance + 0.1 mm (0.7 mm): two boxes ``g`` apart
+    (first principles) read ``g`` below that, 0 when they touch or overlap, and the search distance (>= the requirement,
+    flagged not exact) beyond it. A clearance just below the requirement is never read as a pass."""
+    from exodesign.fabrication.kit import _gap_search_mm
+    from exodesign.fabrication.printability import gap
+
+    req = PP.clearance_m * 1e3
+    search = _gap_search_mm(req)
+    assert search == pytest.approx(0.7)
+    a = Manifold.cube((10.0, 10.0, 10.0))
+    b = Manifold.cube((10.0, 10.0, 10.0)).translate((10.0 + g, 3.0, -2.0))
+    got = gap(a, b, search)
+    if g <= 0.0:
+        assert got == 0.0
+    elif g < search:
+        assert got == pytest.approx(g, abs=1e-9)
+    else:
+        assert got == pytest.approx(search, abs=1e-9)
+    assert (got >= req - 1e-3) == (g >= req - 1e-3)  # check_kit's pass rule gives the true verdict
+    inner = Manifold.cube((2.0, 2.0, 2.0)).translate((4.0, 4.0, 4.0))  # wholly inside: no surfaces within the search
+    assert gap(a, inner, search) == 0.0
+
+
+@pytest.mark.parametrize("radial", [0.14, 0.15, 0.16])
+def test_the_bounded_gap_search_measures_a_pin_in_its_hole(radial):
+    """A 48-gon pin of radius 1 mm in a 48-gon hole of ``1 + radial`` mm, vertices aligned (first principles): each
+    vertex lies ``radial cos(pi / 48)`` from the other polygon's two nearest edges, searched to 0.7 mm."""
+    from exodesign.fabrication.kit import _gap_search_mm
+    from exodesign.fabrication.printability import gap
+
+    n, r_h = 48, 1.0 + radial
+    block = Manifold.cube((8.0, 8.0, 6.0)).translate((-4.0, -4.0, 0.0)) - Manifold.cylinder(10.0, r_h, r_h, n).translate(
+        (0.0, 0.0, -2.0))
+    pin = Manifold.cylinder(6.0, 1.0, 1.0, n)
+    want = radial * math.cos(math.pi / n)
+    assert gap(pin, block, _gap_search_mm(PP.clearance_m * 1e3)) == pytest.approx(want, abs=1e-6)

@@ -227,8 +227,9 @@ class KitReport:
     files : dict, file name -> Path (empty from :func:`check_kit`)
     parts : dict, part name -> dict(volume_mm3, print_time_min, min_wall_mm, overhang_mm2, overhang_fraction,
         bridge_mm2, watertight, on_bed, down_face_mm2, largest_face_mm2, bbox_mm)
-    clearances : list of dict(what, measured_mm, required_mm, ok); a gap is measured exactly up to twice the required
-        clearance + 0.1 mm, a larger one reads that distance (still a pass)
+    clearances : list of dict(what, measured_mm, required_mm, ok, exact); a gap is measured exactly up to twice the
+        required clearance + 0.1 mm, a larger one reads that distance (still a pass) with ``exact`` False (the
+        summary prints it as ``>0.700 mm``)
     lock : dict, lock accuracy: ``lever_mm`` per joint, ``print_error_mm``, ``worst_deg`` (every face off by
         the print error in the worst direction, summed over the chain, before shimming), ``rss_deg``,
         ``shim`` (the shims' residual, ``built`` when the seats are), ``profile_error_deg`` (issue 11's figure: what
@@ -296,7 +297,8 @@ class KitReport:
                      f"{100 * p['overhang_fraction']:8.2f}% {str(p['watertight'] and p['on_bed']):>10s}")
         L.append("clearances (measured on the meshes):")
         for c in self.clearances:
-            L.append(f"  {c['what']:46s} {c['measured_mm']:6.3f} mm (>= {c['required_mm']:.3f}) "
+            L.append(f"  {c['what']:46s} {'' if c.get('exact', True) else '>'}{c['measured_mm']:6.3f} mm "
+                     f"(>= {c['required_mm']:.3f}) "
                      f"{'ok' if c['ok'] else 'TOO TIGHT'}")
         lk = self.lock
         L.append(f"lock accuracy: +-{lk['print_error_mm']:.2f} mm on every lock face moves the developed profile by "
@@ -410,6 +412,12 @@ def _lock_measure(chain, error_mm):
     return out, contacts
 
 
+def _gap_search_mm(required_mm):
+    """How far :func:`check_kit` searches for a clearance [mm]: twice the required one + 0.1 mm. ``min_gap`` is exact
+    below this distance and reads the distance itself above it (still a pass): its cost grows with the search."""
+    return 2.0 * required_mm + 0.1
+
+
 def _shim_option(levers, error_mm, setback_mm):
     """The lock accuracy with a shim seat per joint (see ``ChainGeometry.lock_shim_m``), in mm and deg.
 
@@ -462,24 +470,25 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True):
     req = pp.clearance_m * MM
     # min_gap's cost grows with its search distance: search a little past the required clearance. A gap below the
     # search is measured exactly; a larger one reads the search distance, which is still above the requirement
-    search = 2.0 * req + 0.1
+    search = _gap_search_mm(req)
     cl = []
     pins = {(j, side): kit.parts[f"pin_{k}"][0] for k, (j, side, _) in enumerate(pin_solids(chain), start=1)}
     for j in range(1, geo.n_elements):
         behind, ahead = chain.elements[j - 1], chain.elements[j]
         g_pin = 2.0 * min(gap(pins[(j, s)], ahead, search) for s in (+1, -1))
-        cl.append(dict(what=f"joint {j}: pin in the running hole (diametral)", measured_mm=g_pin, required_mm=req))
+        cl.append(dict(what=f"joint {j}: pin in the running hole (diametral)", measured_mm=g_pin, required_mm=req,
+                       exact=bool(g_pin < 2.0 * search)))
         g_kn = min(gap(behind, _rotate_about(ahead, chain.pins[j - 1], d), search) for d in _UNBEND_DEG)
         cl.append(dict(what=f"joint {j}: knuckles, boss and core (unbent {', '.join(f'{d:g}' for d in _UNBEND_DEG)} "
-                            f"deg)", measured_mm=g_kn, required_mm=req))
+                            f"deg)", measured_mm=g_kn, required_mm=req, exact=bool(g_kn < search)))
     for j in range(1, geo.n_elements):
         cl.append(dict(what=f"joint {j}: pin in the press-fit hole (diametral interference)",
-                       measured_mm=_press_interference_mm(chain, kit.parts, j), required_mm=pp.press_fit_m * MM))
-    cl.append(dict(what="element 1 in the calf mount",
-                   measured_mm=gap(chain.elements[0], kit.parts["calf_mount"][0], search),
-                   required_mm=req))
-    cl.append(dict(what=f"element {geo.n_elements} in the end cap",
-                   measured_mm=gap(chain.elements[-1], kit.parts["end_cap"][0], search), required_mm=req))
+                       measured_mm=_press_interference_mm(chain, kit.parts, j), required_mm=pp.press_fit_m * MM,
+                       exact=True))
+    for what, a, b in (("element 1 in the calf mount", chain.elements[0], kit.parts["calf_mount"][0]),
+                       (f"element {geo.n_elements} in the end cap", chain.elements[-1], kit.parts["end_cap"][0])):
+        g = gap(a, b, search)
+        cl.append(dict(what=what, measured_mm=g, required_mm=req, exact=bool(g < search)))
     for c in cl:
         c["ok"] = bool(c["measured_mm"] >= c["required_mm"] - 1e-3)  # 1 um for the faceting of round holes
     # lock accuracy: an error e on both faces of a lock needs an opening of 2 e / r at the contact nearest the pin
