@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from manifold3d import CrossSection, Manifold
 
-from exodesign.checks import InputError
+from exodesign.checks import InputError, InputTypeError
 from exodesign.fabrication import PrintProfile, flat_faces, overhang, print_pose, to_trimesh, verify_bridges
 
 PP = PrintProfile()
@@ -57,6 +57,19 @@ def test_verify_bridges_spans_a_slot_roof(width):
     (b,) = verify_bridges(block, ov, PP)
     assert b["spanned"] == 1.0
     assert width - 0.4 <= b["longest_mm"] <= width + 0.15
+
+
+@pytest.mark.parametrize("kw, exc, match", [
+    (dict(n_points=0), InputError, r"n_points = 0 is outside the valid range \[1, 100000\]"),
+    (dict(n_points=4.9), InputTypeError, r"n_points must be an integer"),
+    (dict(n_dirs=True), InputTypeError, r"n_dirs must be an integer"),
+    (dict(n_dirs=0), InputError, r"n_dirs = 0 is outside the valid range"),
+])
+def test_verify_bridges_refuses_bad_sampling(kw, exc, match):
+    """No silent zero division or empty direction set: the sampling counts are integers >= 1."""
+    block = Manifold.cube((13.0, 10.0, 8.0)) - Manifold.cube((3.0, 12.0, 3.0)).translate((5.0, -1.0, 2.0))
+    with pytest.raises(exc, match=match):
+        verify_bridges(block, overhang(block, PP), PP, **kw)
 
 
 def test_overhang_phase_moves_the_slices_not_the_answer_of_a_clean_part():

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from ..checks import InputError
+from ..checks import InputError, check_int
 from .print_profile import PrintProfile
 
 _NOISE_MM2 = 1e-2  # unsupported slivers below this area are boolean noise, not overhangs [mm^2]
@@ -239,6 +239,8 @@ def verify_bridges(solid, result: Overhang, profile: PrintProfile | None = None,
     """
     import shapely
 
+    n_points = check_int("n_points", n_points, 1, 100_000)
+    n_dirs = check_int("n_dirs", n_dirs, 1, 3600)
     pp = PrintProfile() if profile is None else profile
     span = pp.max_bridge_m * 1e3
     dz = max(pp.layer_height_m * 1e3, solid.bounding_box()[5] / 300)
