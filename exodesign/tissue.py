@@ -493,7 +493,15 @@ def polyline_min_distance(tissue: KneeTissue, a, b, theta, start) -> float:
     start = np.asarray(start, dtype=int)
     if a.ndim != 2 or a.shape != b.shape or th.shape != a.shape[:1] or len(a) == 0:
         raise InputError(f"a, b (s, 2) and theta (s,) must agree, s >= 1: got {a.shape}, {b.shape}, {th.shape}")
+    # the lower bound takes b's distance from the next segment's a: exact only for connected polylines
+    if start.ndim != 1 or start.size == 0 or start[0] != 0 or np.any(np.diff(start) <= 0) or start[-1] >= len(a):
+        raise InputError(f"start must rise strictly from 0 below s = {len(a)} (polyline_segments' start), got {start}")
     last = np.r_[start[1:] - 1, len(a) - 1]
+    inner = np.setdiff1d(np.arange(len(a)), last)
+    if np.any(b[inner] != a[inner + 1]):
+        j = int(inner[np.any(b[inner] != a[inner + 1], axis=-1)][0])
+        raise InputError(f"a, b: segment {j} does not end where segment {j + 1} of its polyline starts "
+                         "(connected polylines only, as polyline_segments gives them)")
     nxt = np.r_[1:len(a) + 1]
     nxt[last] = len(a) + np.arange(len(last))  # a polyline's last end: an extra vertex
     V = np.concatenate([a, b[last]])

@@ -160,5 +160,44 @@ def test_pruned_minimum_and_maximum_are_the_brute_force_ones(rng):
         assert np.any(~np.isfinite(d)) and skin_distance_max(tissue, a, dirs, th[row], valid) == want
     with pytest.raises(InputError, match=r"a, b \(s, 2\) and theta \(s,\) must agree"):
         polyline_min_distance(tissue, a, b, th, start)
+    # the pruning's lower bound needs connected polylines: disconnected segments or a wrong start are refused
+    with pytest.raises(InputError, match=r"a, b: segment 0 does not end where segment 1 of its polyline starts"):
+        polyline_min_distance(tissue, a[::-1], b, th[row], start)
+    with pytest.raises(InputError, match=r"start must rise strictly from 0 below s = "):
+        polyline_min_distance(tissue, a, b, th[row], start[::-1])
+    with pytest.raises(InputError, match=r"start must rise strictly from 0 below s = "):
+        polyline_min_distance(tissue, a, b, th[row], np.r_[start, len(a)])
     with pytest.raises(InputError, match=r"points, directions \(s, 2\), theta and valid \(s,\) must agree"):
         skin_distance_max(tissue, a, dirs, th[row], valid[:3])
+
+
+def test_pruning_is_exact_at_the_edges(rng):
+    """The pruned searches at the edges of their input: a chain formed only at A (every point the
+    same, all padding), single segments, points deep inside the tissue, polylines far from it (1 km),
+    rays that all miss; the brute-force minimum and maximum exactly; non-finite points refused."""
+    from exodesign.tissue import (knee_tissue, polyline_min_distance, polyline_segments, segment_distances,
+                                  skin_distance_along, skin_distance_max)
+
+    tissue = knee_tissue(1.40, "F")
+    th = np.radians(rng.uniform(0.0, 145.0, 6))
+    cases = {"all padding": np.repeat(rng.uniform(-0.05, 0.1, (6, 1, 2)), 10, axis=1),
+             "single segment": rng.uniform(-0.05, 0.1, (6, 2, 2)),
+             "inside": rng.uniform(-0.02, 0.02, (6, 8, 2)),
+             "far": rng.uniform(-1e3, 1e3, (6, 30, 2))}
+    for label, pts in cases.items():
+        a, b, row, start = polyline_segments(pts)
+        want = segment_distances(tissue, pts[:, :-1], pts[:, 1:], th[:, None]).min()
+        assert polyline_min_distance(tissue, a, b, th[row], start) == want, label
+    assert len(polyline_segments(cases["all padding"])[0]) == 6  # one zero-length segment per chain
+    assert polyline_min_distance(tissue, *polyline_segments(cases["inside"])[:2],
+                                 th[polyline_segments(cases["inside"])[2]], np.arange(6) * 7) < 0
+    p = np.tile([[1.0, 0.0]], (9, 1))  # 1 m in front, looking away: every ray misses
+    assert np.all(np.isinf(skin_distance_along(tissue, p, p, np.zeros(9))))
+    assert skin_distance_max(tissue, p, p, np.zeros(9), np.ones(9, bool)) == -np.inf
+    bad = cases["single segment"].copy()
+    bad[2, 1, 0] = np.nan
+    a, b, row, start = polyline_segments(bad)
+    with pytest.raises(InputError, match=r"b has 1 non-finite coordinates"):
+        polyline_min_distance(tissue, a, b, th[row], start)
+    with pytest.raises(InputError, match=r"points has 1 non-finite coordinates"):
+        skin_distance_max(tissue, b, np.ones_like(b), th[row], np.ones(len(b), bool))
