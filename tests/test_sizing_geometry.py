@@ -201,3 +201,32 @@ def test_pruning_is_exact_at_the_edges(rng):
         polyline_min_distance(tissue, a, b, th[row], start)
     with pytest.raises(InputError, match=r"points has 1 non-finite coordinates"):
         skin_distance_max(tissue, b, np.ones_like(b), th[row], np.ones(len(b), bool))
+
+
+def test_check_matrix_takes_the_designs_own_postures_as_exodesign_check(tmp_path, capsys):
+    """A design sized for another posture envelope (``design.postures``) is checked on that envelope's
+    demand, as ``exodesign check`` does: check_matrix's row is evaluate_design's on it, exactly, the
+    deliverable assistance ``exodesign check`` prints, and not the default envelope's."""
+    import re
+
+    from exodesign.body.postures import posture_limits
+    from exodesign.cli import main
+    from exodesign.design import save_design
+    from exodesign.population.sizing_task import check_design, check_matrix
+    from exodesign.sizing.evaluate import evaluate_design
+
+    paper = _designs()[0]
+    ext = paper.replace(name="extreme", postures=posture_limits("extreme").to_dict())
+    lab, p = _people()[1]  # 1.89 m M
+    s, t = p.subject(), p.tissue()
+    q = check_matrix([paper, ext], s, t)
+    ev = evaluate_design(ext.profile, ext.attachment, s, tissue=t, postures=posture_limits("extreme", payload_kg=20.0),
+                         use_shapely=False)
+    assert tuple(q[1]) == (ev.min_clearance_m, ev.max_protrusion_m, ev.max_assist_fraction)
+    assert q[1, 2] != q[0, 2] and tuple(q[1, :2]) == tuple(q[0, :2])  # the demand differs, the geometry not
+    assert check_design(ext, s, t)["max_assist_fraction"] == ev.max_assist_fraction
+    path = save_design(ext, tmp_path / "extreme.json")
+    (tmp_path / "person.json").write_text(json.dumps(PEOPLE[1][1]))
+    main(["check", str(path), "--measures", str(tmp_path / "person.json")])
+    printed = float(re.search(r"deliverable assistance\s+([0-9.]+) %", capsys.readouterr().out).group(1))
+    assert printed == round(q[1, 2] * 100, 1)

@@ -35,6 +35,7 @@ __all__ = [
     "serves_mask",
     "check_matrix",
     "design_geometries",
+    "design_postures",
     "geometry_figures",
     "sizing_options",
     "sweep_task",
@@ -159,8 +160,8 @@ def check_design(design: Design, subject: Subject, tissue: KneeTissue, *, margin
     from ..elastic import ElasticElement
 
     belt = ElasticElement.from_dict(design.elastic) if design.elastic else None  # the design's own belt
-    ev = evaluate_design(design.profile, design.attachment, subject, tissue=tissue, payload_kg=payload_kg,
-                         elastic=belt, use_shapely=use_shapely)
+    ev = evaluate_design(design.profile, design.attachment, subject, tissue=tissue, elastic=belt,
+                         postures=design_postures(design, payload_kg), use_shapely=use_shapely)
     lim = dict(margin_m=margin_m, protrusion_max_m=protrusion_max_m)
     failed = [n for n, ok in (("clearance", serves_mask(ev.min_clearance_m, -np.inf, np.inf, **lim)),
                               ("protrusion", serves_mask(np.inf, ev.max_protrusion_m, np.inf, **lim)),
@@ -194,7 +195,8 @@ def check_matrix(designs, subject: Subject, tissue: KneeTissue, *, payload_kg: f
     """Clearance, protrusion and deliverable assistance of several designs on one person.
 
     Exactly the checks of ``exodesign check`` (:func:`exodesign.sizing.evaluate.evaluate_design`,
-    every 1 deg, NumPy, without the shapely cross-check), each design with its own belt: the same
+    every 1 deg, NumPy, without the shapely cross-check), each design with its own belt and posture
+    envelope (:func:`design_postures`): the same
     numbers bit for bit, from the designs' :class:`~exodesign.sizing.evaluate.DesignGeometry` (routing,
     formed chains, normals, moment arm and capacity, which do not depend on the person) and the
     person's demand, both computed once.
@@ -212,20 +214,35 @@ def check_matrix(designs, subject: Subject, tissue: KneeTissue, *, payload_kg: f
     -------
     (m, 3) float: min clearance [m], max protrusion [m], max assist fraction, one row per design
     """
-    from ..body.postures import posture_limits
     from ..sizing.evaluate import demand_curve
 
     geoms = design_geometries(designs) if geometries is None else list(geometries)
     if len(geoms) != len(designs):
         raise InputError(f"geometries: {len(geoms)} for {len(designs)} designs")
     out = np.empty((len(geoms), 3))
-    # the subject's demand once, for every design (the workspace scan does not depend on the design)
+    # the subject's demand once per posture envelope (a chart's designs share one), for every design
     th = np.radians(np.arange(0.0, 146.0, 1.0))
-    lim = posture_limits(None, payload_kg=payload_kg)
-    tau, _ = demand_curve(subject, th, postures=lim)
-    for i, g in enumerate(geoms):
-        out[i] = geometry_figures(g, tissue, tau)
+    taus = {}
+    for i, (d, g) in enumerate(zip(designs, geoms)):
+        lim = design_postures(d, payload_kg)
+        if lim not in taus:
+            taus[lim] = demand_curve(subject, th, postures=lim)[0]
+        out[i] = geometry_figures(g, tissue, taus[lim])
     return out
+
+
+def design_postures(design: Design, payload_kg: float = DEFAULT_PAYLOAD_KG):
+    """The posture envelope ``exodesign check`` takes the demand from: the design's own (the one it was
+    sized for, ``design.postures``), else the default preset, with the payload ``payload_kg`` [kg].
+
+    Returns
+    -------
+    PostureLimits
+    """
+    from ..body.postures import PostureLimits, posture_limits
+
+    own = PostureLimits.from_dict(design.postures) if design.postures is not None else None
+    return posture_limits(own, payload_kg=payload_kg)
 
 
 def geometry_figures(geometry, tissue: KneeTissue, tau) -> tuple:
