@@ -81,7 +81,8 @@ _EXTRA = ("fs", "belt_extension", "standoff_min", "standoff_max", "travel_weight
 #: ``python bench/make_warm_starts.py nlp``.
 SHIPPED_NLP = ("sizing_nlp.casadi.gz", "sizing_nlp.json")
 #: The modules whose source makes the NLP (their hash keys the shipped copy: any edit invalidates it).
-NLP_SOURCES = ("sizing/nlp.py", "sizing/space.py", "routing_casadi.py", "routing.py", "tissue.py", "elastic.py")
+NLP_SOURCES = ("sizing/nlp.py", "sizing/space.py", "routing_casadi.py", "routing.py", "tissue.py", "body/tissue_distance.py",
+               "elastic.py")
 _SymPrimitive = namedtuple("_SymPrimitive", "name body p0 p1 radius kind")
 _SymTissue = namedtuple("_SymTissue", "primitives")
 
