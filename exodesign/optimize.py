@@ -202,8 +202,10 @@ class OptimizationResult:
     iterations : int, IPOPT iterations of the best start
     seconds : float, total wall time [s]
     tissue : KneeTissue, the tissue model the design was checked against
-    options : dict, the options used, and: ``warm_start_anchor`` (str or None, the anchor's ``source``,
-        :func:`warm_start_row`), ``warm_start_multipliers`` (bool, the first start had its multipliers),
+    options : dict, the options used, and: ``warm_start_anchor`` (str or None, the ``source`` of the
+        anchor whose first start converged, :func:`nearest_anchors`; the nearest when none did),
+        ``anchors_tried`` (list of str, the anchors the first start tried, nearest first),
+        ``warm_start_multipliers`` (bool, that start had its multipliers),
         ``starts_run`` (int), ``nlp_build_s`` [s] (the NLP's functions built or loaded from the shipped
         copy in this call, about 0 when cached in the process; the IPOPT solvers are set up on their first use, and that
         time is in the first solve's ``seconds``)
@@ -430,13 +432,20 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     z0 = np.clip(profile_to_vector(base_prof, base_att) if z_table is None else z_table, lo, hi)
     rng = np.random.default_rng(seed)
     state = {"p": None}  # the parameters of the next solves (set by sized_starts and the refinement)
+    used = {"row": None, "tried": []}  # the last first start's: the anchor that converged (or None), those tried
 
     # the anchor's optimum scaled to this subject (the force is proportional to the body weight)
     expected_any = None if row is None else row["peak_force_N"] * subject.mass_kg / row["mass_kg"]
     peak0 = (baseline.peak_force_N if expected_any is None else expected_any) / fs
 
-    def solve(zk, label, start="cold", lam=None, quick=False):
-        r = nlp.solve(zk, peak0 if start == "dual" else baseline.peak_force_N / fs, state["p"], lo, hi,
+    def expected_of(r):  # an anchor's optimum scaled to this subject [N]
+        return r["peak_force_N"] * subject.mass_kg / r["mass_kg"]
+
+    def solve(zk, label, start="cold", lam=None, quick=False, peak=None):
+        # ``peak``: the scaled peak's start of a dual start (that start's own: the anchor's, or the
+        # optimum's for a refinement), so that the epigraph constraints hold at the start
+        pk0 = (peak0 if peak is None else peak) if start == "dual" else baseline.peak_force_N / fs
+        r = nlp.solve(zk, pk0, state["p"], lo, hi,
                       start=start, lam_g0=lam, expand=expand or not quick)
         ok = r["success"]
         pk = float(np.max(nlp.evaluate(r["z"], r["peak"], state["p"])[2])) if ok else float("inf")
@@ -464,12 +473,15 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         if not tries:
             return [solve(inits[0], labels[0], "cold", quick=True)]
         out = []
+        used["row"], used["tried"] = None, []
         for k, r in enumerate(tries):
+            used["tried"].append(r["source"])
             lam = multipliers(r)
             z = inits[0] if k == 0 else np.clip(r["z"], lo, hi)
             lab = labels[0] if k == 0 else f"{labels[0]} from the anchor {r['source']!r} (a nearer one failed)"
-            out.append(solve(z, lab, "warm" if lam is None else "dual", lam, quick=True))
+            out.append(solve(z, lab, "warm" if lam is None else "dual", lam, quick=True, peak=expected_of(r) / fs))
             if out[-1].success:
+                used["row"] = r  # the anchor whose start converged: acceptance and options refer to it
                 break
         return out
 
@@ -477,8 +489,10 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         """The first start; the others unless the warm start is accepted alone."""
         out = first_starts()
         first = out[-1]
-        accepted = (accept_warm_start and z_table is not None and first.success and expected is not None
-                    and first.peak_force_N <= expected * (1 + WARM_ACCEPT_FRACTION))
+        # compared with the optimum of the anchor it started from (a retry's anchor is another subject's)
+        exp_first = None if expected is None or used["row"] is None else expected_of(used["row"])
+        accepted = (accept_warm_start and z_table is not None and first.success and exp_first is not None
+                    and first.peak_force_N <= exp_first * (1 + WARM_ACCEPT_FRACTION))
         if accepted:
             return out
         if n_starts > 1:
@@ -557,7 +571,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         p_in -= max(over_p, 0.0) + (1e-4 if over_p > 2e-4 else 0.0)
         state["p"] = params(m_in, max(p_in, 0.005), force_cap)
         label = f"refine {k + 1} (margin {m_in * 1e3:.1f} mm, protrusion {p_in * 1e3:.1f} mm)"
-        ref = solve(best.z, label, "dual", best.lam, quick=True)  # from the optimum and its multipliers
+        ref = solve(best.z, label, "dual", best.lam, quick=True, peak=best.peak_force_N / fs)  # from the optimum
         if not ref.success:  # the small barrier start can stall when the limits moved far: the robust one
             starts.append(ref)  # reported: the failed warm solve's iterations and status
             ref = solve(best.z, label + ", cold", "cold")
@@ -581,8 +595,9 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         starts=tuple(starts), iterations=best.iterations, seconds=time.perf_counter() - t_start, tissue=tissue,
         options=dict(opts, n_starts=n_starts, seed=seed, kfa_step_deg=kfa_step_deg, payload_kg=lim_post.payload_kg,
                      require_assist=require_assist, postures=lim_post.name, warm_start=z_table is not None,
-                     warm_start_anchor=None if row is None else row["source"],
-                     warm_start_multipliers=lam0 is not None,
+                     warm_start_anchor=None if row is None else (used["row"] or row)["source"],
+                     warm_start_multipliers=(lam0 if used["row"] is None else multipliers(used["row"])) is not None,
+                     anchors_tried=list(used["tried"]),
                      starts_run=n_run, nlp_build_s=t_build, protrusion_backoff_m=protrusion_max_m - p_nlp,
                      nlp_margin_m=best_lim[0], nlp_protrusion_max_m=best_lim[1]),
         space=space, on_bounds=space.on_bounds(best.z), active=_active(nlp.info, best.g, best.lam, fs),

@@ -351,6 +351,28 @@ def test_warm_start_far_from_the_table_runs_every_start(monkeypatch):
     assert optimize_design(s, n_starts=2, workers=1).options["starts_run"] == 1
 
 
+def test_a_retry_from_the_next_anchor_is_judged_and_named_by_that_anchor(monkeypatch):
+    """When the nearest anchor's start fails and the next one's converges, the acceptance compares the
+    solve with the next anchor's optimum (not the failed one's) and the options name that anchor. The
+    nearest here is a broken row (no start: NaN, IPOPT fails at once) claiming half the force: judged
+    against it the converged retry would be rejected and start 2/2 run."""
+    import exodesign.optimize as opt
+
+    s = Subject(1.89, 89.3, "M")
+    real = opt.warm_start_row(s)
+    broken = dict(real, z=np.full(9, np.nan), source="broken", peak_force_N=0.5 * real["peak_force_N"])
+    monkeypatch.setattr(opt, "nearest_anchors", lambda subject, tissue=None, k=1: [broken, real][:k])
+    r = optimize_design(s, n_starts=2, workers=1)
+    first = [x for x in r.starts if x.label.startswith("start")]
+    assert len(first) == 2 and not first[0].success and first[1].success, [(x.label, x.status) for x in r.starts]
+    assert first[1].label == "start 1/2 from the anchor %r (a nearer one failed)" % real["source"]
+    assert r.options["starts_run"] == 2 and r.success  # the retry accepted alone: start 2/2 not run
+    assert r.options["warm_start_anchor"] == real["source"] and r.options["warm_start_multipliers"]
+    assert r.options["anchors_tried"] == ["broken", real["source"]]
+    expected = real["peak_force_N"] * s.mass_kg / real["mass_kg"]
+    assert first[1].peak_force_N <= expected * (1 + opt.WARM_ACCEPT_FRACTION)
+
+
 def test_threads_sharing_the_cached_nlp_get_their_own_solves():
     """A Dask worker runs tasks in threads of one process, all on the cached NLP: two subjects solved
     at once in two threads give exactly the status, iterations and optimum of the same solves in turn."""
