@@ -442,8 +442,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         return r["peak_force_N"] * subject.mass_kg / r["mass_kg"]
 
     def solve(zk, label, start="cold", lam=None, quick=False, peak=None):
-        # ``peak``: the scaled peak's start of a dual start (that start's own: the anchor's, or the
-        # optimum's for a refinement), so that the epigraph constraints hold at the start
+        # ``peak``: the scaled peak's start of a dual start (an anchor's optimum scaled to the subject)
         pk0 = (peak0 if peak is None else peak) if start == "dual" else baseline.peak_force_N / fs
         r = nlp.solve(zk, pk0, state["p"], lo, hi,
                       start=start, lam_g0=lam, expand=expand or not quick)
@@ -571,7 +570,10 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         p_in -= max(over_p, 0.0) + (1e-4 if over_p > 2e-4 else 0.0)
         state["p"] = params(m_in, max(p_in, 0.005), force_cap)
         label = f"refine {k + 1} (margin {m_in * 1e3:.1f} mm, protrusion {p_in * 1e3:.1f} mm)"
-        ref = solve(best.z, label, "dual", best.lam, quick=True, peak=best.peak_force_N / fs)  # from the optimum
+        ref = solve(best.z, label, "dual", best.lam, quick=True)  # from the optimum and its multipliers (the peak
+        # from peak0, the anchor's or Table I's, not the optimum's own: that one starts the epigraph
+        # constraints active and was measured slower, for 1.75 m M with the NLP limit 2 mm loose 27 against
+        # 21 iterations, 40 against 28 without an anchor)
         if not ref.success:  # the small barrier start can stall when the limits moved far: the robust one
             starts.append(ref)  # reported: the failed warm solve's iterations and status
             ref = solve(best.z, label + ", cold", "cold")
