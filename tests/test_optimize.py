@@ -362,7 +362,7 @@ def test_a_retry_from_the_next_anchor_is_judged_and_named_by_that_anchor(monkeyp
     real = opt.warm_start_row(s)
     broken = dict(real, z=np.full(9, np.nan), source="broken", peak_force_N=0.5 * real["peak_force_N"])
     monkeypatch.setattr(opt, "nearest_anchors", lambda subject, tissue=None, k=1: [broken, real][:k])
-    r = optimize_design(s, n_starts=2, workers=1)
+    r = optimize_design(s, n_starts=2, workers=1, expand=False, shapely_check=False)  # fit's path: seconds
     first = [x for x in r.starts if x.label.startswith("start")]
     assert len(first) == 2 and not first[0].success and first[1].success, [(x.label, x.status) for x in r.starts]
     assert first[1].label == "start 1/2 from the anchor %r (a nearer one failed)" % real["source"]
