@@ -561,6 +561,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     # Where the two disagree, tighten the limits by the excess and re-solve from the optimum.
     m_in, p_in = margin_m, p_nlp
     best_lim = (m_in, p_in)  # the NLP limits of ``best``'s solve [m], to which its active constraints refer
+    refine_failed = None  # the label of a refinement that failed both ways
     for k in range(3):
         over_p = ev.max_protrusion_m - protrusion_max_m
         under_c = margin_m - ev.min_clearance_m
@@ -579,11 +580,17 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
             ref = solve(best.z, label + ", cold", "cold")
         starts.append(ref)
         if not ref.success:
+            refine_failed = label
             break
         best, best_lim = ref, (m_in, max(p_in, 0.005))
         prof, att = design_vector_to_profile(best.z)
         ev = evaluate_design(prof, att, subject, use_shapely=shapely_check, **common)
     dense_ok = ev.min_clearance_m >= margin_m - DENSE_TOL_M and ev.max_protrusion_m <= protrusion_max_m + DENSE_TOL_M
+    if refine_failed is not None:  # said even when the dense check passes within its tolerance
+        warnings.warn(f"the refining solve ({refine_failed}) failed, dual and cold: the design is the optimum "
+                      f"before it, clearance {ev.min_clearance_m * 1e3:.2f} mm (margin {margin_m * 1e3:.1f} mm), "
+                      f"protrusion {ev.max_protrusion_m * 1e3:.2f} mm (limit {protrusion_max_m * 1e3:.1f} mm)",
+                      ConvergenceWarning, stacklevel=2)
     if not dense_ok:
         warnings.warn(f"dense check of the optimum: clearance {ev.min_clearance_m * 1e3:.2f} mm (margin "
                       f"{margin_m * 1e3:.1f} mm), protrusion {ev.max_protrusion_m * 1e3:.2f} mm (limit "

@@ -453,3 +453,30 @@ def test_protrusion_backoff_never_makes_a_feasible_limit_infeasible(monkeypatch)
     assert not r.starts[0].success and r.starts[0].label == "start 1/1"
     assert r.starts[1].success and r.starts[1].label == "start 1/1 (without the protrusion backoff)"
     assert r.options["protrusion_backoff_m"] == 0.0 and r.options["nlp_protrusion_max_m"] <= 0.050
+
+
+def test_a_refinement_that_fails_both_ways_is_said(monkeypatch):
+    """A refining solve that fails dual and cold leaves the optimum before it: a ConvergenceWarning says
+    so (also when the dense check passes within its tolerance). Forced: the NLP's protrusion limit 2 mm
+    loose (a refinement is needed) and every solve after the first start made to fail."""
+    import exodesign.optimize as opt
+    from exodesign.checks import ConvergenceWarning
+    from exodesign.sizing.nlp import NLPStructure, design_nlp
+
+    s = Subject(1.75, 76.6, "M")
+    t = ex.knee_tissue(s.height_m, s.sex)
+    nlp = design_nlp(NLPStructure.of(t, np.radians(np.arange(0.0, 145.0 + 1e-9, 5.0)), ChainSection(),
+                                     n_chain_samples=28))
+    real, calls = nlp.solve, []
+
+    def first_only(*a, **k):
+        r = real(*a, **k)
+        calls.append(r["status"])
+        return r if len(calls) == 1 else dict(r, success=False, status="forced failure")
+
+    monkeypatch.setattr(opt, "GRID_PROTRUSION_BACKOFF_M", -0.002)
+    monkeypatch.setattr(nlp, "solve", first_only)
+    with pytest.warns(ConvergenceWarning, match=r"the refining solve \(refine 1 .*\) failed, dual and cold"):
+        r = optimize_design(s, tissue=t, n_starts=1, workers=1, shapely_check=False)
+    assert [x.status for x in r.starts][1:] == ["forced failure", "forced failure"]  # dual, then cold
+    assert not r.success  # 2 mm over the limit: the dense check says so too

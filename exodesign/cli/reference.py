@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ..checks import InputError
 
-__all__ = ["register", "cmd_table", "cmd_reference", "REFERENCE_DESIGN"]
+__all__ = ["register", "cmd_table", "cmd_reference", "REFERENCE_DESIGN", "PACKAGED_REFERENCE"]
 
 #: The reference design shipped with the repository (Table I, calibrated attachment).
 REFERENCE_DESIGN = Path(__file__).resolve().parent.parent.parent / "designs" / "exo-muscle-paper.json"
