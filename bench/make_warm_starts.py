@@ -81,7 +81,7 @@ def make_anchors(per_sex: int, n_starts: int, workers: int):
 
     from exodesign.design import default_mass_kg
     from exodesign.population.survey import load_population
-    from exodesign.sizing.space import ANCHOR_FEATURES, ANCHORS_FILE, anchor_features
+    from exodesign.sizing.space import ANCHOR_FEATURES, ANCHORS_FILE, ANCHORS_MULTIPLIERS_FILE, anchor_features
 
     pop = load_population("ansur2")
     scale = np.array(list(ANCHOR_FEATURES.values()))
@@ -112,10 +112,10 @@ def make_anchors(per_sex: int, n_starts: int, workers: int):
              f"bench/make_warm_starts.py anchors --per-sex {per_sex} --starts {n_starts}",
              "# survey rows: ANSUR II subjects (public domain; exodesign/data/ansur2_subjects.csv) nearest to k-means "
              "centres; fit rows: exodesign fit --height subjects, BMI 25, predicted tissue",
-             f"# multipliers: {ANCHORS_FILE.replace('.csv', '_multipliers.npz')}, one row per anchor (float32)",
+             f"# multipliers: {ANCHORS_MULTIPLIERS_FILE}, one row per anchor (float32)",
              f"# fingerprint={fingerprint}", ",".join(head)] + [",".join(c) for c in rows]
     (DATA / ANCHORS_FILE).write_text("\n".join(lines) + "\n")
-    np.savez_compressed(DATA / ANCHORS_FILE.replace(".csv", "_multipliers.npz"), lam_g=np.array(lams),
+    np.savez_compressed(DATA / ANCHORS_MULTIPLIERS_FILE, lam_g=np.array(lams),
                         fingerprint=np.array(fingerprint))
     print(f"wrote {DATA / ANCHORS_FILE}: {len(rows)} anchors of {len(items)} in {time.perf_counter() - t0:.0f} s")
 

@@ -104,8 +104,7 @@ from .sizing.evaluate import (DENSE_TOL_M, ChainSection, DesignEvaluation, deman
 from .sizing.nlp import NO_CAP, NLPStructure, design_nlp
 from .sizing.space import (A_SHANK_FRACTION, D_CUFF_FRACTION, DESIGN_VARIABLES, THIGH_MOUNT_DEPTH_M, DesignSpace,
                            design_vector_to_profile, nearest_anchors, profile_to_vector, scaled_baseline, sym_hull,
-                           warm_start_row,
-                           warm_start_vector)
+                           warm_start_row, warm_start_vector)
 from .tissue import KneeTissue, knee_tissue
 
 # the names of exodesign <= 0.2 (tests and notebooks import them from here)
@@ -427,19 +426,15 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         ok = r["fingerprint"] == nlp.fingerprint and r["multipliers"].shape == (nlp.n_g,)
         return r["multipliers"] if ok else None
 
-    lam0 = None if row is None else multipliers(row)
-    tries = rows  # the first start's anchors: the nearest, then the next nearest while it fails
     z0 = np.clip(profile_to_vector(base_prof, base_att) if z_table is None else z_table, lo, hi)
     rng = np.random.default_rng(seed)
     state = {"p": None}  # the parameters of the next solves (set by sized_starts and the refinement)
     used = {"row": None, "tried": []}  # the last first start's: the anchor that converged (or None), those tried
 
-    # the anchor's optimum scaled to this subject (the force is proportional to the body weight)
-    expected_any = None if row is None else row["peak_force_N"] * subject.mass_kg / row["mass_kg"]
-    peak0 = (baseline.peak_force_N if expected_any is None else expected_any) / fs
-
-    def expected_of(r):  # an anchor's optimum scaled to this subject [N]
+    def expected_of(r):  # an anchor's optimum scaled to this subject (the force goes as the body weight) [N]
         return r["peak_force_N"] * subject.mass_kg / r["mass_kg"]
+
+    peak0 = (baseline.peak_force_N if row is None else expected_of(row)) / fs
 
     def solve(zk, label, start="cold", lam=None, quick=False, peak=None):
         # ``peak``: the scaled peak's start of a dual start (an anchor's optimum scaled to the subject)
@@ -457,23 +452,20 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
 
     inits = [z0] + [np.clip(z0 * (1 + 0.15 * rng.standard_normal(9)), lo, hi) for _ in range(n_starts - 1)]
     labels = [f"start {i + 1}/{n_starts}" for i in range(n_starts)]
-    expected = None
     table_options = (margin_m == 0.010 and protrusion_max_m == 0.050 and standoff_max_m == 0.03 and assist == 1.0
                      and require_assist is None and mean_weight == 0.5 and travel_weight == 0.0 and travel_max_m is None
                      and kfa_step_deg == 5.0 and n_chain_samples == 28 and section is None and elastic is None
                      and lim_post == posture_limits("lifting"))
-    if row is not None and table_options:  # the table holds optima of the default options only
-        expected = expected_any
 
     def first_starts():
         """The first start: the anchor's optimum with its multipliers (or without them: another layout),
         the next nearest anchors while it fails (a dual start gives up after DUAL_MAX_ITER iterations:
         a far anchor is then the quicker way), or the scaled Table I without an anchor."""
-        if not tries:
+        if not rows:
             return [solve(inits[0], labels[0], "cold", quick=True)]
         out = []
         used["row"], used["tried"] = None, []
-        for k, r in enumerate(tries):
+        for k, r in enumerate(rows):  # the nearest, then the next nearest while it fails
             used["tried"].append(r["source"])
             lam = multipliers(r)
             z = inits[0] if k == 0 else np.clip(r["z"], lo, hi)
@@ -488,10 +480,10 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         """The first start; the others unless the warm start is accepted alone."""
         out = first_starts()
         first = out[-1]
-        # compared with the optimum of the anchor it started from (a retry's anchor is another subject's)
-        exp_first = None if expected is None or used["row"] is None else expected_of(used["row"])
-        accepted = (accept_warm_start and z_table is not None and first.success and exp_first is not None
-                    and first.peak_force_N <= exp_first * (1 + WARM_ACCEPT_FRACTION))
+        # compared with the optimum of the anchor it started from (a retry's anchor is another subject's);
+        # the anchors hold optima of the default options only
+        accepted = (accept_warm_start and table_options and first.success and used["row"] is not None
+                    and first.peak_force_N <= expected_of(used["row"]) * (1 + WARM_ACCEPT_FRACTION))
         if accepted:
             return out
         if n_starts > 1:
@@ -605,7 +597,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         options=dict(opts, n_starts=n_starts, seed=seed, kfa_step_deg=kfa_step_deg, payload_kg=lim_post.payload_kg,
                      require_assist=require_assist, postures=lim_post.name, warm_start=z_table is not None,
                      warm_start_anchor=None if row is None else (used["row"] or row)["source"],
-                     warm_start_multipliers=(lam0 if used["row"] is None else multipliers(used["row"])) is not None,
+                     warm_start_multipliers=row is not None and multipliers(used["row"] or row) is not None,
                      anchors_tried=list(used["tried"]),
                      starts_run=n_run, nlp_build_s=t_build, protrusion_backoff_m=protrusion_max_m - p_nlp,
                      nlp_margin_m=best_lim[0], nlp_protrusion_max_m=best_lim[1]),

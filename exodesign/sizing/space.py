@@ -220,8 +220,10 @@ def scaled_baseline(subject: Subject) -> tuple[ChainProfile, Attachment]:
     return ChainProfile.paper().scaled(k), Attachment(att.c1 * k, att.c2 * k, c3, att.c4 * k)
 
 
-#: Shipped anchors of the warm start: (file in ``exodesign/data``, the features' names).
+#: The shipped anchors of the warm start in ``exodesign/data``: their CSV, and their multipliers (one
+#: float32 row per anchor, with the constraint layout's fingerprint).
 ANCHORS_FILE = "sizing_anchors.csv"
+ANCHORS_MULTIPLIERS_FILE = "sizing_anchors_multipliers.npz"
 #: The features by which the nearest anchor is chosen (same sex), and their scales (about one
 #: ANSUR II standard deviation, so that each counts alike): stature [m], mass [kg], and the tissue's
 #: lower-thigh, calf and thigh circumferences and knee height [m].
@@ -232,11 +234,11 @@ ANCHOR_FEATURES = {"stature_m": 0.07, "mass_kg": 14.0, "lower_thigh_circumferenc
 _MEASURES = ("lower_thigh_circumference", "calf_circumference", "thigh_circumference", "knee_height")
 
 
-def anchor_features(subject: Subject, tissue) -> np.ndarray:
+def anchor_features(subject: Subject, tissue=None) -> np.ndarray:
     """The anchor features of a subject and its tissue, in :data:`ANCHOR_FEATURES`' order [m, kg].
 
-    A tissue built from primitives alone (``KneeTissue.measures_m`` empty or partial) has no
-    measures to match: the missing ones are those of the tissue predicted from the subject's
+    Without a tissue, or with one built from primitives alone (``KneeTissue.measures_m`` empty or
+    partial), there are no measures to match: the missing ones are those of the tissue predicted from the subject's
     stature and sex (:func:`exodesign.tissue.knee_tissue`), so the anchor is chosen by stature and
     mass, as for a ``fit --height`` subject.
 
@@ -244,7 +246,7 @@ def anchor_features(subject: Subject, tissue) -> np.ndarray:
     -------
     (6,) float: stature [m], mass [kg], the three circumferences and knee height [m]
     """
-    m = tissue.measures_m
+    m = {} if tissue is None else tissue.measures_m
     if not all(k in m for k in _MEASURES):
         from ..tissue import knee_tissue
 
@@ -261,7 +263,7 @@ def _read_anchors():
     data = resources.files("exodesign") / "data"
     try:
         text = (data / ANCHORS_FILE).read_text(encoding="utf-8")
-        npz = np.load(io.BytesIO((data / ANCHORS_FILE.replace(".csv", "_multipliers.npz")).read_bytes()))
+        npz = np.load(io.BytesIO((data / ANCHORS_MULTIPLIERS_FILE).read_bytes()))
     except FileNotFoundError:
         return None, []
     fingerprint = str(npz["fingerprint"])
@@ -291,10 +293,6 @@ def nearest_anchors(subject: Subject, tissue=None, k: int = 1) -> list:
     rows = [r for r in _ANCHORS["rows"] if r["sex"] == subject.sex]
     if not rows:
         return []
-    if tissue is None:
-        from ..tissue import knee_tissue
-
-        tissue = knee_tissue(subject.height_m, subject.sex)
     f = anchor_features(subject, tissue)
     scale = np.array(list(ANCHOR_FEATURES.values()))
     d = np.array([float(np.sqrt(np.sum(((r["features"] - f) / scale) ** 2))) for r in rows])
