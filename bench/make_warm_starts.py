@@ -3,10 +3,17 @@
 Run: python bench/make_warm_starts.py anchors [--per-sex K] [--starts N] [--workers W]
      python bench/make_warm_starts.py table [N]
      python bench/make_warm_starts.py nlp
+     python bench/make_warm_starts.py remap --from-tendon-samples N
 
 * ``nlp``: ``sizing_nlp.casadi.gz`` and ``sizing_nlp.json``, the default structure's NLP functions
   serialized (loaded in 0.1 s instead of built in 0.7 s; used only while the sources they were made
   from are unchanged, :func:`exodesign.sizing.nlp.nlp_source_hash`). Rerun after any change of them.
+* ``remap``: the anchors' multipliers carried over to the current NLP's constraint layout when that
+  layout only lost constraints (the free-tendon samples per angle went from N to
+  :data:`exodesign.sizing.nlp.TENDON_SAMPLES`): each kept constraint keeps its multiplier, found by
+  name and angle, and the run refuses if a dropped one was not negligible at some anchor (above
+  1e-3 of the largest kept one; then the
+  anchors are not optima of the new NLP's KKT system: rerun ``anchors``). Seconds.
 * ``table``: ``fit_warm_starts.csv``, stage 1, the N-start optima (default 8) over stature for each
   sex (default options, "lifting" postures, BMI 25, ``warm_start=False``: it does not feed on any
   table). About 15 min on the 2-core machine. It seeds the anchors.
@@ -115,21 +122,75 @@ def make_anchors(per_sex: int, n_starts: int, workers: int):
              f"# multipliers: {ANCHORS_MULTIPLIERS_FILE}, one row per anchor (float32)",
              f"# fingerprint={fingerprint}", ",".join(head)] + [",".join(c) for c in rows]
     (DATA / ANCHORS_FILE).write_text("\n".join(lines) + "\n")
-    np.savez_compressed(DATA / ANCHORS_MULTIPLIERS_FILE, lam_g=np.array(lams),
-                        fingerprint=np.array(fingerprint))
+    from exodesign.sizing.nlp import design_nlp
+
+    nlp = design_nlp(_default_structure())
+    assert nlp.fingerprint == fingerprint, (nlp.fingerprint, fingerprint)  # the workers solved the default layout
+    _save_multipliers(np.array(lams), nlp)
     print(f"wrote {DATA / ANCHORS_FILE}: {len(rows)} anchors of {len(items)} in {time.perf_counter() - t0:.0f} s")
+
+
+def _default_structure():
+    """The NLP structure of ``optimize_design``'s default options (the shipped one, the anchors' layout)."""
+    from exodesign.sizing.evaluate import ChainSection
+    from exodesign.sizing.nlp import DEFAULT_TENDON_SAMPLES, NLPStructure
+    from exodesign.tissue import knee_tissue
+
+    kfa = np.radians(np.arange(0.0, 145.0 + 1e-9, 5.0))
+    return NLPStructure.of(knee_tissue(1.75, "M"), kfa, ChainSection(), n_chain_samples=28,
+                           n_tendon_samples=DEFAULT_TENDON_SAMPLES)
+
+
+def _save_multipliers(lam, nlp):
+    """The anchors' multipliers (one row per anchor) with their layout: fingerprint, names and angles."""
+    from exodesign.sizing.space import ANCHORS_MULTIPLIERS_FILE
+
+    names = np.array([k[0] for k in nlp.keys])
+    theta = np.array([np.nan if k[1] is None else k[1] for k in nlp.keys], dtype=float)
+    np.savez_compressed(DATA / ANCHORS_MULTIPLIERS_FILE, lam_g=np.asarray(lam, dtype=np.float32),
+                        fingerprint=np.array(nlp.fingerprint), names=names, theta_deg=theta)
 
 
 def make_nlp():
     """The default structure's NLP built from the sources (not loaded) and written as package data."""
+    from exodesign.sizing.nlp import DesignNLP, write_shipped
+
+    nlp = DesignNLP(_default_structure(), shipped=False)
+    for p in write_shipped(nlp, DATA):
+        print(f"wrote {p} ({p.stat().st_size / 1e3:.0f} kB)")
+
+
+def remap(from_tendon_samples: int, tol: float = 1e-3):
+    """Re-key the anchors' multipliers from the layout with ``from_tendon_samples`` to the current one;
+    a dropped constraint's multiplier must be below ``tol`` times the largest kept one (an inactive
+    constraint's multiplier in IPOPT's interior point is small, not zero)."""
     from exodesign.sizing.evaluate import ChainSection
-    from exodesign.sizing.nlp import DesignNLP, NLPStructure, write_shipped
+    from exodesign.sizing.nlp import DesignNLP, NLPStructure
+    from exodesign.sizing.space import ANCHORS_FILE, ANCHORS_MULTIPLIERS_FILE
     from exodesign.tissue import knee_tissue
 
     kfa = np.radians(np.arange(0.0, 145.0 + 1e-9, 5.0))
-    nlp = DesignNLP(NLPStructure.of(knee_tissue(1.75, "M"), kfa, ChainSection(), n_chain_samples=28), shipped=False)
-    for p in write_shipped(nlp, DATA):
-        print(f"wrote {p} ({p.stat().st_size / 1e3:.0f} kB)")
+    t = knee_tissue(1.75, "M")
+    old = DesignNLP(NLPStructure.of(t, kfa, ChainSection(), n_chain_samples=28, n_tendon_samples=from_tendon_samples),
+                    shipped=False, with_solver=False)
+    new = DesignNLP(_default_structure(), shipped=False, with_solver=False)
+    npz = np.load(DATA / ANCHORS_MULTIPLIERS_FILE)
+    if str(npz["fingerprint"]) != old.fingerprint:
+        raise SystemExit(f"the shipped multipliers belong to layout {npz['fingerprint']}, not to {from_tendon_samples} "
+                         f"tendon samples ({old.fingerprint})")
+    where = {k: j for j, k in enumerate(old.keys)}
+    idx = [where[k] for k in new.keys]  # KeyError: a constraint the old layout lacks
+    lam = np.asarray(npz["lam_g"], dtype=float)
+    dropped = np.setdiff1d(np.arange(old.n_g), idx)
+    worst = float(np.abs(lam[:, dropped]).max()) if dropped.size else 0.0
+    kept = float(np.abs(lam[:, idx]).max())
+    print(f"{dropped.size} constraints dropped, their largest multiplier {worst:.2e} (kept: {kept:.3g})")
+    if worst > tol * kept:
+        raise SystemExit(f"a dropped constraint's multiplier is {worst:.3g} > {tol:g} x {kept:.3g}: rerun 'anchors'")
+    _save_multipliers(lam[:, idx], new)
+    text = (DATA / ANCHORS_FILE).read_text()
+    (DATA / ANCHORS_FILE).write_text(text.replace(f"# fingerprint={old.fingerprint}", f"# fingerprint={new.fingerprint}"))
+    print(f"wrote {DATA / ANCHORS_MULTIPLIERS_FILE} ({new.n_g} multipliers per anchor, layout {new.fingerprint})")
 
 
 def make_table(n: int):
@@ -159,6 +220,8 @@ if __name__ == "__main__":
     a.add_argument("--starts", type=int, default=3)
     a.add_argument("--workers", type=int, default=2)
     sub.add_parser("nlp", help="the serialized functions of the default NLP (exodesign/data/sizing_nlp.*)")
+    m = sub.add_parser("remap", help="carry the anchors' multipliers over to the current constraint layout")
+    m.add_argument("--from-tendon-samples", type=int, required=True)
     t = sub.add_parser("table")
     t.add_argument("n", type=int, nargs="?", default=8)
     args = ap.parse_args()
@@ -166,5 +229,7 @@ if __name__ == "__main__":
         make_anchors(args.per_sex, args.starts, args.workers)
     elif args.what == "nlp":
         make_nlp()
+    elif args.what == "remap":
+        remap(args.from_tendon_samples)
     else:
         make_table(args.n)

@@ -497,6 +497,7 @@ def design_from_optimization(result, subject, *, name: str, payload_kg: float | 
     from .body.postures import posture_limits
     from .elastic import max_assist_torque, tendon_travel, type1_belt
     from .fitting import fit_moment_arm_poly
+    from .body.workspace import rescale_scan
     from .human import scan_workspace
     from .paper import PAPER_MAX_FORCE_N
     from .routing import path_length
@@ -509,7 +510,12 @@ def design_from_optimization(result, subject, *, name: str, payload_kg: float | 
     fit = fit_moment_arm_poly(theta_deg, la, degree=5)
     lim = posture_limits(postures if postures is not None else result.options.get("postures"), payload_kg=payload_kg)
     payload_kg = lim.payload_kg
-    scan = scan_workspace(subject, la, postures=lim, kfa=th)
+    own = getattr(result, "demand", None)  # the optimizer's scan of this subject (unit moment arm)
+    if own is not None and getattr(result, "subject", None) == subject and own.postures == lim \
+            and np.array_equal(own.kfa, th):
+        scan = rescale_scan(own, la)  # the same numbers as scanning again (tests/test_human.py)
+    else:
+        scan = scan_workspace(subject, la, postures=lim, kfa=th)
     travel = tendon_travel(path_length(prof, att, th), el)
     ev, base = result.evaluation, result.baseline
     ada, kfa, hfa = scan.worst_pose_deg

@@ -21,7 +21,7 @@ from .body.postures import PostureLimits, posture_limits
 from .body.segments import HEIGHT_RANGE_M, MASS_RANGE_KG, REFERENCE_STATURE_MM, SEGMENT_ROWS, Segment, Subject, de_leva_table
 from .body.statics import (ADA_RANGE_DEG, DEFAULT_PAYLOAD_KG, GRAVITY, HFA_RANGE_DEG, KFA_RANGE_DEG, Statics, check_angle,
                            check_posture, foot_load_fraction, knee_torque, posture_to_q, segment_points, statics, to_urdf)
-from .body.workspace import WorkspaceScan, default_grids, scan_workspace, torque_map
+from .body.workspace import WorkspaceScan, default_grids, rescale_scan, scan_workspace, torque_map
 
 # every public name of the body modules, and the posture envelope
 __all__ = [*_segments.__all__, *_statics.__all__, *_workspace.__all__, "PostureLimits", "posture_limits"]

@@ -27,15 +27,17 @@ On a knee-flexion grid (0-145 deg, 5 deg steps by default) with the demand
     minimise   F_peak + w_mean * mean_i F_i + w_travel * travel / R_p
                (F_i = P tau_i / L_a(KFA_i); all terms in N, see ``objective_terms``)
     subject to F_i <= F_peak,  L_a >= 20 mm,
-               the free tendon D-E (6 points along it) >= margin from every tissue primitive, and
-                   its end E, the chain's leading point, >= margin + the chain body's depth;
+               the free tendon D-E >= margin from every tissue primitive (at E and D with the
+                   default options, 6 points along it otherwise: :data:`exodesign.sizing.nlp.DEFAULT_TENDON_SAMPLES`),
+                   and its end E, the chain's leading point, >= margin + the chain body's depth;
                E's outer surface <= protrusion limit from the skin under it (the ray along the
                    chain's inward normal, :func:`exodesign.tissue.skin_distance_along_ca`);
                D on the thigh cuff: max(margin, THIGH_MOUNT_DEPTH_M) <= its distance from the thigh
                    <= standoff_max (D is the bottom of the thigh mount's ferrule seat, 11.8 mm deep);
                A below the knee centre; the chain fully formed (E at C) at 145 deg, where
                    every chain sample clears the tissue with its body and keeps within the
-                   protrusion limit;
+                   protrusion limit; the chain's end C clears the tissue with its body at the
+                   angle where the chain completes (E reaches C, between the grid's angles);
                optionally F_i <= F_capacity (``require_assist``) and travel <= travel_max;
                z in the subject's design space (:meth:`DesignSpace.for_subject`: A on the shank and
                    D on the thigh cuff in anatomical ranges, the profile's shape in a search box).
@@ -57,7 +59,8 @@ Why this form. A first version also constrained every formed
 chain sample at every angle, switching each on when E passed it; the switches
 made IPOPT stall (300 iterations, no convergence). The formed chain comes
 nearest to the turning thigh where it meets the tendon, at E, which the tendon
-constraint covers; with point-to-capsule distances (smooth almost everywhere)
+constraint covers at the grid's angles and, where E arrives at C (the closest approach of the
+chain's end to the thigh, which a 5 deg grid steps over), the completion constraint; with point-to-capsule distances (smooth almost everywhere)
 and a log-sum-exp soft minimum for the skin distance, each solve converges in
 about 30 iterations. The 5-deg grid and the sampled chain are then checked
 densely (1 deg, every formed chain point, NumPy routing and shapely,
@@ -99,9 +102,10 @@ from .human import Subject
 from .paper import ACTUATOR_FORCE_N
 from .profile import ChainProfile
 from .routing import Attachment, moment_arm
-from .sizing.evaluate import (DENSE_TOL_M, ChainSection, DesignEvaluation, demand_curve, evaluate_design,
-                              force_capacity_N)
-from .sizing.nlp import NO_CAP, NLPStructure, design_nlp
+from .body.workspace import WorkspaceScan
+from .sizing.evaluate import (DENSE_TOL_M, ChainSection, DesignEvaluation, demand_curve, demand_scan, evaluate_design,
+                              force_capacity_N, scan_demand)
+from .sizing.nlp import DEFAULT_TENDON_SAMPLES, NO_CAP, TENDON_SAMPLES, NLPStructure, design_nlp, map_multipliers
 from .sizing.space import (A_SHANK_FRACTION, D_CUFF_FRACTION, DESIGN_VARIABLES, THIGH_MOUNT_DEPTH_M, DesignSpace,
                            design_vector_to_profile, nearest_anchors, profile_to_vector, scaled_baseline, sym_hull,
                            warm_start_row, warm_start_vector)
@@ -218,6 +222,10 @@ class OptimizationResult:
         tightened by any refinement), not at ``margin_m``/``protrusion_max_m``: the dense check
         (``evaluation``) measures the design against those
     objective_terms : dict, the objective's terms at the optimum [N]
+    demand : WorkspaceScan or None, the subject's demand scan (unit moment arm, 1 deg grid 0-145 deg) that
+        the dense checks used (:func:`exodesign.sizing.evaluate.demand_scan`); the design record derives
+        the required force from it (:func:`exodesign.body.workspace.rescale_scan`) instead of scanning again
+    subject : Subject or None, the subject sized
     """
 
     success: bool
@@ -239,6 +247,8 @@ class OptimizationResult:
     on_bounds: list = field(default_factory=list)
     active: list = field(default_factory=list)
     objective_terms: dict = field(default_factory=dict)
+    demand: WorkspaceScan | None = None
+    subject: Subject | None = None
 
     @property
     def spread_peak_force_N(self) -> tuple:
@@ -389,7 +399,8 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
         kfa = np.append(kfa, math.radians(145.0))
     # the dense check's demand (1 deg grid) once, for the baseline and every check of the optimum; the
     # NLP's grid takes its values where it is on the 1 deg grid (the scan is per angle: the same numbers)
-    tau_dense, _ = demand_curve(subject, np.radians(np.arange(0.0, 146.0, 1.0)), postures=lim_post)
+    dense_scan = demand_scan(subject, np.radians(np.arange(0.0, 146.0, 1.0)), postures=lim_post)
+    tau_dense, _ = scan_demand(dense_scan)
     kdeg = np.degrees(kfa)
     if np.all(np.abs(kdeg - np.round(kdeg)) < 1e-9):
         tau = tau_dense[np.round(kdeg).astype(int)]
@@ -405,10 +416,18 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
                 mean_weight=mean_weight, travel_weight=travel_weight, travel_max_m=travel_max_m,
                 belt_extension_m=float(el.l0_m * el.max_elongation), force_scale_N=fs, max_iter=max_iter,
                 n_chain_samples=n_chain_samples, standoff_max_m=standoff_max_m,
-                standoff_min_m=max(margin_m, THIGH_MOUNT_DEPTH_M), n_tendon_samples=6)
+                standoff_min_m=max(margin_m, THIGH_MOUNT_DEPTH_M))
+    # the default options: those of the shipped anchors (their optima are comparable, and the NLP keeps
+    # only the tendon samples their optima showed to matter, DEFAULT_TENDON_SAMPLES)
+    table_options = (margin_m == 0.010 and protrusion_max_m == 0.050 and standoff_max_m == 0.03 and assist == 1.0
+                     and require_assist is None and mean_weight == 0.5 and travel_weight == 0.0 and travel_max_m is None
+                     and kfa_step_deg == 5.0 and n_chain_samples == 28 and section is None and elastic is None
+                     and lim_post == posture_limits("lifting"))
     t_build = time.perf_counter()
-    nlp = design_nlp(NLPStructure.of(tissue, kfa, sec, n_chain_samples=n_chain_samples, max_iter=max_iter))
+    nlp = design_nlp(NLPStructure.of(tissue, kfa, sec, n_chain_samples=n_chain_samples, max_iter=max_iter,
+                                     n_tendon_samples=DEFAULT_TENDON_SAMPLES if table_options else TENDON_SAMPLES))
     t_build = time.perf_counter() - t_build
+    opts["n_tendon_samples"] = nlp.structure.n_tendon_samples
 
     def params(margin, protrusion, force_cap_N, mean_w=mean_weight, travel_w=travel_weight):
         return nlp.parameters(tissue, assist * tau, force_scale_N=fs, belt_extension_m=opts["belt_extension_m"],
@@ -422,9 +441,13 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     row = rows[0] if rows else None
     z_table = None if row is None else row["z"]
 
-    def multipliers(r):  # an anchor's multipliers, when they belong to this NLP's constraint layout
-        ok = r["fingerprint"] == nlp.fingerprint and r["multipliers"].shape == (nlp.n_g,)
-        return r["multipliers"] if ok else None
+    def multipliers(r):  # an anchor's multipliers in this NLP's constraint layout (by name and angle)
+        if r["fingerprint"] == nlp.fingerprint and r["multipliers"].shape == (nlp.n_g,):
+            return r["multipliers"]
+        if r.get("keys") is None:
+            return None
+        lam, found = map_multipliers(r["multipliers"], r["keys"], nlp.keys)
+        return lam if found else None  # none of this layout's constraints: no dual start
 
     z0 = np.clip(profile_to_vector(base_prof, base_att) if z_table is None else z_table, lo, hi)
     rng = np.random.default_rng(seed)
@@ -452,10 +475,6 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
 
     inits = [z0] + [np.clip(z0 * (1 + 0.15 * rng.standard_normal(9)), lo, hi) for _ in range(n_starts - 1)]
     labels = [f"start {i + 1}/{n_starts}" for i in range(n_starts)]
-    table_options = (margin_m == 0.010 and protrusion_max_m == 0.050 and standoff_max_m == 0.03 and assist == 1.0
-                     and require_assist is None and mean_weight == 0.5 and travel_weight == 0.0 and travel_max_m is None
-                     and kfa_step_deg == 5.0 and n_chain_samples == 28 and section is None and elastic is None
-                     and lim_post == posture_limits("lifting"))
 
     def first_starts():
         """The first start: the anchor's optimum with its multipliers (or without them: another layout),
@@ -602,7 +621,7 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
                      starts_run=n_run, nlp_build_s=t_build, protrusion_backoff_m=protrusion_max_m - p_nlp,
                      nlp_margin_m=best_lim[0], nlp_protrusion_max_m=best_lim[1]),
         space=space, on_bounds=space.on_bounds(best.z), active=_active(nlp.info, best.g, best.lam, fs),
-        objective_terms=terms,
+        objective_terms=terms, demand=dense_scan, subject=subject,
     )
 
 

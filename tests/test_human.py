@@ -443,3 +443,29 @@ def test_every_name_of_the_human_model_is_still_importable_from_exodesign_human(
     for mod in (segments, exodesign.body.statics, workspace):
         for name in mod.__all__:
             assert getattr(h, name) is getattr(mod, name), name
+
+
+@pytest.mark.parametrize("preset", ["lifting", "paper", "extreme"])
+def test_rescaled_scan_equals_a_fresh_scan(preset):
+    """rescale_scan of a unit-moment-arm scan is the scan of another moment arm, field for field (bit for bit)."""
+    from dataclasses import fields
+
+    from exodesign.body.workspace import rescale_scan
+    from exodesign.sizing.evaluate import demand_scan
+
+    s = h.Subject(1.62, 55.0, "F")
+    kfa = np.radians(np.arange(0.0, 146.0, 1.0))
+    rng = np.random.default_rng(3)
+    la = 0.05 + 0.05 * rng.random(kfa.size)  # any positive moment arm: the torque's argmax does not move
+    got = rescale_scan(demand_scan(s, kfa, postures=preset), la)
+    ref = h.scan_workspace(s, la, postures=preset, kfa=kfa)
+    for f in fields(ref):
+        a, b = getattr(got, f.name), getattr(ref, f.name)
+        if isinstance(b, np.ndarray):
+            np.testing.assert_array_equal(a, b, err_msg=f.name)
+        else:
+            assert a == b or (a != a and b != b), f.name
+    with pytest.raises(InputError, match="moment_arm must be 146 values > 0"):
+        rescale_scan(ref, la[:-1])
+    with pytest.raises(InputError, match="moment_arm must be 146 values > 0"):
+        rescale_scan(ref, -la)

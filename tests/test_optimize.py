@@ -103,6 +103,15 @@ def test_converges_on_anatomical_space(height, sex):
     k = 60
     assert ev_x.force_N[k] == pytest.approx(virtual_work_force(s, r.profile, r.attachment, 60.0, "extreme"),
                                             rel=1e-4)
+    # the design record derives the required force from the optimizer's own demand scan: the same record as
+    # scanning the workspace again
+    from dataclasses import replace
+
+    from exodesign.design import design_from_optimization
+
+    reuse = design_from_optimization(r, s, name="x").to_json_dict()
+    assert r.demand is not None and r.subject == s
+    assert reuse == design_from_optimization(replace(r, demand=None), s, name="x").to_json_dict()
 
 
 def test_chain_section_is_the_mesh_geometry():
@@ -189,8 +198,13 @@ def test_require_assist_screens_on_the_capacity_alone_with_a_travel_weight():
     for ``require_assist`` must ask what the space can deliver (the peak force alone), not what the
     travel-weighted objective happens to reach, so a level between the two is found and delivered
     (checked densely: P tau <= F_cap L_a at every 1 deg)."""
+    from exodesign.sizing.nlp import TENDON_SAMPLES
+
     s = Subject(1.75, 75.0, "M")
-    pmax = optimize_design(s, n_starts=1, mean_weight=0.0).evaluation.max_assist_fraction
+    free = optimize_design(s, n_starts=1, mean_weight=0.0)
+    # other options than the default: all the tendon samples, the anchors' multipliers carried over by name
+    assert free.options["n_tendon_samples"] == TENDON_SAMPLES and free.options["warm_start_multipliers"]
+    pmax = free.evaluation.max_assist_fraction
     p_trav = optimize_design(s, n_starts=1, travel_weight=100.0).evaluation.max_assist_fraction
     assert p_trav < pmax - 0.02
     want = 0.5 * (p_trav + pmax)
@@ -287,9 +301,10 @@ def test_parametric_nlp_equals_a_fresh_build_and_the_numpy_geometry():
         thd = round(float(np.degrees(th)), 6)
         assert g[idx[("moment arm >= 20 mm", thd)]] + 0.02 == pytest.approx(r.moment_arm[k], abs=1e-12)
         assert force[k] == pytest.approx(tau[k] / r.moment_arm[k], rel=1e-12)
-        for u in (0.4, 1.0):  # tendon samples: the minimum over the primitives is the signed distance
+        # tendon samples (E with the chain body, and D): the minimum over the primitives is the signed distance
+        for u, what, body in ((0.0, "chain body at E", sec.body_depth_m), (1.0, "tendon u=1.0", 0.0)):
             pt = r.E[k] + u * (r.D[k] - r.E[k])
-            d = min(g[idx[(f"clearance tendon u={u:.1f} to {n}", thd)]] for n in names) + 0.010
+            d = min(g[idx[(f"clearance {what} to {n}", thd)]] for n in names) + 0.010 + body
             assert d == pytest.approx(float(signed_distance(tb, pt, th)), abs=1e-12)
         # protrusion at E: a soft minimum (log-sum-exp, 0.2 mm wide) of the ray distance, from below
         dv = r.D[k] - r.E[k]
@@ -302,6 +317,35 @@ def test_parametric_nlp_equals_a_fresh_build_and_the_numpy_geometry():
     dD = min(float(signed_distance(ex.KneeTissue(tuple(p for p in tb.primitives if p.body == "thigh"
                                                          and p.kind == "capsule")), (att.c4, att.c3), 0.0)), 1.0)
     assert g[idx[("D standoff >= thigh mount depth", None)]] == pytest.approx(dD - 0.0118, abs=1e-12)
+
+
+@pytest.mark.parametrize("height, sex", [(1.50, "F"), (1.62, "F"), (1.89, "M")])
+def test_the_chain_end_is_checked_where_the_chain_completes(height, sex):
+    """The NLP's clearance of the chain end C "as it forms" is C's signed distance at the angle where E
+    reaches C, found independently: bisection on the NumPy routing's |E - C| (E is C from there on)."""
+    from exodesign.sizing.evaluate import demand_curve
+    from exodesign.sizing.nlp import NLPStructure, design_nlp
+    from exodesign.sizing.space import nearest_anchors
+    from exodesign.tissue import signed_distance, taut_hull
+
+    s, t = Subject(height, 25.0 * height**2, sex), ex.knee_tissue(height, sex)
+    nlp = design_nlp(NLPStructure.default(t))
+    kfa = np.asarray(nlp.structure.kfa)
+    z = nearest_anchors(s, t, 1)[0]["z"]
+    g = _nlp_at(s, t, nlp, z, demand_curve(s, kfa)[0])[1]
+    rows = [j for j, (nm, *_) in enumerate(nlp.info) if nm.startswith("clearance chain end C as it forms to ")]
+    assert len(rows) == len(t.names)
+    prof, att = design_vector_to_profile(z)
+    hull = taut_hull(prof)
+    C = hull.arcs[1].point(np.array([hull.arcs[1].t1]))[0] + att.offset
+    lo, hi = np.radians(110.0), np.radians(145.0)
+    assert np.linalg.norm(ex.route(prof, att, np.array([hi])).E[0] - C) < 1e-9  # formed at the last angle
+    assert np.linalg.norm(ex.route(prof, att, np.array([lo])).E[0] - C) > 1e-3  # not yet at 110 deg
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if np.linalg.norm(ex.route(prof, att, np.array([mid])).E[0] - C) < 1e-9 else (mid, hi)
+    want = float(signed_distance(t, C[None], np.array([hi]))[0]) - ChainSection().body_depth_m - 0.010
+    assert g[rows].min() == pytest.approx(want, abs=1e-7)  # 0.1 um: Newton's 4 steps against 50 bisections
 
 
 def test_fast_path_is_the_eight_start_optimum():
@@ -465,8 +509,7 @@ def test_a_refinement_that_fails_both_ways_is_said(monkeypatch):
 
     s = Subject(1.75, 76.6, "M")
     t = ex.knee_tissue(s.height_m, s.sex)
-    nlp = design_nlp(NLPStructure.of(t, np.radians(np.arange(0.0, 145.0 + 1e-9, 5.0)), ChainSection(),
-                                     n_chain_samples=28))
+    nlp = design_nlp(NLPStructure.default(t))
     real, calls = nlp.solve, []
 
     def first_only(*a, **k):

@@ -27,7 +27,7 @@ def _shipped():
 
 
 def _nlp(subject, tissue):
-    return design_nlp(NLPStructure.of(tissue, KFA, ChainSection(), n_chain_samples=28))
+    return design_nlp(NLPStructure.default(tissue))
 
 
 def _params(nlp, subject, tissue):
@@ -107,8 +107,11 @@ def test_a_primal_dual_restart_at_the_optimum_stays_there():
     primal = nlp.solve(ref["z"], ref["peak"], p, sp.lower, sp.upper, start="warm")
     assert dual["success"] and dual["iterations"] <= 10 and dual["iterations"] < primal["iterations"]
     assert dual["peak"] == pytest.approx(ref["peak"], rel=1e-4)
-    # the optimum is flat along the ellipse (t_B): IPOPT's tol 1e-3 fixes z to about 1e-3, the peak to 1e-4
-    np.testing.assert_allclose(dual["z"], ref["z"], atol=1e-3)
+    assert dual["f"] == pytest.approx(ref["f"], rel=1e-4)
+    # the optimum is a flat valley along the ellipse's shape (a, b, t_B, dt_C: one of them moved by 5.6 mm at
+    # the same objective, 1.80 m M): IPOPT's tol 1e-3 fixes the attachment (c1-c4) to about 1e-3 m, the peak
+    # and the objective to 1e-4
+    np.testing.assert_allclose(dual["z"][5:], ref["z"][5:], atol=1e-3)
 
 
 def test_the_mx_solver_gives_the_expanded_solvers_optimum():
@@ -156,7 +159,7 @@ def test_the_shipped_nlp_is_current():
 
     rec = json.loads((resources.files("exodesign") / "data" / SHIPPED_NLP[1]).read_text(encoding="utf-8"))
     assert rec["sources"] == nlp_source_hash(), "stale: rerun `python bench/make_warm_starts.py nlp`"
-    st = NLPStructure.of(ex.knee_tissue(1.60, "F"), KFA, ChainSection(), n_chain_samples=28)
+    st = NLPStructure.default(ex.knee_tissue(1.60, "F"))
     loaded, built = DesignNLP(st), DesignNLP(st, shipped=False)
     assert loaded.shipped and not built.shipped
     assert loaded.fingerprint == built.fingerprint == rec["fingerprint"] and loaded.n_g == built.n_g
@@ -247,7 +250,7 @@ def test_another_casadi_builds_the_nlp(monkeypatch):
 
     from exodesign.sizing.nlp import DesignNLP
 
-    st = NLPStructure.of(ex.knee_tissue(1.60, "F"), KFA, ChainSection(), n_chain_samples=28)
+    st = NLPStructure.default(ex.knee_tissue(1.60, "F"))
     monkeypatch.setattr(casadi, "__version__", casadi.__version__ + ".other")
     assert not DesignNLP(st).shipped
     monkeypatch.undo()
@@ -266,7 +269,7 @@ def test_nlp_sources_hold_every_module_the_build_reads():
 
     from exodesign.sizing.nlp import NLP_SOURCES, DesignNLP
 
-    st = NLPStructure.of(ex.knee_tissue(1.60, "F"), KFA, ChainSection(), n_chain_samples=28)
+    st = NLPStructure.default(ex.knee_tissue(1.60, "F"))
     codes = {}
 
     def prof(frame, event, arg):
@@ -323,3 +326,21 @@ def test_a_solve_does_not_depend_on_what_the_process_solved_before():
     assert first["iterations"] == again["iterations"] and first["f"] == again["f"]
     np.testing.assert_array_equal(first["z"], again["z"])
     np.testing.assert_array_equal(first["lam_g"], again["lam_g"])
+
+
+def test_multipliers_are_carried_over_by_constraint_name_and_angle():
+    """map_multipliers: a constraint both layouts have keeps its multiplier, a new one gets 0, a dropped
+    one is gone; and the default NLP's layout is the shipped anchors' (their keys are its keys)."""
+    from exodesign.sizing.nlp import DEFAULT_TENDON_SAMPLES, map_multipliers
+    from exodesign.sizing.space import nearest_anchors
+
+    keys = [("a", None), ("b", 5.0), ("c", 10.0)]
+    lam, found = map_multipliers([1.0, 2.0, 3.0], keys, [("b", 5.0), ("d", None), ("a", None), ("b", 10.0)])
+    np.testing.assert_array_equal(lam, [2.0, 0.0, 1.0, 0.0])
+    assert found == 2
+    assert map_multipliers([1.0], [("a", None)], [("z", None)])[1] == 0
+    t = ex.knee_tissue(1.75, "M")
+    nlp = _nlp(None, t)
+    assert nlp.structure.n_tendon_samples == DEFAULT_TENDON_SAMPLES
+    row = nearest_anchors(Subject(1.75, 76.6, "M"), t, 1)[0]
+    assert [tuple(k) for k in row["keys"]] == nlp.keys and row["fingerprint"] == nlp.fingerprint

@@ -14,7 +14,7 @@ the paper's 323.9 N.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -23,7 +23,7 @@ from .postures import PostureLimits, posture_limits
 from .segments import Subject
 from .statics import DEFAULT_PAYLOAD_KG, _check_payload, _envelope_statics, _model, check_posture
 
-__all__ = ["WorkspaceScan", "scan_workspace", "torque_map", "default_grids"]
+__all__ = ["WorkspaceScan", "scan_workspace", "rescale_scan", "torque_map", "default_grids"]
 
 
 @dataclass(frozen=True)
@@ -45,6 +45,8 @@ class WorkspaceScan:
     payload_kg : float [kg]
     postures : PostureLimits, the envelope
     worst_trunk_inclination_deg : float, trunk inclination from vertical at the worst pose [deg]
+    argmax_trunk_inclination_deg : (nk,) float or None, trunk inclination at ``argmax_pose_rad`` per KFA
+        [deg] (NaN where not ``feasible``): what :func:`rescale_scan` needs
     """
 
     ada: np.ndarray
@@ -61,6 +63,7 @@ class WorkspaceScan:
     payload_kg: float = field(default=DEFAULT_PAYLOAD_KG)
     postures: PostureLimits | None = None
     worst_trunk_inclination_deg: float = float("nan")
+    argmax_trunk_inclination_deg: np.ndarray | None = None
 
     @property
     def worst_pose_deg(self) -> tuple:
@@ -170,13 +173,49 @@ def scan_workspace(subject: Subject, moment_arm, payload_kg: float | None = None
     force = tau_max / la
     ia, ih = np.unravel_index(arg, (ada_g.size, hfa_g.size))
     poses = np.stack([ada_g[ia], kfa_g, hfa_g[ih]], axis=-1)
+    trunk_k = np.where(feasible, np.degrees(trunk[ia, np.arange(kfa_g.size), ih]), np.nan)
     k = int(np.nanargmax(force))
     return WorkspaceScan(
         ada=ada_g, kfa=kfa_g, hfa=hfa_g, moment_arm_m=la, tau_max_Nm=tau_max, force_N=force,
         argmax_pose_rad=poses, feasible=feasible, max_force_N=float(force[k]),
         worst_pose_rad=tuple(float(v) for v in poses[k]), n_balanced=int(ok.sum()), payload_kg=lim.payload_kg,
         postures=lim, worst_trunk_inclination_deg=math.degrees(float(trunk[ia[k], k, ih[k]])),
+        argmax_trunk_inclination_deg=trunk_k,
     )
+
+
+def rescale_scan(scan: WorkspaceScan, moment_arm) -> WorkspaceScan:
+    """The scan of the same subject, envelope and grids for another moment arm, without scanning again.
+
+    The largest torque per KFA and its pose do not depend on the moment arm (it divides the torque
+    of every posture of one KFA alike), so ``rescale_scan(scan_workspace(s, la0, ...), la)`` equals
+    ``scan_workspace(s, la, ...)`` field for field: the force, its maximum and the worst pose follow
+    from ``scan.tau_max_Nm / la``. A sizing scans the demand once and reuses it for its design record.
+
+    Parameters
+    ----------
+    scan : WorkspaceScan, from :func:`scan_workspace` (with ``argmax_trunk_inclination_deg``)
+    moment_arm : (nk,) float, L_a at ``scan.kfa`` [m], > 0
+
+    Returns
+    -------
+    WorkspaceScan
+
+    Raises
+    ------
+    InputError
+        For a moment arm of the wrong shape or not > 0, or a scan without its per-KFA trunk inclination.
+    """
+    if scan.argmax_trunk_inclination_deg is None:
+        raise InputError("scan has no argmax_trunk_inclination_deg (not made by scan_workspace): scan again")
+    la = np.asarray(moment_arm, dtype=float)
+    if la.shape != scan.kfa.shape or not np.all(la > 0.0):
+        raise InputError(f"moment_arm must be {scan.kfa.size} values > 0 [m] (one per KFA), got shape {la.shape}")
+    force = scan.tau_max_Nm / la
+    k = int(np.nanargmax(force))
+    return replace(scan, moment_arm_m=la, force_N=force, max_force_N=float(force[k]),
+                   worst_pose_rad=tuple(float(v) for v in scan.argmax_pose_rad[k]),
+                   worst_trunk_inclination_deg=float(scan.argmax_trunk_inclination_deg[k]))
 
 
 def torque_map(subject: Subject, ada, kfa, hfa=None, payload_kg: float | None = None, *, postures=None):

@@ -55,6 +55,8 @@ __all__ = [
     "protrusion_rays",
     "rays_protrusion",
     "demand_curve",
+    "demand_scan",
+    "scan_demand",
     "evaluate_design",
     "force_capacity_N",
     "felt_protrusion",
@@ -101,8 +103,9 @@ class ChainSection:
         return cls(float(geometry.groove_depth_m), float(geometry.block_height_m - geometry.groove_depth_m))
 
 
-def demand_curve(subject: Subject, kfa, payload_kg: float | None = None, *, postures=None):
-    """Largest per-leg knee torque over the posture envelope at each KFA (the workspace scan) [N m].
+def demand_scan(subject: Subject, kfa, payload_kg: float | None = None, *, postures=None):
+    """The workspace scan behind :func:`demand_curve` (unit moment arm): its demand and, through
+    :func:`exodesign.body.workspace.rescale_scan`, the required force of any design on the same grid.
 
     Parameters
     ----------
@@ -112,13 +115,30 @@ def demand_curve(subject: Subject, kfa, payload_kg: float | None = None, *, post
 
     Returns
     -------
+    WorkspaceScan (``moment_arm_m`` 1 m everywhere)
+    """
+    return scan_workspace(subject, np.ones(np.size(kfa)), payload_kg, postures=postures,
+                          kfa=np.asarray(kfa, dtype=float))
+
+
+def scan_demand(scan):
+    """``(tau, poses)`` of a :func:`demand_scan`: the torque [N m] (0 where no posture is in the envelope
+    or no extension torque is needed) and the (ADA, KFA, HFA) of each maximum [rad]."""
+    tau = np.where(scan.feasible, scan.tau_max_Nm, 0.0)
+    return np.maximum(np.nan_to_num(tau, nan=0.0), 0.0), scan.argmax_pose_rad
+
+
+def demand_curve(subject: Subject, kfa, payload_kg: float | None = None, *, postures=None):
+    """Largest per-leg knee torque over the posture envelope at each KFA (the workspace scan) [N m].
+
+    The parameters are :func:`demand_scan`'s (``kfa`` (n,) [rad]).
+
+    Returns
+    -------
     tau : (n,) float [N m] (0 where no posture is in the envelope or no extension torque is needed)
     poses : (n, 3) float, (ADA, KFA, HFA) of the maximum [rad]
     """
-    scan = scan_workspace(subject, np.ones(np.size(kfa)), payload_kg, postures=postures,
-                          kfa=np.asarray(kfa, dtype=float))
-    tau = np.where(scan.feasible, scan.tau_max_Nm, 0.0)
-    return np.maximum(np.nan_to_num(tau, nan=0.0), 0.0), scan.argmax_pose_rad
+    return scan_demand(demand_scan(subject, kfa, payload_kg, postures=postures))
 
 
 def force_capacity_N(elastic: ElasticElement | None = None) -> float:

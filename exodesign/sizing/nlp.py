@@ -44,12 +44,30 @@ from .space import STRAIGHT_RADIUS_M, YE_M, sym_hull
 
 __all__ = ["NLPStructure", "DesignNLP", "design_nlp", "LIMITS", "NO_CAP", "IPOPT_OPTIONS", "MU_INIT",
            "clear_nlp_cache", "MU_STRATEGY", "DUAL_OPTIONS", "SHIPPED_NLP", "NLP_SOURCES", "nlp_source_hash", "DUAL_MAX_ITER", "MX_HESSIAN",
-           "write_shipped"]
+           "write_shipped", "TENDON_SAMPLES", "DEFAULT_TENDON_SAMPLES",
+           "constraint_keys", "map_multipliers"]
 
 #: Limits that are NLP parameters (cheap re-solves): name -> index in the ``lim`` block.
 LIMITS = {"margin": 0, "protrusion": 1, "force_cap": 2, "travel": 3, "mean_weight": 4}
 #: The value of a force cap or travel limit that is not set [N, m].
 NO_CAP = 1e9
+#: Free-tendon samples per knee angle in the NLP (:class:`NLPStructure`), evenly from E (u = 0, with the
+#: chain body) to D (u = 1).
+TENDON_SAMPLES = 6
+#: The same with the default options (``optimize_design``'s defaults, which the shipped anchors and the
+#: population use): E and D only. The interior samples (u = 0.2-0.8, 840 of the 1621 constraints) had
+#: multipliers below 1e-3 of the largest (5e-3 against 12.7, scaled) at every one of the 106 anchors'
+#: optima, so the NLP leaves them out there; the dense check's exact distance of the whole free tendon
+#: segment is still the guarantee of the clearance, and a violation is refined like any other. Other
+#: options keep all six: a tendon-travel weight pulls the tendon onto the patella (1.75 m M with
+#: ``travel_weight=100``: the dense minimum is the tendon's, and without the interior samples IPOPT
+#: stops infeasible). Measured over 30 survey subjects (same run, the anchors' multipliers carried over
+#: by name): 0.39 against 0.58 s CPU per subject, the peak forces within 0.07 %.
+DEFAULT_TENDON_SAMPLES = 2
+#: Newton steps for the angle at which the chain completes (E reaches C), from the last grid angle.
+COMPLETION_NEWTON_STEPS = 4
+#: The earliest angle at which the NLP checks the chain's end as it completes [deg] (:class:`DesignNLP`).
+COMPLETION_MIN_DEG = 110.0
 #: IPOPT options: exact Hessian (MUMPS), tol 1e-3 on the scaled problem (forces / F_s, lengths in m;
 #: the constraint violation keeps IPOPT's 1e-4 m, and the dense NumPy check of the optimum is the
 #: guarantee of the limits). Measured on 24 survey subjects from their anchors: tol 1e-4 took 742
@@ -111,11 +129,21 @@ class NLPStructure:
     max_iter: int
 
     @classmethod
-    def of(cls, tissue: KneeTissue, kfa, section, *, n_chain_samples: int, n_tendon_samples: int = 6,
+    def of(cls, tissue: KneeTissue, kfa, section, *, n_chain_samples: int, n_tendon_samples: int = TENDON_SAMPLES,
            max_iter: int = 1000) -> "NLPStructure":
         return cls(tuple(float(v) for v in kfa), tuple((p.name, p.body, p.kind) for p in tissue.primitives),
                    len(skin_bridge_segments(tissue)), int(n_chain_samples), int(n_tendon_samples),
                    float(section.groove_depth_m), float(section.body_depth_m), int(max_iter))
+
+    @classmethod
+    def default(cls, tissue: KneeTissue) -> "NLPStructure":
+        """The structure of ``optimize_design``'s default options: the 5 deg grid over 0-145 deg, the
+        default :class:`~exodesign.sizing.evaluate.ChainSection`, 28 chain samples, the
+        :data:`DEFAULT_TENDON_SAMPLES` and 1000 iterations (the shipped NLP's and the anchors' layout)."""
+        from .evaluate import ChainSection
+
+        return cls.of(tissue, np.radians(np.arange(0.0, 145.0 + 1e-9, 5.0)), ChainSection(), n_chain_samples=28,
+                      n_tendon_samples=DEFAULT_TENDON_SAMPLES)
 
 
 def _soft_min(ca, values, width):
@@ -171,8 +199,8 @@ class DesignNLP:
             self._nlp = {"x": x, "p": P, "f": out[0], "g": out[1]}
         self.shipped = loaded is not None
         # the constraint layout (names and angles), to which stored multipliers (the anchors') belong
-        self.fingerprint = hashlib.sha1(repr([(nm, None if th != th else round(th, 6)) for nm, th, _, _ in self.info])
-                                        .encode()).hexdigest()[:16]
+        self.keys = constraint_keys(self.info)
+        self.fingerprint = hashlib.sha1(repr(self.keys).encode()).hexdigest()[:16]
         self._opts = dict(IPOPT_OPTIONS, **{"ipopt.max_iter": st.max_iter, "expand": True}, **(ipopt_options or {}))
         self._solvers = {}
         # one solve at a time per NLP: a Dask worker runs tasks in threads, and the nlpsol's stats()
@@ -265,6 +293,24 @@ class DesignNLP:
         tCx, tCy = hull.arcs[1].tangent(hull.arcs[1].t1)
         Cx, Cy = hull.vertices[3]
         add(tCx * (D[1] - (Cy + oy)) - tCy * (D[0] - (Cx + ox)), "chain fully formed", thd)
+        # the chain's end C as it forms: E reaches C at the angle theta_C where D, turning with the thigh,
+        # crosses C's tangent line; the end's clearance from the thigh is smallest there (before it E
+        # runs towards C, after it the thigh turns away), and a 5 deg grid steps over it: up to 4 mm
+        # less than at the grid's angles, for the women of the survey (the dense check's minimum sat
+        # at 131-134 deg, chain against lower thigh, and a refinement raised the margin everywhere).
+        # f(theta) = tC x (D(theta) - C) = A sin + B cos + K, D(theta) the rotated (c4, c3); Newton
+        # from the last angle, where the constraint above makes f >= 0 (f rises through its root), clamped
+        # to [COMPLETION_MIN_DEG, the last angle]: a chain formed earlier is checked at 110 deg, formed too
+        A = tCx * att["c4"] + tCy * att["c3"]
+        B = tCx * att["c3"] - tCy * att["c4"]
+        K = tCy * (Cx + ox) - tCx * (Cy + oy)
+        thc = th_last
+        for _ in range(COMPLETION_NEWTON_STEPS):
+            fp = A * ca.cos(thc) - B * ca.sin(thc)
+            thc = thc - (A * ca.sin(thc) + B * ca.cos(thc) + K) / ca.if_else(fp > 1e-6, fp, 1e-6)
+        thc = ca.fmin(ca.fmax(thc, math.radians(COMPLETION_MIN_DEG)), th_last)
+        for name, d in zip(names, primitive_distances_ca(tissue, (Cx + ox, Cy + oy), thc)):
+            add(d - body - margin, f"clearance chain end C as it forms to {name}")
         # the whole chain, now formed, clears the tissue with its body and stays within the limit
         ns_ = st.n_chain_samples
         k_s = 0
@@ -452,6 +498,33 @@ class DesignNLP:
         """``(f, g, force (n,), terms (3,), travel)`` at a point (scaled as built; NumPy)."""
         out = self.fun(np.r_[np.asarray(z, dtype=float), float(peak)], p)
         return tuple(np.asarray(v, dtype=float).ravel() if i in (1, 2, 3) else float(v) for i, v in enumerate(out))
+
+
+def constraint_keys(info) -> list:
+    """``(name, angle [deg] rounded to 1e-6, or None)`` of each constraint of a layout (``DesignNLP.info``):
+    what identifies a constraint across layouts."""
+    return [(nm, None if th != th else round(float(th), 6)) for nm, th, _, _ in info]
+
+
+def map_multipliers(lam, keys, to_keys) -> tuple:
+    """Multipliers of the layout ``keys`` carried over to the layout ``to_keys``, by constraint name and angle.
+
+    A constraint of ``to_keys`` that ``keys`` lacks gets 0 (inactive); one of ``keys`` that ``to_keys``
+    lacks is dropped. Exact for a layout that only adds or drops constraints inactive at the point.
+
+    Parameters
+    ----------
+    lam : (n,) float, multipliers in the order of ``keys``
+    keys, to_keys : lists of :func:`constraint_keys`
+
+    Returns
+    -------
+    ((m,) float, int): the multipliers in the order of ``to_keys``, and how many were found
+    """
+    where = {k: j for j, k in enumerate(keys)}
+    idx = np.array([where.get(k, -1) for k in to_keys], dtype=int)
+    lam = np.asarray(lam, dtype=float)
+    return np.where(idx >= 0, lam[np.maximum(idx, 0)], 0.0), int(np.sum(idx >= 0))
 
 
 def nlp_source_hash() -> str:

@@ -268,6 +268,11 @@ def _read_anchors():
         return None, []
     fingerprint = str(npz["fingerprint"])
     lam = np.asarray(npz["lam_g"], dtype=float)
+    # the layout's constraints by name and angle (NaN: none), to carry the multipliers over to another layout
+    keys = ([(str(n), None if t != t else float(t)) for n, t in zip(npz["names"], npz["theta_deg"])]
+            if "names" in npz else None)
+    if keys is not None and len(keys) != lam.shape[1]:
+        raise RuntimeError(f"{ANCHORS_MULTIPLIERS_FILE}: {len(keys)} constraint names for {lam.shape[1]} multipliers")
     lines = [ln.split(",") for ln in text.splitlines() if ln.strip() and not ln.startswith("#")]
     head, lines = lines[0], lines[1:]
     if len(lines) != lam.shape[0]:
@@ -278,7 +283,7 @@ def _read_anchors():
         rows.append({"sex": r["sex"], "features": np.array([float(r[k]) for k in ANCHOR_FEATURES]),
                      "z": np.array([float(r[n]) for n in DESIGN_VARIABLES]), "height_m": float(r["stature_m"]),
                      "mass_kg": float(r["mass_kg"]), "peak_force_N": float(r["peak_force_N"]),
-                     "multipliers": lm, "source": r["source"]})
+                     "multipliers": lm, "keys": keys, "source": r["source"]})
     return fingerprint, rows
 
 
@@ -316,7 +321,8 @@ def warm_start_row(subject: Subject, tissue=None):
     the anchor (its optimum's dense peak force at 100 % assistance); ``multipliers`` ((n_g,) float,
     the constraint multipliers of the scaled NLP at the optimum, ``data/sizing_anchors_multipliers.npz``)
     and ``fingerprint`` (the constraint layout they belong to,
-    :attr:`exodesign.sizing.nlp.DesignNLP.fingerprint`); ``source``
+    :attr:`exodesign.sizing.nlp.DesignNLP.fingerprint`); ``keys`` (that layout's constraints by name and
+    angle, :func:`exodesign.sizing.nlp.constraint_keys`, to carry them over to another layout); ``source``
     (str) and ``distance`` (the scaled distance)
     """
     rows = nearest_anchors(subject, tissue, 1)
