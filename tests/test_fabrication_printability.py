@@ -201,3 +201,99 @@ def test_the_bounded_gap_search_measures_a_pin_in_its_hole(radial):
     pin = Manifold.cylinder(6.0, 1.0, 1.0, n)
     want = radial * math.cos(math.pi / n)
     assert gap(pin, block, _gap_search_mm(PP.clearance_m * 1e3)) == pytest.approx(want, abs=1e-6)
+
+
+# ---------------------------------------------------------------------------- the quick paths give the same figures
+def _overhang_figures(ov):
+    return (ov.area_mm2, ov.bridge_mm2, ov.surface_mm2, ov.worst_z_mm, [b[0] for b in ov.bridges],
+            [b[1].area for b in ov.bridges])
+
+
+def test_unchanged_layers_from_first_principles():
+    """Which layers overhang() may leave out: none where a down-facing face is flatter than twice the limit's slope.
+    A box (upright walls) and a pyramid standing on its base (up-facing faces) change nothing between their vertex
+    heights; the same pyramid upside down (45 deg down-facing faces) changes by the whole allowance every layer."""
+    from exodesign.fabrication.printability import _unchanged_layers
+
+    zs = (np.arange(50) + 0.5) * 0.2
+    box = Manifold.cube((10.0, 6.0, 10.0))
+    assert _unchanged_layers(box, zs, 0.2)[1:].all() and not _unchanged_layers(box, zs, 0.2)[0]
+    up = Manifold.cylinder(10.0, 10.0, 0.0, 4)  # 45 deg sides, apex up
+    assert _unchanged_layers(up, zs, 0.2)[1:].all()
+    down = up.mirror((0.0, 0.0, 1.0)).translate((0.0, 0.0, 10.0))  # apex down: every layer overhangs by 45 deg
+    assert not _unchanged_layers(down, zs, 0.2).any()
+    # an overhang at 20 deg from the vertical (0.073 mm per 0.2 mm layer, within half the allowance), 1 mm deep (the
+    # face's diagonal runs 0.38 mm sideways per mm of height): left out; 5 mm deep, the diagonal (0.62 mm per mm) is
+    # over the bound, which counts every edge of a down-facing triangle: looked at
+    for depth, skip in ((1.0, True), (5.0, False)):
+        lean = CrossSection([[(0.0, 0.0), (4.0, 0.0), (4.0 + 10 * math.tan(math.radians(20)), 10.0), (0.0, 10.0)]])
+        lean = lean.extrude(depth).transform(np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0]]))
+        assert _unchanged_layers(lean.translate((0.0, depth, 0.0)), zs, 0.2)[1:].all() == skip, depth
+    assert _unchanged_layers(box, zs[:1], 0.2).tolist() == [False]
+
+
+@pytest.mark.parametrize("phase", [0.5, 0.4])
+def test_overhang_skipping_layers_changes_nothing_on_the_kit(paper_chain_kit, phase):
+    """overhang() leaves out the 2D booleans of layers that cannot reach past the one below; on every part of the
+    paper's kit (print pose) every figure is the same as with every layer looked at, and layers were left out."""
+    from exodesign.fabrication.printability import _unchanged_layers
+
+    kit, skipped = paper_chain_kit, 0
+    for name, (solid, _) in kit.parts.items():
+        if name.startswith("pin_") and name != "pin_1":
+            continue
+        posed, _ = print_pose(solid, kit.down[name])
+        quick = overhang(posed, kit.print_profile, phase=phase)
+        full = overhang(posed, kit.print_profile, phase=phase, skip_unchanged=False)
+        assert _overhang_figures(quick) == _overhang_figures(full), name
+        zmax = posed.bounding_box()[5]
+        dz = max(kit.print_profile.layer_height_m * 1e3, zmax / 300)
+        skipped += int(_unchanged_layers(posed, (np.arange(math.ceil(zmax / dz)) + phase) * dz,
+                                         kit.print_profile.overhang_step_mm * dz / 0.2).sum())
+    assert skipped > 300
+
+
+def _wall_one_pass(solid, min_area, reach=100.0, min_width=5e-3):
+    """wall_thickness's figure with every ray cast at full reach in one pass (the scheme before the near pass)."""
+    m = solid.to_mesh()
+    v = np.asarray(m.vert_properties)[:, :3].astype(float)
+    tri = v[np.asarray(m.tri_verts, dtype=np.int64)]
+    nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    a2 = np.linalg.norm(nrm, axis=1)
+    longest = np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2), axis=1)
+    keep = a2 > min_width * np.maximum(longest, 1e-12)
+    th, ar = [], []
+    for c, nv, a in zip(tri[keep].mean(axis=1), nrm[keep] / a2[keep, None], 0.5 * a2[keep]):
+        o = c - 1e-4 * nv
+        hits = solid.ray_cast(tuple(o), tuple(o - reach * nv))
+        if hits:
+            th.append(hits[0].distance * reach + 1e-4)
+            ar.append(a)
+    th, ar = np.asarray(th), np.asarray(ar)
+    if min_area <= 0.0:
+        return float(th.min())
+    o = np.argsort(th)
+    return float(th[o][min(int(np.searchsorted(np.cumsum(ar[o]), min_area)), len(o) - 1)])
+
+
+@pytest.mark.parametrize("name", ["element_2", "calf_mount", "thigh_mount"])
+def test_wall_thickness_near_pass_gives_the_one_pass_figure(paper_chain_kit, name):
+    """wall_thickness casts short rays first and only the near walls again at full reach: the same float as one pass
+    of full-length rays from every face, with and without the wedge allowance."""
+    from exodesign.fabrication.printability import wall_thickness
+
+    posed, _ = print_pose(paper_chain_kit.parts[name][0], paper_chain_kit.down[name])
+    for min_area in (0.0, 1.0):
+        assert wall_thickness(posed, min_area=min_area) == _wall_one_pass(posed, min_area)
+
+
+def test_wall_thickness_of_walls_beyond_the_near_pass():
+    """No wall within the first pass's 3 mm (a 10 x 8 x 6 mm block): every ray is cast at full reach, the thinnest
+    wall is the 6 mm height; with 60 mm^2 asked for, the 6 mm faces (2 x 80 mm^2) still cover it."""
+    from exodesign.fabrication.printability import wall_thickness
+
+    block = Manifold.cube((10.0, 8.0, 6.0))
+    assert wall_thickness(block) == pytest.approx(6.0, abs=1e-6)
+    assert wall_thickness(block, min_area=60.0) == pytest.approx(6.0, abs=1e-6)
+    assert wall_thickness(block, min_area=170.0) == pytest.approx(8.0, abs=1e-6)  # past the 6 mm faces' 160 mm^2
+    assert wall_thickness(block, reach=2.0) == math.inf  # nothing within reach

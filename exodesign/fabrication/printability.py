@@ -21,6 +21,7 @@ from ..checks import InputError, check_int
 from .print_profile import PrintProfile
 
 _NOISE_MM2 = 1e-2  # unsupported slivers below this area are boolean noise, not overhangs [mm^2]
+_NEAR_REACH_MM = 3.0  # wall_thickness's first pass: rays this long find every wall up to 2.5 x the 1.2 mm minimum [mm]
 
 __all__ = [
     "to_trimesh",
@@ -151,7 +152,58 @@ def _shapely(cs):
     return shapely.make_valid(out)
 
 
-def overhang(solid, profile: PrintProfile | None = None, *, max_layers: int = 300, phase: float = 0.5) -> Overhang:
+def _unchanged_layers(solid, zs, allowance: float) -> np.ndarray:
+    """(len(zs),) bool: slice ``k`` cannot reach further than ``allowance`` past slice ``k - 1`` (False for ``k = 0``).
+
+    Let no vertex of the mesh lie in ``[z[k-1], z[k]]``. A point ``p`` of slice ``k`` that is not in slice ``k - 1``:
+    the vertical segment from ``(p, z[k])`` down to ``z[k-1]`` leaves the solid through a down-facing triangle ``T`` at
+    some height ``z*``; ``T`` has no vertex in the interval, so it crosses both planes, and ``(p, z*)`` is a convex
+    combination of the points where two of its edges cross ``z*``. The same combination at ``z[k-1]`` is a point of
+    ``T`` (of the surface, so of slice ``k - 1``) within ``max |dxy / dz| * (z[k] - z[k-1])`` of ``p``, the maximum
+    over ``T``'s crossing edges. So slice ``k`` lies within ``d`` = that maximum over every down-facing triangle across
+    the interval (0 if there is none) of slice ``k - 1``; when ``d`` is at most half the allowance (a margin far above
+    the 2D booleans' rounding), nothing of slice ``k`` is unsupported and :func:`overhang` need not look. Triangles with
+    ``|n_z| <= 1e-9`` count as upright: what they could add is a sliver ``1e-9`` of a layer wide, far below the
+    overhang's noise area. A 45 deg down-facing face moves by the whole allowance per layer: those layers are always
+    looked at; upright walls between two vertex heights (the layered blocks) and up-facing slopes are what is skipped.
+
+    Parameters
+    ----------
+    solid : manifold3d.Manifold [mm]
+    zs : (K,) float, increasing slice heights [mm]
+    allowance : float, the overhang allowance per layer (``step * tan(max_overhang)``) [mm]
+    """
+    zs = np.asarray(zs, dtype=float)
+    out = np.zeros(len(zs), dtype=bool)
+    if len(zs) < 2:
+        return out
+    m = solid.to_mesh64()
+    v = np.asarray(m.vert_properties)[:, :3]
+    f = np.asarray(m.tri_verts, dtype=np.int64)
+    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    nz = fn[:, 2] / np.maximum(np.linalg.norm(fn, axis=1), 1e-300)
+    f = f[nz < -1e-9]  # the down-facing triangles
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    za, zb = v[e[:, 0], 2], v[e[:, 1], 2]
+    lo, hi = np.minimum(za, zb), np.maximum(za, zb)
+    dz = hi - lo
+    slanted = dz > 0.0  # a level edge lies at a vertex height: it never crosses an interval without vertices
+    speed = np.linalg.norm(v[e[slanted, 0], :2] - v[e[slanted, 1], :2], axis=1) / dz[slanted]  # |dxy / dz| [-]
+    lo, hi = lo[slanted], hi[slanted]
+    vz = np.unique(v[:, 2])
+    tol = 1e-9 * max(1.0, float(np.max(np.abs(zs))))
+    # vertices in [z[k-1], z[k]] (closed, with a hair of tolerance): the outline may change shape there
+    n_vert = np.searchsorted(vz, zs[1:] + tol, side="right") - np.searchsorted(vz, zs[:-1] - tol, side="left")
+    for k in np.flatnonzero(n_vert == 0) + 1:
+        a, b = zs[k - 1], zs[k]
+        crossing = (lo < a) & (hi > b)
+        vmax = float(speed[crossing].max()) if crossing.any() else 0.0
+        out[k] = vmax * (b - a) <= 0.5 * allowance
+    return out
+
+
+def overhang(solid, profile: PrintProfile | None = None, *, max_layers: int = 300, phase: float = 0.5,
+             skip_unchanged: bool = True) -> Overhang:
     """Unsupported down-facing area of a solid in its print pose (on z = 0, mm), by slicing.
 
     Parameters
@@ -163,6 +215,10 @@ def overhang(solid, profile: PrintProfile | None = None, *, max_layers: int = 30
     phase : float in (0, 1), where in each layer the slice is taken: at ``(k + phase) * step`` (a slicer's mid-layer:
         0.5). A face of the part that lies on a slicing plane makes that slice ambiguous (slivers of both sides of
         the face); another phase shows how much the figure depends on it
+    skip_unchanged : bool, leave out the 2D booleans of the layers that cannot reach past the layer below by the
+        allowance (:func:`_unchanged_layers`: no vertex between the two slices, and no down-facing triangle across
+        them with an edge flatter than twice the overhang limit's slope); they add nothing, so the result is the same
+        as with False (tested on every part of the kits)
 
     Returns
     -------
@@ -182,14 +238,20 @@ def overhang(solid, profile: PrintProfile | None = None, *, max_layers: int = 30
     step *= dz / lh
     from manifold3d import JoinType
 
+    zs = (np.arange(int(math.ceil(zmax / dz))) + phase) * dz
+    same = _unchanged_layers(solid, zs, step) if skip_unchanged else np.zeros(len(zs), dtype=bool)
     below = None
     area = bridged = 0.0
     worst, worst_z = 0.0, 0.0
     bridges = []
-    for k in range(int(math.ceil(zmax / dz))):
-        z = (k + phase) * dz
+    for k, z in enumerate(zs.tolist()):
+        if k + 1 < len(zs) and same[k] and same[k + 1]:
+            below = None  # neither this layer nor the next is looked at: no slice needed
+            continue
         layer = solid.slice(z)
-        if below is not None and not layer.is_empty():
+        if below is None and k > 0 and not same[k]:
+            below = solid.slice(float(zs[k - 1]))
+        if below is not None and not same[k] and not layer.is_empty():
             # 2D booleans in manifold3d (fast); shapely only for the rare unsupported pieces
             free = layer - below.offset(step, JoinType.Miter, 2.0)
             if free.area() > _NOISE_MM2:
@@ -328,13 +390,23 @@ def wall_thickness(solid, *, max_rays: int | None = None, reach: float = 100.0, 
     nrm = nrm[pick]
     areas = 0.5 * area2[pick]
     eps = 1e-4
+    org = cen - eps * nrm
+    # A first pass with rays of a few walls' length finds every thickness up to that length. When the walls it finds
+    # cover ``min_area`` (or, with ``min_area`` 0, any wall at all), the answer is among them: the rays that meet
+    # nothing that near are thicker and come after it in the sorted list. Those rays are cast again at full ``reach``,
+    # so that each thickness is the same float as in a single pass; otherwise every ray is cast at full reach.
+    near = min(float(reach), _NEAR_REACH_MM)
+    ol, el = org.tolist(), (org - near * nrm).tolist()
+    idx = [k for k in range(len(ol)) if solid.ray_cast(ol[k], el[k])] if near < reach else list(range(len(ol)))
+    if near < reach and (not idx or float(np.sum(areas[idx])) < min_area):
+        idx = list(range(len(ol)))
+    el = (org - reach * nrm).tolist()
     th, ar = [], []
-    for c, nv, a in zip(cen, nrm, areas):
-        o = c - eps * nv
-        hits = solid.ray_cast(tuple(o), tuple(o - reach * nv))
+    for k in idx:
+        hits = solid.ray_cast(ol[k], el[k])
         if hits:
             th.append(hits[0].distance * reach + eps)
-            ar.append(a)
+            ar.append(areas[k])
     if not th:
         return math.inf
     th, ar = np.asarray(th), np.asarray(ar)
