@@ -1,6 +1,6 @@
 """End-to-end benchmark of `exodesign fit --height 1.89`, its split by stage, and its optimum.
 
-Run: python bench/bench_fit.py [n_starts] [--repeat N] [--against REV] [--no-optimum]
+Run: python bench/bench_fit.py [n_starts] [--repeat N] [--against REV] [--no-optimum] [--kit-only]
 
 1. The command as a user runs it (a fresh interpreter each time), N times each (default 2), the two
    pipelines alternating so that both see the same load:
@@ -17,9 +17,12 @@ Run: python bench/bench_fit.py [n_starts] [--repeat N] [--against REV] [--no-opt
    optimizer at about 2.5 s, everything else about 2.5 s: start-up <= 0.7 s, outputs (optimum -> every
    file staged) <= 1.5 s. On a loaded machine the helpers' imports (idle priority) wait for free CPU:
    compare the ratios of one run.
-2. The report figure in this process: its fixed layout against the same figure laid out by
+2. The kit job in this process (``--kit-only``: this part alone), by stage in CPU seconds (load-independent): build,
+   the part checks, the clearances, the files; and ``write_kit(parallel=True)``, the elements measured in a child
+   forked once the kit is built (what the kit helper does), with the idle estimate build + the longer of the two.
+3. The report figure in this process: its fixed layout against the same figure laid out by
    ``tight_layout`` (the earlier report), the ratio of the medians of 3.
-3. The peak force of the n-start warm run against an 8-start cold run (target: within 0.5 %), and
+4. The peak force of the n-start warm run against an 8-start cold run (target: within 0.5 %), and
    the optimized design against the scaled Table I under the dense check (``--no-optimum`` skips).
 
 The machine is shared: compare the ratios of one run, not absolute seconds across runs.
@@ -173,6 +176,66 @@ def bench_report() -> None:
           f"{t:.2f} s: {t / f:.2f}x")
 
 
+def _cpu(children: bool = False) -> float:
+    t = os.times()
+    return t.children_user + t.children_system if children else t.user + t.system
+
+
+def bench_kit(repeat: int) -> None:
+    """The kit job of ``fit`` (the quick kit) in this process: its split by stage, and the elements' checks in a
+    forked child (``write_kit(parallel=True)``, what the kit helper does) against all in one process. Each stage
+    is given in CPU seconds of the process that does it (what an idle machine takes in wall time, whatever the
+    load now); the parallel kit's idle wall time is about build + the longer of the two processes' own work."""
+    from exodesign.cli import export
+    from exodesign.cli.workers import Forked
+    from exodesign.fabrication import build_kit, check_kit
+    from exodesign.fabrication.kit import check_parts
+
+    from exodesign.design import load_design
+
+    with tempfile.TemporaryDirectory() as tmp:  # the optimizer in its own process: its solver threads stay there
+        subprocess.run([sys.executable, "-m", "exodesign.cli", "fit", "--height", "1.89", "--no-cad", "--out", tmp],
+                       capture_output=True, check=True)
+        design = load_design(next(Path(tmp).glob("*.json")))
+    rows = {k: [] for k in ("build", "checks (check_kit, no sweep)", "  of which the elements' part checks",
+                            "files (STL, 3MF, BOM, report)", "kit, one process", "kit, parallel: this process",
+                            "kit, parallel: forked child", "kit, one process: wall now", "kit, parallel: wall now")}
+    with tempfile.TemporaryDirectory() as tmp:
+        export.write_kit(design, Path(tmp) / "warm", quick=True)  # caches, as the helper has them after its imports
+        for i in range(repeat):
+            c = _cpu()
+            kit = build_kit(design)
+            for solid, _ in kit.parts.values():
+                solid.num_vert()  # the CSG is evaluated lazily: count it in the build
+            rows["build"].append(_cpu() - c)
+            c = _cpu()
+            check_parts(kit, [n for n in kit.parts if n.startswith("element_")])
+            rows["  of which the elements' part checks"].append(_cpu() - c)
+            c = _cpu()
+            check_kit(kit, sweep=False)
+            rows["checks (check_kit, no sweep)"].append(_cpu() - c)
+            c, t = _cpu(), time.perf_counter()
+            export.write_kit(design, Path(tmp) / f"one{i}", quick=True)
+            rows["kit, one process"].append(_cpu() - c)
+            rows["kit, one process: wall now"].append(time.perf_counter() - t)
+            rows["files (STL, 3MF, BOM, report)"].append(rows["kit, one process"][-1] - rows["build"][-1]
+                                                         - rows["checks (check_kit, no sweep)"][-1])
+            c, cc, t = _cpu(), _cpu(True), time.perf_counter()
+            export.write_kit(design, Path(tmp) / f"par{i}", quick=True, parallel=True)
+            rows["kit, parallel: wall now"].append(time.perf_counter() - t)
+            rows["kit, parallel: this process"].append(_cpu() - c)
+            rows["kit, parallel: forked child"].append(_cpu(True) - cc)
+    forked = Forked(os.getpid).parallel
+    med = {k: statistics.median(v) for k, v in rows.items()}
+    print(f"the quick kit of the 1.89 m design (exodesign fit's kit job), median of {repeat} [s CPU of the process "
+          f"doing it]" + ("" if forked else " (this process has threads: the child ran inline)"))
+    for k, v in med.items():
+        print(f"  {k:34s}{v:7.2f}")
+    idle = med["build"] + max(med["kit, parallel: this process"] - med["build"], med["kit, parallel: forked child"])
+    print(f"  idle estimate: one process {med['kit, one process']:.2f} s, parallel {idle:.2f} s (build, then the longer "
+          f"of the two): {med['kit, one process'] / idle:.2f}x; the CPU of both {med['kit, parallel: this process'] + med['kit, parallel: forked child']:.2f} s")
+
+
 def bench_optimum(n: int) -> None:
     from exodesign.design import default_mass_kg
     from exodesign.human import Subject
@@ -210,12 +273,18 @@ if __name__ == "__main__":
         i = argv.index("--against")
         against = argv[i + 1]
         del argv[i:i + 2]
+    kit_only = "--kit-only" in argv
+    argv = [a for a in argv if a != "--kit-only"]
     skip_optimum = "--no-optimum" in argv
     argv = [a for a in argv if a != "--no-optimum"]
     n = int(argv[0]) if argv else 2
     la = os.getloadavg()
     print(f"load average {la[0]:.1f} / {la[1]:.1f} (1 / 5 min) on {os.cpu_count()} cores before the runs")
+    if kit_only:
+        bench_kit(repeat)
+        sys.exit(0)
     bench_pipelines(n, repeat, against)
+    bench_kit(repeat)
     bench_report()
     if not skip_optimum:
         bench_optimum(n)

@@ -251,15 +251,20 @@ def test_a_helper_dies_with_its_killed_parent(tmp_path):
     code = ("import sys, time; from exodesign.cli.workers import Worker; w = Worker('orphan'); "
             "w.submit(time.sleep, 120) if sys.argv[1] == 'busy' else None; print(w.pid, flush=True); time.sleep(120)")
     for state in ("busy", "idle"):
-        p = subprocess.Popen([sys.executable, "-c", code, state], stdout=subprocess.PIPE, text=True)
-        pid = int(p.stdout.readline())
-        assert _alive(pid)
-        p.send_signal(signal.SIGKILL)
-        p.wait(timeout=30)
-        deadline = time.monotonic() + 10
-        while _alive(pid) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert not _alive(pid), state
+        assert not _alive(_killed_parents_child(code, state)), state
+
+
+def _killed_parents_child(code, *argv):
+    """Run ``code`` (it prints its child's pid), SIGKILL it, give its child 10 s to die: the child's pid."""
+    p = subprocess.Popen([sys.executable, "-c", code, *argv], stdout=subprocess.PIPE, text=True)
+    pid = int(p.stdout.readline())
+    assert _alive(pid)
+    p.send_signal(signal.SIGKILL)
+    p.wait(timeout=30)
+    deadline = time.monotonic() + 10
+    while _alive(pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return pid
 
 
 def test_a_helper_stopped_at_once_never_runs_its_parents_code():
@@ -328,3 +333,62 @@ def test_the_fast_exit_is_quiet_and_successful_when_the_reader_left(tmp_path):
     err = p.stderr.read()
     assert p.wait(timeout=120) == 0, err
     assert b"Exception ignored" not in err and b"BrokenPipeError" not in err, err
+
+
+# ------------------------------------------------------------------ Forked: the kit helper's own helper
+def _run_forked(code, timeout=60):
+    """``code`` (Python, with ``Forked`` imported) in a fresh single-threaded interpreter: its stdout lines."""
+    r = subprocess.run([sys.executable, "-c", "import os, sys, time\nfrom exodesign.cli.workers import Forked\n" + code],
+                       capture_output=True, text=True, timeout=timeout)
+    assert r.returncode == 0, r.stderr
+    return r.stdout.split("\n")[:-1]
+
+
+def test_forked_returns_the_childs_result_and_raises_its_error():
+    """The call runs in a child (another pid) that shares the parent's objects as they were at the fork (a local
+    lambda and an unpicklable generator: nothing but the result is pickled); its exception is raised in the parent
+    with the child's traceback as the cause, and the child is reaped."""
+    out = _run_forked(
+        "gen = (i for i in range(3))\n"
+        "f = Forked(lambda: (os.getpid(), sum(gen)))\n"
+        "pid, total = f.result()\n"
+        "print(f.parallel, pid != os.getpid(), total, f.pid)\n"
+        "from exodesign.checks import InputError, check_range\n"
+        "g = Forked(check_range, '--x', 5.0, 0.0, 1.0, 'm')\n"
+        "try:\n"
+        "    g.result()\n"
+        "except InputError as e:\n"
+        "    print(type(e).__name__, str(e), 'check_range' in str(e.__cause__))\n"
+        "try:\n"
+        "    os.waitpid(-1, os.WNOHANG)\n"
+        "except ChildProcessError:\n"
+        "    print('no child left')\n")
+    assert out == ["True True 3 None", "InputError --x = 5 m is outside the valid range [0, 1] m True", "no child left"]
+
+
+def test_forked_runs_inline_without_fork_or_with_threads():
+    out = _run_forked("print(Forked(os.getpid, parallel=False).result() == os.getpid())\n"
+                      "import threading\n"
+                      "t = threading.Thread(target=time.sleep, args=(2,)); t.start()\n"
+                      "f = Forked(os.getpid)\n"
+                      "print(f.parallel, f.result() == os.getpid())\n")
+    assert out == ["True", "False True"]
+
+
+def test_forked_stop_ends_a_busy_child_and_a_killed_parent_takes_its_child_along():
+    out = _run_forked("f = Forked(time.sleep, 120)\n"
+                      "pid = f.pid\n"
+                      "t0 = time.monotonic(); f.stop(); f.stop()\n"
+                      "print(time.monotonic() - t0 < 5, f.pid)\n"
+                      "try:\n"
+                      "    os.kill(pid, 0)\n"
+                      "except ProcessLookupError:\n"
+                      "    print('gone')\n"
+                      "try:\n"
+                      "    f.result()\n"
+                      "except RuntimeError as e:\n"
+                      "    print(e)\n")
+    assert out == ["True None", "gone", "the helper process was stopped or its result already taken"]
+    code = ("import time; from exodesign.cli.workers import Forked; f = Forked(time.sleep, 120); "
+            "print(f.pid, flush=True); time.sleep(120)")
+    assert not _alive(_killed_parents_child(code))

@@ -99,7 +99,7 @@ def cmd_fit(args) -> int:
             try:
                 t0 = time.perf_counter()
                 if cad_dir is not None:  # the kit first: it is the longer job
-                    kit_w.submit(_kit_job, design, str(st.folder(cad_dir)))
+                    kit_w.submit(_kit_job, design, str(st.folder(cad_dir)), kit_w.parallel)
                 report_w.submit(_report_job, design, res.tissue, subject, postures,
                                 (ev.theta_deg, ev.capacity_Nm, ev.demand_Nm / assist),
                                 (base.theta_deg, base.moment_arm_m), dpi)
@@ -188,11 +188,15 @@ def _report_job(design, tissue, subject, postures, capacity, baseline, dpi) -> b
                       dpi=dpi)
 
 
-def _kit_job(design, folder):
-    """Write the kit of ``design`` into the staging ``folder``; returns (number of files, the report's summary)."""
+def _kit_job(design, folder, parallel=False):
+    """Write the kit of ``design`` into the staging ``folder``; returns (number of files, the report's summary).
+
+    ``parallel`` (the kit runs in its helper process): the chain elements are measured in a child of it, forked once
+    the kit is built, while the helper measures the rest (the report's helper is done by then: one process a core).
+    """
     from . import export
 
-    rep = export.write_kit(design, folder, quick=True)  # no sweep, no figures: exodesign export makes them
+    rep = export.write_kit(design, folder, quick=True, parallel=parallel)  # no sweep, no figures: export makes them
     return len(rep.files), rep.summary()
 
 

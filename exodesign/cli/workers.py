@@ -21,17 +21,25 @@ Clean-up is the point of this module, not an afterthought:
 
 Without ``fork`` (Windows), or with ``parallel=False``, a :class:`Worker` runs its job inline when
 the result is asked for: the same functions, in the same order, in one process.
+
+A :class:`Forked` is a lighter helper for a helper: one call ``fn(*args)`` in a child forked right away from a
+process that already holds the inputs (a built kit: manifold3d solids, which do not pickle), so that nothing but the
+result crosses the pipe. The kit helper of ``exodesign fit`` forks one to measure the chain elements while it
+measures the rest (``multiprocessing`` refuses children to its daemon helpers, hence a bare ``os.fork``). The same
+clean-up rules hold: the child dies with its parent, ignores SIGINT/SIGHUP, and writes no file.
 """
 
 from __future__ import annotations
 
 import os
+import pickle
 import signal
 import sys
+import threading
 import time
 import traceback
 
-__all__ = ["Worker", "can_fork"]
+__all__ = ["Worker", "Forked", "can_fork"]
 
 
 def can_fork() -> bool:
@@ -61,6 +69,15 @@ def _die_with_parent() -> None:
 #: Blocked in the parent from just before the fork until the child has its own handlers: a signal in
 #: between would otherwise run the parent's handler (an exception) in the child, outside its job.
 _SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
+
+
+def _flush_std() -> None:
+    """Flush stdout and stderr before a fork: a buffer copied into the child would be written twice."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
 
 
 def _can_leave_idle() -> bool:
@@ -153,11 +170,7 @@ class Worker:
 
             ctx = mp.get_context("fork")
             ours, theirs = ctx.Pipe()
-            for stream in (sys.stdout, sys.stderr):  # a buffer copied into the child would be written twice
-                try:
-                    stream.flush()
-                except (OSError, ValueError):
-                    pass
+            _flush_std()
             self._proc = ctx.Process(target=_serve, args=(theirs, ours, tuple(prepare), os.getpid()),
                                      name=f"exodesign-{name}", daemon=True)
             blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
@@ -232,6 +245,110 @@ class Worker:
                 p.kill()
         p.join()
         p.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+        return False
+
+
+class Forked:
+    """``fn(*args)`` in a child process forked now, its result sent back pickled; inline where that cannot be.
+
+    The child shares the parent's memory as it was at the fork (``args`` are not pickled). It is forked only from a
+    single-threaded process with ``os.fork`` (Linux, macOS) and ``parallel`` True; otherwise :meth:`result` calls
+    ``fn(*args)`` itself: the same result. An exception in the child is raised again by :meth:`result`, with the
+    child's traceback as its ``__cause__``.
+
+    Parameters
+    ----------
+    fn : callable
+    *args : its arguments
+    parallel : bool, keyword only, fork a child (False: run inline in :meth:`result`)
+    """
+
+    def __init__(self, fn, *args, parallel: bool = True):
+        self._fn, self._args = fn, args
+        self._pid = self._fd = None
+        self.parallel = bool(parallel and hasattr(os, "fork") and threading.active_count() == 1)
+        if not self.parallel:
+            return
+        r, w = os.pipe()
+        _flush_std()
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+        try:
+            pid = os.fork()
+        except OSError:  # no process to be had: inline
+            os.close(r)
+            os.close(w)
+            self.parallel = False
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+            return
+        if pid == 0:  # the child: never returns
+            try:
+                os.close(r)
+                signal.signal(signal.SIGTERM, signal.SIG_DFL)
+                for sig in (signal.SIGINT, signal.SIGHUP):
+                    signal.signal(sig, signal.SIG_IGN)
+                signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)
+                _die_with_parent()
+                try:
+                    out = ("ok", fn(*args))
+                except BaseException as exc:  # noqa: BLE001 - every outcome goes back to the parent
+                    out = ("err", exc, "".join(traceback.format_exception(exc)))
+                try:
+                    data = pickle.dumps(out)
+                except Exception as exc:  # noqa: BLE001 - an unpicklable result or exception: its text
+                    data = pickle.dumps(("err", RuntimeError(f"helper process: {type(exc).__name__}: {exc}"),
+                                         out[-1] if out[0] == "err" else ""))
+                with os.fdopen(w, "wb") as f:
+                    f.write(data)
+            finally:
+                os._exit(0)
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+        os.close(w)
+        self._pid, self._fd = pid, r
+
+    @property
+    def pid(self):
+        """The child's process id while it runs, None inline or once collected."""
+        return self._pid
+
+    def result(self):
+        """``fn(*args)``'s return value (the child's, or computed here); its exception is raised here."""
+        if not self.parallel:
+            return self._fn(*self._args)
+        if self._pid is None:
+            raise RuntimeError("the helper process was stopped or its result already taken")
+        with os.fdopen(self._fd, "rb") as f:
+            self._fd = None
+            data = f.read()
+        _, status = os.waitpid(self._pid, 0)
+        self._pid = None
+        if not data:
+            raise RuntimeError(f"the helper process ended without a result (wait status {status})")
+        msg = pickle.loads(data)
+        if msg[0] == "ok":
+            return msg[1]
+        exc = msg[1]
+        exc.__cause__ = _RemoteTraceback(msg[2])
+        raise exc
+
+    def stop(self) -> None:
+        """Terminate the child if it runs and reap it (idempotent)."""
+        pid, self._pid = self._pid, None
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+        if pid is None:
+            return
+        try:
+            os.kill(pid, signal.SIGTERM)
+        except ProcessLookupError:
+            pass
+        os.waitpid(pid, 0)
 
     def __enter__(self):
         return self

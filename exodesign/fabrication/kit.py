@@ -39,6 +39,8 @@ __all__ = [
     "KitReport",
     "build_kit",
     "check_kit",
+    "check_part",
+    "check_parts",
     "export_kit",
     "kit_file_names",
     "kit_bom",
@@ -433,8 +435,53 @@ def _shim_option(levers, error_mm, setback_mm):
                 built=False)
 
 
-def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True):
+def check_part(kit: Kit, name: str, posed=None, tm=None) -> dict:
+    """The per-part figures of the report for part ``name`` of a kit, measured in its print pose [mm].
+
+    Parameters
+    ----------
+    kit : Kit
+    name : str, a key of ``kit.parts``
+    posed, tm : the part in its print pose (manifold3d.Manifold) and its trimesh, if already made
+
+    Returns
+    -------
+    dict(volume_mm3, print_time_min, min_wall_mm, overhang_mm2, overhang_fraction, bridge_mm2, watertight, on_bed,
+    down_face_mm2, largest_face_mm2, bbox_mm) as in :attr:`KitReport.parts`
+    """
+    pp = kit.print_profile
+    if posed is None:
+        posed, _ = print_pose(kit.parts[name][0], kit.down[name])
+    tm = to_trimesh(posed) if tm is None else tm
+    ov = overhang(posed, pp)
+    faces = flat_faces(tm)
+    bottom = [a for n, a in faces if n[2] < -1 + 1e-6]
+    lo, hi = tm.bounds
+    return dict(volume_mm3=float(tm.volume), print_time_min=pp.print_time_s(tm.volume) / 60.0,
+                min_wall_mm=float(wall_thickness(posed, min_area=_WEDGE_MM2)), overhang_mm2=ov.area_mm2,
+                overhang_fraction=ov.fraction, bridge_mm2=ov.bridge_mm2, watertight=mesh_ok(tm),
+                on_bed=bool(abs(lo[2]) < 1e-6), down_face_mm2=float(bottom[0]) if bottom else 0.0,
+                largest_face_mm2=float(faces[0][1]) if faces else 0.0,
+                bbox_mm=[lo.tolist(), hi.tolist()])
+
+
+def check_parts(kit: Kit, names) -> dict:
+    """:func:`check_part` of each of ``names``: name -> dict (what a helper process computes for :func:`check_kit`)."""
+    return {name: check_part(kit, name) for name in names}
+
+
+def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True, helper=None):
     """Measure every part of a kit on its mesh (print pose, walls, overhang, clearances, lock, plate, sweep).
+
+    Parameters
+    ----------
+    kit : Kit
+    bed_mm : (2,) float, print bed [mm]
+    sweep : bool, run the interference sweep
+    helper : callable or None, ``helper(kit, names) -> wait``: starts :func:`check_parts` of the chain elements
+        ``names`` elsewhere (e.g. a forked process: :class:`exodesign.cli.workers.Forked`) and returns a callable that
+        gives their ``{name: dict}``; meanwhile this process measures the other parts, the clearances, the lock and
+        the strength. The figures are the same as with None (every part here), in the same order.
 
     Returns
     -------
@@ -446,24 +493,24 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True):
     geo = chain.geometry
     bed = _check_bed(bed_mm)
     meshes, parts = {}, {}
+    handed, wait = [], None
+    if helper is not None:
+        handed = [n for n in kit.parts if n.startswith("element_")]
+        for n in handed:  # the CSG is evaluated once, here, before the helper copies the process
+            kit.parts[n][0].num_vert()
+        wait = helper(kit, handed)
     first_pin = None
     for name, (solid, _) in kit.parts.items():
         posed, _ = print_pose(solid, kit.down[name])
         tm = to_trimesh(posed)
         meshes[name] = tm
+        if name in handed:
+            parts[name] = None  # its place in the report's order; filled from the helper below
+            continue
         if name.startswith("pin_") and first_pin is not None:
             parts[name] = dict(first_pin)  # every pin is the same solid, moved
             continue
-        ov = overhang(posed, pp)
-        faces = flat_faces(tm)
-        bottom = [a for n, a in faces if n[2] < -1 + 1e-6]
-        lo, hi = tm.bounds
-        parts[name] = dict(volume_mm3=float(tm.volume), print_time_min=pp.print_time_s(tm.volume) / 60.0,
-                           min_wall_mm=float(wall_thickness(posed, min_area=_WEDGE_MM2)), overhang_mm2=ov.area_mm2,
-                           overhang_fraction=ov.fraction, bridge_mm2=ov.bridge_mm2, watertight=mesh_ok(tm),
-                           on_bed=bool(abs(lo[2]) < 1e-6), down_face_mm2=float(bottom[0]) if bottom else 0.0,
-                           largest_face_mm2=float(faces[0][1]) if faces else 0.0,
-                           bbox_mm=[lo.tolist(), hi.tolist()])
+        parts[name] = check_part(kit, name, posed, tm)
         if name.startswith("pin_"):
             first_pin = parts[name]
     # clearances between surfaces that move against each other
@@ -547,6 +594,11 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True):
                      f"than the print error on a hole's diameter (+-{2 * pp.print_error_m * MM:.2f} mm): drill or ream "
                      f"the outer knuckles' holes to {(geo.pin_diameter_m - geo.press_fit_m) * MM:.2f} mm, or glue the "
                      f"pins there")
+    if wait is not None:
+        got = wait()
+        if sorted(got) != sorted(handed):
+            raise RuntimeError(f"the part checks' helper returned {sorted(got)}, not {sorted(handed)}")
+        parts.update(got)
     rep = KitReport({}, parts, cl, lock, plate, swd, fits,
                     [float(v) for v in np.degrees(chain.locking_angles_rad)], pp.to_dict(), notes,
                     time.perf_counter() - t0, strength)
@@ -590,7 +642,7 @@ def _check_bed(bed_mm):
 
 def export_kit(design, out_dir, *, geometry: ChainGeometry | None = None, print_profile: PrintProfile | None = None,
                mounts: MountGeometry | None = None, fmt: str = "stl", bed_mm=(220.0, 220.0), figures=None,
-               sweep: bool = True) -> KitReport:
+               sweep: bool = True, helper=None) -> KitReport:
     """Build, check and write a design's kit into ``out_dir`` (created; nothing in it is overwritten).
 
     Parameters
@@ -603,6 +655,7 @@ def export_kit(design, out_dir, *, geometry: ChainGeometry | None = None, print_
     figures : dict or None, ``{"preview" | "exploded" | "section": callable(kit, report, meshes) -> PNG bytes}``
         (e.g. :data:`exodesign.plots.KIT_FIGURES`); passed in because drawing is the plotting layer's
     sweep : bool, run the interference sweep (0-145 deg, 5 deg steps)
+    helper : callable or None, measures the elements elsewhere meanwhile (:func:`check_kit`); the same figures
 
     Returns
     -------
@@ -628,7 +681,7 @@ def export_kit(design, out_dir, *, geometry: ChainGeometry | None = None, print_
             if (out / nm).exists():
                 raise InputError(f"{out / nm} exists; the kit never overwrites a file (CLI: --force)")
     kit = build_kit(design, geometry=geometry, print_profile=print_profile, mounts=mounts)
-    rep, meshes, layout = check_kit(kit, bed_mm=bed_mm, sweep=sweep)
+    rep, meshes, layout = check_kit(kit, bed_mm=bed_mm, sweep=sweep, helper=helper)
     t0 = time.perf_counter()
     asm = to_trimesh(kit.chain.assembly)
     files = {}
