@@ -19,7 +19,8 @@ Run: python bench/bench_fit.py [n_starts] [--repeat N] [--against REV] [--no-opt
    compare the ratios of one run.
 2. The kit job in this process (``--kit-only``: this part alone), by stage in CPU seconds (load-independent): build,
    the part checks, the clearances, the files; and ``write_kit(parallel=True)``, the elements measured in a child
-   forked once the kit is built (what the kit helper does), with the idle estimate build + the longer of the two.
+   forked once the kit is built (what the kit helper does), with the idle estimate: build, the longer of the two
+   processes' checks, then the files (written once the child's figures are in).
 3. The report figure in this process: its fixed layout against the same figure laid out by
    ``tight_layout`` (the earlier report), the ratio of the medians of 3.
 4. The peak force of the n-start warm run against an 8-start cold run (target: within 0.5 %), and
@@ -231,9 +232,12 @@ def bench_kit(repeat: int) -> None:
           f"doing it]" + ("" if forked else " (this process has threads: the child ran inline)"))
     for k, v in med.items():
         print(f"  {k:34s}{v:7.2f}")
-    idle = med["build"] + max(med["kit, parallel: this process"] - med["build"], med["kit, parallel: forked child"])
-    print(f"  idle estimate: one process {med['kit, one process']:.2f} s, parallel {idle:.2f} s (build, then the longer "
-          f"of the two): {med['kit, one process'] / idle:.2f}x; the CPU of both {med['kit, parallel: this process'] + med['kit, parallel: forked child']:.2f} s")
+    files = med["files (STL, 3MF, BOM, report)"]
+    own = med["kit, parallel: this process"] - med["build"] - files
+    idle = med["build"] + max(own, med["kit, parallel: forked child"]) + files
+    print(f"  idle estimate: one process {med['kit, one process']:.2f} s, parallel {idle:.2f} s (build, the longer of "
+          f"the helper's own checks {own:.2f} s and the child's, then the files): {med['kit, one process'] / idle:.2f}x; "
+          f"the CPU of both {med['kit, parallel: this process'] + med['kit, parallel: forked child']:.2f} s")
 
 
 def bench_optimum(n: int) -> None:

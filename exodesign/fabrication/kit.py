@@ -479,7 +479,7 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True, helper=Non
     bed_mm : (2,) float, print bed [mm]
     sweep : bool, run the interference sweep
     helper : callable or None, ``helper(kit, names) -> wait``: starts :func:`check_parts` of the chain elements
-        ``names`` elsewhere (e.g. a forked process: :class:`exodesign.cli.workers.Forked`) and returns a callable that
+        ``names`` (all but the first) elsewhere (e.g. a forked process: :class:`exodesign.cli.workers.Forked`) and returns a callable that
         gives their ``{name: dict}``; meanwhile this process measures the other parts, the clearances, the lock and
         the strength. The figures are the same as with None (every part here), in the same order.
 
@@ -495,7 +495,9 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True, helper=Non
     meshes, parts = {}, {}
     handed, wait = [], None
     if helper is not None:
-        handed = [n for n in kit.parts if n.startswith("element_")]
+        # the helper takes every element but the first: this process measures that one, the pins, the mounts, the
+        # clearances, the lock and the strength meanwhile, about as long (bench/bench_fit.py --kit-only)
+        handed = [n for n in kit.parts if n.startswith("element_")][1:]
         for n in handed:  # the CSG is evaluated once, here, before the helper copies the process
             kit.parts[n][0].num_vert()
         wait = helper(kit, handed)
