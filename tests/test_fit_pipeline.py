@@ -392,3 +392,20 @@ def test_forked_stop_ends_a_busy_child_and_a_killed_parent_takes_its_child_along
     code = ("import time; from exodesign.cli.workers import Forked; f = Forked(time.sleep, 120); "
             "print(f.pid, flush=True); time.sleep(120)")
     assert not _alive(_killed_parents_child(code))
+
+
+def test_forked_runs_inline_beside_manifolds_thread_pool():
+    """A manifold3d boolean starts TBB's worker threads (native: ``threading`` does not see them), and a child forked
+    beside them can inherit a lock one of them held and wait for it for ever (it did, under load). Forked runs inline
+    there, counted from /proc (the thread count is checked independently here), and in a forked child."""
+    out = _run_forked("print(Forked(os.getpid).parallel)\n"
+                      "from manifold3d import Manifold\n"
+                      "(Manifold.cube((1.0, 1.0, 1.0)) - Manifold.sphere(0.6, 32)).num_vert()\n"
+                      "import threading\n"
+                      "print(len(os.listdir('/proc/self/task')) > threading.active_count())\n"
+                      "f = Forked(os.getpid)\n"
+                      "print(f.parallel, f.result() == os.getpid())\n")
+    assert out == ["True", "True", "False True"]
+    out = _run_forked("f = Forked(lambda: Forked(os.getpid).parallel)\n"
+                      "print(f.parallel, f.result())\n")
+    assert out == ["True False"]

@@ -50,7 +50,8 @@ def write_kit(design, out_dir, *, n_elements=None, fmt: str = "stl", quick: bool
         time budget; the report says the sweep was skipped and ``exodesign export`` runs it)
     parallel : bool, measure the chain elements in a child process forked once the kit is built
         (:class:`~exodesign.cli.workers.Forked`), while this one measures the rest: the same figures and files
-        (with one CPU only, or without ``fork``, everything here)
+        (with one CPU only, without ``fork``, or once manifold3d's TBB threads run, which is always the case after
+        the kit is built in this process: everything here)
 
     Returns
     -------

@@ -191,8 +191,9 @@ def _report_job(design, tissue, subject, postures, capacity, baseline, dpi) -> b
 def _kit_job(design, folder, parallel=False):
     """Write the kit of ``design`` into the staging ``folder``; returns (number of files, the report's summary).
 
-    ``parallel`` (the kit runs in its helper process): the chain elements are measured in a child of it, forked once
-    the kit is built, while the helper measures the rest (the report's helper is done by then: one process a core).
+    ``parallel`` (the kit runs in its helper process): asks for the chain elements to be measured in a child of it,
+    forked once the kit is built; :class:`~exodesign.cli.workers.Forked` refuses that fork beside manifold3d's TBB
+    threads (deadlock-prone), so the helper measures every part itself.
     """
     from . import export
 

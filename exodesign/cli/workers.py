@@ -24,9 +24,10 @@ the result is asked for: the same functions, in the same order, in one process.
 
 A :class:`Forked` is a lighter helper for a helper: one call ``fn(*args)`` in a child forked right away from a
 process that already holds the inputs (a built kit: manifold3d solids, which do not pickle), so that nothing but the
-result crosses the pipe. The kit helper of ``exodesign fit`` forks one to measure the chain elements while it
-measures the rest (``multiprocessing`` refuses children to its daemon helpers, hence a bare ``os.fork``). The same
-clean-up rules hold: the child dies with its parent, ignores SIGINT/SIGHUP, and writes no file.
+result crosses the pipe (``multiprocessing`` refuses children to its daemon helpers, hence a bare ``os.fork``). The
+same clean-up rules hold: the child dies with its parent, ignores SIGINT/SIGHUP, and writes no file. It forks only
+where no native thread pool runs (not after a manifold3d boolean: TBB's workers make a fork deadlock-prone), so the
+kit helper of ``exodesign fit``, which has built the kit, measures the elements itself.
 """
 
 from __future__ import annotations
@@ -69,6 +70,35 @@ def _die_with_parent() -> None:
 #: Blocked in the parent from just before the fork until the child has its own handlers: a signal in
 #: between would otherwise run the parent's handler (an exception) in the child, outside its job.
 _SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
+
+
+def _native_threads():
+    """The number of threads of this process, native ones included (Linux ``/proc/self/task``), or None."""
+    try:
+        return len(os.listdir("/proc/self/task"))
+    except OSError:
+        return None
+
+
+#: [pid, threads]: the fewest threads this process was seen to run (at this module's import, and after each fork of
+#: a Forked): the interpreter's and numpy's BLAS pool, before any manifold3d boolean could start TBB's workers.
+#: OpenBLAS is fork-safe (it stops its pool around a fork), so the count may drop: hence the fewest.
+_LEAST_THREADS = [os.getpid(), _native_threads()]
+
+
+def _no_foreign_threads() -> bool:
+    """Whether this process runs no more threads than the fewest it was seen to run, in the process that imported
+    this module.
+
+    ``threading`` sees only Python's threads, not a library's own pool: manifold3d starts TBB worker threads at its
+    first boolean. A child forked beside such a thread inherits the locks it held at that instant and may wait for
+    them for ever (reproduced: a child stuck on a futex, its parent blocked reading the pipe for ever). So: False in a
+    process with more threads than that, in a forked child of the importer (its parent's pool state was copied,
+    perhaps mid-lock), or where threads cannot be counted (no ``/proc``); the caller then runs inline.
+    """
+    pid, n0 = _LEAST_THREADS
+    n = _native_threads()
+    return n is not None and n0 is not None and pid == os.getpid() and n <= n0
 
 
 def _flush_std() -> None:
@@ -258,8 +288,11 @@ class Forked:
     """``fn(*args)`` in a child process forked now, its result sent back pickled; inline where that cannot be.
 
     The child shares the parent's memory as it was at the fork (``args`` are not pickled). It is forked only from a
-    single-threaded process with ``os.fork`` (Linux, macOS) and ``parallel`` True; otherwise :meth:`result` calls
-    ``fn(*args)`` itself: the same result. An exception in the child is raised again by :meth:`result`, with the
+    process that runs one Python thread and no native thread started since this module's import, in the process that
+    imported it (:func:`_no_foreign_threads`: Linux), with ``parallel`` True; otherwise :meth:`result` calls
+    ``fn(*args)`` itself: the same result. A process that has run a manifold3d boolean has TBB's worker threads, and
+    a fork beside them can deadlock the child: a Forked there runs inline (so the kit helper of ``exodesign fit``,
+    itself a forked child that has built the kit, measures every part itself). An exception in the child is raised again by :meth:`result`, with the
     child's traceback as its ``__cause__``.
 
     Parameters
@@ -272,11 +305,13 @@ class Forked:
     def __init__(self, fn, *args, parallel: bool = True):
         self._fn, self._args = fn, args
         self._pid = self._fd = None
-        self.parallel = bool(parallel and hasattr(os, "fork") and threading.active_count() == 1)
+        self.parallel = bool(parallel and hasattr(os, "fork") and threading.active_count() == 1
+                             and _no_foreign_threads())
         if not self.parallel:
             return
         r, w = os.pipe()
         _flush_std()
+        parent = os.getpid()
         blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
         try:
             pid = os.fork()
@@ -294,6 +329,8 @@ class Forked:
                     signal.signal(sig, signal.SIG_IGN)
                 signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)
                 _die_with_parent()
+                if os.getppid() != parent:  # the parent died before the death signal was asked for: an orphan
+                    os._exit(1)
                 try:
                     out = ("ok", fn(*args))
                 except BaseException as exc:  # noqa: BLE001 - every outcome goes back to the parent
@@ -310,6 +347,9 @@ class Forked:
         signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
         os.close(w)
         self._pid, self._fd = pid, r
+        n = _native_threads()
+        if n is not None and _LEAST_THREADS[1] is not None and _LEAST_THREADS[0] == os.getpid():
+            _LEAST_THREADS[1] = min(_LEAST_THREADS[1], n)  # a fork-safe pool stopped for the fork
 
     @property
     def pid(self):
