@@ -281,7 +281,6 @@ def test_wall_thickness_near_pass_gives_the_one_pass_figure(paper_chain_kit, nam
     """wall_thickness casts short rays first and only the near walls again at full reach: the same float as one pass
     of full-length rays from every face, with and without the wedge allowance."""
     from exodesign.fabrication.printability import wall_thickness
-
     posed, _ = print_pose(paper_chain_kit.parts[name][0], paper_chain_kit.down[name])
     for min_area in (0.0, 1.0):
         assert wall_thickness(posed, min_area=min_area) == _wall_one_pass(posed, min_area)
@@ -291,9 +290,51 @@ def test_wall_thickness_of_walls_beyond_the_near_pass():
     """No wall within the first pass's 3 mm (a 10 x 8 x 6 mm block): every ray is cast at full reach, the thinnest
     wall is the 6 mm height; with 60 mm^2 asked for, the 6 mm faces (2 x 80 mm^2) still cover it."""
     from exodesign.fabrication.printability import wall_thickness
-
     block = Manifold.cube((10.0, 8.0, 6.0))
     assert wall_thickness(block) == pytest.approx(6.0, abs=1e-6)
     assert wall_thickness(block, min_area=60.0) == pytest.approx(6.0, abs=1e-6)
     assert wall_thickness(block, min_area=170.0) == pytest.approx(8.0, abs=1e-6)  # past the 6 mm faces' 160 mm^2
     assert wall_thickness(block, reach=2.0) == math.inf  # nothing within reach
+
+
+def _adversarial_solids():
+    """Solids built to catch a layer left out wrongly (print pose, mm): a near-flat down-facing slab (2 deg from the
+    bed: its underside crosses many layers with no vertex between them), ledges at 40-50 deg from the vertical
+    (about the skip bound), a 0.05 mm fin that lies between two slices, and a seeded random union of tilted boxes."""
+    base = Manifold.cube((20.0, 20.0, 1.0))
+    slab = Manifold.cube((16.0, 8.0, 0.6)).rotate((2.0, 0.0, 0.0)).translate((2.0, 4.0, 3.0))
+    post = Manifold.cube((2.0, 2.0, 4.0)).translate((2.0, 4.0, 0.0))
+    yield "near-flat slab", base + post + slab
+    for deg in (40.0, 45.0, 50.0):
+        lean = CrossSection([[(0.0, 0.0), (3.0, 0.0), (3.0 + 6.0 * math.tan(math.radians(deg)), 6.0), (0.0, 6.0)]])
+        yield f"ledge {deg:g} deg", lean.extrude(5.0).transform(np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 5.0],
+                                                                         [0, 1.0, 0, 0]]))
+    fin = Manifold.cube((10.0, 6.0, 0.05)).translate((5.0, 2.0, 1.31))  # between the slices at 1.3 and 1.5 mm
+    yield "floating fin", base + Manifold.cube((2.0, 2.0, 2.0)).translate((1.0, 1.0, 0.0)) + fin
+    rng = np.random.default_rng(7)
+    s = base
+    for _ in range(4):
+        box = Manifold.cube(tuple(rng.uniform(1.0, 8.0, 3))).rotate(tuple(rng.uniform(-60.0, 60.0, 3)))
+        s = s + box.translate(tuple(rng.uniform((0.0, 0.0, 0.5), (15.0, 15.0, 6.0))))
+    yield "random boxes", s
+
+
+def test_overhang_skipping_layers_changes_nothing_on_adversarial_solids():
+    """The same figures with and without the left-out layers, at two phases, on solids made to break the rule (most
+    with a real overhang, and layers left out: a test of nothing would pass anyway); wall_thickness's two passes
+    against one pass of full rays."""
+    from exodesign.fabrication.printability import _unchanged_layers, wall_thickness
+
+    skipped = 0
+    for name, solid in _adversarial_solids():
+        for phase in (0.5, 0.37):
+            full = overhang(solid, PP, phase=phase, skip_unchanged=False)
+            assert _overhang_figures(overhang(solid, PP, phase=phase)) == _overhang_figures(full), (name, phase)
+            # the slab, the ledge past 45 deg and the boxes overhang; the fin is thinner than a layer and no slice meets it
+            overhangs = name in ("near-flat slab", "ledge 50 deg", "random boxes")
+            assert (full.area_mm2 + full.bridge_mm2 > 1.0) == overhangs, (name, phase)
+            zs = (np.arange(math.ceil(solid.bounding_box()[5] / 0.2)) + phase) * 0.2
+            skipped += int(_unchanged_layers(solid, zs, PP.overhang_step_mm).sum())
+        for min_area in (0.0, 1.0):
+            assert wall_thickness(solid, min_area=min_area) == _wall_one_pass(solid, min_area), name
+    assert skipped > 40  # layers were left out: the rule was put to the test
