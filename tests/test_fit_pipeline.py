@@ -409,3 +409,16 @@ def test_forked_runs_inline_beside_manifolds_thread_pool():
     out = _run_forked("f = Forked(lambda: Forked(os.getpid).parallel)\n"
                       "print(f.parallel, f.result())\n")
     assert out == ["True False"]
+
+
+def test_forked_child_killed_midway_is_an_error_not_a_result():
+    """A child killed before it sent its result (SIGKILL: the OOM killer) makes result() raise, and is reaped."""
+    out = _run_forked("import signal\n"
+                      "f = Forked(time.sleep, 120)\n"
+                      "os.kill(f.pid, signal.SIGKILL)\n"
+                      "try:\n"
+                      "    f.result()\n"
+                      "except RuntimeError as e:\n"
+                      "    print(e)\n"
+                      "print(f.pid)\n")
+    assert out == [f"the helper process ended without a result (wait status {signal.SIGKILL})", "None"]

@@ -367,9 +367,10 @@ class Forked:
             data = f.read()
         _, status = os.waitpid(self._pid, 0)
         self._pid = None
-        if not data:
-            raise RuntimeError(f"the helper process ended without a result (wait status {status})")
-        msg = pickle.loads(data)
+        try:
+            msg = pickle.loads(data)  # nothing or a part of it: the child was killed (a signal, the OOM killer)
+        except (pickle.UnpicklingError, EOFError, ValueError) as exc:
+            raise RuntimeError(f"the helper process ended without a result (wait status {status})") from exc
         if msg[0] == "ok":
             return msg[1]
         exc = msg[1]
