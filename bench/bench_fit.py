@@ -19,8 +19,9 @@ Run: python bench/bench_fit.py [n_starts] [--repeat N] [--against REV] [--no-opt
    compare the ratios of one run.
 2. The kit job in this process (``--kit-only``: this part alone), by stage in CPU seconds (load-independent): build,
    the part checks, the clearances, the files; and ``write_kit(parallel=True)``, the elements measured in a child
-   forked once the kit is built (what the kit helper does), with the idle estimate: build, the longer of the two
-   processes' checks, then the files (written once the child's figures are in).
+   forked once the kit is built, with the idle estimate: build, the longer of the two processes' checks, then the
+   files (written once the child's figures are in). Forked refuses that fork beside manifold3d's TBB threads (a
+   deadlock risk), so here, as in the kit helper, the child runs inline: the line says so.
 3. The report figure in this process: its fixed layout against the same figure laid out by
    ``tight_layout`` (the earlier report), the ratio of the medians of 3.
 4. The peak force of the n-start warm run against an 8-start cold run (target: within 0.5 %), and
@@ -226,10 +227,11 @@ def bench_kit(repeat: int) -> None:
             rows["kit, parallel: wall now"].append(time.perf_counter() - t)
             rows["kit, parallel: this process"].append(_cpu() - c)
             rows["kit, parallel: forked child"].append(_cpu(True) - cc)
-    forked = Forked(os.getpid).parallel
+    with Forked(os.getpid) as probe:  # stopped and reaped: no zombie for the rest of the run
+        forked = probe.parallel
     med = {k: statistics.median(v) for k, v in rows.items()}
     print(f"the quick kit of the 1.89 m design (exodesign fit's kit job), median of {repeat} [s CPU of the process "
-          f"doing it]" + ("" if forked else " (this process has threads: the child ran inline)"))
+          f"doing it]" + ("" if forked else " (manifold3d's threads run here: the child ran inline)"))
     for k, v in med.items():
         print(f"  {k:34s}{v:7.2f}")
     files = med["files (STL, 3MF, BOM, report)"]

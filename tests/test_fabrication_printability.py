@@ -330,7 +330,7 @@ def test_overhang_skipping_layers_changes_nothing_on_adversarial_solids():
         for phase in (0.5, 0.37):
             full = overhang(solid, PP, phase=phase, skip_unchanged=False)
             assert _overhang_figures(overhang(solid, PP, phase=phase)) == _overhang_figures(full), (name, phase)
-            # the slab, the ledge past 45 deg and the boxes overhang; the fin is thinner than a layer and no slice meets it
+            # the slab, the ledge past 45 deg and the boxes overhang; no slice meets the fin (thinner than a layer)
             overhangs = name in ("near-flat slab", "ledge 50 deg", "random boxes")
             assert (full.area_mm2 + full.bridge_mm2 > 1.0) == overhangs, (name, phase)
             zs = (np.arange(math.ceil(solid.bounding_box()[5] / 0.2)) + phase) * 0.2

@@ -292,8 +292,8 @@ class Forked:
     imported it (:func:`_no_foreign_threads`: Linux), with ``parallel`` True; otherwise :meth:`result` calls
     ``fn(*args)`` itself: the same result. A process that has run a manifold3d boolean has TBB's worker threads, and
     a fork beside them can deadlock the child: a Forked there runs inline (so the kit helper of ``exodesign fit``,
-    itself a forked child that has built the kit, measures every part itself). An exception in the child is raised again by :meth:`result`, with the
-    child's traceback as its ``__cause__``.
+    itself a forked child that has built the kit, measures every part itself). An exception in the child is raised
+    again by :meth:`result`, with the child's traceback as its ``__cause__``.
 
     Parameters
     ----------
