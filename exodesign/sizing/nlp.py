@@ -64,8 +64,6 @@ TENDON_SAMPLES = 6
 #: stops infeasible). Measured over 30 survey subjects (same run, the anchors' multipliers carried over
 #: by name): 0.39 against 0.58 s CPU per subject, the peak forces within 0.07 %.
 DEFAULT_TENDON_SAMPLES = 2
-#: Newton steps for the angle at which the chain completes (E reaches C), from the last grid angle.
-COMPLETION_NEWTON_STEPS = 4
 #: The earliest angle at which the NLP checks the chain's end as it completes [deg] (:class:`DesignNLP`).
 COMPLETION_MIN_DEG = 110.0
 #: IPOPT options: exact Hessian (MUMPS), tol 1e-3 on the scaled problem (forces / F_s, lengths in m;
@@ -298,16 +296,22 @@ class DesignNLP:
         # runs towards C, after it the thigh turns away), and a 5 deg grid steps over it: up to 4 mm
         # less than at the grid's angles, for the women of the survey (the dense check's minimum sat
         # at 131-134 deg, chain against lower thigh, and a refinement raised the margin everywhere).
-        # f(theta) = tC x (D(theta) - C) = A sin + B cos + K, D(theta) the rotated (c4, c3); Newton
-        # from the last angle, where the constraint above makes f >= 0 (f rises through its root), clamped
-        # to [COMPLETION_MIN_DEG, the last angle]: a chain formed earlier is checked at 110 deg, formed too
+        # f(theta) = tC x (D(theta) - C) = A sin + B cos + K = R sin(theta + phi) + K, D(theta) the rotated
+        # (c4, c3); the chain completes where f rises through 0: theta + phi = asin(-K / R), in closed form.
+        # (Newton from the last angle diverged where the root was far from it or f'(145 deg) <= 0: of 62
+        # random designs formed before 110 deg, 4 were checked at another angle, up to 142 deg, up to
+        # 6 mm less strict; the 45 completing at 110-145 deg agreed.) The root is taken in
+        # [last - 3 pi / 2, last + pi / 2), so the wrap's jump lies far from the clamp's window, then
+        # clamped to [COMPLETION_MIN_DEG, the last angle]: a chain formed earlier is checked at 110 deg
+        # (formed there too), one not yet formed at the last angle (infeasible) at the last angle
         A = tCx * att["c4"] + tCy * att["c3"]
         B = tCx * att["c3"] - tCy * att["c4"]
         K = tCy * (Cx + ox) - tCx * (Cy + oy)
-        thc = th_last
-        for _ in range(COMPLETION_NEWTON_STEPS):
-            fp = A * ca.cos(thc) - B * ca.sin(thc)
-            thc = thc - (A * ca.sin(thc) + B * ca.cos(thc) + K) / ca.if_else(fp > 1e-6, fp, 1e-6)
+        R = ca.sqrt(A * A + B * B)
+        # |K| > R: f keeps its sign (no completion); the asin's end is then f's extremum, a continuous limit
+        thc = ca.asin(ca.fmin(ca.fmax(-K / R, -1.0), 1.0)) - ca.atan2(B, A)
+        lo_wrap = th_last - 1.5 * math.pi
+        thc = thc - 2.0 * math.pi * ca.floor((thc - lo_wrap) / (2.0 * math.pi))
         thc = ca.fmin(ca.fmax(thc, math.radians(COMPLETION_MIN_DEG)), th_last)
         for name, d in zip(names, primitive_distances_ca(tissue, (Cx + ox, Cy + oy), thc)):
             add(d - body - margin, f"clearance chain end C as it forms to {name}")
