@@ -67,3 +67,28 @@ def test_the_chain_end_is_checked_at_the_completion_angle_of_random_designs(heig
             window += 1
             assert got == pytest.approx(want, abs=1e-6)  # 1 um: the bisection's E-at-C tolerance
     assert early >= 5 and window >= 3 and upper_half < 20  # both branches were exercised
+
+
+def test_the_completion_constraint_has_a_finite_jacobian_everywhere_in_the_space():
+    """The completion angle's derivative stays finite where the chain never or always completes (|K| >= R),
+    and at the anchors: IPOPT's cold starts roam there (a clipped asin gave inf * 0 = NaN)."""
+    import casadi as ca
+
+    from exodesign.sizing.space import nearest_anchors
+
+    s, t = Subject(1.62, 60.0, "F"), ex.knee_tissue(1.62, "F")
+    nlp = design_nlp(NLPStructure.default(t))
+    kfa = np.asarray(nlp.structure.kfa)
+    p = nlp.parameters(t, demand_curve(s, kfa)[0], force_scale_N=1500.0, belt_extension_m=0.11,
+                       standoff_min_m=0.0118, standoff_max_m=0.03, travel_weight=0.0, margin_m=0.010,
+                       protrusion_max_m=0.050)
+    rows = [j for j, (nm, *_) in enumerate(nlp.info) if nm.startswith("clearance chain end C as it forms to ")]
+    x = ca.MX.sym("x", 10)
+    jac = ca.Function("completion_jacobian", [x], [ca.jacobian(nlp.fun(x, p)[1][rows], x)])
+    sp = DesignSpace.for_subject(s, t)
+    lo_z, hi_z = np.asarray(sp.lower, dtype=float), np.asarray(sp.upper, dtype=float)
+    rng = np.random.default_rng(1)
+    zs = [nearest_anchors(s, t, 1)[0]["z"]] + [lo_z + rng.random(9) * (hi_z - lo_z) for _ in range(60)]
+    for z in zs:
+        J = np.asarray(jac(np.r_[z, 0.9]), dtype=float)
+        assert np.all(np.isfinite(J)), z

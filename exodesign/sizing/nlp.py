@@ -307,9 +307,10 @@ class DesignNLP:
         A = tCx * att["c4"] + tCy * att["c3"]
         B = tCx * att["c3"] - tCy * att["c4"]
         K = tCy * (Cx + ox) - tCx * (Cy + oy)
-        R = ca.sqrt(A * A + B * B)
-        # |K| > R: f keeps its sign (no completion); the asin's end is then f's extremum, a continuous limit
-        thc = ca.asin(ca.fmin(ca.fmax(-K / R, -1.0), 1.0)) - ca.atan2(B, A)
+        # asin(-K / R) as atan2(-K, sqrt(R^2 - K^2)); |K| >= R: f keeps its sign (no completion), the angle
+        # is then f's extremum, a continuous limit. The floor under the root keeps the derivative finite
+        # (asin's is infinite at +-1: clipping it gave NaN Jacobians, inf * 0, in IPOPT's cold starts)
+        thc = ca.atan2(-K, ca.sqrt(ca.fmax(A * A + B * B - K * K, 1e-12))) - ca.atan2(B, A)
         lo_wrap = th_last - 1.5 * math.pi
         thc = thc - 2.0 * math.pi * ca.floor((thc - lo_wrap) / (2.0 * math.pi))
         thc = ca.fmin(ca.fmax(thc, math.radians(COMPLETION_MIN_DEG)), th_last)
