@@ -21,18 +21,24 @@ def _formed(prof, att, C, th):
     return np.linalg.norm(ex.route(prof, att, np.array([th])).E[0] - C) < 1e-9
 
 
-@pytest.mark.parametrize("height, sex", [(1.40, "F"), (2.00, "M")])
-def test_the_chain_end_is_checked_at_the_completion_angle_of_random_designs(height, sex):
-    """For random designs of the design space that the NumPy routing forms at 145 deg and not at 0 deg,
-    the constraint is C's clearance (with the body, less the margin) at max(completion, 110 deg), the
-    completion found by bisection on |E - C|; never less strict than that."""
-    s, t = Subject(height, 25.0 * height**2, sex), ex.knee_tissue(height, sex)
+def _nlp_of(s, t):
+    """The default NLP, its parameters for ``s`` (default options) and its completion rows."""
     nlp = design_nlp(NLPStructure.default(t))
     kfa = np.asarray(nlp.structure.kfa)
     p = nlp.parameters(t, demand_curve(s, kfa)[0], force_scale_N=1500.0, belt_extension_m=0.11,
                        standoff_min_m=0.0118, standoff_max_m=0.03, travel_weight=0.0, margin_m=0.010,
                        protrusion_max_m=0.050)
     rows = [j for j, (nm, *_) in enumerate(nlp.info) if nm.startswith("clearance chain end C as it forms to ")]
+    return nlp, p, rows
+
+
+@pytest.mark.parametrize("height, sex", [(1.40, "F"), (2.00, "M")])
+def test_the_chain_end_is_checked_at_the_completion_angle_of_random_designs(height, sex):
+    """For random designs of the design space that the NumPy routing forms at 145 deg and not at 0 deg,
+    the constraint is C's clearance (with the body, less the margin) at max(completion, 110 deg), the
+    completion found by bisection on |E - C|; never less strict than that."""
+    s, t = Subject(height, 25.0 * height**2, sex), ex.knee_tissue(height, sex)
+    nlp, p, rows = _nlp_of(s, t)
     half = [j for j, (nm, *_) in enumerate(nlp.info) if nm == "C within the circle's upper half"][0]
     sp = DesignSpace.for_subject(s, t)
     lo_z, hi_z = np.asarray(sp.lower, dtype=float), np.asarray(sp.upper, dtype=float)
@@ -77,12 +83,7 @@ def test_the_completion_constraint_has_a_finite_jacobian_everywhere_in_the_space
     from exodesign.sizing.space import nearest_anchors
 
     s, t = Subject(1.62, 60.0, "F"), ex.knee_tissue(1.62, "F")
-    nlp = design_nlp(NLPStructure.default(t))
-    kfa = np.asarray(nlp.structure.kfa)
-    p = nlp.parameters(t, demand_curve(s, kfa)[0], force_scale_N=1500.0, belt_extension_m=0.11,
-                       standoff_min_m=0.0118, standoff_max_m=0.03, travel_weight=0.0, margin_m=0.010,
-                       protrusion_max_m=0.050)
-    rows = [j for j, (nm, *_) in enumerate(nlp.info) if nm.startswith("clearance chain end C as it forms to ")]
+    nlp, p, rows = _nlp_of(s, t)
     x = ca.MX.sym("x", 10)
     jac = ca.Function("completion_jacobian", [x], [ca.jacobian(nlp.fun(x, p)[1][rows], x)])
     sp = DesignSpace.for_subject(s, t)
