@@ -55,7 +55,7 @@ NO_CAP = 1e9
 #: chain body) to D (u = 1).
 TENDON_SAMPLES = 6
 #: The same with the default options (``optimize_design``'s defaults, which the shipped anchors and the
-#: population use): E and D only. The interior samples (u = 0.2-0.8, 840 of the 1621 constraints) had
+#: population use): E and D only. The interior samples (u = 0.2-0.8, 840 of the 1628 constraints with six) had
 #: multipliers below 1e-3 of the largest (5e-3 against 12.7, scaled) at every one of the 106 anchors'
 #: optima, so the NLP leaves them out there; the dense check's exact distance of the whole free tendon
 #: segment is still the guarantee of the clearance, and a violation is refined like any other. Other
