@@ -345,7 +345,7 @@ def test_the_chain_end_is_checked_where_the_chain_completes(height, sex):
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if np.linalg.norm(ex.route(prof, att, np.array([mid])).E[0] - C) < 1e-9 else (mid, hi)
     want = float(signed_distance(t, C[None], np.array([hi]))[0]) - ChainSection().body_depth_m - 0.010
-    assert g[rows].min() == pytest.approx(want, abs=1e-7)  # 0.1 um: Newton's 4 steps against 50 bisections
+    assert g[rows].min() == pytest.approx(want, abs=1e-7)  # 0.1 um: the closed form against 50 bisections
 
 
 def test_fast_path_is_the_eight_start_optimum():
