@@ -200,7 +200,8 @@ class OptimizationResult:
     profile, attachment : the optimized design
     z : (9,) float, design vector [m, rad]
     evaluation : DesignEvaluation, dense check of the optimum
-    baseline : DesignEvaluation, dense check of the scaled Table I
+    baseline : DesignEvaluation, the scaled Table I under the dense check, as extremes only (``summary``: its
+        clearance, protrusion, forces and assistance; no per-angle clearance or protrusion)
     starts : tuple of StartResult, every start (the spread)
     iterations : int, IPOPT iterations of the best start
     seconds : float, total wall time [s]
@@ -409,7 +410,8 @@ def optimize_design(subject: Subject, *, tissue: KneeTissue | None = None, margi
     cap = force_capacity_N(el)
     base_prof, base_att = scaled_baseline(subject)
     common = dict(tissue=tissue, assist=assist, postures=lim_post, elastic=el, section=sec, demand_Nm=tau_dense)
-    baseline = evaluate_design(base_prof, base_att, subject, use_shapely=False, **common)
+    # the scaled Table I: its force scales the NLP, its extremes are the record's comparison (not a check to read)
+    baseline = evaluate_design(base_prof, base_att, subject, use_shapely=False, summary=True, **common)
     force_cap = None if require_assist is None else cap * assist / require_assist
     fs = max(baseline.peak_force_N, 100.0)
     opts = dict(margin_m=margin_m, protrusion_max_m=protrusion_max_m, assist=assist, require_force_cap_N=force_cap,

@@ -523,3 +523,18 @@ def test_a_refinement_that_fails_both_ways_is_said(monkeypatch):
         r = optimize_design(s, tissue=t, n_starts=1, workers=1, shapely_check=False)
     assert [x.status for x in r.starts][1:] == ["forced failure", "forced failure"]  # dual, then cold
     assert not r.success  # 2 mm over the limit: the dense check says so too
+
+
+def test_a_summary_evaluation_has_the_full_checks_extremes(reference_design):
+    """evaluate_design(summary=True), the optimizer's baseline: the same clearance, protrusion, forces and
+    assistance as the full check, bit for bit, for the paper design and the scaled Table I of two subjects."""
+    cases = [(reference_design.profile, reference_design.attachment, Subject(1.741, 65.0, "M"))]
+    for s in (Subject(1.55, 60.0, "F"), Subject(1.95, 95.0, "M")):
+        cases.append((*scaled_baseline(s), s))
+    for prof, att, s in cases:
+        full = evaluate_design(prof, att, s, use_shapely=False)
+        summ = evaluate_design(prof, att, s, use_shapely=False, summary=True)
+        for k in ("min_clearance_m", "max_protrusion_m", "peak_force_N", "mean_force_N", "max_assist_fraction"):
+            assert getattr(summ, k) == getattr(full, k), k
+        np.testing.assert_array_equal(summ.force_N, full.force_N)
+        assert summ.protrusion_m is None and np.isnan(summ.clearance_at_deg)

@@ -249,19 +249,12 @@ def geometry_figures(geometry, tissue: KneeTissue, tau) -> tuple:
     """Min clearance [m], max protrusion [m] and deliverable assistance (at most 10) of one design's
     :class:`~exodesign.sizing.evaluate.DesignGeometry` on a person's tissue and demand ``tau``
     ((146,) float [N m] on the 1 deg grid): the figures of ``evaluate_design`` without the rest of its
-    record (the routing, chains and rays are the geometry's)."""
-    from ..sizing.evaluate import _assist_fraction, _demand
-    from ..tissue import polyline_min_distance, segment_distance, skin_distance_max
+    record (:func:`exodesign.sizing.evaluate.geometry_extremes`)."""
+    from ..sizing.evaluate import _demand, assist_fraction, geometry_extremes
 
-    g = geometry
-    tau = _demand(None, g.theta, None, tau)
-    off = g.section.body_depth_m
-    dt = segment_distance(tissue, g.D, g.E, g.theta)
-    # min over angles of min(tendon, chain - off) is min(min tendon, min chain - off): x - off is monotone
-    clear = np.minimum(dt.min(), polyline_min_distance(tissue, g.seg_a, g.seg_b, g.seg_theta, g.seg_start) - off)
-    # the largest over angles of (the largest ray + flange) is the largest ray + flange (monotone)
-    protr = skin_distance_max(tissue, g.ray_points, g.ray_directions, g.ray_theta, g.ray_ok) + g.section.groove_depth_m
-    return float(clear.min()), float(protr), min(_assist_fraction(g.capacity_N * g.moment_arm_m, tau), 10.0)
+    tau = _demand(None, geometry.theta, None, tau)
+    clear, protr = geometry_extremes(geometry, tissue)
+    return clear, protr, min(assist_fraction(geometry.capacity_N * geometry.moment_arm_m, tau), 10.0)
 
 
 # ---------------------------------------------------------------------------- executor tasks

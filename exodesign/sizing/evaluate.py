@@ -42,7 +42,8 @@ from ..human import Subject, scan_workspace
 from ..paper import ACTUATOR_FORCE_N
 from ..profile import ChainProfile
 from ..routing import Attachment, moment_arm, route
-from ..tissue import clearance_check, formed_chain, knee_tissue, polyline_segments, skin_distance_along
+from ..tissue import (clearance_check, formed_chain, knee_tissue, polyline_min_distance, polyline_segments,
+                      segment_distance, skin_distance_along, skin_distance_max)
 
 __all__ = [
     "DENSE_TOL_M",
@@ -58,6 +59,8 @@ __all__ = [
     "demand_scan",
     "scan_demand",
     "evaluate_design",
+    "geometry_extremes",
+    "assist_fraction",
     "force_capacity_N",
     "felt_protrusion",
     "chain_normals",
@@ -370,7 +373,8 @@ class DesignEvaluation:
 
 def evaluate_design(profile: ChainProfile, attachment: Attachment, subject: Subject, *, tissue=None,
                     assist: float = 1.0, payload_kg: float | None = None, postures=None, elastic=None,
-                    section: ChainSection | None = None, use_shapely: bool = True, demand_Nm=None) -> DesignEvaluation:
+                    section: ChainSection | None = None, use_shapely: bool = True, demand_Nm=None,
+                    summary: bool = False) -> DesignEvaluation:
     """Check a design densely (every 1 deg of knee flexion) with the NumPy geometry and shapely.
 
     Parameters
@@ -384,6 +388,7 @@ def evaluate_design(profile: ChainProfile, attachment: Attachment, subject: Subj
     elastic : ElasticElement or None, the belt for the capacity (default Type 1)
     section : ChainSection or None, the chain section (default :class:`ChainSection`)
     use_shapely : bool, also compute the shapely clearance (slower)
+    summary : bool, the clearance and protrusion as their extremes only (:func:`evaluate_geometry`)
     demand_Nm : (146,) float or None, the subject's demand ``tau`` (100 %) on the 1 deg grid 0-145 deg
         [N m], as :func:`demand_curve` gives it for these postures: pass it to check many designs on
         one subject without repeating the workspace scan; None computes it
@@ -400,7 +405,7 @@ def evaluate_design(profile: ChainProfile, attachment: Attachment, subject: Subj
     assist = check_range("assist", assist, 1e-3, 1.0)
     geometry = design_geometry(profile, attachment, section=section, elastic=elastic)
     return evaluate_geometry(geometry, subject, tissue=tissue, assist=assist, payload_kg=payload_kg, postures=postures,
-                             use_shapely=use_shapely, demand_Nm=demand_Nm)
+                             use_shapely=use_shapely, demand_Nm=demand_Nm, summary=summary)
 
 
 def _demand(subject, th, lim, demand_Nm):
@@ -416,20 +421,55 @@ def _demand(subject, th, lim, demand_Nm):
     return tau
 
 
-def _assist_fraction(capacity_Nm, tau) -> float:
-    """Largest P with P tau <= capacity at every KFA (at most 10)."""
+def assist_fraction(capacity_Nm, tau) -> float:
+    """Largest P with P tau <= capacity at every KFA (at most 10).
+
+    Parameters
+    ----------
+    capacity_Nm, tau : (n,) float, the drive's torque capacity and the demand on one grid [N m]
+    """
     with np.errstate(divide="ignore"):
         ratio = np.where(tau > 0, capacity_Nm / np.where(tau > 0, tau, 1.0), np.inf)
     return float(min(ratio.min(), 10.0))
 
 
+def geometry_extremes(geometry: DesignGeometry, tissue) -> tuple:
+    """The smallest clearance and the largest felt protrusion of a design on a tissue [m], exactly, by pruning.
+
+    The ``min_clearance_m`` and ``max_protrusion_m`` of :func:`evaluate_geometry`, bit for bit, without
+    its per-angle record: the free tendon's segment distances, the formed chain's by
+    :func:`exodesign.tissue.polyline_min_distance` less the body, the rays by
+    :func:`exodesign.tissue.skin_distance_max` plus the flange.
+
+    Parameters
+    ----------
+    geometry : DesignGeometry
+    tissue : KneeTissue
+
+    Returns
+    -------
+    (float, float): min clearance [m], max protrusion [m]
+    """
+    g = geometry
+    off = g.section.body_depth_m
+    dt = segment_distance(tissue, g.D, g.E, g.theta)
+    # min over angles of min(tendon, chain - off) is min(min tendon, min chain - off): x - off is monotone
+    clear = np.minimum(dt.min(), polyline_min_distance(tissue, g.seg_a, g.seg_b, g.seg_theta, g.seg_start) - off)
+    # the largest over angles of (the largest ray + flange) is the largest ray + flange (monotone)
+    protr = skin_distance_max(tissue, g.ray_points, g.ray_directions, g.ray_theta, g.ray_ok) + g.section.groove_depth_m
+    return float(clear.min()), float(protr)
+
+
 def evaluate_geometry(geometry: DesignGeometry, subject: Subject, *, tissue=None, assist: float = 1.0,
                       payload_kg: float | None = None, postures=None, use_shapely: bool = True,
-                      demand_Nm=None) -> DesignEvaluation:
+                      demand_Nm=None, summary: bool = False) -> DesignEvaluation:
     """The person's part of :func:`evaluate_design`: a :class:`DesignGeometry` checked on a subject.
 
     ``evaluate_design(p, a, s, ...)`` is ``evaluate_geometry(design_geometry(p, a, ...), s, ...)``, the
-    same numbers bit for bit; the parameters are :func:`evaluate_design`'s.
+    same numbers bit for bit; the parameters are :func:`evaluate_design`'s. With ``summary`` the clearance
+    and protrusion are only their extremes (:func:`geometry_extremes`, the same numbers, about a third of
+    the cost): ``clearance_at_deg`` and ``groove_clearance_m`` are NaN, ``part_at_min`` is ``""``,
+    ``protrusion_m`` is None and the shapely cross-check is not run (a baseline's figures, not a check to read).
 
     Returns
     -------
@@ -444,10 +484,18 @@ def evaluate_geometry(geometry: DesignGeometry, subject: Subject, *, tissue=None
     tau = _demand(subject, th, lim, demand_Nm)
     demand = assist * tau
     force = demand / la
+    cap = g.capacity_N * la
+    if summary:
+        clear, protr_max = geometry_extremes(g, tissue)
+        return DesignEvaluation(
+            theta_deg=thd, moment_arm_m=la, demand_Nm=demand, force_N=force,
+            peak_force_N=float(force.max()), mean_force_N=float(force[tau > 0].mean()), min_clearance_m=clear,
+            shapely_clearance_m=clear, clearance_at_deg=float("nan"), part_at_min="", max_protrusion_m=protr_max,
+            capacity_Nm=cap, max_assist_fraction=assist_fraction(cap, tau), max_shapely_diff_m=0.0, postures=lim,
+            section=sec)
     rep = clearance_check(tissue, th, g.D, g.E, g.chain, use_shapely=use_shapely, chain_offset_m=sec.body_depth_m)
     # the groove bottom's clearance: the same distances without the body (one routing, one distance pass)
     groove = float(np.min(np.minimum(rep.tendon_m, rep.chain_m + sec.body_depth_m)))
-    cap = g.capacity_N * la
     protr = rays_protrusion(tissue, g.ray_points, g.ray_directions, g.ray_theta, g.ray_ok, g.ray_start,
                             sec.groove_depth_m)
     return DesignEvaluation(
@@ -456,7 +504,7 @@ def evaluate_geometry(geometry: DesignGeometry, subject: Subject, *, tissue=None
         min_clearance_m=rep.min_clearance_m,
         shapely_clearance_m=float(rep.shapely_m.min()) if use_shapely else rep.min_clearance_m,
         clearance_at_deg=rep.theta_at_min_deg, part_at_min=rep.part_at_min,
-        max_protrusion_m=float(protr.max()), capacity_Nm=cap, max_assist_fraction=_assist_fraction(cap, tau),
+        max_protrusion_m=float(protr.max()), capacity_Nm=cap, max_assist_fraction=assist_fraction(cap, tau),
         max_shapely_diff_m=rep.max_shapely_diff_m, groove_clearance_m=groove,
         protrusion_m=protr, postures=lim, section=sec,
     )
