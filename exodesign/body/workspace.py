@@ -170,18 +170,23 @@ def scan_workspace(subject: Subject, moment_arm, payload_kg: float | None = None
     if not np.any(feasible):
         raise InputError(f"no posture of the grid lies inside the posture envelope {lim.name!r}")
     tau_max = np.where(feasible, best, np.nan)
-    force = tau_max / la
     ia, ih = np.unravel_index(arg, (ada_g.size, hfa_g.size))
     poses = np.stack([ada_g[ia], kfa_g, hfa_g[ih]], axis=-1)
     trunk_k = np.where(feasible, np.degrees(trunk[ia, np.arange(kfa_g.size), ih]), np.nan)
-    k = int(np.nanargmax(force))
     return WorkspaceScan(
-        ada=ada_g, kfa=kfa_g, hfa=hfa_g, moment_arm_m=la, tau_max_Nm=tau_max, force_N=force,
-        argmax_pose_rad=poses, feasible=feasible, max_force_N=float(force[k]),
-        worst_pose_rad=tuple(float(v) for v in poses[k]), n_balanced=int(ok.sum()), payload_kg=lim.payload_kg,
-        postures=lim, worst_trunk_inclination_deg=math.degrees(float(trunk[ia[k], k, ih[k]])),
-        argmax_trunk_inclination_deg=trunk_k,
+        ada=ada_g, kfa=kfa_g, hfa=hfa_g, tau_max_Nm=tau_max, argmax_pose_rad=poses, feasible=feasible,
+        n_balanced=int(ok.sum()), payload_kg=lim.payload_kg, postures=lim, argmax_trunk_inclination_deg=trunk_k,
+        **_force_fields(tau_max, poses, trunk_k, la),
     )
+
+
+def _force_fields(tau_max, poses, trunk_deg, la) -> dict:
+    """The moment arm's fields of a :class:`WorkspaceScan`: the force per KFA, its maximum, and the pose and
+    trunk inclination [deg] there, from the per-KFA largest torque, its pose and its trunk inclination."""
+    force = tau_max / la
+    k = int(np.nanargmax(force))
+    return dict(moment_arm_m=la, force_N=force, max_force_N=float(force[k]),
+                worst_pose_rad=tuple(float(v) for v in poses[k]), worst_trunk_inclination_deg=float(trunk_deg[k]))
 
 
 def rescale_scan(scan: WorkspaceScan, moment_arm) -> WorkspaceScan:
@@ -211,11 +216,7 @@ def rescale_scan(scan: WorkspaceScan, moment_arm) -> WorkspaceScan:
     la = np.asarray(moment_arm, dtype=float)
     if la.shape != scan.kfa.shape or not np.all(la > 0.0):
         raise InputError(f"moment_arm must be {scan.kfa.size} values > 0 [m] (one per KFA), got shape {la.shape}")
-    force = scan.tau_max_Nm / la
-    k = int(np.nanargmax(force))
-    return replace(scan, moment_arm_m=la, force_N=force, max_force_N=float(force[k]),
-                   worst_pose_rad=tuple(float(v) for v in scan.argmax_pose_rad[k]),
-                   worst_trunk_inclination_deg=float(scan.argmax_trunk_inclination_deg[k]))
+    return replace(scan, **_force_fields(scan.tau_max_Nm, scan.argmax_pose_rad, scan.argmax_trunk_inclination_deg, la))
 
 
 def torque_map(subject: Subject, ada, kfa, hfa=None, payload_kg: float | None = None, *, postures=None):

@@ -254,7 +254,7 @@ def geometry_figures(geometry, tissue: KneeTissue, tau) -> tuple:
 
     tau = _demand(None, geometry.theta, None, tau)
     clear, protr = geometry_extremes(geometry, tissue)
-    return clear, protr, min(assist_fraction(geometry.capacity_N * geometry.moment_arm_m, tau), 10.0)
+    return clear, protr, assist_fraction(geometry.capacity_N * geometry.moment_arm_m, tau)  # at most 10
 
 
 # ---------------------------------------------------------------------------- executor tasks
