@@ -18,10 +18,9 @@ Run: python bench/bench_fit.py [n_starts] [--repeat N] [--against REV] [--no-opt
    file staged) <= 1.5 s. On a loaded machine the helpers' imports (idle priority) wait for free CPU:
    compare the ratios of one run.
 2. The kit job in this process (``--kit-only``: this part alone), by stage in CPU seconds (load-independent): build,
-   the part checks, the clearances, the files; and ``write_kit(parallel=True)``, the elements measured in a child
-   forked once the kit is built, with the idle estimate: build, the longer of the two processes' checks, then the
-   files (written once the child's figures are in). Forked refuses that fork beside manifold3d's TBB threads (a
-   deadlock risk), so here, as in the kit helper, the child runs inline: the line says so.
+   the part checks, the clearances, the files; and the kit with the chain elements measured in another process (a spawned
+   one here; in ``fit`` the report helper, once the report is drawn), with the idle estimate of the kit helper's
+   path: build, then the longer of its own checks and part files and the other process's elements, then the report.
 3. The report figure in this process: its fixed layout against the same figure laid out by
    ``tight_layout`` (the earlier report), the ratio of the medians of 3.
 4. The peak force of the n-start warm run against an 8-start cold run (target: within 0.5 %), and
@@ -65,7 +64,7 @@ def run_fit(d: Path, n: int, serial: bool, source=None) -> dict:
         return {"total": wall, "CPU, all processes": cpu}
     line = [ln for ln in r.stderr.splitlines() if ln.startswith("timings [s]")][-1]
     got = {k: float(v) for k, v in re.findall(r"(\w+) ([0-9.]+)", line.split(":", 1)[1])}
-    helper = dict(re.findall(r"(report|kit) [0-9.]+ \(helper imports ([0-9.]+)\)", line))
+    helper = dict(re.findall(r"(report|kit) [0-9.]+ \(helper imports ([0-9.]+)[;)]", line))
     return {"start-up": wall - got["total"], "optimizer": got["optimizer"], "record": got["record"],
             "report": got["report"], "report helper imports": float(helper["report"]), "kit": got["kit"],
             "kit helper imports": float(helper["kit"]), "outputs": got["outputs"],
@@ -183,25 +182,40 @@ def _cpu(children: bool = False) -> float:
     return t.children_user + t.children_system if children else t.user + t.system
 
 
-def bench_kit(repeat: int) -> None:
-    """The kit job of ``fit`` (the quick kit) in this process: its split by stage, and the elements' checks in a
-    forked child (``write_kit(parallel=True)``, what the kit helper does) against all in one process. Each stage
-    is given in CPU seconds of the process that does it (what an idle machine takes in wall time, whatever the
-    load now); the parallel kit's idle wall time is about build + the longer of the two processes' own work."""
-    from exodesign.cli import export
-    from exodesign.cli.workers import Forked
-    from exodesign.fabrication import build_kit, check_kit
-    from exodesign.fabrication.kit import check_parts
+def _peer_process():
+    """A spawned process serving ``fit``'s part checks once (the report helper's second task), and our end of its
+    pipe; it has imported what it needs when this returns (spawned: this process has manifold3d's threads)."""
+    import multiprocessing as mp
 
+    from exodesign.cli.fit import _measure_for_kit
+
+    ctx = mp.get_context("spawn")
+    ours, theirs = ctx.Pipe()
+    proc = ctx.Process(target=_measure_for_kit, args=(theirs,), daemon=True)
+    proc.start()
+    theirs.close()
+    time.sleep(3.0)  # its imports, outside the timing (the report helper makes them while the kit is built)
+    return proc, ours
+
+
+def bench_kit(repeat: int) -> None:
+    """The kit job of ``fit`` (the quick kit) in this process: its split by stage, and the chain elements measured in
+    another process (what the report helper does for the kit helper) against all in one process. Each stage is
+    given in CPU seconds of the process that does it (what an idle machine takes in wall time, whatever the load
+    now); the idle estimate of the kit helper's critical path is the build, then the longer of its own share (its
+    checks and the part files) and the other process's, then the report files."""
+    from exodesign.cli import export
+    from exodesign.cli.fit import _elements_elsewhere
     from exodesign.design import load_design
+    from exodesign.fabrication import build_kit, check_kit, check_posed_arrays, posed_arrays
 
     with tempfile.TemporaryDirectory() as tmp:  # the optimizer in its own process: its solver threads stay there
         subprocess.run([sys.executable, "-m", "exodesign.cli", "fit", "--height", "1.89", "--no-cad", "--out", tmp],
                        capture_output=True, check=True)
         design = load_design(next(Path(tmp).glob("*.json")))
-    rows = {k: [] for k in ("build", "checks (check_kit, no sweep)", "  of which the elements' part checks",
-                            "files (STL, 3MF, BOM, report)", "kit, one process", "kit, parallel: this process",
-                            "kit, parallel: forked child", "kit, one process: wall now", "kit, parallel: wall now")}
+    rows = {k: [] for k in ("build", "checks (check_kit, no sweep)", "  of which the elements (arrays)",
+                            "files (STL, 3MF, BOM, report)", "kit, one process", "kit, one process: wall now",
+                            "kit, with a helper: this process", "kit, with a helper: wall now")}
     with tempfile.TemporaryDirectory() as tmp:
         export.write_kit(design, Path(tmp) / "warm", quick=True)  # caches, as the helper has them after its imports
         for i in range(repeat):
@@ -210,9 +224,10 @@ def bench_kit(repeat: int) -> None:
             for solid, _ in kit.parts.values():
                 solid.num_vert()  # the CSG is evaluated lazily: count it in the build
             rows["build"].append(_cpu() - c)
+            names = [n for n in kit.parts if n.startswith("element_")]
             c = _cpu()
-            check_parts(kit, [n for n in kit.parts if n.startswith("element_")])
-            rows["  of which the elements' part checks"].append(_cpu() - c)
+            check_posed_arrays(kit.print_profile, posed_arrays(kit, names))
+            rows["  of which the elements (arrays)"].append(_cpu() - c)
             c = _cpu()
             check_kit(kit, sweep=False)
             rows["checks (check_kit, no sweep)"].append(_cpu() - c)
@@ -222,24 +237,29 @@ def bench_kit(repeat: int) -> None:
             rows["kit, one process: wall now"].append(time.perf_counter() - t)
             rows["files (STL, 3MF, BOM, report)"].append(rows["kit, one process"][-1] - rows["build"][-1]
                                                          - rows["checks (check_kit, no sweep)"][-1])
-            c, cc, t = _cpu(), _cpu(True), time.perf_counter()
-            export.write_kit(design, Path(tmp) / f"par{i}", quick=True, parallel=True)
-            rows["kit, parallel: wall now"].append(time.perf_counter() - t)
-            rows["kit, parallel: this process"].append(_cpu() - c)
-            rows["kit, parallel: forked child"].append(_cpu(True) - cc)
-    with Forked(os.getpid) as probe:  # stopped and reaped: no zombie for the rest of the run
-        forked = probe.parallel
+            proc, peer = _peer_process()
+            try:
+                helper, where = _elements_elsewhere(peer)
+                c, t = _cpu(), time.perf_counter()
+                export.write_kit(design, Path(tmp) / f"par{i}", quick=True, helper=helper)
+                rows["kit, with a helper: wall now"].append(time.perf_counter() - t)
+                rows["kit, with a helper: this process"].append(_cpu() - c)
+                assert where[0] == "report helper", where
+            finally:
+                peer.close()
+                proc.join(10)
     med = {k: statistics.median(v) for k, v in rows.items()}
     print(f"the quick kit of the 1.89 m design (exodesign fit's kit job), median of {repeat} [s CPU of the process "
-          f"doing it]" + ("" if forked else " (manifold3d's threads run here: the child ran inline)"))
+          f"doing it]")
     for k, v in med.items():
-        print(f"  {k:34s}{v:7.2f}")
-    files = med["files (STL, 3MF, BOM, report)"]
-    own = med["kit, parallel: this process"] - med["build"] - files
-    idle = med["build"] + max(own, med["kit, parallel: forked child"]) + files
-    print(f"  idle estimate: one process {med['kit, one process']:.2f} s, parallel {idle:.2f} s (build, the longer of "
-          f"the helper's own checks {own:.2f} s and the child's, then the files): {med['kit, one process'] / idle:.2f}x; "
-          f"the CPU of both {med['kit, parallel: this process'] + med['kit, parallel: forked child']:.2f} s")
+        print(f"  {k:36s}{v:7.2f}")
+    build, files, el = med["build"], med["files (STL, 3MF, BOM, report)"], med["  of which the elements (arrays)"]
+    own = med["checks (check_kit, no sweep)"] - el
+    one = med["kit, one process"]
+    idle = build + max(own + files, el)
+    print(f"  idle estimate of the kit helper's path: one process {one:.2f} s; with the chain elements elsewhere "
+          f"{idle:.2f} s (build {build:.2f}, then the longer of its own checks and files {own + files:.2f} and the "
+          f"elements {el:.2f}): {one / idle:.2f}x")
 
 
 def bench_optimum(n: int) -> None:

@@ -17,7 +17,7 @@ import pytest
 
 from exodesign.checks import InputError, check_range
 from exodesign.cli import main
-from exodesign.cli.workers import Worker, can_fork
+from exodesign.cli.workers import PEER, Channel, Worker, can_fork
 
 pytestmark = pytest.mark.skipif(not can_fork(), reason="helpers need the fork start method")
 
@@ -84,6 +84,8 @@ def test_parallel_fit_writes_what_a_serial_fit_writes(tmp_path, capsys, request)
     assert main([*FIT, "--out", str(par / "designs"), "--cad", str(par / "cad"), "--timings"]) == 0
     err = capsys.readouterr().err
     assert re.search(r"timings \[s\], parallel .*report [0-9.]+ \(helper imports [0-9.]+\); kit [0-9.]+", err), err
+    if len(os.sched_getaffinity(0)) >= 2:  # the report helper measured the chain elements for the kit helper
+        assert "chain elements measured in the report helper" in err, err
     assert _children(os.getpid()) == []  # both helpers are gone
     assert main([*FIT, "--out", str(ser / "designs"), "--cad", str(ser / "cad"), "--serial", "--timings"]) == 0
     assert "timings [s], serial (one process)" in capsys.readouterr().err
@@ -335,90 +337,66 @@ def test_the_fast_exit_is_quiet_and_successful_when_the_reader_left(tmp_path):
     assert b"Exception ignored" not in err and b"BrokenPipeError" not in err, err
 
 
-# ------------------------------------------------------------------ Forked: the kit helper's own helper
-def _run_forked(code, timeout=60):
-    """``code`` (Python, with ``Forked`` imported) in a fresh single-threaded interpreter: its stdout lines."""
-    r = subprocess.run([sys.executable, "-c", "import os, sys, time\nfrom exodesign.cli.workers import Forked\n" + code],
-                       capture_output=True, text=True, timeout=timeout)
-    assert r.returncode == 0, r.stderr
-    return r.stdout.split("\n")[:-1]
+# ------------------------------------------------------------------ Channel: one helper talking to another
+def _ask(peer, x):
+    """Helper 0's job: send ``x`` to the other helper, return its answer (or what recv raised)."""
+    if peer is None:
+        return ("inline", x)
+    peer.send(x)
+    try:
+        return ("answer", peer.recv(), os.getpid())
+    except (EOFError, ConnectionResetError):  # a socket pair: reset when our message was left unread
+        return ("gone", os.getpid())
 
 
-def test_forked_returns_the_childs_result_and_raises_its_error():
-    """The call runs in a child (another pid) that shares the parent's objects as they were at the fork (a local
-    lambda and an unpicklable generator: nothing but the result is pickled); its exception is raised in the parent
-    with the child's traceback as the cause, and the child is reaped."""
-    out = _run_forked(
-        "gen = (i for i in range(3))\n"
-        "f = Forked(lambda: (os.getpid(), sum(gen)))\n"
-        "pid, total = f.result()\n"
-        "print(f.parallel, pid != os.getpid(), total, f.pid)\n"
-        "from exodesign.checks import InputError, check_range\n"
-        "g = Forked(check_range, '--x', 5.0, 0.0, 1.0, 'm')\n"
-        "try:\n"
-        "    g.result()\n"
-        "except InputError as e:\n"
-        "    print(type(e).__name__, str(e), 'check_range' in str(e.__cause__))\n"
-        "try:\n"
-        "    os.waitpid(-1, os.WNOHANG)\n"
-        "except ChildProcessError:\n"
-        "    print('no child left')\n")
-    assert out == ["True True 3 None", "InputError --x = 5 m is outside the valid range [0, 1] m True", "no child left"]
+def _answer(peer, add):
+    """Helper 1's job: answer the other helper's number plus ``add``."""
+    if peer is None:
+        return ("inline", add)
+    x = peer.recv()
+    peer.send(x + add)
+    return ("served", os.getpid())
 
 
-def test_forked_runs_inline_without_fork_or_with_threads():
-    out = _run_forked("print(Forked(os.getpid, parallel=False).result() == os.getpid())\n"
-                      "import threading\n"
-                      "t = threading.Thread(target=time.sleep, args=(2,)); t.start()\n"
-                      "f = Forked(os.getpid)\n"
-                      "print(f.parallel, f.result() == os.getpid())\n")
-    assert out == ["True", "False True"]
+def _hang_up(peer):
+    """Helper 1's job: read one message, then end without answering (its end closes with it)."""
+    peer.recv()
+    return "gone"
 
 
-def test_forked_stop_ends_a_busy_child_and_a_killed_parent_takes_its_child_along():
-    out = _run_forked("f = Forked(time.sleep, 120)\n"
-                      "pid = f.pid\n"
-                      "t0 = time.monotonic(); f.stop(); f.stop()\n"
-                      "print(time.monotonic() - t0 < 5, f.pid)\n"
-                      "try:\n"
-                      "    os.kill(pid, 0)\n"
-                      "except ProcessLookupError:\n"
-                      "    print('gone')\n"
-                      "try:\n"
-                      "    f.result()\n"
-                      "except RuntimeError as e:\n"
-                      "    print(e)\n")
-    assert out == ["True None", "gone", "the helper process was stopped or its result already taken"]
-    code = ("import time; from exodesign.cli.workers import Forked; f = Forked(time.sleep, 120); "
-            "print(f.pid, flush=True); time.sleep(120)")
-    assert not _alive(_killed_parents_child(code))
+def test_two_helpers_talk_over_a_channel_and_inline_jobs_get_none():
+    ch = Channel()
+    with Worker("a", peer=ch.end(0)) as a, Worker("b", peer=ch.end(1)) as b:
+        ch.close()
+        ch.close()  # idempotent
+        a.submit(_ask, PEER, 20)
+        b.submit(_answer, PEER, 22)
+        got_a, got_b = a.result(), b.result()
+    assert got_a[:2] == ("answer", 42) and got_b[0] == "served"
+    assert len({got_a[2], got_b[1], os.getpid()}) == 3  # two helpers, neither of them this process
+    # inline (no fork, or parallel=False): no pipe, the jobs get None for PEER
+    ch = Channel(parallel=False)
+    assert ch.end(0) is None and ch.end(1) is None
+    with Worker("a", parallel=False, peer=ch.end(0)) as a:
+        a.submit(_ask, PEER, 5)
+        assert a.result() == ("inline", 5)
 
 
-def test_forked_runs_inline_beside_manifolds_thread_pool():
-    """A manifold3d boolean starts TBB's worker threads (native: ``threading`` does not see them), and a child forked
-    beside them can inherit a lock one of them held and wait for it for ever (it did, under load). Forked runs inline
-    there, counted from /proc (the thread count is checked independently here), and in a forked child."""
-    out = _run_forked("print(Forked(os.getpid).parallel)\n"
-                      "from manifold3d import Manifold\n"
-                      "(Manifold.cube((1.0, 1.0, 1.0)) - Manifold.sphere(0.6, 32)).num_vert()\n"
-                      "import threading\n"
-                      "print(len(os.listdir('/proc/self/task')) > threading.active_count())\n"
-                      "f = Forked(os.getpid)\n"
-                      "print(f.parallel, f.result() == os.getpid())\n")
-    assert out == ["True", "True", "False True"]
-    out = _run_forked("f = Forked(lambda: Forked(os.getpid).parallel)\n"
-                      "print(f.parallel, f.result())\n")
-    assert out == ["True False"]
-
-
-def test_forked_child_killed_midway_is_an_error_not_a_result():
-    """A child killed before it sent its result (SIGKILL: the OOM killer) makes result() raise, and is reaped."""
-    out = _run_forked("import signal\n"
-                      "f = Forked(time.sleep, 120)\n"
-                      "os.kill(f.pid, signal.SIGKILL)\n"
-                      "try:\n"
-                      "    f.result()\n"
-                      "except RuntimeError as e:\n"
-                      "    print(e)\n"
-                      "print(f.pid)\n")
-    assert out == [f"the helper process ended without a result (wait status {signal.SIGKILL})", "None"]
+def test_a_channel_reads_eof_when_the_other_helper_is_gone():
+    """The other helper ended (its job returned without answering) or was never given a job and was stopped: the
+    end reads EOF (or a reset, when what it sent was left unread), not a hang, because the creator and each helper
+    closed the ends they do not use."""
+    ch = Channel()
+    with Worker("a", peer=ch.end(0)) as a, Worker("b", peer=ch.end(1)) as b:
+        ch.close()
+        b.submit(_hang_up, PEER)
+        a.submit(_ask, PEER, 1)
+        assert b.result() == "gone"
+        assert a.result()[0] == "gone"
+    ch = Channel()
+    with Worker("a", peer=ch.end(0)) as a, Worker("b", peer=ch.end(1)) as b:
+        ch.close()
+        a.submit(_ask, PEER, 1)
+        b.stop()  # killed before its job
+        t0 = time.monotonic()
+        assert a.result()[0] == "gone" and time.monotonic() - t0 < 30

@@ -29,14 +29,7 @@ def kit_outputs(folder) -> tuple:
     return (Path(folder), tuple(rx.pattern for rx in KIT_FILE_PATTERNS))
 
 
-def _cores() -> int:
-    """CPUs this process may run on (a second process on one core only adds its overhead)."""
-    import os
-
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-
-
-def write_kit(design, out_dir, *, n_elements=None, fmt: str = "stl", quick: bool = False, parallel: bool = False):
+def write_kit(design, out_dir, *, n_elements=None, fmt: str = "stl", quick: bool = False, helper=None):
     """Write the kit of ``design`` into ``out_dir`` (a fresh staging folder) and print its summary.
 
     Parameters
@@ -48,10 +41,8 @@ def write_kit(design, out_dir, *, n_elements=None, fmt: str = "stl", quick: bool
     quick : bool, every part, the plate, the BOM and the report with every per-part check, but no
         interference sweep and no figures (what ``exodesign fit`` writes beside a design, within its
         time budget; the report says the sweep was skipped and ``exodesign export`` runs it)
-    parallel : bool, measure the chain elements in a child process forked once the kit is built
-        (:class:`~exodesign.cli.workers.Forked`), while this one measures the rest: the same figures and files
-        (with one CPU only, without ``fork``, or once manifold3d's TBB threads run, which is always the case after
-        the kit is built in this process: everything here)
+    helper : callable or None, measures chain elements in another process meanwhile
+        (:func:`exodesign.fabrication.check_kit`; ``exodesign fit``'s report helper): the same figures and files
 
     Returns
     -------
@@ -70,22 +61,8 @@ def write_kit(design, out_dir, *, n_elements=None, fmt: str = "stl", quick: bool
     pp = PrintProfile()
     geo = ChainGeometry(n_elements=n, pin_clearance_m=pp.clearance_m, joint_clearance_m=pp.clearance_m,
                         min_wall_m=pp.min_wall_m)
-    forked = []
-
-    def helper(kit, names):
-        from ..fabrication.kit import check_parts
-        from .workers import Forked
-
-        forked.append(Forked(check_parts, kit, names))
-        return forked[-1].result
-
-    try:
-        report = export_kit(design, out_dir, geometry=geo, print_profile=pp, fmt=fmt,
-                            figures=None if quick else KIT_FIGURES, sweep=not quick,
-                            helper=helper if parallel and _cores() >= 2 else None)
-    finally:
-        for job in forked:  # a child still measuring when something failed here
-            job.stop()
+    report = export_kit(design, out_dir, geometry=geo, print_profile=pp, fmt=fmt,
+                        figures=None if quick else KIT_FIGURES, sweep=not quick, helper=helper)
     bad = [name for name, p in report.parts.items() if not (p["watertight"] and p["on_bed"])]
     if bad:
         raise InfeasibleDesignError(f"part {bad[0]} of {design.name} is not watertight or not on the bed",

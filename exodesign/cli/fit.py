@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import os
+import pickle
 import sys
 import threading
 import time
+import traceback
 from pathlib import Path
 
 from ..checks import InfeasibleDesignError, InputError
-from .workers import Worker, can_fork
+from .workers import PEER, Channel, RemoteTraceback, Worker, can_fork
 
 __all__ = ["register", "cmd_fit", "cmd_check"]
 
@@ -65,8 +68,11 @@ def cmd_fit(args) -> int:
     t_start = time.perf_counter()
     # the helpers fork now (no threads yet, CasADi not imported) and import matplotlib / trimesh on the
     # second core while the optimizer runs on this one; each is stopped before the staging is removed
-    with Worker("report", _REPORT_IMPORTS, parallel=parallel) as report_w, \
-            Worker("kit", _KIT_IMPORTS, parallel=parallel and cad_dir is not None) as kit_w:
+    # the report helper, once the report is written, measures chain elements for the kit helper (over this pipe)
+    channel = Channel(parallel and cad_dir is not None and _cores() >= 2)
+    with Worker("report", _REPORT_IMPORTS, parallel=parallel, peer=channel.end(0)) as report_w, \
+            Worker("kit", _KIT_IMPORTS, parallel=parallel and cad_dir is not None, peer=channel.end(1)) as kit_w:
+        channel.close()  # each helper holds its own end now
         t_forked = time.perf_counter()
         from ..design import design_from_optimization, save_design
         from ..optimize import optimize_design
@@ -99,10 +105,10 @@ def cmd_fit(args) -> int:
             try:
                 t0 = time.perf_counter()
                 if cad_dir is not None:  # the kit first: it is the longer job
-                    kit_w.submit(_kit_job, design, str(st.folder(cad_dir)), kit_w.parallel)
+                    kit_w.submit(_kit_job, design, str(st.folder(cad_dir)), PEER)
                 report_w.submit(_report_job, design, res.tissue, subject, postures,
                                 (ev.theta_deg, ev.capacity_Nm, ev.demand_Nm / assist),
-                                (base.theta_deg, base.moment_arm_m), dpi)
+                                (base.theta_deg, base.moment_arm_m), dpi, PEER)
                 save_design(design, st.file(design_path))
                 st.file(report_path).write_bytes(report_w.result())  # inline: the report before the kit
                 if cad_dir is not None:
@@ -115,12 +121,13 @@ def cmd_fit(args) -> int:
     print(f"wrote {design_path}")
     print(f"wrote {report_path}")
     if kit is not None:
-        n_files, summary = kit
+        n_files, summary, kit_where = kit
         print(f"wrote the kit of {design.n_elements} elements ({n_files} files) to {cad_dir}")
         print(summary)
     if args.timings:
         _print_timings(report_w.parallel, time.perf_counter() - t_start, t_forked - t_start, t_opt, t_record,
-                       t_out, report_w.times, kit_w.times if cad_dir is not None else None)
+                       t_out, report_w.times, kit_w.times if cad_dir is not None else None,
+                       kit_where if kit is not None else None)
     return 0
 
 
@@ -165,40 +172,121 @@ def _print_fit(design, res) -> None:
         + f" ({a['multiplier']:.3g} N/{a['unit']})" for a in res.active[:8]) or "none"))
 
 
-def _print_timings(parallel, total, fork, opt, record, out, report, kit) -> None:
+def _print_timings(parallel, total, fork, opt, record, out, report, kit, kit_where=None) -> None:
     """``--timings``: the stages of this run on stderr [s] (``bench/bench_fit.py`` reads them)."""
     mode = "parallel (report and kit in helper processes)" if parallel else "serial (one process)"
     parts = [f"fork {fork:.2f}", f"optimizer {opt:.2f}", f"record {record:.2f}",
              f"report {report['job_s']:.2f} (helper imports {report['prepare_s']:.2f})"]
     if kit is not None:
-        parts.append(f"kit {kit['job_s']:.2f} (helper imports {kit['prepare_s']:.2f})")
+        parts.append(f"kit {kit['job_s']:.2f} (helper imports {kit['prepare_s']:.2f}; chain elements measured in the "
+                     f"{kit_where})")
     parts += [f"outputs {out:.2f}", f"total {total:.2f}"]
     print(f"timings [s], {mode}: " + "; ".join(parts), file=sys.stderr)
 
 
-def _report_job(design, tissue, subject, postures, capacity, baseline, dpi) -> bytes:
-    """The report PNG: the required-force map over the design's envelope, masked where nothing balances."""
+def _report_job(design, tissue, subject, postures, capacity, baseline, dpi, peer=None) -> bytes:
+    """The report PNG: the required-force map over the design's envelope, masked where nothing balances.
+
+    ``peer`` (the report helper's end of the channel to the kit helper, or None): once the report is made, measure
+    the chain elements the kit helper sends (:func:`_measure_for_kit`) before returning.
+    """
     from ..human import torque_map
     from ..optimize import required_force_map
     from ..plots import report_png
 
     ada, kfa, force = required_force_map(subject, design.profile, design.attachment, postures=postures)
     _, balanced = torque_map(subject, ada, kfa, postures=postures)  # the same envelope as the map
-    return report_png(design, tissue, force_map=(ada, kfa, force, balanced), capacity=capacity, baseline=baseline,
-                      dpi=dpi)
+    png = report_png(design, tissue, force_map=(ada, kfa, force, balanced), capacity=capacity, baseline=baseline,
+                     dpi=dpi)
+    if peer is not None:
+        _measure_for_kit(peer)
+    return png
 
 
-def _kit_job(design, folder, parallel=False):
-    """Write the kit of ``design`` into the staging ``folder``; returns (number of files, the report's summary).
+def _measure_for_kit(peer) -> None:
+    """The report helper's second task: the figures of the chain elements the kit helper sends over ``peer`` (their
+    print-pose meshes as arrays, :func:`~exodesign.fabrication.part_checks.check_posed_arrays`), sent back; an
+    exception goes back too (raised in the kit helper). Nothing comes (EOF) when the kit helper measured everything
+    itself or is gone."""
+    from ..fabrication.part_checks import check_posed_arrays  # while the kit is being built
 
-    ``parallel`` (the kit runs in its helper process): asks for the chain elements to be measured in a child of it,
-    forked once the kit is built; :class:`~exodesign.cli.workers.Forked` refuses that fork beside manifold3d's TBB
-    threads (deadlock-prone), so the helper measures every part itself.
+    try:
+        profile, arrays = peer.recv()
+    except (EOFError, OSError):
+        return
+    try:
+        out = ("ok", check_posed_arrays(profile, arrays))
+    except Exception as exc:  # noqa: BLE001 - every outcome goes back to the kit helper
+        out = ("err", exc, "".join(traceback.format_exception(exc)))
+    try:
+        try:
+            peer.send(out)
+        except (pickle.PicklingError, TypeError, AttributeError) as exc:  # an unpicklable exception: its text
+            peer.send(("err", RuntimeError(f"report helper: {type(exc).__name__}: {exc}"), out[-1]))
+    except OSError:  # the kit helper is gone
+        pass
+
+
+def _elements_elsewhere(peer):
+    """``check_kit``'s ``helper`` in the kit helper: hand the elements to the report helper over ``peer``.
+
+    The meshes are sent from a thread (the report helper may still be drawing the report, and a pipe holds 64 kB),
+    so this process measures its own parts meanwhile. If the report helper is gone before it answers (killed, or its
+    report failed), the elements are measured here: the same figures, later. ``where`` records which happened.
+    """
+    import threading
+
+    where = ["kit helper"]
+
+    def helper(kit, names):
+        from ..fabrication.part_checks import check_parts, posed_arrays
+
+        failed = []
+
+        def send():
+            try:
+                peer.send((kit.print_profile, posed_arrays(kit, names)))
+            except OSError as exc:  # the report helper is gone: recv() below reads EOF
+                failed.append(exc)
+
+        sender = threading.Thread(target=send, name="exodesign-send-elements", daemon=True)
+        sender.start()
+
+        def wait():
+            sender.join()
+            try:
+                msg = peer.recv()
+            except (EOFError, OSError):
+                return check_parts(kit, names)
+            if msg[0] != "ok":
+                exc = msg[1]
+                exc.__cause__ = RemoteTraceback(msg[2])
+                raise exc
+            where[0] = "report helper"
+            return msg[1]
+
+        return wait
+
+    return helper, where
+
+
+def _kit_job(design, folder, peer=None):
+    """Write the kit of ``design`` into the staging ``folder``; returns (number of files, the report's summary, where
+    the chain elements were measured).
+
+    ``peer`` (the kit helper's end of the channel to the report helper, or None): the elements are measured there
+    (:func:`_elements_elsewhere`) while this process measures the rest and writes the part files.
     """
     from . import export
 
-    rep = export.write_kit(design, folder, quick=True, parallel=parallel)  # no sweep, no figures: export makes them
-    return len(rep.files), rep.summary()
+    helper, where = (None, ["kit job"]) if peer is None else _elements_elsewhere(peer)
+    rep = export.write_kit(design, folder, quick=True, helper=helper)  # no sweep, no figures: export makes them
+    return len(rep.files), rep.summary(), where[0]
+
+
+def _cores() -> int:
+    """CPUs this process may run on (a second process on one core only adds its overhead)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 def _subject_from_args(args):

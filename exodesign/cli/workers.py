@@ -22,25 +22,22 @@ Clean-up is the point of this module, not an afterthought:
 Without ``fork`` (Windows), or with ``parallel=False``, a :class:`Worker` runs its job inline when
 the result is asked for: the same functions, in the same order, in one process.
 
-A :class:`Forked` is a lighter helper for a helper: one call ``fn(*args)`` in a child forked right away from a
-process that already holds the inputs (a built kit: manifold3d solids, which do not pickle), so that nothing but the
-result crosses the pipe (``multiprocessing`` refuses children to its daemon helpers, hence a bare ``os.fork``). The
-same clean-up rules hold: the child dies with its parent, ignores SIGINT/SIGHUP, and writes no file. It forks only
-where no native thread pool runs (not after a manifold3d boolean: TBB's workers make a fork deadlock-prone), so the
-kit helper of ``exodesign fit``, which has built the kit, measures the elements itself.
+Two helpers can talk to each other over a :class:`Channel`, a duplex pipe made before both are forked (so each
+inherits its end; the main process closes its copies once both run): a job gets its end where its arguments hold
+:data:`PEER`. ``exodesign fit`` uses it to let the report helper, done with the report, measure chain elements for
+the kit helper: their meshes go over as arrays, since a process that has run a manifold3d boolean must not fork
+(TBB's worker threads make a fork deadlock-prone) and manifold3d's solids do not pickle. A job inline gets None.
 """
 
 from __future__ import annotations
 
 import os
-import pickle
 import signal
 import sys
-import threading
 import time
 import traceback
 
-__all__ = ["Worker", "Forked", "can_fork"]
+__all__ = ["Worker", "Channel", "PEER", "RemoteTraceback", "can_fork"]
 
 
 def can_fork() -> bool:
@@ -50,7 +47,55 @@ def can_fork() -> bool:
     return "fork" in mp.get_all_start_methods()
 
 
-class _RemoteTraceback(Exception):
+class _Peer:
+    """The placeholder :data:`PEER` (pickled by reference, so it stays itself across the pipe)."""
+
+    def __reduce__(self):
+        return "PEER"
+
+    def __repr__(self):
+        return "PEER"
+
+
+#: In a job's arguments: the helper's end of its :class:`Channel` (a ``multiprocessing`` connection), or None when it
+#: has none or the job runs inline.
+PEER = _Peer()
+
+
+class Channel:
+    """A duplex pipe between two helpers, made before both are forked (each inherits the parent's two ends).
+
+    ``Worker(..., peer=channel.end(0))`` and ``Worker(..., peer=channel.end(1))``: each helper keeps its end and
+    closes the other; the creator calls :meth:`close` once both are forked, so that an end reads EOF as soon as the
+    other helper is gone (ended, killed or never started). Without ``fork`` (or ``parallel=False``) there is no pipe:
+    :meth:`end` gives None and the jobs get None for :data:`PEER`.
+
+    Parameters
+    ----------
+    parallel : bool, make the pipe (False: none)
+    """
+
+    def __init__(self, parallel: bool = True):
+        self._ends = None
+        if parallel and can_fork():
+            import multiprocessing as mp
+
+            self._ends = mp.get_context("fork").Pipe(duplex=True)
+
+    def end(self, k: int):
+        """``(keep, drop)`` for helper ``k`` (0 or 1), or None without a pipe."""
+        if self._ends is None:
+            return None
+        return self._ends[k], self._ends[1 - k]
+
+    def close(self) -> None:
+        """Close this process's copies of both ends (idempotent)."""
+        ends, self._ends = self._ends, None
+        for c in ends or ():
+            c.close()
+
+
+class RemoteTraceback(Exception):
     """The traceback of an exception raised in a helper process (its text)."""
 
     def __str__(self):
@@ -70,35 +115,6 @@ def _die_with_parent() -> None:
 #: Blocked in the parent from just before the fork until the child has its own handlers: a signal in
 #: between would otherwise run the parent's handler (an exception) in the child, outside its job.
 _SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
-
-
-def _native_threads():
-    """The number of threads of this process, native ones included (Linux ``/proc/self/task``), or None."""
-    try:
-        return len(os.listdir("/proc/self/task"))
-    except OSError:
-        return None
-
-
-#: [pid, threads]: the fewest threads this process was seen to run (at this module's import, and after each fork of
-#: a Forked): the interpreter's and numpy's BLAS pool, before any manifold3d boolean could start TBB's workers.
-#: OpenBLAS is fork-safe (it stops its pool around a fork), so the count may drop: hence the fewest.
-_LEAST_THREADS = [os.getpid(), _native_threads()]
-
-
-def _no_foreign_threads() -> bool:
-    """Whether this process runs no more threads than the fewest it was seen to run, in the process that imported
-    this module.
-
-    ``threading`` sees only Python's threads, not a library's own pool: manifold3d starts TBB worker threads at its
-    first boolean. A child forked beside such a thread inherits the locks it held at that instant and may wait for
-    them for ever (reproduced: a child stuck on a futex, its parent blocked reading the pipe for ever). So: False in a
-    process with more threads than that, in a forked child of the importer (its parent's pool state was copied,
-    perhaps mid-lock), or where threads cannot be counted (no ``/proc``); the caller then runs inline.
-    """
-    pid, n0 = _LEAST_THREADS
-    n = _native_threads()
-    return n is not None and n0 is not None and pid == os.getpid() and n <= n0
 
 
 def _flush_std() -> None:
@@ -133,7 +149,7 @@ def _set_idle(pid: int, idle: bool) -> None:
             pass
 
 
-def _serve(conn, parent_end, prepare, parent_pid) -> None:
+def _serve(conn, parent_end, prepare, parent_pid, peer=None) -> None:
     """The helper's life: prepare (import), wait for one job, run it, send back the outcome."""
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     for sig in (signal.SIGINT, signal.SIGHUP):
@@ -141,6 +157,10 @@ def _serve(conn, parent_end, prepare, parent_pid) -> None:
     signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)  # a SIGTERM sent meanwhile ends it now
     _die_with_parent()
     parent_end.close()  # so that recv() sees EOF when the parent goes
+    keep = None
+    if peer is not None:
+        keep, drop = peer
+        drop.close()  # the other helper's end: our recv() sees EOF when that helper goes
     if os.getppid() != parent_pid:  # the parent died before the death signal was armed
         os._exit(1)
     _set_idle(0, True)  # the imports take only CPU nobody else wants: never slow the optimizer down
@@ -156,6 +176,7 @@ def _serve(conn, parent_end, prepare, parent_pid) -> None:
     except (EOFError, OSError):
         os._exit(0)  # no job came: the command ended early (bad input, infeasible, a signal)
     t0 = time.perf_counter()
+    args = tuple(keep if a is PEER else a for a in args)
     try:
         out = ("ok", fn(*args))
     except BaseException as exc:  # noqa: BLE001 - every outcome goes back to the main process
@@ -180,6 +201,7 @@ class Worker:
     name : str, what it does (in error messages)
     prepare : tuple of str, modules to import while waiting for the job
     parallel : bool, fork a process; False: run the job inline in :meth:`result`
+    peer : ``Channel.end(k)`` or None, the helper's end of a :class:`Channel` (its job gets it for :data:`PEER`)
 
     Attributes
     ----------
@@ -188,7 +210,7 @@ class Worker:
         process waiting in :meth:`result`) [s]
     """
 
-    def __init__(self, name: str, prepare=(), *, parallel: bool = True):
+    def __init__(self, name: str, prepare=(), *, parallel: bool = True, peer=None):
         self.name = name
         self.times: dict = {}
         self._job = None
@@ -201,7 +223,7 @@ class Worker:
             ctx = mp.get_context("fork")
             ours, theirs = ctx.Pipe()
             _flush_std()
-            self._proc = ctx.Process(target=_serve, args=(theirs, ours, tuple(prepare), os.getpid()),
+            self._proc = ctx.Process(target=_serve, args=(theirs, ours, tuple(prepare), os.getpid(), peer),
                                      name=f"exodesign-{name}", daemon=True)
             blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
             try:
@@ -241,7 +263,7 @@ class Worker:
         t0 = time.perf_counter()
         if self._inline:
             fn, args = self._job
-            out = fn(*args)
+            out = fn(*(None if a is PEER else a for a in args))
             self.times = {"prepare_s": 0.0, "job_s": time.perf_counter() - t0, "wait_s": time.perf_counter() - t0}
             return out
         if self._proc is None:
@@ -257,7 +279,7 @@ class Worker:
         if msg[0] == "ok":
             return msg[1]
         exc = msg[1]
-        exc.__cause__ = _RemoteTraceback(msg[2])
+        exc.__cause__ = RemoteTraceback(msg[2])
         raise exc
 
     def stop(self, timeout: float = 2.0) -> None:
@@ -275,121 +297,6 @@ class Worker:
                 p.kill()
         p.join()
         p.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.stop()
-        return False
-
-
-class Forked:
-    """``fn(*args)`` in a child process forked now, its result sent back pickled; inline where that cannot be.
-
-    The child shares the parent's memory as it was at the fork (``args`` are not pickled). It is forked only from a
-    process that runs one Python thread and no native thread started since this module's import, in the process that
-    imported it (:func:`_no_foreign_threads`: Linux), with ``parallel`` True; otherwise :meth:`result` calls
-    ``fn(*args)`` itself: the same result. A process that has run a manifold3d boolean has TBB's worker threads, and
-    a fork beside them can deadlock the child: a Forked there runs inline (so the kit helper of ``exodesign fit``,
-    itself a forked child that has built the kit, measures every part itself). An exception in the child is raised
-    again by :meth:`result`, with the child's traceback as its ``__cause__``.
-
-    Parameters
-    ----------
-    fn : callable
-    *args : its arguments
-    parallel : bool, keyword only, fork a child (False: run inline in :meth:`result`)
-    """
-
-    def __init__(self, fn, *args, parallel: bool = True):
-        self._fn, self._args = fn, args
-        self._pid = self._fd = None
-        self.parallel = bool(parallel and hasattr(os, "fork") and threading.active_count() == 1
-                             and _no_foreign_threads())
-        if not self.parallel:
-            return
-        r, w = os.pipe()
-        _flush_std()
-        parent = os.getpid()
-        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
-        try:
-            pid = os.fork()
-        except OSError:  # no process to be had: inline
-            os.close(r)
-            os.close(w)
-            self.parallel = False
-            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
-            return
-        if pid == 0:  # the child: never returns
-            try:
-                os.close(r)
-                signal.signal(signal.SIGTERM, signal.SIG_DFL)
-                for sig in (signal.SIGINT, signal.SIGHUP):
-                    signal.signal(sig, signal.SIG_IGN)
-                signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)
-                _die_with_parent()
-                if os.getppid() != parent:  # the parent died before the death signal was asked for: an orphan
-                    os._exit(1)
-                try:
-                    out = ("ok", fn(*args))
-                except BaseException as exc:  # noqa: BLE001 - every outcome goes back to the parent
-                    out = ("err", exc, "".join(traceback.format_exception(exc)))
-                try:
-                    data = pickle.dumps(out)
-                except Exception as exc:  # noqa: BLE001 - an unpicklable result or exception: its text
-                    data = pickle.dumps(("err", RuntimeError(f"helper process: {type(exc).__name__}: {exc}"),
-                                         out[-1] if out[0] == "err" else ""))
-                with os.fdopen(w, "wb") as f:
-                    f.write(data)
-            finally:
-                os._exit(0)
-        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
-        os.close(w)
-        self._pid, self._fd = pid, r
-        n = _native_threads()
-        if n is not None and _LEAST_THREADS[1] is not None and _LEAST_THREADS[0] == os.getpid():
-            _LEAST_THREADS[1] = min(_LEAST_THREADS[1], n)  # a fork-safe pool stopped for the fork
-
-    @property
-    def pid(self):
-        """The child's process id while it runs, None inline or once collected."""
-        return self._pid
-
-    def result(self):
-        """``fn(*args)``'s return value (the child's, or computed here); its exception is raised here."""
-        if not self.parallel:
-            return self._fn(*self._args)
-        if self._pid is None:
-            raise RuntimeError("the helper process was stopped or its result already taken")
-        with os.fdopen(self._fd, "rb") as f:
-            self._fd = None
-            data = f.read()
-        _, status = os.waitpid(self._pid, 0)
-        self._pid = None
-        try:
-            msg = pickle.loads(data)  # nothing or a part of it: the child was killed (a signal, the OOM killer)
-        except (pickle.UnpicklingError, EOFError, ValueError) as exc:
-            raise RuntimeError(f"the helper process ended without a result (wait status {status})") from exc
-        if msg[0] == "ok":
-            return msg[1]
-        exc = msg[1]
-        exc.__cause__ = _RemoteTraceback(msg[2])
-        raise exc
-
-    def stop(self) -> None:
-        """Terminate the child if it runs and reap it (idempotent)."""
-        pid, self._pid = self._pid, None
-        if self._fd is not None:
-            os.close(self._fd)
-            self._fd = None
-        if pid is None:
-            return
-        try:
-            os.kill(pid, signal.SIGTERM)
-        except ProcessLookupError:
-            pass
-        os.waitpid(pid, 0)
 
     def __enter__(self):
         return self

@@ -34,6 +34,7 @@ from .kit import (
     kit_file_names,
 )
 from .mounts import MountGeometry, calf_mount, end_cap, thigh_mount, thigh_mount_standoff_m
+from .part_checks import check_part, check_posed_arrays, posed_arrays
 from .pins import pin_length_mm, pin_solids
 from .plate import PlateLayout, layout_plate, plate_3mf
 from .print_profile import PrintProfile
@@ -51,4 +52,5 @@ __all__ = [
     "KIT_FILE_PATTERNS", "thigh_mount_standoff_m",
     "joint_loads", "joint_strength", "peak_tendon_force_N",
     "verify_bridges",
+    "check_part", "posed_arrays", "check_posed_arrays",
 ]

@@ -31,7 +31,8 @@ from .mounts import MountGeometry, calf_mount, end_cap, thigh_mount
 from .pins import pin_length_mm, pin_solids
 from .plate import layout_plate, plate_3mf
 from .print_profile import PrintProfile
-from .printability import flat_faces, gap, mesh_ok, overhang, print_pose, to_trimesh, wall_thickness
+from .part_checks import check_part, check_parts
+from .printability import gap, print_pose, to_trimesh
 from .strength import joint_strength
 
 __all__ = [
@@ -39,8 +40,6 @@ __all__ = [
     "KitReport",
     "build_kit",
     "check_kit",
-    "check_part",
-    "check_parts",
     "export_kit",
     "kit_file_names",
     "kit_bom",
@@ -72,7 +71,6 @@ KIT_FILE_PATTERNS = tuple(re.compile(p) for p in (
     r"section\.png",
 ))
 _FIGURES = ("preview", "exploded", "section")
-_WEDGE_MM2 = 1.0  # surface below which a thin spot is a wedge's edge, not a wall [mm^2]
 _UNBEND_DEG = (-10.0,)  # joint angles (from the lock) at which the moving clearances are measured [deg]
 #: Shim stock for the lock seats: steps and thickness tolerance of brass / steel shim sheet [mm].
 SHIM_STEP_MM = 0.05
@@ -435,42 +433,7 @@ def _shim_option(levers, error_mm, setback_mm):
                 built=False)
 
 
-def check_part(kit: Kit, name: str, posed=None, tm=None) -> dict:
-    """The per-part figures of the report for part ``name`` of a kit, measured in its print pose [mm].
-
-    Parameters
-    ----------
-    kit : Kit
-    name : str, a key of ``kit.parts``
-    posed, tm : the part in its print pose (manifold3d.Manifold) and its trimesh, if already made
-
-    Returns
-    -------
-    dict(volume_mm3, print_time_min, min_wall_mm, overhang_mm2, overhang_fraction, bridge_mm2, watertight, on_bed,
-    down_face_mm2, largest_face_mm2, bbox_mm) as in :attr:`KitReport.parts`
-    """
-    pp = kit.print_profile
-    if posed is None:
-        posed, _ = print_pose(kit.parts[name][0], kit.down[name])
-    tm = to_trimesh(posed) if tm is None else tm
-    ov = overhang(posed, pp)
-    faces = flat_faces(tm)
-    bottom = [a for n, a in faces if n[2] < -1 + 1e-6]
-    lo, hi = tm.bounds
-    return dict(volume_mm3=float(tm.volume), print_time_min=pp.print_time_s(tm.volume) / 60.0,
-                min_wall_mm=float(wall_thickness(posed, min_area=_WEDGE_MM2)), overhang_mm2=ov.area_mm2,
-                overhang_fraction=ov.fraction, bridge_mm2=ov.bridge_mm2, watertight=mesh_ok(tm),
-                on_bed=bool(abs(lo[2]) < 1e-6), down_face_mm2=float(bottom[0]) if bottom else 0.0,
-                largest_face_mm2=float(faces[0][1]) if faces else 0.0,
-                bbox_mm=[lo.tolist(), hi.tolist()])
-
-
-def check_parts(kit: Kit, names) -> dict:
-    """:func:`check_part` of each of ``names``: name -> dict (what a helper process computes for :func:`check_kit`)."""
-    return {name: check_part(kit, name) for name in names}
-
-
-def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True, helper=None):
+def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True, helper=None, on_meshes=None):
     """Measure every part of a kit on its mesh (print pose, walls, overhang, clearances, lock, plate, sweep).
 
     Parameters
@@ -478,10 +441,14 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True, helper=Non
     kit : Kit
     bed_mm : (2,) float, print bed [mm]
     sweep : bool, run the interference sweep
-    helper : callable or None, ``helper(kit, names) -> wait``: starts :func:`check_parts` of the chain elements
-        ``names`` (all but the first) elsewhere (e.g. a forked process: :class:`exodesign.cli.workers.Forked`) and returns a callable that
-        gives their ``{name: dict}``; meanwhile this process measures the other parts, the clearances, the lock and
+    helper : callable or None, ``helper(kit, names) -> wait``: starts the measuring of the chain elements ``names``
+        elsewhere (another process: :func:`~exodesign.fabrication.part_checks.posed_arrays` here,
+        :func:`~exodesign.fabrication.part_checks.check_posed_arrays` there) and returns a callable that gives their
+        ``{name: dict}``; meanwhile this process measures the other parts, the clearances, the lock and
         the strength. The figures are the same as with None (every part here), in the same order.
+    on_meshes : callable or None, ``on_meshes(meshes, layout)`` once every part is posed and the plate laid out,
+        before the helper's figures are collected (:func:`export_kit` writes the part files then, while the helper
+        still measures)
 
     Returns
     -------
@@ -495,11 +462,10 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True, helper=Non
     meshes, parts = {}, {}
     handed, wait = [], None
     if helper is not None:
-        # the helper takes every element but the first: this process measures that one, the pins, the mounts, the
-        # clearances, the lock and the strength meanwhile, about as long (bench/bench_fit.py --kit-only)
-        handed = [n for n in kit.parts if n.startswith("element_")][1:]
-        for n in handed:  # the CSG is evaluated once, here, before the helper copies the process
-            kit.parts[n][0].num_vert()
+        # the helper takes the chain elements: this process measures the pins, the mounts, the clearances, the lock
+        # and the strength meanwhile, and the caller writes the part files (on_meshes), about as long
+        # (bench/bench_fit.py --kit-only)
+        handed = [n for n in kit.parts if n.startswith("element_")]
         wait = helper(kit, handed)
     first_pin = None
     for name, (solid, _) in kit.parts.items():
@@ -512,7 +478,7 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True, helper=Non
         if name.startswith("pin_") and first_pin is not None:
             parts[name] = dict(first_pin)  # every pin is the same solid, moved
             continue
-        parts[name] = check_part(kit, name, posed, tm)
+        parts[name] = check_part(kit, name, posed)
         if name.startswith("pin_"):
             first_pin = parts[name]
     # clearances between surfaces that move against each other
@@ -596,6 +562,8 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True, helper=Non
                      f"than the print error on a hole's diameter (+-{2 * pp.print_error_m * MM:.2f} mm): drill or ream "
                      f"the outer knuckles' holes to {(geo.pin_diameter_m - geo.press_fit_m) * MM:.2f} mm, or glue the "
                      f"pins there")
+    if on_meshes is not None:
+        on_meshes(meshes, layout)
     if wait is not None:
         got = wait()
         if sorted(got) != sorted(handed):
@@ -683,15 +651,18 @@ def export_kit(design, out_dir, *, geometry: ChainGeometry | None = None, print_
             if (out / nm).exists():
                 raise InputError(f"{out / nm} exists; the kit never overwrites a file (CLI: --force)")
     kit = build_kit(design, geometry=geometry, print_profile=print_profile, mounts=mounts)
-    rep, meshes, layout = check_kit(kit, bed_mm=bed_mm, sweep=sweep, helper=helper)
-    t0 = time.perf_counter()
-    asm = to_trimesh(kit.chain.assembly)
     files = {}
-    out.mkdir(parents=True, exist_ok=True)
-    for name, tm in list(meshes.items()) + [(ASSEMBLY_NAME, asm)]:
-        files[f"{name}.{fmt}"] = atomic_write(out / f"{name}.{fmt}", tm.export(file_type=fmt))
-    files["plate.3mf"] = atomic_write(out / "plate.3mf", plate_3mf(meshes, layout))
-    files["bom.csv"] = atomic_write(out / "bom.csv", bom_csv(kit_bom(kit)))
+
+    def write_parts(meshes, layout):  # the part files, the plate and the BOM need no figure: written meanwhile
+        asm = to_trimesh(kit.chain.assembly)
+        out.mkdir(parents=True, exist_ok=True)
+        for name, tm in list(meshes.items()) + [(ASSEMBLY_NAME, asm)]:
+            files[f"{name}.{fmt}"] = atomic_write(out / f"{name}.{fmt}", tm.export(file_type=fmt))
+        files["plate.3mf"] = atomic_write(out / "plate.3mf", plate_3mf(meshes, layout))
+        files["bom.csv"] = atomic_write(out / "bom.csv", bom_csv(kit_bom(kit)))
+
+    rep, meshes, layout = check_kit(kit, bed_mm=bed_mm, sweep=sweep, helper=helper, on_meshes=write_parts)
+    t0 = time.perf_counter()  # the report's seconds: the checks (the part files among them), then the rest
     for f in _FIGURES:
         if f in figures:
             files[f"{f}.png"] = atomic_write(out / f"{f}.png", figures[f](kit, rep, meshes))
