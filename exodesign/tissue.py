@@ -104,6 +104,7 @@ __all__ = [
     "segment_distance_ca",
     "polyline_distance_ca",
     "tissue_polygon",
+    "tissue_polygons",
     "formed_chain",
     "clearance_check",
     "check_design_clearance",
@@ -470,15 +471,27 @@ def tissue_polygon(tissue: KneeTissue, theta: float, *, quad_segs: int = 64):
     quarter circle; the vertices lie on the true outline, so the polygon is inside
     it by at most ``r (1 - cos(pi / (4 quad_segs)))`` (5 um for r = 65 mm at 64).
     """
-    from shapely.geometry import LineString, Point
-    from shapely.ops import unary_union
+    return tissue_polygons(tissue, np.array([float(theta)]), quad_segs=quad_segs)[0]
 
-    P0, P1, R = primitive_positions(tissue, float(theta))
-    parts = []
-    for a, b, r in zip(P0, P1, R):
-        g = Point(a) if np.all(a == b) else LineString([a, b])
-        parts.append(g.buffer(float(r), quad_segs=quad_segs))
-    return unary_union(parts)
+
+def tissue_polygons(tissue: KneeTissue, theta, *, quad_segs: int = 64) -> np.ndarray:
+    """:func:`tissue_polygon` at every angle of ``theta`` [rad], in shapely's array functions (one GEOS call per
+    step for all angles instead of one per primitive and angle: the same outlines).
+
+    Returns
+    -------
+    (n,) object array of shapely (Multi)Polygons [m]
+    """
+    import shapely
+
+    th = np.atleast_1d(np.asarray(theta, dtype=float))
+    P0, P1, R = primitive_positions(tissue, th)  # (n, k, 2), (n, k, 2), (k,)
+    point = np.all(P0 == P1, axis=-1)
+    geoms = np.empty(point.shape, dtype=object)
+    geoms[point] = shapely.points(P0[point])
+    geoms[~point] = shapely.linestrings(np.stack([P0, P1], axis=-2)[~point])
+    parts = shapely.buffer(geoms, np.broadcast_to(np.asarray(R, dtype=float), point.shape), quad_segs=quad_segs)
+    return shapely.union_all(parts, axis=1)
 
 
 def _shapely_line(pts):
@@ -602,12 +615,12 @@ def clearance_check(tissue: KneeTissue, theta, D, E, chain, *, use_shapely: bool
     shp = np.zeros(n)
     diff = 0.0
     if use_shapely:
-        from shapely.geometry import LineString
+        import shapely
 
-        for i in range(n):
-            poly = tissue_polygon(tissue, float(th[i]), quad_segs=quad_segs)
-            tendon = LineString([D[i], E[i]])
-            shp[i] = min(tendon.distance(poly), _shapely_line(chain[i]).distance(poly) - off)
+        polys = tissue_polygons(tissue, th, quad_segs=quad_segs)
+        tendon = shapely.linestrings(np.stack([D, E], axis=1))
+        formed = np.array([_shapely_line(c) for c in chain], dtype=object)
+        shp = np.minimum(shapely.distance(tendon, polys), shapely.distance(formed, polys) - off)
         pos = clear > 0
         diff = float(np.max(np.abs(clear[pos] - shp[pos]), initial=0.0))
     k = int(np.argmin(clear))

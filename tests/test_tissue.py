@@ -318,3 +318,30 @@ def test_skin_distance_along_ca_matches_numpy(rng):
             continue
         got = min(float(v) for v in skin_distance_along_ca(TISSUE, p[i], d[i], float(th[i])))
         assert got == pytest.approx(min(ref[i], 0.3), abs=1e-12)
+
+
+@pytest.mark.parametrize("height, sex", [(1.50, "F"), (2.00, "M")])
+def test_tissue_polygons_are_the_outlines_built_one_primitive_at_a_time(height, sex):
+    """The vectorised outlines (shapely's array functions, one call per step for all angles) against each outline
+    built primitive by primitive: a buffered point or segment each, their union; the same geometry, byte for byte."""
+    from shapely.geometry import LineString, Point
+    from shapely.ops import unary_union
+
+    from exodesign.tissue import tissue_polygons
+
+    tissue = knee_tissue(height, sex)
+    theta = np.radians(np.arange(0.0, 146.0, 5.0))
+    polys = tissue_polygons(tissue, theta, quad_segs=16)
+    assert polys.shape == theta.shape
+    for th, poly in zip(theta, polys):
+        parts = []
+        for p in tissue.primitives:
+            a, b = (np.asarray(p.p0, dtype=float), np.asarray(p.p1, dtype=float))
+            if p.body == "thigh":  # the thigh's primitives turn with the knee about the origin (the knee axis)
+                c, s = np.cos(th), np.sin(th)
+                a, b = (np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]]) for v in (a, b))
+            g = Point(a) if np.all(a == b) else LineString([a, b])
+            parts.append(g.buffer(float(p.radius), quad_segs=16))
+        ref = unary_union(parts)
+        assert poly.equals(ref) and abs(poly.area - ref.area) < 1e-15, float(np.degrees(th))
+    assert tissue_polygon(tissue, float(theta[3]), quad_segs=16).wkb == polys[3].wkb
