@@ -400,3 +400,150 @@ def test_a_channel_reads_eof_when_the_other_helper_is_gone():
         b.stop()  # killed before its job
         t0 = time.monotonic()
         assert a.result()[0] == "gone" and time.monotonic() - t0 < 30
+
+
+# ------------------------------------------------------------------ fit's two helpers: the chain elements' hand-over
+def _watchdog(seconds, *pids):
+    """SIGKILL ``pids`` after ``seconds`` (a hang then fails the test instead of stalling the suite)."""
+    import threading
+
+    def kill():
+        for pid in pids:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except (ProcessLookupError, TypeError):
+                pass
+
+    t = threading.Timer(seconds, kill)
+    t.daemon = True
+    t.start()
+    return t
+
+
+def _listen(peer):
+    """A helper's job: wait for the other helper's message; what came and how long it took [s]."""
+    t0 = time.monotonic()
+    try:
+        got = ("message", peer.recv())
+    except (EOFError, OSError) as exc:
+        got = ("eof", type(exc).__name__)
+    return got, time.monotonic() - t0
+
+
+def _big_outcome(peer, n):
+    """A helper's job that never uses its end and returns ``n`` bytes (more than a socket buffer holds)."""
+    return b"x" * n
+
+
+def test_a_finished_job_closes_its_end_before_the_main_process_reads_its_outcome():
+    """Helper b's job is over but its outcome waits for the main process, which waits for helper a first: a must
+    read EOF now (b closed its end when its job returned), not once the main process has read b's outcome."""
+    ch = Channel()
+    with Worker("a", peer=ch.end(0)) as a, Worker("b", peer=ch.end(1)) as b:
+        ch.close()
+        dog = _watchdog(40, b.pid)
+        try:
+            a.submit(_listen, PEER)
+            b.submit(_big_outcome, PEER, 16 << 20)
+            got, waited = a.result()
+            assert len(b.result()) == 16 << 20
+        finally:
+            dog.cancel()
+    assert got[0] == "eof" and waited < 20, (got, waited)
+
+
+def _report_and_kit_helpers(kit_job):
+    """``fit``'s two helpers over a channel: the report helper's second task (:func:`_measure_timed`) against
+    ``kit_job(peer)``; (the kit job's outcome, the report helper's wait [s]), a hang killed after 60 s."""
+    ch = Channel()
+    with Worker("report", peer=ch.end(0)) as rep, Worker("kit", peer=ch.end(1)) as kit:
+        ch.close()
+        dog = _watchdog(60, rep.pid, kit.pid)
+        try:
+            rep.submit(_measure_timed, PEER)
+            kit.submit(kit_job, PEER)
+            return kit.result(), rep.result()
+        finally:
+            dog.cancel()
+
+
+def _hand_over_unposable(peer):
+    """The kit helper's side of ``fit``: hand chain elements that cannot be posed (a kit without parts); the outcome
+    of the helper's ``wait`` ("hung" after 20 s)."""
+    import threading
+    import types
+
+    from exodesign.cli.fit import _elements_elsewhere
+
+    helper, where = _elements_elsewhere(peer)
+    kit = types.SimpleNamespace(print_profile=None, parts={}, down={})
+    out = []
+
+    def run():
+        try:
+            out.append(("returned", helper(kit, ["element_1"])()))
+        except Exception as exc:  # noqa: BLE001 - what the caller of wait() sees
+            out.append(("raised", repr(exc)))
+
+    t = threading.Thread(target=run, daemon=True)
+    t.start()
+    t.join(20)
+    return (out[0] if out else ("hung",)), where[0]
+
+
+def _measure_timed(peer):
+    """The report helper's second task, timed [s]."""
+    from exodesign.cli.fit import _measure_for_kit
+
+    t0 = time.monotonic()
+    _measure_for_kit(peer)
+    return time.monotonic() - t0
+
+
+def test_meshes_that_cannot_be_sent_raise_in_the_kit_helper_and_release_the_report_helper():
+    """posed_arrays fails in the sender thread: nothing is sent. The kit helper's wait() raises that error (it does
+    not wait for an answer to a question never asked) and the report helper reads EOF at once."""
+    (outcome, where), waited = _report_and_kit_helpers(_hand_over_unposable)
+    assert outcome == ("raised", "KeyError('element_1')") and where == "kit helper", outcome
+    assert waited < 15, waited
+
+
+class _Unpicklable(Exception):
+    def __reduce__(self):
+        raise ValueError("this exception does not pickle")
+
+
+def _failing_checks(print_profile, arrays):
+    raise _Unpicklable("the elements could not be measured")
+
+
+def _hand_over_arrays(peer):
+    """The kit helper's side with arrays that pickle: the outcome of ``wait`` (its error's text)."""
+    import types
+
+    import numpy as np
+
+    from exodesign.cli.fit import _elements_elsewhere
+
+    helper, _ = _elements_elsewhere(peer)
+    kit = types.SimpleNamespace(print_profile=None, parts={"element_1": (None, None)}, down={"element_1": None})
+    import exodesign.fabrication.part_checks as pc
+
+    pc.print_pose = lambda solid, down: (None, None)  # this helper's copy only: arrays without a solid
+    pc._arrays = lambda posed: (np.zeros((3, 3)), np.zeros((1, 3), dtype=np.uint64))
+    try:
+        return ("returned", helper(kit, ["element_1"])())
+    except Exception as exc:  # noqa: BLE001 - what the caller of wait() sees
+        return ("raised", type(exc).__name__, str(exc))
+
+
+def test_an_error_that_does_not_pickle_reaches_the_kit_helper_as_its_text(monkeypatch):
+    """The report helper's measuring raises an exception whose pickling raises (ValueError, not a PicklingError):
+    its text goes to the kit helper, and the report helper's job (the report) still returns."""
+    import exodesign.fabrication.part_checks as pc
+
+    monkeypatch.setattr(pc, "check_posed_arrays", _failing_checks)  # before the fork: the report helper's copy
+    outcome, waited = _report_and_kit_helpers(_hand_over_arrays)
+    assert outcome[:2] == ("raised", "RuntimeError"), outcome
+    assert re.fullmatch(r"report helper: ValueError: this exception does not pickle", outcome[2]), outcome
+    assert waited < 15

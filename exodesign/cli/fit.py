@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import pickle
 import sys
 import threading
 import time
@@ -221,8 +220,11 @@ def _measure_for_kit(peer) -> None:
     try:
         try:
             peer.send(out)
-        except (pickle.PicklingError, TypeError, AttributeError) as exc:  # an unpicklable exception: its text
-            peer.send(("err", RuntimeError(f"report helper: {type(exc).__name__}: {exc}"), out[-1]))
+        except OSError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - unpicklable (whatever pickle raised; nothing was written): its text
+            peer.send(("err", RuntimeError(f"report helper: {type(exc).__name__}: {exc}"),
+                       out[-1] if out[0] == "err" else ""))
     except OSError:  # the kit helper is gone
         pass
 
@@ -233,6 +235,8 @@ def _elements_elsewhere(peer):
     The meshes are sent from a thread (the report helper may still be drawing the report, and a pipe holds 64 kB),
     so this process measures its own parts meanwhile. If the report helper is gone before it answers (killed, or its
     report failed), the elements are measured here: the same figures, later. ``where`` records which happened.
+    If the meshes cannot be sent (:func:`~exodesign.fabrication.part_checks.posed_arrays` raised in the thread),
+    ``wait`` closes ``peer`` (the report helper reads EOF, it does not wait for them) and raises that error here.
     """
     import threading
 
@@ -246,7 +250,7 @@ def _elements_elsewhere(peer):
         def send():
             try:
                 peer.send((kit.print_profile, posed_arrays(kit, names)))
-            except OSError as exc:  # the report helper is gone: recv() below reads EOF
+            except BaseException as exc:  # noqa: BLE001 - raised again by wait(), in this process's main thread
                 failed.append(exc)
 
         sender = threading.Thread(target=send, name="exodesign-send-elements", daemon=True)
@@ -254,6 +258,9 @@ def _elements_elsewhere(peer):
 
         def wait():
             sender.join()
+            if failed and not isinstance(failed[0], OSError):  # nothing was sent (OSError: the report helper is gone,
+                peer.close()  # recv() below reads EOF); the report helper reads EOF now instead of waiting for ever
+                raise failed[0]
             try:
                 msg = peer.recv()
             except (EOFError, OSError):

@@ -182,6 +182,8 @@ def _serve(conn, parent_end, prepare, parent_pid, peer=None) -> None:
     except BaseException as exc:  # noqa: BLE001 - every outcome goes back to the main process
         out = ("err", exc, "".join(traceback.format_exception(exc)))
     times = {"prepare_s": t_prep, "job_s": time.perf_counter() - t0}
+    if keep is not None:  # the job is over: the other helper reads EOF now, not once the main process has read
+        keep.close()  # our outcome (a send to it blocks while the main process waits for that other helper)
     try:
         try:
             conn.send((*out, times))
