@@ -20,7 +20,9 @@ Run: python bench/bench_fit.py [n_starts] [--repeat N] [--against REV] [--no-opt
 2. The kit job in this process (``--kit-only``: this part alone), by stage in CPU seconds (load-independent): build,
    the part checks, the clearances, the files; and the kit with the chain elements measured in another process (a spawned
    one here; in ``fit`` the report helper, once the report is drawn), with the idle estimate of the kit helper's
-   path: build, then the longer of its own checks and part files and the other process's elements, then the report.
+   path: build, then the longer of its own checks and part files and the other process's elements (begun once that
+   process has drawn the report, timed there first: the report helper draws it while the kit is built), then the
+   report files.
 3. The report figure in this process: its fixed layout against the same figure laid out by
    ``tight_layout`` (the earlier report), the ratio of the medians of 3.
 4. The peak force of the n-start warm run against an 8-start cold run (target: within 0.5 %), and
@@ -40,8 +42,8 @@ import time
 import warnings
 from pathlib import Path
 
-STAGES = ("start-up", "optimizer", "record", "report", "report helper imports", "kit", "kit helper imports",
-          "outputs", "total", "CPU, all processes")
+STAGES = ("start-up", "optimizer", "record", "report", "report helper imports", "  then: wait for the elements",
+          "  then: measure the elements", "kit", "kit helper imports", "outputs", "total", "CPU, all processes")
 
 
 def run_fit(d: Path, n: int, serial: bool, source=None) -> dict:
@@ -66,7 +68,9 @@ def run_fit(d: Path, n: int, serial: bool, source=None) -> dict:
     got = {k: float(v) for k, v in re.findall(r"(\w+) ([0-9.]+)", line.split(":", 1)[1])}
     helper = dict(re.findall(r"(report|kit) [0-9.]+ \(helper imports ([0-9.]+)[;)]", line))
     return {"start-up": wall - got["total"], "optimizer": got["optimizer"], "record": got["record"],
-            "report": got["report"], "report helper imports": float(helper["report"]), "kit": got["kit"],
+            "report": got["report"], "report helper imports": float(helper["report"]),
+            "  then: wait for the elements": got.get("waited", 0.0),
+            "  then: measure the elements": got.get("measured", 0.0), "kit": got["kit"],
             "kit helper imports": float(helper["kit"]), "outputs": got["outputs"],
             "total": wall,
             "CPU, all processes": cpu}
@@ -154,7 +158,7 @@ def bench_report() -> None:
 
     def timed():
         t0 = time.perf_counter()
-        png = _report_job(*args)
+        png, _ = _report_job(*args)
         return time.perf_counter() - t0, len(png)
 
     timed()  # fonts and caches, as the helper has them after its imports
@@ -182,20 +186,31 @@ def _cpu(children: bool = False) -> float:
     return t.children_user + t.children_system if children else t.user + t.system
 
 
-def _peer_process():
-    """A spawned process serving ``fit``'s part checks once (the report helper's second task), and our end of its
-    pipe; it has imported what it needs when this returns (spawned: this process has manifold3d's threads)."""
-    import multiprocessing as mp
+def _report_side(conn):
+    """The spawned stand-in for ``fit``'s report helper: its report drawn once to warm up, then timed (that CPU time
+    [s] sent first), then the chain elements measured for the kit, as the helper does after its report."""
+    from exodesign.cli.fit import _measure_for_kit, _report_job
 
-    from exodesign.cli.fit import _measure_for_kit
+    args = _fit_inputs()[1]
+    _report_job(*args)
+    c = _cpu()
+    _report_job(*args)
+    conn.send(_cpu() - c)
+    _measure_for_kit(conn)
+
+
+def _peer_process():
+    """A spawned process serving ``fit``'s part checks once (the report helper's second task), our end of its pipe
+    and the report's drawing time [s CPU] there; it has imported what it needs when this returns (spawned: this
+    process has manifold3d's threads)."""
+    import multiprocessing as mp
 
     ctx = mp.get_context("spawn")
     ours, theirs = ctx.Pipe()
-    proc = ctx.Process(target=_measure_for_kit, args=(theirs,), daemon=True)
+    proc = ctx.Process(target=_report_side, args=(theirs,), daemon=True)
     proc.start()
     theirs.close()
-    time.sleep(3.0)  # its imports, outside the timing (the report helper makes them while the kit is built)
-    return proc, ours
+    return proc, ours, ours.recv()  # its imports and its report, outside the timing
 
 
 def bench_kit(repeat: int) -> None:
@@ -214,6 +229,7 @@ def bench_kit(repeat: int) -> None:
                        capture_output=True, check=True)
         design = load_design(next(Path(tmp).glob("*.json")))
     rows = {k: [] for k in ("build", "checks (check_kit, no sweep)", "  of which the elements (arrays)",
+                            "report (other process, first)",
                             "files (STL, 3MF, BOM, report)", "kit, one process", "kit, one process: wall now",
                             "kit, with a helper: this process", "kit, with a helper: wall now")}
     with tempfile.TemporaryDirectory() as tmp:
@@ -237,7 +253,8 @@ def bench_kit(repeat: int) -> None:
             rows["kit, one process: wall now"].append(time.perf_counter() - t)
             rows["files (STL, 3MF, BOM, report)"].append(rows["kit, one process"][-1] - rows["build"][-1]
                                                          - rows["checks (check_kit, no sweep)"][-1])
-            proc, peer = _peer_process()
+            proc, peer, draw = _peer_process()
+            rows["report (other process, first)"].append(draw)
             try:
                 helper, where = _elements_elsewhere(peer)
                 c, t = _cpu(), time.perf_counter()
@@ -256,10 +273,13 @@ def bench_kit(repeat: int) -> None:
     build, files, el = med["build"], med["files (STL, 3MF, BOM, report)"], med["  of which the elements (arrays)"]
     own = med["checks (check_kit, no sweep)"] - el
     one = med["kit, one process"]
-    idle = build + max(own + files, el)
+    draw = med["report (other process, first)"]
+    # the report helper measures the elements once it has drawn the report (begun with the kit's build) and has them
+    idle = build + max(own + files, max(draw - build, 0.0) + el)
     print(f"  idle estimate of the kit helper's path: one process {one:.2f} s; with the chain elements elsewhere "
           f"{idle:.2f} s (build {build:.2f}, then the longer of its own checks and files {own + files:.2f} and the "
-          f"elements {el:.2f}): {one / idle:.2f}x")
+          f"elements {el:.2f}, begun once the report is drawn, {max(draw - build, 0.0):.2f} s after the build): "
+          f"{one / idle:.2f}x")
 
 
 def bench_optimum(n: int) -> None:

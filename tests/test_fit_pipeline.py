@@ -83,9 +83,12 @@ def test_parallel_fit_writes_what_a_serial_fit_writes(tmp_path, capsys, request)
     par, ser = tmp_path / "par", tmp_path / "ser"
     assert main([*FIT, "--out", str(par / "designs"), "--cad", str(par / "cad"), "--timings"]) == 0
     err = capsys.readouterr().err
-    assert re.search(r"timings \[s\], parallel .*report [0-9.]+ \(helper imports [0-9.]+\); kit [0-9.]+", err), err
+    assert re.search(r"timings \[s\], parallel .*report [0-9.]+ \(helper imports [0-9.]+(; then waited [0-9.]+ for "
+                     r"the kit's chain elements, measured [0-9.]+)?\); kit [0-9.]+", err), err
     if len(os.sched_getaffinity(0)) >= 2:  # the report helper measured the chain elements for the kit helper
         assert "chain elements measured in the report helper" in err, err
+        assert re.search(r"report [0-9.]+ \(helper imports [0-9.]+; then waited [0-9.]+ for the kit's chain elements, "
+                         r"measured [0-9.]+\)", err), err  # the report's own time apart from that
     assert _children(os.getpid()) == []  # both helpers are gone
     assert main([*FIT, "--out", str(ser / "designs"), "--cad", str(ser / "cad"), "--serial", "--timings"]) == 0
     assert "timings [s], serial (one process)" in capsys.readouterr().err

@@ -109,7 +109,8 @@ def cmd_fit(args) -> int:
                                 (ev.theta_deg, ev.capacity_Nm, ev.demand_Nm / assist),
                                 (base.theta_deg, base.moment_arm_m), dpi, PEER)
                 save_design(design, st.file(design_path))
-                st.file(report_path).write_bytes(report_w.result())  # inline: the report before the kit
+                png, for_kit = report_w.result()
+                st.file(report_path).write_bytes(png)  # inline: the report before the kit
                 if cad_dir is not None:
                     kit = kit_w.result()
                 t_out = time.perf_counter() - t0
@@ -126,7 +127,7 @@ def cmd_fit(args) -> int:
     if args.timings:
         _print_timings(report_w.parallel, time.perf_counter() - t_start, t_forked - t_start, t_opt, t_record,
                        t_out, report_w.times, kit_w.times if cad_dir is not None else None,
-                       kit_where if kit is not None else None)
+                       kit_where if kit is not None else None, for_kit)
     return 0
 
 
@@ -171,11 +172,17 @@ def _print_fit(design, res) -> None:
         + f" ({a['multiplier']:.3g} N/{a['unit']})" for a in res.active[:8]) or "none"))
 
 
-def _print_timings(parallel, total, fork, opt, record, out, report, kit, kit_where=None) -> None:
-    """``--timings``: the stages of this run on stderr [s] (``bench/bench_fit.py`` reads them)."""
+def _print_timings(parallel, total, fork, opt, record, out, report, kit, kit_where=None, for_kit=None) -> None:
+    """``--timings``: the stages of this run on stderr [s] (``bench/bench_fit.py`` reads them).
+
+    ``report`` is the report's own job; ``for_kit`` (:func:`_measure_for_kit`'s times, or None) what the report
+    helper did for the kit helper after it, given apart."""
     mode = "parallel (report and kit in helper processes)" if parallel else "serial (one process)"
+    extra = 0.0 if for_kit is None else for_kit["wait_s"] + for_kit["measure_s"]
+    elements = "" if for_kit is None else (f"; then waited {for_kit['wait_s']:.2f} for the kit's chain elements, "
+                                           f"measured {for_kit['measure_s']:.2f}")
     parts = [f"fork {fork:.2f}", f"optimizer {opt:.2f}", f"record {record:.2f}",
-             f"report {report['job_s']:.2f} (helper imports {report['prepare_s']:.2f})"]
+             f"report {report['job_s'] - extra:.2f} (helper imports {report['prepare_s']:.2f}{elements})"]
     if kit is not None:
         parts.append(f"kit {kit['job_s']:.2f} (helper imports {kit['prepare_s']:.2f}; chain elements measured in the "
                      f"{kit_where})")
@@ -183,11 +190,16 @@ def _print_timings(parallel, total, fork, opt, record, out, report, kit, kit_whe
     print(f"timings [s], {mode}: " + "; ".join(parts), file=sys.stderr)
 
 
-def _report_job(design, tissue, subject, postures, capacity, baseline, dpi, peer=None) -> bytes:
+def _report_job(design, tissue, subject, postures, capacity, baseline, dpi, peer=None):
     """The report PNG: the required-force map over the design's envelope, masked where nothing balances.
 
     ``peer`` (the report helper's end of the channel to the kit helper, or None): once the report is made, measure
     the chain elements the kit helper sends (:func:`_measure_for_kit`) before returning.
+
+    Returns
+    -------
+    (bytes, dict or None): the PNG, and the times of the chain elements measured for the kit helper (``wait_s``,
+    ``measure_s`` [s], :func:`_measure_for_kit`; None when none came), for ``--timings``
     """
     from ..human import torque_map
     from ..optimize import required_force_map
@@ -197,22 +209,22 @@ def _report_job(design, tissue, subject, postures, capacity, baseline, dpi, peer
     _, balanced = torque_map(subject, ada, kfa, postures=postures)  # the same envelope as the map
     png = report_png(design, tissue, force_map=(ada, kfa, force, balanced), capacity=capacity, baseline=baseline,
                      dpi=dpi)
-    if peer is not None:
-        _measure_for_kit(peer)
-    return png
+    return png, (None if peer is None else _measure_for_kit(peer))
 
 
-def _measure_for_kit(peer) -> None:
+def _measure_for_kit(peer):
     """The report helper's second task: the figures of the chain elements the kit helper sends over ``peer`` (their
     print-pose meshes as arrays, :func:`~exodesign.fabrication.part_checks.check_posed_arrays`), sent back; an
     exception goes back too (raised in the kit helper). Nothing comes (EOF) when the kit helper measured everything
-    itself or is gone."""
+    itself or is gone: None; else dict(wait_s: until the meshes came, measure_s: until the figures were sent) [s]."""
     from ..fabrication.part_checks import check_posed_arrays  # while the kit is being built
 
+    t0 = time.perf_counter()
     try:
         profile, arrays = peer.recv()
     except (EOFError, OSError):
-        return
+        return None
+    t1 = time.perf_counter()
     try:
         out = ("ok", check_posed_arrays(profile, arrays))
     except Exception as exc:  # noqa: BLE001 - every outcome goes back to the kit helper
@@ -227,6 +239,7 @@ def _measure_for_kit(peer) -> None:
                        out[-1] if out[0] == "err" else ""))
     except OSError:  # the kit helper is gone
         pass
+    return dict(wait_s=t1 - t0, measure_s=time.perf_counter() - t1)
 
 
 def _elements_elsewhere(peer):

@@ -31,7 +31,7 @@ from .mounts import MountGeometry, calf_mount, end_cap, thigh_mount
 from .pins import pin_length_mm, pin_solids
 from .plate import layout_plate, plate_3mf
 from .print_profile import PrintProfile
-from .part_checks import check_part, check_parts
+from .part_checks import check_part
 from .printability import gap, print_pose, to_trimesh
 from .strength import joint_strength
 
