@@ -2,6 +2,7 @@
 
 import math
 import pickle
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -44,3 +45,39 @@ def test_arrays_that_make_no_solid_are_refused_with_the_part_named(paper_chain_k
     v, f = posed_arrays(kit, ["element_2"])["element_2"]
     with pytest.raises(ValueError, match=r"part element_2: its mesh arrays do not make a manifold"):
         check_posed_arrays(kit.print_profile, {"element_2": (v, f[:-1])})  # one triangle short: a hole
+
+
+def _failing_helper(kit, names):
+    """A ``check_kit`` helper whose figures never come: its ``wait`` raises (the other process failed)."""
+    def wait():
+        raise RuntimeError("the part checks' helper failed")
+
+    return wait
+
+
+def test_a_helper_failing_after_the_part_files_leaves_none_of_them(reference_design, tmp_path, monkeypatch):
+    """``export_kit`` writes the part files while a helper measures the elements: when the helper then fails, the files
+    it wrote go again (all or none), the user's own file in the folder stays, and a folder it made goes."""
+    from exodesign.fabrication import ChainGeometry, export_kit
+
+    geo = ChainGeometry(n_elements=3)
+    mine = tmp_path / "theirs"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("the user's")
+    import exodesign.design as design_mod
+
+    real, written = design_mod.atomic_write, []
+
+    def spy(path, data, **kw):
+        written.append(path)
+        return real(path, data, **kw)
+
+    monkeypatch.setattr(design_mod, "atomic_write", spy)  # export_kit imports it at call time
+    for out in (mine, tmp_path / "new"):
+        written.clear()
+        with pytest.raises(RuntimeError, match=r"the part checks' helper failed"):
+            export_kit(reference_design, out, geometry=geo, sweep=False, helper=_failing_helper)
+        assert len(written) >= 7, written  # the part files were written before the helper failed
+        assert not any(Path(p).exists() for p in written)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["theirs"]
+    assert [p.name for p in mine.iterdir()] == ["notes.txt"] and (mine / "notes.txt").read_text() == "the user's"

@@ -635,6 +635,9 @@ def export_kit(design, out_dir, *, geometry: ChainGeometry | None = None, print_
     ------
     InputError
         Bad input, or an output file that exists (named; nothing is written then).
+
+    If anything fails once the files are being written (the helper's figures, a figure, the report), the files this
+    call wrote are removed again (and ``out_dir`` if it made it and it is empty): all the kit's files or none.
     """
     from ..design import atomic_write
 
@@ -651,28 +654,44 @@ def export_kit(design, out_dir, *, geometry: ChainGeometry | None = None, print_
             if (out / nm).exists():
                 raise InputError(f"{out / nm} exists; the kit never overwrites a file (CLI: --force)")
     kit = build_kit(design, geometry=geometry, print_profile=print_profile, mounts=mounts)
-    files = {}
+    files, written = {}, []  # written: the files this call has made, removed again if it fails
+    made_dir = not out.exists()
+
+    def write(name, data):
+        path = atomic_write(out / name, data)
+        written.append(path)
+        files[name] = path
 
     def write_parts(meshes, layout):  # the part files, the plate and the BOM need no figure: written meanwhile
         asm = to_trimesh(kit.chain.assembly)
         out.mkdir(parents=True, exist_ok=True)
         for name, tm in list(meshes.items()) + [(ASSEMBLY_NAME, asm)]:
-            files[f"{name}.{fmt}"] = atomic_write(out / f"{name}.{fmt}", tm.export(file_type=fmt))
-        files["plate.3mf"] = atomic_write(out / "plate.3mf", plate_3mf(meshes, layout))
-        files["bom.csv"] = atomic_write(out / "bom.csv", bom_csv(kit_bom(kit)))
+            write(f"{name}.{fmt}", tm.export(file_type=fmt))
+        write("plate.3mf", plate_3mf(meshes, layout))
+        write("bom.csv", bom_csv(kit_bom(kit)))
 
-    rep, meshes, layout = check_kit(kit, bed_mm=bed_mm, sweep=sweep, helper=helper, on_meshes=write_parts)
-    t0 = time.perf_counter()  # the report's seconds: the checks (the part files among them), then the rest
-    for f in _FIGURES:
-        if f in figures:
-            files[f"{f}.png"] = atomic_write(out / f"{f}.png", figures[f](kit, rep, meshes))
-    files["report.json"] = out / "report.json"  # listed in the report it is written into
-    files["report.txt"] = out / "report.txt"
-    rep = KitReport(files, rep.parts, rep.clearances, rep.lock, rep.plate, rep.sweep, rep.fits,
-                    rep.locking_angles_deg, rep.print_profile, rep.notes, rep.seconds + time.perf_counter() - t0,
-                    rep.strength)
-    files["report.json"] = atomic_write(out / "report.json", json.dumps(rep.to_dict(), indent=1))
-    files["report.txt"] = atomic_write(out / "report.txt", rep.summary() + "\n")
+    try:  # all or none: the part files are written before the helper's figures come (or fail), and the figures
+        rep, meshes, layout = check_kit(kit, bed_mm=bed_mm, sweep=sweep, helper=helper, on_meshes=write_parts)
+        t0 = time.perf_counter()  # the report's seconds: the checks (the part files among them), then the rest
+        for f in _FIGURES:
+            if f in figures:
+                write(f"{f}.png", figures[f](kit, rep, meshes))
+        files["report.json"] = out / "report.json"  # listed in the report it is written into
+        files["report.txt"] = out / "report.txt"
+        rep = KitReport(files, rep.parts, rep.clearances, rep.lock, rep.plate, rep.sweep, rep.fits,
+                        rep.locking_angles_deg, rep.print_profile, rep.notes, rep.seconds + time.perf_counter() - t0,
+                        rep.strength)
+        write("report.json", json.dumps(rep.to_dict(), indent=1))
+        write("report.txt", rep.summary() + "\n")
+    except BaseException:
+        for path in written:  # only what this call wrote (the folder held none of these names: checked above)
+            path.unlink(missing_ok=True)
+        if made_dir:
+            try:
+                out.rmdir()  # only if empty: nothing else was put there meanwhile
+            except OSError:
+                pass
+        raise
     return rep
 
 
