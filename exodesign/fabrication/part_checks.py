@@ -77,12 +77,18 @@ def check_parts(kit, names) -> dict:
 
 
 def _arrays(posed):
+    """A solid's mesh as (vertices (V, 3) float64 [mm], triangles (T, 3) uint64): manifold3d's exact ``to_mesh64``."""
     m = posed.to_mesh64()
     return np.asarray(m.vert_properties)[:, :3].copy(), np.asarray(m.tri_verts).copy()
 
 
 def posed_arrays(kit, names) -> dict:
     """The print-pose meshes of parts ``names`` of a built kit, as arrays that pickle [mm].
+
+    Parameters
+    ----------
+    kit : Kit, built (:func:`~exodesign.fabrication.kit.build_kit`)
+    names : iterable of str, keys of ``kit.parts``
 
     Returns
     -------
@@ -93,6 +99,11 @@ def posed_arrays(kit, names) -> dict:
 
 def check_posed_arrays(print_profile, arrays) -> dict:
     """:func:`part_figures` of parts given by :func:`posed_arrays` (e.g. in another process): name -> dict.
+
+    Parameters
+    ----------
+    print_profile : PrintProfile
+    arrays : dict name -> (vertices (V, 3) float [mm], triangles (T, 3) int), as :func:`posed_arrays` gives
 
     Raises
     ------
