@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from exodesign.fabrication import SWEEP_DEG, interference_sweep, pose_kit
+from exodesign.fabrication import SWEEP_DEG, interference_sweep, motion_parts, pose_kit
 from exodesign.routing import contact_state, route
 
 
@@ -25,7 +25,7 @@ def test_poses_follow_the_route(paper_chain_kit, reference_design):
     locked_prev = 0
     for deg in SWEEP_DEG:
         th = math.radians(deg)
-        T, locked = pose_kit(kit.parts, chain, prof, att, th)
+        T, locked = pose_kit(motion_parts(kit), chain, prof, att, th)
         assert locked >= locked_prev  # more of the chain forms as the knee flexes
         locked_prev = locked
         for i in range(locked):
@@ -50,7 +50,7 @@ def test_poses_follow_the_route(paper_chain_kit, reference_design):
 def test_sweep_finds_an_interference(paper_chain_kit, reference_design):
     """The checker itself: a thigh mount moved onto the chain is reported with the parts it hits."""
     kit = paper_chain_kit
-    parts = dict(kit.parts)
+    parts = motion_parts(kit)  # the elements whole, as they move
     q = kit.chain.joints[2]
     lo = np.asarray(parts["thigh_mount"][0].bounding_box())
     centre = 0.5 * (lo[:2] + lo[3:5])
@@ -69,7 +69,7 @@ def test_press_fit_allowance_does_not_hide_an_oversize_pin(paper_chain_kit, refe
     kit = paper_chain_kit
     p = kit.chain.pins[0]
     names = ("element_1", "element_2", "pin_1")
-    parts = {nm: kit.parts[nm] for nm in names}
+    parts = {nm: motion_parts(kit)[nm] for nm in names}
     args = (kit.chain, reference_design.profile, reference_design.attachment)
     assert interference_sweep(parts, *args, theta_deg=[145.0]).ok
     pin, role = parts["pin_1"]

@@ -101,16 +101,18 @@ def files(paper_kit):
 
 # ---------------------------------------------------------------------------- files, watertightness, volume
 def test_files_and_watertight(files, paper_chain):
-    names = [f"element_{i}" for i in range(1, 6)] + [ASSEMBLY_NAME]
+    """Every element is written as its two halves (element_<k>_zpos, _zneg): watertight, and together the element."""
+    halves = [f"element_{i}_{h}" for i in range(1, 6) for h in ("zpos", "zneg")]
     vols = {}
-    for nm in names:
+    for nm in halves + [ASSEMBLY_NAME]:
         m = load_stl(files[f"{nm}.stl"])
         assert m.is_watertight and m.is_winding_consistent and m.volume > 0
         vols[nm] = m.volume
     for i in range(5):
-        assert vols[f"element_{i + 1}"] == pytest.approx(paper_chain.elements[i].volume(), rel=1e-4)
+        both = vols[f"element_{i + 1}_zpos"] + vols[f"element_{i + 1}_zneg"]
+        assert both == pytest.approx(paper_chain.elements[i].volume(), rel=1e-4)
     # the assembly holds the elements as shells that touch at their lock bands, without overlap
-    total = sum(vols[f"element_{i}"] for i in range(1, 6))
+    total = sum(vols[nm] for nm in halves)
     assert vols[ASSEMBLY_NAME] == pytest.approx(total, rel=1e-4)
     assert len(load_stl(files[f"{ASSEMBLY_NAME}.stl"]).split(only_watertight=True)) == 5
 
@@ -119,7 +121,7 @@ def test_volume_by_slicing(files):
     """Independent volume: integrate section areas over z (midpoint rule) on the re-read STL."""
     from manifold3d import Manifold, Mesh
 
-    for nm in ("element_1", "element_3", ASSEMBLY_NAME):
+    for nm in ("element_1_zpos", "element_2_zneg", "element_3_zneg", ASSEMBLY_NAME):
         m = load_stl(files[f"{nm}.stl"])
         solid = Manifold(Mesh(vert_properties=np.asarray(m.vertices, dtype=np.float32),
                               tri_verts=np.asarray(m.faces, dtype=np.uint32)))
@@ -131,14 +133,18 @@ def test_volume_by_slicing(files):
 
 
 def test_volume_bounds_from_dimensions(files):
-    """Each element lies between its mid-plane section times the groove-free width and the flange envelope."""
+    """Each element half lies between its split-face section times the groove-free half width and the flange
+    envelope (halves in their print pose: z from 0 to W / 2; an inner link's on its split face, an outer link's on its
+    outer face, so the split face is at z = 0 or at z = W / 2)."""
     W = GEO.block_width_m * 1e3
     for i in range(1, 6):
-        m = load_stl(files[f"element_{i}.stl"])  # in its print pose: z from 0 to W, mid-plane at W / 2
-        a0 = section_z(m, 0.5 * W).area
-        a_out = section_z(m, 0.05).area
-        assert a0 * 0.5 * W < m.volume < max(a0, a_out) * W * 1.5
-        assert m.bounds[1][2] - m.bounds[0][2] == pytest.approx(W, abs=1e-4)
+        for h in ("zpos", "zneg"):
+            m = load_stl(files[f"element_{i}_{h}.stl"])
+            assert m.bounds[1][2] - m.bounds[0][2] == pytest.approx(0.5 * W, abs=1e-3)
+            split = 0.05 if i % 2 == 0 else 0.5 * W - 0.05
+            a0 = section_z(m, split).area
+            a_out = section_z(m, 0.5 * W - split).area
+            assert a0 * 0.25 * W < m.volume < max(a0, a_out) * 0.5 * W * 1.5
 
 
 # ---------------------------------------------------------------------------- units and the section check
@@ -168,19 +174,25 @@ def test_section_matches_profile(which, files):
     x = np.linspace(profile.x_c, 0.0, 3000)
     pts = np.column_stack([x, profile.y(x)]) * 1e3
     d = shapely.distance(sec, shapely.points(pts))
-    # at a joint the groove bottom has the lock set-back (2 x 0.15 mm) with rounded edges: within 0.3 mm there
-    joints = build_chain(profile, GEO).joints
-    near = np.min(np.linalg.norm(pts[:, None, :] - joints[None, 1:-1, :], axis=-1), axis=1) < 0.6
+    # at a joint the groove bottom has the lock set-back (2 x 0.15 mm) with rounded edges: within 0.3 mm there; and
+    # the outer link's socket runs through its core round the inner link's hub, whose top carries the groove bottom
+    # past the joint line: between the hub's rim (rho) and the socket (rho + joint clearance) the groove bottom has a
+    # slot, 0.3 mm wide, with rounded edges (every curve point within 0.3 mm of material there too)
+    chain = build_chain(profile, GEO)
+    joints = chain.joints
+    dist = np.min(np.linalg.norm(pts[:, None, :] - joints[None, 1:-1, :], axis=-1), axis=1)
+    rho, r_s = GEO.boss_radius_m * 1e3, (GEO.boss_radius_m + GEO.joint_clearance_m) * 1e3
+    near = (dist < 0.6) | ((dist > rho - 0.4) & (dist < r_s + 0.4))
     assert d[~near].max() <= 0.2, f"max deviation {d[~near].max():.3f} mm at x = {x[~near][np.argmax(d[~near])]:.4f} m"
     assert d[near].max() <= 0.3
     # 2) and there is material right under it: 0.5 mm inside along the normal is solid (away from the
-    #    0.3 mm gaps the lock set-back leaves at the joints)
-    joints = build_chain(profile, GEO).joints
+    #    0.3 mm gaps the lock set-back leaves at the joints and the hub's slots)
     nrm_in, keep = [], []
     for k, xi in enumerate(x[5:-5:10]):
         t = tangent_dir(profile, xi)
         nrm_in.append([-t[1], t[0]])
-        keep.append(np.min(np.linalg.norm(joints - pts[5:-5:10][k], axis=1)) > 0.5)
+        dj = np.min(np.linalg.norm(joints - pts[5:-5:10][k], axis=1))
+        keep.append(dj > 0.5 and not rho - 0.4 < dj < r_s + 0.4)
     inner = pts[5:-5:10] + 0.5 * np.array(nrm_in)
     keep = np.array(keep)
     assert keep.sum() > 250
@@ -219,12 +231,13 @@ def test_boss_ring_wall(paper_chain):
     beyond rho past the joint line (shapely sections)."""
     geo = paper_chain.geometry
     z = -(0.5 * geo.block_width_m * 1e3 - 1.0)  # the -z outer knuckle
-    j = 1                                       # element 2 (index 1) is behind joint 2: its outer knuckle has the boss
+    j = 1                                       # joint 2: element 3 (index 2, an outer link) holds its pins
+    assert paper_chain.press_element(j + 1) == 2
     sec = Polygon()
-    for p in paper_chain.elements[j].slice(z).to_polygons():
+    for p in paper_chain.elements[2].slice(z).to_polygons():
         sec = sec.symmetric_difference(Polygon(p))
     q, n = paper_chain.pins[j], paper_chain.normals[j + 1]
-    t = np.array([-n[1], n[0]])                 # towards C: the neighbour (element 3) is on +t
+    t = -np.array([-n[1], n[0]])                # towards A: the neighbour (element 2) is on +t
     r_pin, rho = 0.5 * geo.pin_diameter_m * 1e3, geo.boss_radius_m * 1e3
     own = math.atan2(-t[1], -t[0])
 
@@ -250,9 +263,10 @@ def _c_opening_mm(sec, q, t, n, rho):
 
 @pytest.mark.parametrize("knuckle", ["middle -z", "middle +z", "outer -z", "outer +z"])
 def test_bosses_close_around_the_pin(paper_chain, knuckle):
-    """Measured on the sections at every joint: each boss (the element ahead's in the middle knuckles, running hole;
-    the element behind's in the outer knuckles, press-fit hole) is closed towards its neighbour, where the pin bears
-    when the lock faces carry the tendon's bending moment (a C open there would hold the joint by its tips)."""
+    """Measured on the sections at every joint: each boss (the inner link's in the middle knuckles, running hole, a
+    half ring below the groove bottom; the outer link's in the outer knuckles, press-fit hole) is closed towards its
+    neighbour, where the pin bears when the lock faces carry the tendon's bending moment (a C open there would hold
+    the joint by its tips)."""
     geo = paper_chain.geometry
     w2, k2, W2 = (0.5 * v * 1e3 for v in (geo.groove_width_m, geo.knuckle_width_m, geo.block_width_m))
     c, rho, d_pin = geo.joint_clearance_m * 1e3, geo.boss_radius_m * 1e3, geo.pin_diameter_m * 1e3
@@ -261,23 +275,35 @@ def test_bosses_close_around_the_pin(paper_chain, knuckle):
     for j in range(geo.n_elements - 1):
         q, n = paper_chain.pins[j], paper_chain.normals[j + 1]
         t = np.array([-n[1], n[0]])  # towards C
-        el, towards = (paper_chain.elements[j + 1], -t) if where == "middle" else (paper_chain.elements[j], t)
+        k = paper_chain.running_element(j + 1) if where == "middle" else paper_chain.press_element(j + 1)
+        el, towards = paper_chain.elements[k], (-t if k == j + 1 else t)
         sec = Polygon()
         for p in el.slice(z).to_polygons():
             sec = sec.symmetric_difference(Polygon(p))
+        if where == "middle":  # a half ring: from the bearing side (towards the neighbour) down, nothing above
+            r_h = 0.5 * (d_pin + geo.pin_clearance_m * 1e3)
+            for deg in np.arange(-179.0, 0.0, 4.0):
+                a = math.radians(deg)
+                for r in (r_h + 0.1, rho - 0.1):
+                    assert sec.contains(Point(*(q + r * (math.cos(a) * towards + math.sin(a) * n)))), (j, deg, r)
+            for deg in np.arange(10.0, 171.0, 10.0):
+                a = math.radians(deg)
+                assert not sec.contains(Point(*(q + 0.5 * (r_h + rho) * (math.cos(a) * towards + math.sin(a) * n))))
+            continue
         opening = _c_opening_mm(sec, q, towards, n, rho)
         assert opening == 0.0, f"joint {j + 1}, {knuckle}: open by {opening:.3f} mm for a {d_pin:.1f} mm pin"
 
 
-def _thin_surface_mm2(solid, limit, keep):
+def _thin_surface_mm2(solid, limit, keep, min_width=0.0):
     """Surface [mm^2] of the triangles (centroid ``keep``-selected) whose inward normal ray leaves the solid within
-    ``limit`` [mm]: every triangle, no sampling and no quantile (independent of ``wall_thickness``'s scheme)."""
+    ``limit`` [mm]: every triangle, no sampling and no quantile (independent of ``wall_thickness``'s scheme); with
+    ``min_width`` [mm] the slivers narrower than that (twice the area over the longest edge) are left out."""
     m = solid.to_mesh()
     v = np.asarray(m.vert_properties)[:, :3].astype(float)
     tri = v[np.asarray(m.tri_verts, dtype=np.int64)]
     nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     a2 = np.linalg.norm(nrm, axis=1)
-    ok = a2 > 1e-9
+    ok = (a2 > 1e-9) & (a2 > min_width * np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2), axis=1))
     cen, nrm, a2 = tri[ok].mean(axis=1), nrm[ok] / a2[ok, None], a2[ok]
     total = 0.0
     for c, nv, a in zip(cen, nrm, a2):
@@ -294,12 +320,18 @@ def test_no_knife_edge_at_the_pin_below_the_groove(paper_chain):
     """Below the groove (z < -w/2, no ceiling cut there) an interior element has (almost) no surface thinner than the
     minimum wall: in the outer knuckles of the element ahead, the material kept outside the neighbour's swept C is a
     50 deg wedge pointing at the pin, cut back to where it is min_wall wide (before: ~1 mm^2 of 0.5-1.1 mm knife edge
-    per element; what is left are rounding seams, < 0.3 mm^2)."""
+    per element; what is left are rounding seams, < 0.3 mm^2). The inner links (elements 2, 4), printed on their
+    split face, have the groove ceiling and the half rings on -z as on +z (mirrored): their seams there, the
+    ceiling's at the outer knuckle and the half rings' cut corners, stay under 0.6 mm^2 (the kit's wall check allows
+    1 mm^2 of wedge per part)."""
+    from exodesign.fabrication import inner_link
+
     geo = paper_chain.geometry
     w2, mw = 0.5 * geo.groove_width_m * 1e3, geo.min_wall_m * 1e3
     for i in range(1, geo.n_elements):
         thin = _thin_surface_mm2(paper_chain.elements[i], mw, lambda c: c[2] < -w2 - 0.1)
-        assert thin < 0.3, f"element {i + 1}: {thin:.2f} mm^2 thinner than {mw:.1f} mm below the groove"
+        assert thin < (0.6 if inner_link(i) else 0.3), (
+            f"element {i + 1}: {thin:.2f} mm^2 thinner than {mw:.1f} mm below the groove")
 
 
 
@@ -320,8 +352,9 @@ def test_report_wall_counts_every_face(paper_chain):
     for k, el in enumerate(paper_chain.elements, start=1):
         wt = wall_thickness(el, min_area=1.0)
         # rays here start 0.1 um in and do not add it back: a face exactly wt thick reads wt - 1e-4; slivers < 5 um wide
-        # are skipped by wall_thickness
-        assert _thin_surface_mm2(el, wt - 2e-4, lambda c: True) <= 1.0 + 0.05, k
+        # are skipped by wall_thickness, and here too (the outer links' seams along their upright groove walls hold
+        # 0.2-0.3 mm^2 of them)
+        assert _thin_surface_mm2(el, wt - 2e-4, lambda c: True, min_width=5e-3) <= 1.0 + 0.05, k
 
 
 def test_wall_thickness_detects_thin_plate():
@@ -413,14 +446,26 @@ def test_contact_surfaces_lock_exactly_at_profile(paper_chain_without_seats, pap
 
 
 def test_element_files_in_print_pose(files, paper_chain):
-    """An element file is its profile-frame solid moved (not turned): on z = 0, centred, same size."""
-    for i in (0, 2):
-        m = load_stl(files[f"element_{i + 1}.stl"])
-        ref = to_trimesh(paper_chain.elements[i])
-        assert m.volume == pytest.approx(ref.volume, rel=1e-5)
-        assert m.bounds[0][2] == pytest.approx(0.0, abs=1e-5)
-        assert m.bounds[1] - m.bounds[0] == pytest.approx(ref.bounds[1] - ref.bounds[0], abs=1e-3)
-        assert 0.5 * (m.bounds[0][:2] + m.bounds[1][:2]) == pytest.approx([0.0, 0.0], abs=1e-3)
+    """An element half's file is its profile-frame half turned onto its print face (the split face for an inner link,
+    the outer face for an outer link) and about z: on z = 0, centred, the same volume, half the width tall, and its
+    footprint no larger than the profile-frame half's (the turn about z lines up its smallest rectangle)."""
+    from exodesign.fabrication import split_element
+    from exodesign.fabrication.chain import inner_link
+
+    W = GEO.block_width_m * 1e3
+    for i in (0, 1, 2):
+        for h, (half, down) in zip(("zpos", "zneg"), split_element(paper_chain.elements[i], inner_link(i))):
+            m = load_stl(files[f"element_{i + 1}_{h}.stl"])
+            ref = to_trimesh(half)
+            assert m.volume == pytest.approx(ref.volume, rel=1e-5)
+            assert m.bounds[0][2] == pytest.approx(0.0, abs=1e-5)
+            assert m.bounds[1][2] == pytest.approx(0.5 * W, abs=1e-3)
+            assert 0.5 * (m.bounds[0][:2] + m.bounds[1][:2]) == pytest.approx([0.0, 0.0], abs=1e-3)
+            ext, ref_ext = m.bounds[1][:2] - m.bounds[0][:2], ref.bounds[1][:2] - ref.bounds[0][:2]
+            assert ext[0] * ext[1] <= ref_ext[0] * ref_ext[1] + 1e-6 and ext[0] >= ext[1]
+            # the face on the bed: the split face (z = 0 of the element) for an inner link, the outer face otherwise
+            on_bed = ref.vertices[:, 2].min() if down[2] < 0 else ref.vertices[:, 2].max()
+            assert abs(on_bed) == pytest.approx(0.0 if inner_link(i) else 0.5 * W, abs=1e-4)
 
 
 # ---------------------------------------------------------------------------- the element count

@@ -17,10 +17,11 @@ from shapely.geometry import Point, Polygon
 
 from exodesign.checks import InputError
 from exodesign.cli import main
-from exodesign.fabrication import KIT_FILE_PATTERNS, ChainGeometry, export_kit, kit_file_names
+from exodesign.fabrication import KIT_FILE_PATTERNS, ChainGeometry, export_kit, gap, kit_file_names
 from exodesign.routing import path_length
 
-PARTS = ([f"element_{i}" for i in range(1, 6)] + [f"pin_{k}" for k in range(1, 9)]
+ELEMENTS = [f"element_{i}_{h}" for i in range(1, 6) for h in ("zpos", "zneg")]  # every element prints as two halves
+PARTS = (ELEMENTS + [f"pin_{k}" for k in range(1, 9)]
          + ["calf_mount", "thigh_mount", "end_cap"])
 
 
@@ -42,20 +43,23 @@ def test_written_files_are_exactly_the_patterns(paper_kit):
     written = sorted(p.name for p in out.iterdir())
     assert written == sorted(kit_file_names(5, "stl")) == sorted(rep.files)
     assert all(any(rx.fullmatch(nm) for rx in KIT_FILE_PATTERNS) for nm in written)
-    for rx in KIT_FILE_PATTERNS:  # every pattern is used by some kit (stl or 3mf parts)
-        assert any(rx.fullmatch(nm) for nm in kit_file_names(5, "stl") + kit_file_names(5, "3mf"))
+    for rx in KIT_FILE_PATTERNS:  # every pattern is used by some kit (stl or 3mf parts), or is a whole element of
+        # the kits before the halves (element_3.stl: still this tool's file, --force removes it)
+        assert (any(rx.fullmatch(nm) for nm in kit_file_names(5, "stl") + kit_file_names(5, "3mf"))
+                or rx.fullmatch("element_3.stl") and not rx.fullmatch("element_3_zpos.stl"))
     for user in ("element_notes.stl", "element_1.stl.bak", "my_plate.3mf", "element_.stl", "pin_a.stl",
-                 "report.csv", "Element_1.stl", "calf_mount.step", "notes/element_1.stl"):
+                 "report.csv", "Element_1.stl", "calf_mount.step", "notes/element_1.stl", "element_1_zmid.stl",
+                 "element_1_zpos.stl.bak", "element_zpos.stl"):
         assert not any(rx.fullmatch(user) for rx in KIT_FILE_PATTERNS), user
 
 
 def test_export_refuses_an_existing_file_before_any_work(tmp_path, reference_design):
     (tmp_path / "element_notes.stl").write_bytes(b"mine")
-    (tmp_path / "element_3.stl").write_bytes(b"old")
-    with pytest.raises(InputError, match=r"element_3\.stl exists; the kit never overwrites a file"):
+    (tmp_path / "element_3_zneg.stl").write_bytes(b"old")
+    with pytest.raises(InputError, match=r"element_3_zneg\.stl exists; the kit never overwrites a file"):
         export_kit(reference_design, tmp_path)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["element_3.stl", "element_notes.stl"]
-    assert (tmp_path / "element_3.stl").read_bytes() == b"old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["element_3_zneg.stl", "element_notes.stl"]
+    assert (tmp_path / "element_3_zneg.stl").read_bytes() == b"old"
 
 
 @pytest.mark.parametrize("kwargs, match", [
@@ -138,6 +142,11 @@ def test_part_watertight_on_bed_largest_face_down(paper_kit, name):
     support = [a for nrm, a, f in zip(m.facets_normal, m.facets_area, m.facets)
                if np.max(v @ nrm) <= np.dot(m.triangles_center[f[0]], nrm) + 1e-3]
     bottom = m.area_faces[(m.face_normals[:, 2] < -1 + 1e-6) & (np.abs(m.triangles_center[:, 2]) < 1e-3)].sum()
+    if name.startswith(("element_2_", "element_4_")):
+        # the inner links' halves lie on their split face (the groove mid-plane, the core's section and the hubs, 70 %
+        # of their outer face): on the outer face the middle rings would hang past the element's ends (chain docs)
+        assert 0.6 * max(support) <= bottom < 0.99 * max(support)
+        return
     assert bottom >= 0.99 * max(support + [0.0])
 
 
@@ -161,48 +170,12 @@ def test_overhang_rule_per_part(paper_kit, name):
     assert p["overhang_fraction"] <= 0.01, f"{name}: {p['overhang_mm2']:.1f} mm^2 ({100 * p['overhang_fraction']:.2f} %)"
 
 
-#: element 2 of the 1.62 m and 2.00 m fits: 1.08 % and 1.01 %. Which faces count (slices of the print pose): the +z outer
-#: knuckle boss of the element behind joint 2 (profile z = +3.8 mm), a 19.7 mm^2 annulus over the gap layer's socket that
-#: rests on this element only along one arc (the socket rim on its own side; past the joint line it is a cantilever).
-#: The paper design's elements 2-4 and the fits' elements 3-4 have the same piece; `overhang` counts it there as a bridge
-#: only because a 0.05 mm^2 floating sliver of the flange top (itself unsupported, z = +3.7 mm) splits the resting arc
-#: into "two separate edges". The sliver comes and goes with the joint's geometry (and with the ceiling cutter's
-#: mesh refinement: at 1.0 mm instead of 0.5 mm the paper's elements 2-4 go from 0.62 % to 1.12 %), not with anything
-#: printable. Strands (verify_bridges) span about half of that annulus in either case.
-_FIT_ELEMENT_2 = pytest.mark.xfail(strict=True, reason=(
-    "known gap (issue 11): element 2 of the 1.62 m and 2.00 m fits is at 1.01-1.08 % unsupported (rule: 1 %): the +z "
-    "outer knuckle boss of the element behind joint 2 floats over the gap layer's socket (elsewhere a floating sliver "
-    "makes the same piece a 'bridge')"))
-
-
 @pytest.mark.parametrize("design", FIT_DESIGNS)
-@_FIT_ELEMENT_2
 def test_overhang_rule_per_part_of_the_fits(fit_kit_reports, design):
     rep = fit_kit_reports[design]
     assert set(rep.parts) == set(PARTS)
     bad = {n: round(100 * p["overhang_fraction"], 2) for n, p in rep.parts.items() if p["overhang_fraction"] > 0.01}
     assert not bad, f"{design}: overhang [%] {bad}"
-
-
-@pytest.mark.parametrize("design", FIT_DESIGNS)
-def test_overhang_rule_per_part_of_the_fits_but_element_2(fit_kit_reports, design):
-    rep = fit_kit_reports[design]
-    bad = {n: round(100 * p["overhang_fraction"], 2) for n, p in rep.parts.items()
-           if p["overhang_fraction"] > 0.01 and n != "element_2"}
-    assert not bad, f"{design}: overhang [%] {bad}"
-
-
-#: elements 2-4 of the paper design: the +z middle knuckle's ring of the element ahead of each joint (13 mm^2 at
-#: z = +1.6 mm in the print pose's profile height) stands on its own core over one quarter of its circumference and
-#: hangs over the cleared cone and the neighbour's socket over the other three; `overhang` counts it as a bridge (it
-#: rests along two separate edges), no strand spans it. With it, and the unspanned part of the +z outer boss of the
-#: element behind (about 9 of 19 mm^2 at z = +4.0 mm), elements 2-4 are at 1.13-1.18 % of their surface (the fits'
-#: elements 2-4: 1.03-1.40 %; element 5, which has the ring but no outer boss behind, 0.70-0.78 %).
-#: (Review: the figure moves with verify_bridges' sampling, 1.13-1.28 % over seeds 0-3 at 30 points, 1.19-1.25 % at
-#: 100-200 points, and with the slicing phase, up to 1.46 %: always above 1 %, so the xfail stays strict.)
-_FALSE_BRIDGES = pytest.mark.xfail(strict=True, reason=(
-    "known gap (issue 11): overhang() counts the cantilevered +z knuckle rings of the elements ahead of a joint as "
-    "bridges; spanned by strands, elements 2-4 are at 1.13-1.18 % unsupported"))
 
 
 _SPAN_PARTS = [n for n in PARTS if n == "pin_1" or not n.startswith("pin_")]  # every pin is the same solid
@@ -223,8 +196,7 @@ def spanned_checks(paper_chain_kit):
     return out
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=_FALSE_BRIDGES) if n in ("element_2", "element_3", "element_4")
-                                  else n for n in _SPAN_PARTS])
+@pytest.mark.parametrize("name", _SPAN_PARTS)
 def test_overhang_rule_with_the_bridges_spanned_by_strands(spanned_checks, name):
     """The 1 % rule again, with every piece `overhang` calls a bridge checked by straight strands <= max_bridge whose
     two ends rest on the part (rays down the mesh, :func:`verify_bridges`): what no strand spans counts as unsupported."""
@@ -232,29 +204,17 @@ def test_overhang_rule_with_the_bridges_spanned_by_strands(spanned_checks, name)
     assert fraction <= 0.01, f"{name}: {100 * fraction:.2f} % ({checked})"
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=_FALSE_BRIDGES) if n.startswith("element_") and n != "element_1"
-                                  else n for n in _SPAN_PARTS])
+@pytest.mark.parametrize("name", _SPAN_PARTS)
 def test_every_counted_bridge_is_spanned_by_strands(spanned_checks, paper_chain_kit, name):
     """Each piece of more than 1 mm^2 that `overhang` counts as a bridge (the mounts' strap-slot roofs) is spanned at
-    >= 90 % of its sampled points by strands no longer than max_bridge. Elements 2-5 (the element ahead of a joint) fail:
-    the +z middle knuckle ring (13 mm^2) is a cantilever, 0 % spanned."""
+    >= 90 % of its sampled points by strands no longer than max_bridge. (Before the elements printed in halves, the +z
+    middle knuckle ring of elements 2-5, 13 mm^2, counted as a bridge and was a cantilever, 0 % spanned.)"""
     _, checked, _ = spanned_checks[name]
     assert all(b["spanned"] >= 0.9 for b in checked if b["area_mm2"] > 1.0), checked
     assert all(b["longest_mm"] <= paper_chain_kit.print_profile.max_bridge_m * 1e3 for b in checked)
 
 
-#: the slice-based figure of the paper's elements 2-4 depends on where the slicing planes fall (review of s4-fab, same
-#: kit, overhang(phase=) at 0.25 / 0.3 / 0.4 / 0.5 / 0.6 / 0.75 of a layer): element 2 0.48 / 1.12 / 1.12 / 0.62 / 0.62 /
-#: 0.62 %, element 3 1.12 / 0.62 / 1.12 / 0.63 / 0.62 / 0.62 %, element 4 0.63 / 1.13 / 1.13 / 0.63 / 0.63 / 0.63 %;
-#: elements 1 and 5 move by < 0.01 %. The default phase (0.5) passes them only by the floating sliver described above.
-#: By strands (verify_bridges, 100 points) the same elements are at 1.19-1.46 % at every one of these phases.
-_PHASE_SENSITIVE = pytest.mark.xfail(strict=True, reason=(
-    "known gap (issue 11): with the slices 0.4 of a layer up instead of mid-layer, elements 2-4 of the paper design are "
-    "at 1.12-1.13 % unsupported (rule: 1 %): their 1 % pass at the default phase rests on a floating sliver"))
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=_PHASE_SENSITIVE) if n in ("element_2", "element_3", "element_4")
-                                  else n for n in PARTS if n.startswith("element_")])
+@pytest.mark.parametrize("name", ELEMENTS)
 def test_overhang_rule_per_element_at_another_slicing_phase(paper_chain_kit, name):
     """The 1 % rule with every slice 0.4 of a layer up instead of mid-layer: a printer's layer planes fall anywhere
     on the part's faces, so a pass that holds at one phase only is not a pass."""
@@ -272,42 +232,64 @@ def test_min_wall_per_part(paper_kit, name):
     assert p["min_wall_mm"] >= 1.2 - 1e-3, f"{name}: {p['min_wall_mm']:.2f} mm"
 
 
-def test_no_needless_socket_under_the_groove_slab(paper_chain_kit):
-    """In the axial gap between the groove slab and the middle knuckle (w/2 < |z| < w/2 + c) the element ahead of a
-    joint keeps its material around the running hole (its own core below, its own boss above), so its groove slab
-    does not hang over a hole; the element behind keeps its socket (the boss ahead reaches over it)."""
+def test_inner_link_hub_and_the_outer_links_through_socket(paper_chain_kit):
+    """The links alternate (odd elements outer, even inner). At every joint, in the groove slab (|z| < w/2) and the
+    axial gap beside it, the inner link's hub reaches past the joint line below the groove bottom, up to the groove
+    bottom of the outer link (eq. 1 there: in just below it, out just above it), and the outer link keeps the socket
+    clear around the pin, so that its socket runs through its core from one outer knuckle to the other."""
     chain = paper_chain_kit.chain
     geo = chain.geometry
-    z = 0.5 * geo.groove_width_m * 1e3 + 0.5 * geo.joint_clearance_m * 1e3
-    r_socket = (geo.boss_radius_m + geo.joint_clearance_m) * 1e3
+    w2, c = 0.5 * geo.groove_width_m * 1e3, geo.joint_clearance_m * 1e3
+    rho, r_socket = geo.boss_radius_m * 1e3, (geo.boss_radius_m + geo.joint_clearance_m) * 1e3
+    assert [chain.press_element(j) for j in range(1, 5)] == [0, 2, 2, 4]
+    assert [chain.running_element(j) for j in range(1, 5)] == [1, 1, 3, 3]
     for j in range(1, geo.n_elements):
         q, t, n = chain.pins[j - 1], chain.tangents[j], chain.normals[j]
-        ahead_pt = q + 2.0 * t - 1.0 * n   # 2 mm ahead of the joint line, below the axis: the ahead's own territory
-        behind_pt = q - 2.0 * t - 1.0 * n
-        for zz in (z, -z):
-            assert shapely_section(chain.elements[j], zz).contains(Point(*ahead_pt))
-            behind = shapely_section(chain.elements[j - 1], zz)
-            assert behind.distance(Point(*q)) >= r_socket - 1e-2 and not behind.contains(Point(*behind_pt))
+        press, run = chain.press_element(j), chain.running_element(j)
+        into_press = t if press == j else -t  # the outer link's side of the joint line
+        for zz in (0.6, -0.6, w2 + 0.5 * c, -(w2 + 0.5 * c)):
+            hub = shapely_section(chain.elements[run], zz)
+            outer = shapely_section(chain.elements[press], zz)
+            assert hub.contains(Point(*(q + 1.5 * into_press - 1.0 * n)))       # the hub, past the joint line
+            assert outer.distance(Point(*q)) >= r_socket - 1e-2                   # the socket, through the core
+            if abs(zz) < w2:  # the hub's top is the groove bottom
+                on = q + 0.5 * rho * into_press
+                assert hub.contains(Point(*(on - 0.05 * n))) and not hub.contains(Point(*(on + 0.05 * n)))
 
 
 def test_groove_ceiling_is_45_deg(paper_chain_kit):
-    """Above the groove (z > w/2) the +z flange starts at u = z - w/2: a 45 deg ceiling, not a ledge."""
+    """Above the groove (z > w/2) an inner link's flanges start at u = |z| - w/2: a 45 deg ceiling, not a ledge (it
+    prints on its split face); an outer link's groove walls are upright (it prints on its outer faces: the groove
+    opens upwards)."""
     chain = paper_chain_kit.chain
     geo = chain.geometry
     w2 = 0.5 * geo.groove_width_m * 1e3
-    i = 2
+    _check_ceiling(chain, w2, 1, (1.0, 2.0, 3.0, -1.0, -2.0, -3.0))  # element 2, an inner link: both sides
+    i = 2  # element 3, an outer link
+    mid = 0.5 * (chain.joints[i] + chain.joints[i + 1])
+    chord = chain.joints[i + 1] - chain.joints[i]
+    n_out = np.array([chord[1], -chord[0]]) / np.linalg.norm(chord)
+    base = shapely_section(chain.elements[i], 0.0)
+    groove = max(u for u in np.arange(-2.0, 14.0, 0.01) if base.contains(Point(*(mid + u * n_out))))
+    for z in (w2 + 1.0, w2 + 2.0, -(w2 + 2.0)):
+        sec = shapely_section(chain.elements[i], z)
+        top = max(u for u in np.arange(-2.0, 14.0, 0.01) if sec.contains(Point(*(mid + u * n_out))))
+        assert top - groove == pytest.approx(geo.groove_depth_m * 1e3, abs=0.05)  # the full flange
+
+
+def _check_ceiling(chain, w2, i, dzs):
     mid = 0.5 * (chain.joints[i] + chain.joints[i + 1])
     chord = chain.joints[i + 1] - chain.joints[i]
     n_out = np.array([chord[1], -chord[0]]) / np.linalg.norm(chord)
     # the groove bottom under mid-chord: sag of the arc below the chord is small; find it by a ray
-    for dz in (1.0, 2.0, 3.0):
-        z = w2 + dz
+    for dz in dzs:
+        z = (w2 + abs(dz)) * np.sign(dz)
         sec = shapely_section(chain.elements[i], z)
         heights = [u for u in np.arange(-2.0, 14.0, 0.01) if sec.contains(Point(*(mid + u * n_out)))]
         top = max(heights)
         base = shapely_section(chain.elements[i], 0.0)
         groove = max(u for u in np.arange(-2.0, 14.0, 0.01) if base.contains(Point(*(mid + u * n_out))))
-        assert top - groove == pytest.approx(dz, abs=0.05)
+        assert top - groove == pytest.approx(abs(dz), abs=0.05)
 
 
 # ---------------------------------------------------------------------------- mounting holes (ray test)
@@ -376,22 +358,20 @@ def test_pin_and_knuckle_clearance_by_sections(paper_chain_kit):
     """Independent of min_gap: the running hole's section around the pin, and the axial knuckle gap by rays."""
     kit = paper_chain_kit
     chain, geo = kit.chain, kit.chain.geometry
-    q = chain.pins[1]
+    q = chain.pins[1]  # joint 2: element 2 (an inner link) turns on the pins, element 3 (outer) holds them
     k2 = 0.5 * geo.knuckle_width_m * 1e3
-    ahead = chain.elements[2]
-    sec = shapely_section(ahead, 0.5 * (k2 + 0.5 * geo.groove_width_m * 1e3 + 0.3))  # in its middle knuckle boss
-    # the +z middle ring is cut open towards the element behind (its upper quarter past the joint line): the pin's
-    # axis lies outside the section, its nearest material is the running hole's wall
+    run, press = chain.elements[chain.running_element(2)], chain.elements[chain.press_element(2)]
+    assert (chain.running_element(2), chain.press_element(2)) == (1, 2)
+    sec = shapely_section(run, 0.5 * (k2 + 0.5 * geo.groove_width_m * 1e3 + 0.3))  # in its middle knuckle boss
     radial = shapely.distance(Point(*q), sec) - 0.5 * geo.pin_diameter_m * 1e3  # the pin's vertices are nominal
     assert 2 * radial == pytest.approx(0.3, abs=2e-3)  # diametral: the hole's flats are at the nominal radius
-    behind = chain.elements[1]
-    # between hole and boss rim, ahead of the joint line, under a tip of the C boss behind (it wraps 35 deg past the
-    # normal), on the core side
+    # between hole and boss rim, past the joint line on the outer link's side, below the axis: the inner link's middle
+    # ring under the outer link's outer boss
     a = math.radians(20.0)
     p = q + 2.0 * (math.sin(a) * chain.tangents[2] - math.cos(a) * chain.normals[2])
-    top_ahead = max(z for z in _hits_z(ahead, *p) if z > 0)
-    above = min(z for z in _hits_z(behind, *p) if z > top_ahead)
-    assert above - top_ahead == pytest.approx(0.3, abs=1e-3)
+    top_ring = max(z for z in _hits_z(run, *p) if z > 0)
+    above = min(z for z in _hits_z(press, *p) if z > top_ring)
+    assert above - top_ring == pytest.approx(0.3, abs=1e-3)
 
 
 # ---------------------------------------------------------------------------- lock accuracy
@@ -653,3 +633,44 @@ def test_bom_lists_the_shims_only_with_seats(reference_design):
     shim = [it for it in seated if "shim" in it.item]
     assert len(shim) == 1 and shim[0].quantity == 4 and "0.05-0.45 thick" in shim[0].size
     assert shim[0].size.startswith("2.5 x 14.6")
+
+
+# ---------------------------------------------------------------------------- the halves of an element
+def test_element_halves_join_on_the_pins(paper_chain_kit):
+    """Each element prints as two halves that make it up exactly (volumes add up, the split faces at z = 0 are the same
+    outline: flush), and each half lies on the pins of both its joints (coaxial, on chain.pins): the inner link's halves
+    run on them with the running clearance, the outer link's grip them (press fit); an end element's halves are also
+    held by the two bolts through them (calf mount at A, end cap at C). So neither half can turn against the other."""
+    from exodesign.fabrication import pin_solids
+    from exodesign.fabrication.chain import inner_link
+
+    kit = paper_chain_kit
+    chain, geo = kit.chain, kit.chain.geometry
+    n = geo.n_elements
+    pins = {(j, side): pin for j, side, pin in pin_solids(chain)}
+    r_bolt = 0.5 * geo.mount_hole_diameter_m * 1e3
+    for i in range(n):
+        top, bot = kit.parts[f"element_{i + 1}_zpos"][0], kit.parts[f"element_{i + 1}_zneg"][0]
+        assert kit.parts[f"element_{i + 1}_zpos"][1] == kit.parts[f"element_{i + 1}_zneg"][1] == ("element", i)
+        assert top.volume() + bot.volume() == pytest.approx(chain.elements[i].volume(), rel=1e-6)
+        assert top.bounding_box()[2] == pytest.approx(0.0, abs=1e-9) and bot.bounding_box()[5] == pytest.approx(0.0, abs=1e-9)
+        a, b = shapely_section(top, 1e-3), shapely_section(bot, -1e-3)
+        assert a.symmetric_difference(b).area < 1e-3 * a.area  # flush: the same split face on both
+        for j in (i, i + 1):
+            if not 1 <= j <= n - 1:
+                continue
+            q = chain.pins[j - 1]
+            for half, side in ((top, +1), (bot, -1)):
+                assert _hits_z(half, *q) == []  # the hole is open along the pin axis
+                pin = pins[(j, side)]
+                if inner_link(i):  # runs on the pin: 0.15 mm radial clearance all along
+                    assert 0.15 - 1e-3 <= gap(pin, half) < 0.16
+                else:  # grips it: the press fit overlaps
+                    assert (pin ^ half).volume() > 0.0
+        holes = chain.mount_holes if i == 0 else chain.cap_holes if i == n - 1 else []
+        for h in holes:
+            for half in (top, bot):
+                assert _hits_z(half, *h) == []
+                ring = [h + (r_bolt * math.sqrt(2.0) + 0.6) * np.array([math.cos(t), math.sin(t)])
+                        for t in np.radians(np.arange(0.0, 360.0, 45.0))]
+                assert all(len(_hits_z(half, *p)) == 2 for p in ring)  # material round the bolt in each half

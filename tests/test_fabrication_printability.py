@@ -276,7 +276,7 @@ def _wall_one_pass(solid, min_area, reach=100.0, min_width=5e-3):
     return float(th[o][min(int(np.searchsorted(np.cumsum(ar[o]), min_area)), len(o) - 1)])
 
 
-@pytest.mark.parametrize("name", ["element_2", "calf_mount", "thigh_mount"])
+@pytest.mark.parametrize("name", ["element_2_zpos", "calf_mount", "thigh_mount"])
 def test_wall_thickness_near_pass_gives_the_one_pass_figure(paper_chain_kit, name):
     """wall_thickness casts short rays first and only the near walls again at full reach: the same float as one pass
     of full-length rays from every face, with and without the wedge allowance."""

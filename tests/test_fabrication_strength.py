@@ -50,9 +50,11 @@ def test_pin_shear_by_hand_for_joint_1(paper_kit):
     assert jt["stress_MPa"]["pin_shear"] == pytest.approx(tau / 1e6, rel=1e-9)
     allow = 35e6 / math.sqrt(3.0)  # a printed PLA pin, shear across its layers
     assert jt["margin"]["pin_shear"] == pytest.approx(allow / (2.0 * tau) - 1.0, rel=1e-9)
-    # bearing on the 1.95 mm middle knuckle (half the knuckle less half the groove and the axial gap)
+    # bearing on the 1.95 mm middle knuckle (half the knuckle less half the groove and the axial gap), a half ring
+    # below the groove bottom: the pin bears on d / 2 = 1 mm of its height (the outer knuckle: 2 mm x 3.5 mm)
     assert st["knuckle_mm"] == pytest.approx(3.5 - 1.25 - 0.3)
-    assert jt["stress_MPa"]["bearing"] == pytest.approx(0.5 * jt["pin_force_N"] / (2.0 * 1.95), rel=1e-9)
+    assert st["bearing_area_mm2"] == pytest.approx(min(1.0 * 1.95, 2.0 * 3.5))
+    assert jt["stress_MPa"]["bearing"] == pytest.approx(0.5 * jt["pin_force_N"] / (1.0 * 1.95), rel=1e-9)
     assert jt["stress_MPa"]["lock_contact"] == pytest.approx(jt["lock_force_N"] / (2.5 * 14.6), rel=1e-9)
 
 
@@ -106,7 +108,7 @@ def test_the_paper_kit_warns_and_a_strong_enough_one_passes(paper_kit):
 
 
 def test_press_fit_by_rays_from_the_pin_axis(paper_kit):
-    """Retention: in the outer knuckles of the element behind each joint, rays from the pin axis (manifold3d
+    """Retention: in the outer knuckles of the outer link at each joint, rays from the pin axis (manifold3d
     ray_cast, 96 directions) meet the hole wall no farther than the pin's inscribed radius less half the print
     profile's interference, so the pin is gripped by >= press_fit all round; the report's figure agrees."""
     kit, rep = paper_kit[0], paper_kit[1]
@@ -119,7 +121,7 @@ def test_press_fit_by_rays_from_the_pin_axis(paper_kit):
             for a in np.linspace(0.0, 2 * math.pi, 96, endpoint=False):
                 o = (float(p[0]), float(p[1]), zs)
                 d = (math.cos(a), math.sin(a), 0.0)
-                hits = chain.elements[j - 1].ray_cast(o, tuple(np.add(o, np.multiply(d, 3.0))))
+                hits = chain.elements[chain.press_element(j)].ray_cast(o, tuple(np.add(o, np.multiply(d, 3.0))))
                 assert hits, (j, zs, a)
                 far.append(hits[0].distance * 3.0)
             assert 2.0 * (r_pin_in - max(far)) >= pp.press_fit_m * 1e3 - 1e-6, (j, zs)

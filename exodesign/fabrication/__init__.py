@@ -11,6 +11,7 @@ from .assembly import SWEEP_DEG, SweepResult, interference_sweep, pose_kit
 from .bom import BomItem, bill_of_materials, bom_csv
 from .chain import (
     ASSEMBLY_NAME,
+    HALF_SUFFIXES,
     N_ELEMENTS_MAX,
     ChainGeometry,
     ChainSolids,
@@ -19,7 +20,9 @@ from .chain import (
     curve_frame,
     joint_arc_lengths,
     locking_angles,
+    inner_link,
     min_elements,
+    split_element,
     to_frame,
 )
 from .kit import (
@@ -32,6 +35,8 @@ from .kit import (
     export_kit,
     kit_bom,
     kit_file_names,
+    motion_parts,
+    pose_part,
 )
 from .mounts import MountGeometry, calf_mount, end_cap, thigh_mount, thigh_mount_standoff_m
 from .pins import pin_length_mm, pin_solids
@@ -51,4 +56,5 @@ __all__ = [
     "KIT_FILE_PATTERNS", "thigh_mount_standoff_m",
     "joint_loads", "joint_strength", "peak_tendon_force_N",
     "verify_bridges",
+    "HALF_SUFFIXES", "inner_link", "split_element", "motion_parts", "pose_part",
 ]

@@ -6,7 +6,8 @@ Poses (profile frame of eq. 1, mm; every motion is a rotation about an axis para
   locked pose (an element is locked when E lies beyond its start);
 * the elements after E align on the free tendon E-D: each turns about its proximal pin to the
   direction of E->D, within its joint's range (unbending from the lock by at most the fold relief);
-  the pins ride with the element behind their joint, the end cap with element N;
+  the pins ride with the outer link of their joint (which holds them in its press-fit holes), the end cap with
+  element N;
 * the thigh mount rotates with the thigh about the knee centre O (eq. 3).
 
 Interference. All motion is planar, so two parts interfere exactly when, at some height z,
@@ -101,7 +102,7 @@ def pose_kit(kit_parts, chain, profile, attachment, theta, *, route_ed=None, cur
         if isinstance(role, tuple) and role[0] == "element":
             out[name] = T[role[1]]
         elif isinstance(role, tuple) and role[0] == "pin":
-            out[name] = T[role[1] - 1]  # with the element behind its joint
+            out[name] = T[chain.press_element(role[1])]  # with the outer link of its joint (the press fit)
         elif role == "cap":
             out[name] = T[n - 1]
         elif role == "thigh":
@@ -161,7 +162,7 @@ def interference_sweep(kit_parts, chain, profile, attachment, theta_deg=SWEEP_DE
     -------
     SweepResult
 
-    A pin and the element behind its joint overlap by design (the press fit, ``ChainGeometry.press_fit_m``): that
+    A pin and the outer link of its joint overlap by design (the press fit, ``ChainGeometry.press_fit_m``): that
     pair may overlap by the press-fit annulus between the pin polygon and the hole's inscribed circle, no more, and only
     at the sections through the press-fit knuckles (the outer ones, ``knuckle_width / 2 <= |z| <= block_width / 2``).
     """
@@ -186,13 +187,14 @@ def interference_sweep(kit_parts, chain, profile, attachment, theta_deg=SWEEP_DE
     # the pin's polygon less the hole polygon's inscribed circle [mm^2]
     press = 0.5 * _SEGS * r_p * r_p * math.sin(2 * math.pi / _SEGS) - math.pi * r_h * r_h
     roles = {nm: kit_parts[nm][1] for nm in names}
-    # only where the press fit is: the outer knuckles of the element behind (|z| from the middle knuckle's edge plus
+    # only where the press fit is: the outer knuckles of the outer link (|z| from the middle knuckle's edge plus
     # the axial gap to the flange face); elsewhere along the pin a pin/element overlap is a real interference
     k2, W2 = 0.5 * geo.knuckle_width_m * MM, 0.5 * geo.block_width_m * MM
     z_press = np.where((np.abs(zs) >= k2) & (np.abs(zs) <= W2 + 1e-9), max(press, 0.0), 0.0)
     allowed = {(a, b): z_press for a in names for b in names
                if isinstance(roles[a], tuple) and roles[a][0] == "element"
-               and isinstance(roles[b], tuple) and roles[b][0] == "pin" and roles[b][1] == roles[a][1] + 1}
+               and isinstance(roles[b], tuple) and roles[b][0] == "pin"
+               and chain.press_element(roles[b][1]) == roles[a][1]}
     no_allowance = np.zeros(len(zs))
     cache = {}
     hits, locked_list, checked = [], [], 0

@@ -67,7 +67,8 @@ def bill_of_materials(*, n_elements, pin_diameter_mm, pin_length_mm, clamp_width
                 f"{shim_range_mm[1]:.2f} thick in 0.05 steps", "brass or steel shim sheet, +-0.005",
                 "lock_shim_m +- 2 x print error; pick per joint to fill the printed gap")]
     return shims + [
-        BomItem("chain element (printed)", n_elements, "element_1 .. element_%d" % n_elements, "FDM, PETG/ABS",
+        BomItem("chain element half (printed; the two halves of an element join on its pins)", 2 * n_elements,
+                "element_1_zpos, element_1_zneg .. element_%d_zneg" % n_elements, "FDM, PETG/ABS",
                 "design profile, n_elements"),
         BomItem("hinge pin (printed, or the steel dowel below)", n_pins,
                 f"d {pin_diameter_mm:.1f} x {pin_length_mm:.1f}", "FDM", "chain geometry"),

@@ -18,17 +18,31 @@ on the tendon side, ``N = -n`` the inward one):
   points ``Q_j`` (equal arc-length split), and the hinge axis passes through
   ``Q_j`` itself, on the groove bottom. The pin does not cross the groove
   slot: each joint has two coaxial pin holes, one in each flange
-  (``w/2 <= |z| <= W/2``), open towards the groove wall. Three knuckles per
-  flange side: in the middle knuckle (``|z| <= knuckle_width/2``) the element
-  towards C carries a boss disc of radius ``rho = hole radius + boss_wall``
-  around the axis and the element towards A a socket of radius
-  ``rho + joint_clearance``; in the outer knuckles the roles swap; an axial gap
-  of ``joint_clearance`` separates them. The bosses are full rings: when the lock faces carry the
+  (``w/2 <= |z| <= W/2``), open towards the groove wall. The elements alternate, like the links of a roller chain:
+  the odd ones (1, 3, 5, ...) are *outer links*, the even ones *inner links*, so every joint joins one of each.
+  Three knuckles per flange side: in the middle knuckle (``|z| <= knuckle_width/2``) the inner link carries a
+  boss disc of radius ``rho = hole radius + boss_wall`` around the axis (a full ring, and the pin runs in it) and
+  the outer link a socket of radius ``rho + joint_clearance``; in the outer knuckles the roles swap (the outer
+  link's bosses hold the pins in press-fit holes); an axial gap of ``joint_clearance`` separates them. In the
+  groove slab and the axial gap beside it the inner link's *hub* continues the middle rings through the groove
+  below the groove bottom (the half disc of radius ``rho`` under the neighbour's groove bottom, whose top is that
+  neighbour's segment of eq. 1), and the outer link is cut by the socket there, so its sockets run through its
+  whole core from one outer knuckle to the other. The bosses are full rings: when the lock faces carry the
   tendon's bending moment the pin pulls the two elements together, i.e. it bears on the side of each
-  boss that faces the neighbour. The +z middle ring stands in a 45 deg cone cleared about the pin and is
-  put back after the cutters; the element behind each joint has a 45 deg countersink about the pin above
-  the groove bottom, so its groove ceiling meets the socket wall at a right or blunt angle (no wedge
-  under the minimum wall). In the groove slot the element ends
+  boss that faces the neighbour. The inner link's middle rings are half rings below the groove bottom (above it they
+  would hang over the groove when printed), standing in 45 deg cones cleared about the pin, put back after the
+  cutters.
+* **Printing in halves.** Every element is printed as two halves, split at the groove mid-plane ``z = 0``
+  (:func:`split_element`): the ``+z`` half ``element_<k>_zpos`` and the ``-z`` half ``element_<k>_zneg``. An outer
+  link's halves print on their outer faces (``|z| = W/2``), so their bosses, which reach past the joint lines
+  into the inner links' sockets, lie on the bed; an inner link's halves print on the split face, so their hubs
+  carry the middle rings from the bed up (both of its flanges have the 45 deg groove ceiling; an outer link's groove
+  walls stay upright, its groove opens upwards on the bed). Printed whole, every
+  boss but the lowest would hang past its element's end over air. The halves join on the pins: each half of an
+  element lies on both of its joints' pins (the end elements on one pin and the two bolts of the calf mount or the
+  end cap), so they cannot turn against each other, and the outer links' knuckles hold the inner links' halves
+  together axially.
+  In the groove slot the element ends
   are plain: the two groove segments meet at ``Q_j`` with only the edge
   rounding between them, so the groove bottom is continuous across the joint.
 * **Locking.** Below the axis both end faces lie on the same normal line: in
@@ -90,11 +104,16 @@ __all__ = [
     "check_n_elements",
     "build_chain",
     "to_frame",
+    "inner_link",
+    "split_element",
+    "HALF_SUFFIXES",
     "ASSEMBLY_NAME",
     "N_ELEMENTS_MAX",
 ]
 
 ASSEMBLY_NAME = "chain_assembly_locked"
+#: file-name suffixes of an element's two printed halves, ``+z`` then ``-z`` (``element_<k>_zpos``, ...)
+HALF_SUFFIXES = ("zpos", "zneg")
 _ROUND_SEGS = 16  # segments per full circle of the edge rounding
 _SIMPLIFY_MM = 1e-4  # edge collapse tolerance after the booleans [mm]
 _LAYER_SHRINK_MM = 1e-3  # per-layer inset of the stacked slabs [mm]
@@ -284,9 +303,13 @@ def _warped_slab(sec, line, z_of_u):
 def _ceiling_cutters(lay: _Layout, geo: ChainGeometry, i: int) -> list:
     """Solids removing element ``i``'s +z flange above the plane ``z = w/2 + u`` (a 45 deg groove ceiling) [mm].
 
-    Printed on its -z side face, the +z flange would hang over the empty groove as a flat ledge; cut at
+    Only the inner links have them (an outer link prints on its outer faces, its groove opening upwards). Printed on
+    its split face, the +z flange would hang over the empty groove as a flat ledge; cut at
     45 deg (``u`` = height above the groove bottom) it prints without support. The cut stops at the joint
     lines: a boss past the line keeps its full height (cut, it would be a thin plate).
+
+    (For an inner link the same cutters, mirrored, shape its -z flange too: :func:`_element_solids`.) Roles below:
+    the inner link is called "the element ahead", the outer link "the element behind", at either of its joints.
 
     Where the +z middle knuckle boss (the element ahead of a joint) lies under the socket of the gap layer, the
     45 deg ceiling and the flat top of the knuckle would meet in a wedge thinner than the minimum wall: there the
@@ -303,13 +326,16 @@ def _ceiling_cutters(lay: _Layout, geo: ChainGeometry, i: int) -> list:
     line = LineString(_band_rings(lay, geo, i, 0.0, 0.0)[0])  # the groove bottom (with the fitting at A)
     sec = _band(lay, geo, i, H, core=0.0)
     out = [_warped_slab(sec, line, lambda u, top: np.where(top, w2 + np.minimum(u, H) + 0.02, w2 - 0.3))]
-    if i > 0:
+    n = geo.n_elements
+    joints = [(j, sd) for j, sd in ((i, +1), (i + 1, -1)) if 1 <= j <= n - 1]
+    for j, sd in joints:
+        out.append(_ring_chamfer(lay, geo, j))  # the middle ring above the groove bottom: a half ring
         u_f = k2 - w2 - geo.min_wall_m * MM       # the knuckle top is flat up to here, then falls at 45 deg
         u_lo = u_f - 0.5
         z_top = k2 + c + 1.0                      # into the gap and outer sockets: empty there anyway
         # over the socket's disc about the pin (outside it the knuckle above or below rests on this element)
-        foot = (sec - _band(lay, geo, i, u_lo, core=0.0)) ^ _disc(lay.pins[i - 1], (rho + c) / math.cos(
-            math.pi / _SEGS), lay.n_out[i])
+        foot = (sec - _band(lay, geo, i, u_lo, core=0.0)) ^ _disc(lay.pins[j - 1], (rho + c) / math.cos(
+            math.pi / _SEGS), lay.n_out[j])
         if not foot.is_empty():
             out.append(_warped_slab(foot, line, lambda u, top: np.where(top, z_top, k2 + u_f - u)))
         # the ring's upper quarter past the joint line is cleared here with the flange around it (as a C it stood over
@@ -319,12 +345,12 @@ def _ceiling_cutters(lay: _Layout, geo: ChainGeometry, i: int) -> list:
         # does not refill (z above k2 - 0.002, radii past rho up to R); left out, elements 3-4 go from 0.63 to
         # 1.12 % overhang because 19 mm^2 that the overhang measure counts as a bridge (over the gap layer, z ~ +4 mm)
         # become unsupported. So the 1 % of elements 3-4 rests on that bridge classification: check it in a slicer.
-        q, up = lay.q[i], lay.n_out[i]
-        tg = np.array([-up[1], up[0]])
+        q, up = lay.q[j], lay.n_out[j]
+        tg = sd * np.array([-up[1], up[0]])
         R = rho + 0.5 * c
         quad = _cs_polygon(np.array([q + a * tg + v * up for a, v in ((-R - 1.0, 0.0), (0.0, 0.0), (0.0, R + 1.0),
                                                                       (-R - 1.0, R + 1.0))]))
-        tip = _disc(lay.pins[i - 1], R, up) ^ quad
+        tip = _disc(lay.pins[j - 1], R, up) ^ quad
         out.append(tip.extrude(k2 - w2).translate((0.0, 0.0, w2 + 0.02)))
         # above the groove bottom, around the pin, the 45 deg ceiling, the knuckle's 45 deg top and the flat faces of the
         # knuckles and gaps all meet the upright running hole and socket walls in acute wedges (0.4-0.9 mm). A 45 deg
@@ -336,24 +362,9 @@ def _ceiling_cutters(lay: _Layout, geo: ChainGeometry, i: int) -> list:
         a = k2 + c - w2 + r_s + geo.min_wall_m * MM / math.sqrt(2.0)  # apex height above z = w/2 [mm]
         from manifold3d import Manifold
 
-        p = lay.pins[i - 1]
+        p = lay.pins[j - 1]
         cone = Manifold.cylinder(a + 0.3, a + 0.3, 0.0, 2 * _SEGS).translate((float(p[0]), float(p[1]), w2 - 0.3))
         out.append(cone ^ _band(lay, geo, i, H, core=0.0).extrude(a + 0.6).translate((0.0, 0.0, w2 - 0.3)))
-    if i < geo.n_elements - 1:
-        # the element behind the distal joint: its 45 deg ceiling meets the upright socket wall around the element
-        # ahead's boss in an acute wedge (0.3-0.9 mm thick on the socket's upper side). A 45 deg countersink about
-        # the pin, from the groove bottom up to the top of the gap layer (where it has the socket's radius), chamfers
-        # the rim: it meets the ceiling at a right or blunt angle. It stops there: above is this element's own
-        # outer knuckle boss, which holds the pin.
-        from manifold3d import Manifold
-
-        r_s = (rho + c) / math.cos(math.pi / _SEGS)
-        z_hi = k2 + c
-        h_c = z_hi - (w2 - 0.3)
-        sink = Manifold.cylinder(h_c, r_s + h_c, r_s, 2 * _SEGS)
-        p = lay.pins[i]
-        sink = sink.translate((float(p[0]), float(p[1]), w2 - 0.3))
-        out.append(sink ^ _band(lay, geo, i, H, core=0.0).extrude(h_c).translate((0.0, 0.0, w2 - 0.3)))
     return out
 
 
@@ -396,11 +407,11 @@ def _shim_pocket(lay: _Layout, geo: ChainGeometry, j: int):
 def _section(lay: _Layout, geo: ChainGeometry, i: int, h: float, knuckle: str, extend: float = 0.0):
     """2D section of element ``i`` in a layer of outward height ``h`` [mm] and knuckle role.
 
-    ``knuckle``: ``"middle"`` (the element towards C has the boss), ``"outer"`` (the element towards A
-    has it), ``"gap"`` (sockets on both) or ``"gap_in"`` (the axial gap between the groove slab and the middle
-    knuckle: a socket only on the element behind the joint, where the boss ahead reaches past the joint line;
-    the element ahead has its own core below and its own boss above, so its socket there would only leave
-    the groove slab's core hanging over a hole when printed).
+    ``knuckle``: ``"middle"`` (the inner link has the boss), ``"outer"`` (the outer link has it), ``"gap"``
+    (sockets on both) or ``"gap_in"`` (the axial gap between the groove slab and the middle knuckle). In the groove
+    slab (``h = 0``) and in ``"gap_in"`` the inner link has its hub (the boss disc below the neighbour's groove
+    bottom) and the outer link the socket, so that the hub carries the middle ring from the split face up when the
+    inner link's halves are printed.
     """
     from manifold3d import CrossSection, JoinType, OpType
 
@@ -412,18 +423,21 @@ def _section(lay: _Layout, geo: ChainGeometry, i: int, h: float, knuckle: str, e
     cuts += [_lock_notch(lay, geo, j, side, h) for j, side in ((i, +1), (i + 1, -1)) if 1 <= j <= n - 1]
     if geo.lock_shim_m > 0.0 and i >= 1:
         cuts.append(_shim_pocket(lay, geo, i))
-    ends = []
-    if h <= 1e-9:
-        pass  # groove slot: plain ends on the normal lines
-    elif i > 0:
-        ends.append((i, +1))      # proximal joint, this element is ahead of it
-    if h > 1e-9 and i < n - 1:
-        ends.append((i + 1, -1))  # distal joint, this element is behind it
+    ends = [(j, sd) for j, sd in ((i, +1), (i + 1, -1)) if 1 <= j <= n - 1]
+    role = +1 if inner_link(i) else -1
+    r_s0 = (rho + g) / math.cos(math.pi / _SEGS)
     for j, side in ends:
-        boss = (knuckle == "middle" and side > 0) or (knuckle == "outer" and side < 0)
+        nb = i - 1 if side > 0 else i + 1
+        if h <= 1e-9 or knuckle == "gap_in":
+            if role > 0:   # the inner link's hub below the groove bottom, past the joint line
+                bosses.append(_disc(lay.pins[j - 1], rho, lay.n_out[j]) ^ _band(lay, geo, nb, 0.0))
+            else:
+                cuts.append(_disc(lay.pins[j - 1], r_s0, lay.n_out[j]))
+            if h > 1e-9:
+                cuts.append(_relief(lay, geo, j, side, h))
+            continue
+        boss = (knuckle == "middle" and role > 0) or (knuckle == "outer" and role < 0)
         cuts.append(_relief(lay, geo, j, side, h))
-        if knuckle == "gap_in" and side > 0:
-            continue  # own material above and below: no socket (see the docstring)
         if boss:
             # a full ring: the pin bears towards the neighbour under the tendon's bending moment, so the
             # boss is closed there (a C open to the neighbour would
@@ -488,15 +502,54 @@ def _element_solids(lay: _Layout, geo: ChainGeometry, extend: float = 0.0, merge
         solid = Manifold.batch_boolean(slabs, OpType.Add)
         cut = sorted({j for i in grp for j in (i, i + 1) if 1 <= j <= n - 1})
         cut = [holes[j - 1] for j in cut] + (mount if 0 in grp else []) + (cap if n - 1 in grp else [])
-        cut += [m for i in grp for m in _ceiling_cutters(lay, geo, i)]
+        for i in grp:
+            # an inner link prints on its split face: both of its flanges hang over the groove, both get the 45 deg
+            # ceiling. An outer link prints on its outer faces: its groove opens upwards, its walls stay upright
+            if inner_link(i):
+                ceil = _ceiling_cutters(lay, geo, i)
+                cut += ceil + [m.mirror((0.0, 0.0, 1.0)) for m in ceil]
         if cut:
             solid = Manifold.batch_boolean([solid] + cut, OpType.Subtract)
-        rings = [_pz_middle_ring(lay, geo, i) for i in grp if i > 0]
+        rings = [_pz_middle_ring(lay, geo, j) for i in grp if inner_link(i) for j in (i, i + 1) if 1 <= j <= n - 1]
+        rings += [r.mirror((0.0, 0.0, 1.0)) for r in rings]
         if rings:
             solid = Manifold.batch_boolean([solid] + rings, OpType.Add)
         # collapse sub-micron boolean seams so the float32 STL stays watertight
         elements.append(solid.simplify(_SIMPLIFY_MM))
     return elements
+
+
+def inner_link(i: int) -> bool:
+    """Whether element ``i`` (0-based, 0 at A) is an inner link: its middle knuckles carry the running rings and the
+    hubs; the outer links (even ``i``, element 1 at A among them) hold the pins in their outer knuckles."""
+    return int(i) % 2 == 1
+
+
+
+def split_element(solid, inner: bool):
+    """An element's two printed halves, cut at ``z = 0``, and the face each is printed on [mm].
+
+    Parameters
+    ----------
+    solid : manifold3d.Manifold, the element (any frame with the groove mid-plane at z = 0) [mm]
+    inner : bool, an inner link (printed on the split face) or an outer link (on its outer faces)
+
+    Returns
+    -------
+    ((+z half, down direction), (-z half, down direction)): the halves in the element's frame and the direction
+    (3,) that points down when each is printed (:func:`.printability.print_pose`)
+    """
+    from manifold3d import Manifold
+
+    lo, hi = np.asarray(solid.bounding_box()[:3]), np.asarray(solid.bounding_box()[3:])
+    size = hi - lo + 2.0
+    box = Manifold.cube((float(size[0]), float(size[1]), float(size[2])))
+    up = box.translate((float(lo[0] - 1.0), float(lo[1] - 1.0), 0.0))
+    down = box.translate((float(lo[0] - 1.0), float(lo[1] - 1.0), float(-size[2])))
+    top, bot = solid ^ up, solid ^ down
+    if inner:  # on the split face: the hubs carry the middle rings from the bed up
+        return (top, (0.0, 0.0, -1.0)), (bot, (0.0, 0.0, 1.0))
+    return (top, (0.0, 0.0, 1.0)), (bot, (0.0, 0.0, -1.0))  # on the outer faces: the bosses on the bed
 
 
 def _pz_middle_ring(lay: _Layout, geo: ChainGeometry, i: int):
@@ -517,7 +570,31 @@ def _pz_middle_ring(lay: _Layout, geo: ChainGeometry, i: int):
     ring = Manifold.cylinder(z1 - z0, r_out, r_out, 2 * _SEGS) - Manifold.cylinder(z1 - z0 + 0.2, r_in, r_in, 2 * _SEGS
                                                                                   ).translate((0.0, 0.0, -0.1))
     p = lay.pins[i - 1]
-    return ring.translate((float(p[0]), float(p[1]), z0))
+    return ring.translate((float(p[0]), float(p[1]), z0)) - _ring_chamfer(lay, geo, i)
+
+
+def _ring_chamfer(lay: _Layout, geo: ChainGeometry, j: int):
+    """What joint ``j``'s inner link loses of its middle rings above the groove bottom [mm]: ``{u > 0}`` within
+    ``rho + 0.05`` of the pin, for ``w/2 - 0.1 < z < knuckle_width/2 + 0.1`` (``u`` the height above the groove bottom
+    along the joint's normal; mirrored for the -z ring).
+
+    The inner link's halves print on the split face: below each middle ring lies the hub, but only under the groove
+    bottom (``u <= 0``), since the groove slot above it stays empty. The ring's upper half would hang over the groove as
+    a 1.5 mm wide ledge (8.4 mm^2 per ring, no strand spans it), and cut at 45 deg instead it would lie thinner than
+    the minimum wall under its flat top and meet the running hole's wall in a knife edge. So the middle rings are half
+    rings, cut by the plane through the pin axis (square to the hole's wall). They stay closed towards the neighbour,
+    where the pin bears under the lock's moment (``u`` near 0: the bearing arc is the half below the axis, the strength
+    check's projected bearing height ``d / 2``); the outer link's full rings, pressed on the pin, hold it.
+    """
+    from manifold3d import Manifold
+
+    w2 = 0.5 * geo.groove_width_m * MM
+    k2 = 0.5 * geo.knuckle_width_m * MM
+    q, up = lay.pins[j - 1], lay.n_out[j]
+    r = geo.boss_radius_m * MM + 0.05
+    h = k2 + 0.1 - (w2 - 0.1)
+    cyl = Manifold.cylinder(h, r, r, 2 * _SEGS).translate((float(q[0]), float(q[1]), w2 - 0.1))
+    return cyl.trim_by_plane((float(up[0]), float(up[1]), 0.0), float(np.dot(q, up)))  # u >= 0
 
 
 @dataclass(frozen=True)
@@ -548,6 +625,15 @@ class ChainSolids:
     tangents: np.ndarray = None
     mount_holes: np.ndarray = None
     cap_holes: np.ndarray = None
+
+    def press_element(self, j: int) -> int:
+        """0-based index of the element holding joint ``j``'s pins in its outer knuckles (1-based ``j``): the outer
+        link of the two."""
+        return j - 1 if not inner_link(j - 1) else j
+
+    def running_element(self, j: int) -> int:
+        """0-based index of the element turning on joint ``j``'s pins in its middle knuckles: the inner link."""
+        return j if not inner_link(j - 1) else j - 1
 
     @property
     def normals(self) -> np.ndarray:

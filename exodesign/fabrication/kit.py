@@ -26,7 +26,8 @@ from ..checks import InputError
 from ..routing import path_length, route
 from .assembly import SWEEP_DEG, _curve, interference_sweep
 from .bom import bill_of_materials, bom_csv
-from .chain import ASSEMBLY_NAME, ChainGeometry, build_chain, check_n_elements, to_frame
+from .chain import (ASSEMBLY_NAME, HALF_SUFFIXES, ChainGeometry, build_chain, check_n_elements, inner_link,
+                    split_element, to_frame)
 from .mounts import MountGeometry, calf_mount, end_cap, thigh_mount
 from .pins import pin_length_mm, pin_solids
 from .plate import layout_plate, plate_3mf
@@ -49,6 +50,8 @@ __all__ = [
     "DEFAULT_SUBJECT",
     "SHIM_STEP_MM",
     "SHIM_TOL_MM",
+    "motion_parts",
+    "pose_part",
 ]
 
 MM = 1e3
@@ -57,7 +60,8 @@ DEFAULT_SUBJECT = {"height_m": 1.89, "sex": "M"}
 _FMT = r"(?:stl|3mf)"
 #: The file names a kit writes (``re.fullmatch`` them against a bare file name).
 KIT_FILE_PATTERNS = tuple(re.compile(p) for p in (
-    rf"element_[0-9]+\.{_FMT}",
+    rf"element_[0-9]+_(?:{'|'.join(HALF_SUFFIXES)})\.{_FMT}",
+    rf"element_[0-9]+\.{_FMT}",  # the whole elements of kits before the halves: still this tool's (--force removes)
     rf"pin_[0-9]+\.{_FMT}",
     rf"calf_mount\.{_FMT}",
     rf"thigh_mount\.{_FMT}",
@@ -79,9 +83,29 @@ SHIM_STEP_MM = 0.05
 SHIM_TOL_MM = 0.005
 
 
+def motion_parts(kit: Kit) -> dict:
+    """The kit's parts as they move: each element whole (its two printed halves are joined on the pins), named
+    ``element_<k>``, then the pins, mounts and end cap; name -> ``(manifold3d.Manifold, role)``, profile frame [mm]."""
+    out = {f"element_{i + 1}": (el, ("element", i)) for i, el in enumerate(kit.chain.elements)}
+    out.update({n: p for n, p in kit.parts.items() if not (isinstance(p[1], tuple) and p[1][0] == "element")})
+    return out
+
+
+def pose_part(kit: Kit, name: str):
+    """Part ``name`` in its print pose: its ``kit.down`` face on z = 0, centred; an element half also turned about z
+    so that its footprint's smallest rectangle lies along x (:func:`~.printability.print_pose`) [mm].
+
+    Returns
+    -------
+    (manifold3d.Manifold, (3, 4) float affine matrix applied)
+    """
+    solid, role = kit.parts[name]
+    return print_pose(solid, kit.down[name], align=isinstance(role, tuple) and role[0] == "element")
+
+
 def kit_file_names(n_elements: int, fmt: str = "stl", figures=_FIGURES) -> list:
     """Every file name a kit of ``n_elements`` writes, in writing order."""
-    parts = ([f"element_{i}" for i in range(1, n_elements + 1)]
+    parts = ([f"element_{i}_{h}" for i in range(1, n_elements + 1) for h in HALF_SUFFIXES]
              + [f"pin_{k}" for k in range(1, 2 * (n_elements - 1) + 1)]
              + ["calf_mount", "thigh_mount", "end_cap", ASSEMBLY_NAME])
     return ([f"{p}.{fmt}" for p in parts] + ["plate.3mf", "bom.csv", "report.json", "report.txt"]
@@ -179,8 +203,11 @@ def build_kit(design, *, geometry: ChainGeometry | None = None, print_profile: P
     c = pp.clearance_m * MM
     parts, down = {}, {}
     for i, el in enumerate(chain.elements):
-        parts[f"element_{i + 1}"] = (el, ("element", i))
-        down[f"element_{i + 1}"] = (0.0, 0.0, -1.0)  # on the -z side face: the 45 deg groove ceiling is on +z
+        # two halves per element, split at z = 0: an outer link's on its outer faces, an inner link's on the split
+        # face (chain.split_element); each half is an element part of its own, posed with the element
+        for h, (half, d) in zip(HALF_SUFFIXES, split_element(el, inner_link(i))):
+            parts[f"element_{i + 1}_{h}"] = (half, ("element", i))
+            down[f"element_{i + 1}_{h}"] = d
     for k, (j, side, pin) in enumerate(pin_solids(chain), start=1):
         parts[f"pin_{k}"] = (pin, ("pin", j))
         down[f"pin_{k}"] = (0.0, 0.0, -1.0)  # standing on its end
@@ -451,7 +478,7 @@ def check_part(kit: Kit, name: str, posed=None, tm=None) -> dict:
     """
     pp = kit.print_profile
     if posed is None:
-        posed, _ = print_pose(kit.parts[name][0], kit.down[name])
+        posed, _ = pose_part(kit, name)
     tm = to_trimesh(posed) if tm is None else tm
     ov = overhang(posed, pp)
     faces = flat_faces(tm)
@@ -503,7 +530,7 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True, helper=Non
         wait = helper(kit, handed)
     first_pin = None
     for name, (solid, _) in kit.parts.items():
-        posed, _ = print_pose(solid, kit.down[name])
+        posed, _ = pose_part(kit, name)
         tm = to_trimesh(posed)
         meshes[name] = tm
         if name in handed:
@@ -524,7 +551,8 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True, helper=Non
     pins = {(j, side): kit.parts[f"pin_{k}"][0] for k, (j, side, _) in enumerate(pin_solids(chain), start=1)}
     for j in range(1, geo.n_elements):
         behind, ahead = chain.elements[j - 1], chain.elements[j]
-        g_pin = 2.0 * min(gap(pins[(j, s)], ahead, search) for s in (+1, -1))
+        running = chain.elements[chain.running_element(j)]  # the inner link: it turns on the pins
+        g_pin = 2.0 * min(gap(pins[(j, s)], running, search) for s in (+1, -1))
         cl.append(dict(what=f"joint {j}: pin in the running hole (diametral)", measured_mm=g_pin, required_mm=req,
                        exact=bool(g_pin < 2.0 * search)))
         g_kn = min(gap(behind, _rotate_about(ahead, chain.pins[j - 1], d), search) for d in _UNBEND_DEG)
@@ -582,7 +610,7 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True, helper=Non
     plate = dict(bed_mm=list(bed), fits=layout.fits, placed=list(layout.placed), unplaced=list(layout.unplaced))
     curve = _curve(kit.design.profile)  # sampled once for the sweep and the strength check
     if sweep:
-        sw = interference_sweep(kit.parts, chain, kit.design.profile, kit.design.attachment, curve=curve)
+        sw = interference_sweep(motion_parts(kit), chain, kit.design.profile, kit.design.attachment, curve=curve)
         swd = dict(theta_deg=sw.theta_deg.tolist(), ok=sw.ok, interferences=[list(i) for i in sw.interferences],
                    locked=sw.locked.tolist(), pairs_checked=sw.pairs_checked)
     else:
@@ -610,7 +638,7 @@ def check_kit(kit: Kit, *, bed_mm=(220.0, 220.0), sweep: bool = True, helper=Non
 def _press_interference_mm(chain, parts, j):
     """Diametral interference of joint ``j``'s pins in their press-fit holes, on the z-sections [mm]: twice the
     smallest distance from the pin axis to the pin's section outline, less the largest to the hole's outline (the
-    element behind's outer knuckles, at mid-knuckle height); the worse of the two pins."""
+    outer link's outer knuckles, at mid-knuckle height); the worse of the two pins."""
     from shapely.geometry import Point
 
     from .printability import _shapely
@@ -623,7 +651,7 @@ def _press_interference_mm(chain, parts, j):
     pins = [parts[nm][0] for nm, (_, role) in parts.items() if role == ("pin", j)]
     out = math.inf
     for side in (+1, -1):
-        el = _shapely(chain.elements[j - 1].slice(side * z))
+        el = _shapely(chain.elements[chain.press_element(j)].slice(side * z))
         hole = [h for g in getattr(el, "geoms", [el]) for h in g.interiors if h.distance(ax) < geo.pin_diameter_m * MM]
         pin = max((_shapely(s.slice(side * z)) for s in pins), key=lambda g: g.intersection(ax.buffer(0.1)).area)
         r_hole = max(ax.distance(Point(c)) for h in hole for c in h.coords) if hole else math.inf

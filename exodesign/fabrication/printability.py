@@ -63,14 +63,27 @@ def _rotation_to_down(n):
     return np.eye(3) + k + k @ k / (1.0 + c)
 
 
-def print_pose(solid, down=(0.0, 0.0, -1.0)):
+def print_pose(solid, down=(0.0, 0.0, -1.0), *, align: bool = False):
     """The solid turned so that ``down`` points to -z, lying on z = 0, centred on x = y = 0 [mm].
+
+    With ``align`` it is also turned about z so that the smallest rectangle around its footprint is along x and y
+    (long side along x): the plate packs bounding rectangles, and a part lying askew wastes bed.
 
     Returns
     -------
     (manifold3d.Manifold, (3, 4) float affine matrix applied)
     """
     R = _rotation_to_down(down)
+    if align:
+        import shapely
+
+        v = np.asarray(solid.to_mesh().vert_properties)[:, :3] @ R.T
+        rect = np.asarray(shapely.MultiPoint(v[:, :2]).minimum_rotated_rectangle.exterior.coords)[:4]
+        e = np.diff(np.vstack([rect, rect[:1]]), axis=0)
+        k = int(np.argmax(np.linalg.norm(e, axis=1)))
+        a = -math.atan2(e[k, 1], e[k, 0])
+        c, s_ = math.cos(a), math.sin(a)
+        R = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]) @ R
     m = np.hstack([R, np.zeros((3, 1))])
     s = solid.transform(m)
     lo = np.asarray(s.bounding_box()[:3])

@@ -21,8 +21,9 @@ neighbour.
 Stresses (each joint has two pins, one per flange, each in single shear at the knuckle interface):
 
 * pin shear ``tau = (|F_P| / 2) / (pi d^2 / 4)``, against ``PrintProfile.pin_shear_allowable_pa``;
-* bearing on the printed knuckles, ``(|F_P| / 2) / (d b)``, ``b`` the narrower knuckle a pin passes (the
-  element ahead's middle knuckle, ``knuckle/2 - groove/2 - joint_clearance``, or the element behind's outer one),
+* bearing on the printed knuckles, ``(|F_P| / 2) / A``, ``A`` the smaller projected bearing area a pin presses
+  on: the inner link's middle knuckle, ``(d / 2) (knuckle/2 - groove/2 - joint_clearance)`` (a half ring below the
+  groove bottom), or the outer link's outer one, ``d (block/2 - knuckle/2 - joint_clearance)``,
   against ``tensile_xy_pa`` (the load lies in the layer plane);
 * lock-face contact ``F_L / (lock_band x block_width)``, against ``tensile_xy_pa``.
 
@@ -142,13 +143,16 @@ def joint_strength(chain, design, print_profile, theta_deg=SWEEP_DEG, *, curve=N
     b_mid = 0.5 * (geo.knuckle_width_m - geo.groove_width_m) - geo.joint_clearance_m
     b_out = 0.5 * (geo.block_width_m - geo.knuckle_width_m) - geo.joint_clearance_m
     b = min(b_mid, b_out)
+    # projected bearing areas: the inner link's middle rings are half rings below the groove bottom (chain), so the
+    # pin bears on d / 2 of their height; the outer link's outer rings are full, d
+    a_bear = min(0.5 * d * b_mid, d * b_out)
     a_lock = geo.lock_band_m * geo.block_width_m
     allow = dict(pin_shear=pp.pin_shear_allowable_pa, bearing=pp.tensile_xy_pa, lock_contact=pp.tensile_xy_pa)
     sf = pp.safety_factor
     joints = []
     for j in range(len(chain.pins)):
         fp = float(np.linalg.norm(loads.pin_N[j]))
-        stress = dict(pin_shear=0.5 * fp / (0.25 * math.pi * d * d), bearing=0.5 * fp / (d * b),
+        stress = dict(pin_shear=0.5 * fp / (0.25 * math.pi * d * d), bearing=0.5 * fp / a_bear,
                       lock_contact=float(loads.lock_N[j]) / a_lock)
         margin = {k: (allow[k] / (sf * v) - 1.0 if v > 0 else math.inf) for k, v in stress.items()}
         joints.append(dict(joint=j + 1, theta_deg=float(loads.theta_deg[j]), moment_Nm=float(loads.moment_Nm[j]),
@@ -191,6 +195,6 @@ def joint_strength(chain, design, print_profile, theta_deg=SWEEP_DEG, *, curve=N
                 f"lock_band_m x block_width_m); that is a larger chain or metal joints (pins, bushings, lock "
                 f"inserts), not a print setting")
     return dict(tendon_N=T, tendon_source=src, safety_factor=sf, lever_mm=loads.lever_m * MM,
-                pin_diameter_mm=d * MM, knuckle_mm=b * MM, lock_area_mm2=a_lock * MM * MM,
+                pin_diameter_mm=d * MM, knuckle_mm=b * MM, bearing_area_mm2=a_bear * MM * MM, lock_area_mm2=a_lock * MM * MM,
                 allowables_MPa={k: v / 1e6 for k, v in allow.items()}, joints=joints, ok=bool(ok), note=note,
                 tendon_allowable_N=t_allow, strength_needed=need)

@@ -49,12 +49,14 @@ def exploded_view(kit, report=None, meshes=None, *, spread_mm: float = 30.0, dpi
     spread_mm : float, how far the parts are pulled apart [mm]
     """
     from ..fabrication.assembly import exploded_outlines
+    from ..fabrication.kit import motion_parts
 
-    outlines = exploded_outlines(kit.parts, kit.chain, spread_mm)
+    parts = motion_parts(kit)  # each element whole: its halves print apart but move as one
+    outlines = exploded_outlines(parts, kit.chain, spread_mm)
     fig = _figure(figsize=(9, 9))
     ax = fig.subplots()
     for name, rings in outlines.items():
-        key = _role_key(kit.parts[name][1])
+        key = _role_key(parts[name][1])
         _rings(ax, rings, _COLOURS.get(key, "0.5"))
         if key != "pin":
             c = np.vstack(rings).mean(axis=0)
