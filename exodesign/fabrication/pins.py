@@ -1,9 +1,9 @@
 """The hinge pins: two per joint, one in each flange (the pin does not cross the groove) [mm].
 
-A pin spans ``w/2 + gap <= |z| <= W/2``: it is pressed into the element behind the joint (its outer
+A pin spans ``w/2 + gap <= |z| <= W/2``: it is pressed into the joint's outer link (its outer
 knuckle holds the pin in a line-to-line hole; FDM holes print undersize, so this is a press fit)
-and the element ahead turns on it in its middle knuckle (the running hole, pin diameter plus the
-clearance). The press fit retains the pin; nothing protrudes into the groove or past the side faces.
+and the inner link turns on it in its middle knuckle (the running hole, pin diameter plus the
+clearance; :mod:`.chain`: the links alternate, odd elements outer). The press fit retains the pin; nothing protrudes into the groove or past the side faces.
 A steel dowel pin of the same size (ISO 2338, m6) may replace a printed one (see the bill of materials).
 """
 
