@@ -7,10 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from exodesign.fabrication.part_checks import check_part, check_posed_arrays, part_figures, posed_arrays
-from exodesign.fabrication.printability import print_pose
+from exodesign.fabrication.part_checks import check_part, check_posed_arrays, part_figures, pose_part, posed_arrays
 
-ELEMENTS = ["element_1", "element_3", "element_5"]
+ELEMENTS = ["element_1_zpos", "element_2_zneg", "element_5_zneg"]  # an outer and an inner link's halves
 
 
 @pytest.mark.parametrize("name", ELEMENTS)
@@ -18,7 +17,7 @@ def test_the_arrays_are_the_posed_mesh_and_measure_as_it_does(paper_chain_kit, n
     """The arrays hold the print-pose mesh exactly (vertices bit for bit, the same triangles as vertex sets); the
     rebuilt solid measures as the original does, to float rounding (triangle order moves sums in the last digit)."""
     kit = paper_chain_kit
-    posed, _ = print_pose(kit.parts[name][0], kit.down[name])
+    posed, _ = pose_part(kit, name)
     v, f = pickle.loads(pickle.dumps(posed_arrays(kit, [name])))[name]
     m = posed.to_mesh64()
     v0, f0 = np.asarray(m.vert_properties)[:, :3], np.asarray(m.tri_verts)
@@ -42,9 +41,9 @@ def test_the_arrays_are_the_posed_mesh_and_measure_as_it_does(paper_chain_kit, n
 
 def test_arrays_that_make_no_solid_are_refused_with_the_part_named(paper_chain_kit):
     kit = paper_chain_kit
-    v, f = posed_arrays(kit, ["element_2"])["element_2"]
-    with pytest.raises(ValueError, match=r"part element_2: its mesh arrays do not make a manifold"):
-        check_posed_arrays(kit.print_profile, {"element_2": (v, f[:-1])})  # one triangle short: a hole
+    v, f = posed_arrays(kit, ["element_2_zpos"])["element_2_zpos"]
+    with pytest.raises(ValueError, match=r"part element_2_zpos: its mesh arrays do not make a manifold"):
+        check_posed_arrays(kit.print_profile, {"element_2_zpos": (v, f[:-1])})  # one triangle short: a hole
 
 
 def _failing_helper(kit, names):

@@ -532,7 +532,7 @@ def _hand_over_arrays(peer):
     kit = types.SimpleNamespace(print_profile=None, parts={"element_1": (None, None)}, down={"element_1": None})
     import exodesign.fabrication.part_checks as pc
 
-    pc.print_pose = lambda solid, down: (None, None)  # this helper's copy only: arrays without a solid
+    pc.pose_part = lambda kit, name: (None, None)  # this helper's copy only: arrays without a solid
     pc._arrays = lambda posed: (np.zeros((3, 3)), np.zeros((1, 3), dtype=np.uint64))
     try:
         return ("returned", helper(kit, ["element_1"])())

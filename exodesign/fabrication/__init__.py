@@ -11,6 +11,7 @@ from .assembly import SWEEP_DEG, SweepResult, interference_sweep, pose_kit
 from .bom import BomItem, bill_of_materials, bom_csv
 from .chain import (
     ASSEMBLY_NAME,
+    HALF_SUFFIXES,
     N_ELEMENTS_MAX,
     ChainGeometry,
     ChainSolids,
@@ -19,7 +20,9 @@ from .chain import (
     curve_frame,
     joint_arc_lengths,
     locking_angles,
+    inner_link,
     min_elements,
+    split_element,
     to_frame,
 )
 from .kit import (
@@ -32,9 +35,10 @@ from .kit import (
     export_kit,
     kit_bom,
     kit_file_names,
+    motion_parts,
 )
 from .mounts import MountGeometry, calf_mount, end_cap, thigh_mount, thigh_mount_standoff_m
-from .part_checks import check_part, check_posed_arrays, posed_arrays
+from .part_checks import check_part, check_posed_arrays, pose_part, posed_arrays
 from .pins import pin_length_mm, pin_solids
 from .plate import PlateLayout, layout_plate, plate_3mf
 from .print_profile import PrintProfile
@@ -53,4 +57,5 @@ __all__ = [
     "joint_loads", "joint_strength", "peak_tendon_force_N",
     "verify_bridges",
     "check_part", "posed_arrays", "check_posed_arrays",
+    "HALF_SUFFIXES", "inner_link", "split_element", "motion_parts", "pose_part",
 ]

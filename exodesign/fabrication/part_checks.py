@@ -17,9 +17,21 @@ import numpy as np
 
 from .printability import flat_faces, mesh_ok, overhang, print_pose, to_trimesh, wall_thickness
 
-__all__ = ["check_part", "check_parts", "part_figures", "posed_arrays", "check_posed_arrays"]
+__all__ = ["pose_part", "check_part", "check_parts", "part_figures", "posed_arrays", "check_posed_arrays"]
 
 _WEDGE_MM2 = 1.0  # surface below which a thin spot is a wedge's edge, not a wall [mm^2]
+
+
+def pose_part(kit, name: str):
+    """Part ``name`` in its print pose: its ``kit.down`` face on z = 0, centred; an element half also turned about z
+    so that its footprint's smallest rectangle lies along x (:func:`~.printability.print_pose`) [mm].
+
+    Returns
+    -------
+    (manifold3d.Manifold, (3, 4) float affine matrix applied)
+    """
+    solid, role = kit.parts[name]
+    return print_pose(solid, kit.down[name], align=isinstance(role, tuple) and role[0] == "element")
 
 
 def part_figures(print_profile, posed) -> dict:
@@ -67,7 +79,7 @@ def check_part(kit, name: str, posed=None) -> dict:
     dict, see :func:`part_figures`
     """
     if posed is None:
-        posed, _ = print_pose(kit.parts[name][0], kit.down[name])
+        posed, _ = pose_part(kit, name)
     return check_posed_arrays(kit.print_profile, {name: _arrays(posed)})[name]
 
 
@@ -94,7 +106,7 @@ def posed_arrays(kit, names) -> dict:
     -------
     dict name -> (vertices (V, 3) float64 [mm], triangles (T, 3) uint64), manifold3d's exact ``to_mesh64``
     """
-    return {name: _arrays(print_pose(kit.parts[name][0], kit.down[name])[0]) for name in names}
+    return {name: _arrays(pose_part(kit, name)[0]) for name in names}
 
 
 def check_posed_arrays(print_profile, arrays) -> dict:
