@@ -288,3 +288,92 @@ def test_write_chart_checks_every_path_first_and_refuses_nan(chart_dir, tmp_path
     with pytest.raises(InputError, match="non-finite"):
         write_chart(bad, tmp_path / "d")
     assert not (tmp_path / "d").exists()
+
+
+def _brute_band_rule(g, served, n_bands):
+    """Most people served by any rule "contiguous girth bands (at most n_bands), any size per band"."""
+    u = np.unique(g)
+    best = 0
+    for nc in range(n_bands):
+        for cuts in itertools.combinations(range(1, u.size), nc):  # a cut before distinct value u[c]
+            band = np.searchsorted(u[list(cuts)], g, side="right")
+            for sizes in itertools.product(range(served.shape[1]), repeat=nc + 1):
+                best = max(best, int(served[np.arange(g.size), np.asarray(sizes)[band]].sum()))
+    return best
+
+
+def test_girth_bands_are_the_brute_force_optimum(rng):
+    from exodesign.population.sizes import girth_band_edges
+
+    for trial in range(12):
+        n, k, nb = 9, 3, 1 + trial % 3
+        g = 0.30 + 0.01 * rng.integers(0, 7, n)  # repeated girths: one band each
+        served = rng.random((n, k)) < 0.45
+        edges = girth_band_edges(g, served, nb)
+        assert len(edges) <= nb - 1 and np.all(np.diff(edges) > 0)
+        rule = tape_rule(np.full(n, 1.7), g, served, n_stature=1, n_girth=nb)
+        got = int(served[np.arange(n), rule.assign(np.full(n, 1.7), g)].sum())
+        assert got == _brute_band_rule(g, served, nb)
+    with pytest.raises(InputError, match=r"n_bands = 0 must be >= 1"):
+        girth_band_edges(g, served, 0)
+
+
+def test_girth_bands_find_the_window_hand_over():
+    # two chains serving girth windows 320-410 and 400-500 mm: the edge falls in the middle of the
+    # 400-410 overlap, where tercile bands (the old rule) would not put one
+    g = np.linspace(0.32, 0.50, 181)
+    served = np.c_[g <= 0.410 + 1e-9, g >= 0.400 - 1e-9]
+    rule = tape_rule(np.full(g.size, 1.7), g, served)
+    assert rule.table.shape == (1, 2) and rule.girth_edges_m[1] == pytest.approx(0.405, abs=1e-9)
+    assert served[np.arange(g.size), rule.assign(np.full(g.size, 1.7), g)].all()
+
+
+def test_unserved_reasons_name_the_check_no_candidate_passes():
+    from exodesign.population.sizes import unserved_reasons
+    from exodesign.population.sizing_task import serves_mask
+
+    lim = dict(margin_m=0.010, protrusion_max_m=0.050, target_assist=0.15)
+    # person x candidate: (clearance, protrusion, assistance)
+    q = np.array([[(0.012, 0.045, 0.30), (0.005, 0.040, 0.30)],    # served by the first
+                  [(0.004, 0.040, 0.30), (0.009, 0.039, 0.30)],    # too large for both (9 mm < 9.5 mm)
+                  [(0.025, 0.055, 0.30), (0.004, 0.045, 0.30)],    # the one that clears stands out: too slim
+                  [(0.012, 0.045, 0.12), (0.020, 0.052, 0.40)],    # the one within both gives too little
+                  [(0.0096, 0.0504, 0.15), (0.0, 0.0, 0.0)]])      # on the 0.5 mm tolerance and the target
+    why = unserved_reasons(q[..., 0], q[..., 1], q[..., 2], **lim)
+    assert list(why) == ["", "clearance", "protrusion", "assist", ""]
+    # served exactly when some candidate passes all three (an independent count over random figures)
+    rng = np.random.default_rng(5)
+    q = np.stack([rng.uniform(0, 0.03, (200, 4)), rng.uniform(0.03, 0.07, (200, 4)), rng.uniform(0, 0.4, (200, 4))], -1)
+    why = unserved_reasons(q[..., 0], q[..., 1], q[..., 2], **lim)
+    ok = serves_mask(q[..., 0], q[..., 1], q[..., 2], **lim).any(axis=1)
+    assert np.array_equal(why == "", ok) and set(why[~ok]) <= {"clearance", "protrusion", "assist"}
+    for i in np.where(~ok)[0]:
+        c, p, a = q[i, :, 0] >= 0.0095, q[i, :, 1] <= 0.0505, q[i, :, 2] >= 0.15
+        expect = "clearance" if not c.any() else "protrusion" if not (c & p).any() else "assist"
+        assert why[i] == expect
+
+
+def test_prototypes_span_the_girths_with_their_measures(tmp_path):
+    from exodesign.population.sizes import prototype_people
+
+    # 201 women, lower-thigh girth 300-500 mm in 1 mm steps (1 % / 99 % quantiles: 302 and 498 mm), the
+    # other measures exact lines of stature and girth: the prototypes must sit at the centres of four
+    # equal bands of 302-498 mm (326.5, 375.5, 424.5, 473.5) and carry the lines' values
+    g = np.arange(300, 501)
+    h = 1500 + (g * 37) % 300  # statures spread, not tied to girth
+    lines = {"mass_kg": lambda h, g: -40 + 0.03 * h + 0.15 * g, "thigh_circumference_mm": lambda h, g: 60 + 1.3 * g,
+             "calf_circumference_mm": lambda h, g: 100 + 0.05 * h + 0.5 * g,
+             "knee_height_mid_patella_mm": lambda h, g: 0.28 * h}
+    rows = [f"F,p{i},{hi},{lines['mass_kg'](hi, gi):.3f},{lines['knee_height_mid_patella_mm'](hi, gi):.3f},"
+            f"{lines['thigh_circumference_mm'](hi, gi):.3f},{gi},{lines['calf_circumference_mm'](hi, gi):.3f}"
+            for i, (hi, gi) in enumerate(zip(h, g))]
+    f = tmp_path / "pop.csv"
+    f.write_text(HEAD + "\n".join(rows) + "\n")
+    protos = prototype_people(load_population(str(f)), n_stature=1, n_girth=4)
+    assert [p.measure("lower_thigh_circumference_mm") for p in protos] == [326, 376, 424, 474]  # round half even
+    hq = round(float(np.median(h)))
+    for p in protos:
+        gp = p.measure("lower_thigh_circumference_mm")
+        assert p.sex == "F" and p.measure("stature_mm") == hq
+        for c, fn in lines.items():
+            assert p.measure(c) == pytest.approx(fn(hq, gp), abs=0.051 if c == "mass_kg" else 0.51), c

@@ -199,6 +199,9 @@ def cmd_sizes(args) -> int:
     print(f"chart: {ch['k']} sizes serve {100 * ch['best_in_sample']:.1f} % in sample "
           f"({100 * ch['best_cross_validated']:.1f} % cross-validated); the tape-measure rule "
           f"{100 * ch['rule_in_sample']:.1f} % ({100 * ch['rule_cross_validated']:.1f} %)")
+    why = cov["unserved_by_every_candidate"]
+    print(f"served by no candidate: {100 * sum(why.values()):.1f} % (" + ", ".join(
+        f"{100 * v:.1f} % by {k}" for k, v in why.items()) + ")")
     se, ge = r["stature_edges_m"], r["lower_thigh_circumference_edges_m"]
     print("stature [mm] \\ lower-thigh circumference [mm]: " + "  ".join(
         f"{1e3 * ge[j]:.0f}-{1e3 * ge[j + 1]:.0f}" for j in range(len(ge) - 1)))
@@ -259,8 +262,10 @@ def register(sub) -> None:
     z.add_argument("--max-sizes", type=int, required=True, help="largest number of sizes K (>= 1)")
     z.add_argument("--target-assist", type=float, default=15.0,
                    help="assistance a served person must get [%%] (default 15)")
-    z.add_argument("--grid-stature", type=int, default=3, help="prototype statures per sex (default 3)")
-    z.add_argument("--grid-girth", type=int, default=2, help="prototype lower-thigh girths per sex (default 2)")
+    z.add_argument("--grid-stature", type=int, default=1, help="prototype statures per sex (default 1: a chain "
+                   "serves every stature of its girth window)")
+    z.add_argument("--grid-girth", type=int, default=4, help="prototype lower-thigh girths per sex, equal-width "
+                   "bands over the 1-99 %% range (default 4)")
     z.add_argument("--folds", type=int, default=5, help="cross-validation folds (default 5)")
     z.add_argument("--slack", type=float, default=5.0,
                    help="size the prototypes this much inside the margin and protrusion limits [mm] (default 5)")

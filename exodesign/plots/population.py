@@ -7,7 +7,7 @@ import numpy as np
 from . import canvas
 
 __all__ = [
-    "plot_robustness", "robustness_png", "sweep_png", "size_chart_png"]
+    "plot_robustness", "robustness_png", "sweep_png", "size_chart_png", "unserved_png"]
 
 
 def robustness_png(results, *, dpi: int = 110) -> bytes:
@@ -118,4 +118,38 @@ def size_chart_png(stature_edges_m, girth_edges_m, table, coverage, *, points=No
     ax2.set_ylim(0, 101)
     ax2.grid(alpha=0.3)
     ax2.legend(fontsize=7)
+    return canvas.png(fig, dpi)
+
+
+def unserved_png(girth_mm, bmi, reasons, windows_mm, labels, *, dpi: int = 110) -> bytes:
+    """People over lower-thigh girth and BMI, served or not (by the failing check), and each candidate's
+    girth window.
+
+    Parameters
+    ----------
+    girth_mm, bmi : (n,) float, lower-thigh circumference [mm] and body-mass index [kg/m^2]
+    reasons : (n,) str, ``""`` (served) or the failing check (:func:`exodesign.population.sizes.unserved_reasons`)
+    windows_mm : (m, 2) float, lowest and highest girth each candidate serves [mm] (NaN: nobody)
+    labels : (m,) str, the candidates' names
+    """
+    fig = canvas.figure((9.0, 5.0))
+    ax = fig.add_subplot(1, 1, 1)
+    g, b, why = np.asarray(girth_mm, float), np.asarray(bmi, float), np.asarray(reasons, dtype=object)
+    ax.scatter(g[why == ""], b[why == ""], s=4, color="0.6", label=f"served ({int(np.sum(why == ''))})")
+    for r, c, mk in (("clearance", "tab:red", "x"), ("protrusion", "tab:blue", "+"), ("assist", "tab:orange", "^")):
+        sel = why == r
+        if sel.any():
+            ax.scatter(g[sel], b[sel], s=22, color=c, marker=mk, label=f"no candidate: {r} ({int(sel.sum())})")
+    w = np.asarray(windows_mm, float).reshape(-1, 2)
+    top = np.nanmax(b) if b.size else 40.0
+    for j, ((lo, hi), name) in enumerate(zip(w, labels)):
+        y = top + 1.0 + 0.8 * j
+        if np.isfinite(lo):
+            ax.plot([lo, hi], [y, y], lw=3, color=f"C{j % 10}")
+            ax.text(hi + 2, y, name, fontsize=6, va="center")
+    ax.set_xlabel("lower-thigh circumference [mm]")
+    ax.set_ylabel("BMI [kg/m$^2$]")
+    ax.set_title("who the candidates serve; bars: each candidate's girth window", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
     return canvas.png(fig, dpi)

@@ -2,10 +2,14 @@
 
 Method
 ------
-1. **Candidates.** Prototype people on a grid of the whole population's quantiles, per
-   sex: statures at the ``(i + 1/2) / n_stature`` quantiles and lower-thigh girths at the
-   ``(j + 1/2) / n_girth`` quantiles (the other measures predicted from stature and
-   sex), each sized by :func:`~exodesign.population.sizing_task.size_subject`, with
+1. **Candidates.** Prototype people per sex (:func:`prototype_people`): statures at the
+   ``(i + 1/2) / n_stature`` quantiles, lower-thigh girths at the centres of ``n_girth``
+   equal-width bands over the sex's 1-99 % girth range (a chain serves a girth window of
+   about 80 mm wherever it sits: equal-share quantiles crowd the middle and leave the tails
+   unserved), and mass, thigh and calf circumference and knee height from the sex's
+   least-squares line on stature and girth (a prototype with a large girth is heavy, as
+   the people it stands for are). Each is sized by
+   :func:`~exodesign.population.sizing_task.size_subject`, with
    ``slack_m`` of margin added and of protrusion taken off (the optimum sits on its
    limits, so a design sized exactly for its prototype fails everyone slimmer). The
    pool does not depend on the evaluation sample, so cross-validation is honest.
@@ -17,11 +21,12 @@ Method
    over all combinations (at most :data:`EXHAUSTIVE_LIMIT` of them), greedy beyond.
    The chart takes the smallest set reaching the best coverage with at most
    ``max_sizes`` designs.
-4. **Tape-measure rule.** Stature bands x lower-thigh-circumference bands (quantiles of
-   the sample); each cell gets the chosen size that serves most of its people, counting
-   one extra pseudo-person served at the overall shares (so an empty cell, or a tie, takes
-   the size that serves most people overall). Values beyond the outer
-   bands take the outer band's size.
+4. **Tape-measure rule.** Lower-thigh-circumference bands (x optional stature bands, quantiles
+   of the sample): the girth edges are the best ones for "one size per band", found exactly
+   by dynamic programming (:func:`girth_band_edges`); each cell gets the chosen size that
+   serves most of its people, counting one extra pseudo-person served at the overall shares
+   (so an empty cell, or a tie, takes the size that serves most people overall). Values
+   beyond the outer bands take the outer band's size.
 5. **Cross-validation.** ``folds``-fold (seeded): choose the sizes and the rule on the
    other folds, count the served people of the held-out fold; reported beside the
    in-sample figure for both "best of the K sizes" and "the size the rule assigns".
@@ -54,8 +59,14 @@ __all__ = [
     "SizeChart",
     "TapeRule",
     "ChartBuild",
+    "PROTOTYPE_CONDITIONED",
+    "PROTOTYPE_GIRTH_SPAN",
+    "prototype_girths_mm",
     "prototype_people",
+    "UNSERVED_REASONS",
+    "unserved_reasons",
     "best_set",
+    "girth_band_edges",
     "tape_rule",
     "cross_validate",
     "size_prototypes",
@@ -73,8 +84,31 @@ CHART_SCHEMA = "exodesign.size_chart/1"
 EXHAUSTIVE_LIMIT = 200_000
 
 
-def prototype_people(population, n_stature: int = 3, n_girth: int = 3) -> list:
-    """Prototype persons on the population's stature x lower-thigh-girth quantile grid, per sex."""
+#: Measures of a prototype predicted from its stature and lower-thigh girth (a within-sex least-squares
+#: line of the population), so that a prototype with a large girth is also heavy, with a large thigh
+#: and calf, as the people it stands for are.
+PROTOTYPE_CONDITIONED = ("mass_kg", "thigh_circumference_mm", "calf_circumference_mm", "knee_height_mid_patella_mm")
+#: The prototype girths span these quantiles of each sex's lower-thigh girth (1-99 %).
+PROTOTYPE_GIRTH_SPAN = (0.01, 0.99)
+
+
+def prototype_girths_mm(girth_mm, n_girth: int) -> np.ndarray:
+    """Prototype lower-thigh girths [mm]: the centres of ``n_girth`` equal-width bands over the
+    :data:`PROTOTYPE_GIRTH_SPAN` quantiles of ``girth_mm`` ((n,) float [mm]).
+
+    Equal widths, not equal shares: a chain serves a girth window of about the same width wherever
+    it sits (its clearance and protrusion both fall about 0.13 mm per mm of girth, and the window
+    between the margin and the protrusion limit is fixed), so prototypes at equal-share quantiles
+    crowd the middle, where the windows overlap, and leave the tails, where the unserved are.
+    """
+    lo, hi = np.quantile(np.asarray(girth_mm, float), PROTOTYPE_GIRTH_SPAN)
+    return lo + (np.arange(n_girth) + 0.5) * (hi - lo) / n_girth
+
+
+def prototype_people(population, n_stature: int = 1, n_girth: int = 4) -> list:
+    """Prototype persons per sex: statures at the ``(i + 1/2) / n_stature`` quantiles x lower-thigh
+    girths from :func:`prototype_girths_mm`, the measures :data:`PROTOTYPE_CONDITIONED` from the
+    sex's least-squares line on stature and girth (the rest predicted from stature and sex)."""
     out = []
     for sex in ("F", "M"):
         ppl = [p for p in population.people if p.sex == sex]
@@ -82,11 +116,49 @@ def prototype_people(population, n_stature: int = 3, n_girth: int = 3) -> list:
             continue
         h = np.array([p.measure("stature_mm") for p in ppl])
         g = np.array([p.measure("lower_thigh_circumference_mm") for p in ppl])
+        X = np.c_[np.ones_like(h), h, g]
+        lines = {c: np.linalg.lstsq(X, np.array([p.measure(c) for p in ppl]), rcond=None)[0]
+                 for c in PROTOTYPE_CONDITIONED}
         for qh in (np.arange(n_stature) + 0.5) / n_stature:
-            for qg in (np.arange(n_girth) + 0.5) / n_girth:
-                out.append(person_from_measures({"sex": sex, "stature_mm": round(float(np.quantile(h, qh))),
-                                                 "lower_thigh_circumference_mm": round(float(np.quantile(g, qg))),
-                                                 "subject_id": f"prototype-{sex}-h{qh:.2f}-g{qg:.2f}"}))
+            hq = round(float(np.quantile(h, qh)))
+            for gq in (round(float(v)) for v in prototype_girths_mm(g, n_girth)):
+                m = {c: round(float(b @ (1.0, hq, gq)), 1 if c == "mass_kg" else 0) for c, b in lines.items()}
+                out.append(person_from_measures({"sex": sex, "stature_mm": hq, "lower_thigh_circumference_mm": gq,
+                                                 **m, "subject_id": f"prototype-{sex}-h{qh:.2f}-g{gq}mm"}))
+    return out
+
+
+#: Why nobody serves a person, in the order :func:`unserved_reasons` tests them.
+UNSERVED_REASONS = ("clearance", "protrusion", "assist")
+
+
+def unserved_reasons(min_clearance_m, max_protrusion_m, max_assist_fraction, *, margin_m: float,
+                     protrusion_max_m: float, target_assist: float) -> np.ndarray:
+    """Why no candidate serves a person: the first of the checks that no candidate passes with the ones before it.
+
+    ``"clearance"``: no design clears the tissue by the margin (the leg is too large for every chain);
+    ``"protrusion"``: every design that clears it stands out beyond the limit (too slim);
+    ``"assist"``: some design passes both, none of them delivers the target (the demand is beyond the
+    drive's capacity on that moment arm); ``""``: served.
+
+    Parameters
+    ----------
+    min_clearance_m, max_protrusion_m : (n, m) float, person x candidate [m]
+    max_assist_fraction : (n, m) float, fraction
+    margin_m, protrusion_max_m : float [m]; target_assist : float, fraction
+
+    Returns
+    -------
+    (n,) str
+    """
+    lim = dict(margin_m=margin_m, protrusion_max_m=protrusion_max_m)
+    c = serves_mask(min_clearance_m, -np.inf, np.inf, **lim)
+    cp = c & serves_mask(np.inf, max_protrusion_m, np.inf, **lim)
+    cpa = cp & (np.asarray(max_assist_fraction) >= target_assist)
+    out = np.full(c.shape[0], "", dtype=object)
+    out[~cpa.any(axis=1)] = "assist"
+    out[~cp.any(axis=1)] = "protrusion"
+    out[~c.any(axis=1)] = "clearance"
     return out
 
 
@@ -155,23 +227,102 @@ class TapeRule:
         return self.table[i, j]
 
 
-def tape_rule(stature_m, girth_m, served, *, n_stature: int = 4, n_girth: int = 3) -> TapeRule:
-    """The rule of the module docstring for people (n,) served by the chosen sizes ``served`` (n, K)."""
+def girth_band_edges(girth_m, served, n_bands: int) -> np.ndarray:
+    """Interior girth band edges [m] of the best rule "one size per girth band" with at most ``n_bands`` bands.
+
+    Exact, by dynamic programming over the people sorted by girth: the bands are contiguous, each
+    gets the size that serves most of its people, and the edges (midway between two neighbouring
+    distinct girths) maximise the people served. A chain serves a girth window, so the edges the
+    rule needs sit where one window hands over to the next; bands at fixed quantiles miss them.
+    Of equal counts the fewest bands win, and each edge sits in the middle of the girths it can
+    move over without serving fewer people.
+
+    Parameters
+    ----------
+    girth_m : (n,) float, lower-thigh circumferences [m]
+    served : (n, K) bool, person x size
+    n_bands : int, >= 1
+
+    Returns
+    -------
+    (b - 1,) float, increasing edges [m], b <= n_bands bands
+    """
+    g, served = np.asarray(girth_m, float), np.asarray(served, bool)
+    if n_bands < 1:
+        raise InputError(f"n_bands = {n_bands!r} must be >= 1")
+    if g.size == 0:
+        return np.zeros(0)
+    u, inv = np.unique(g, return_inverse=True)
+    counts = np.zeros((u.size, served.shape[1]))
+    np.add.at(counts, inv, served)
+    P = np.vstack([np.zeros(served.shape[1]), np.cumsum(counts, axis=0)])  # (d+1, K) served before group t
+    d = u.size
+    # f[l, t]: most people of groups [0, t) served by l bands. The last band [a, t) with size s adds
+    # P[t, s] - P[a, s], so f[l, t] = max_s (P[t, s] + max_{a < t} (f[l-1, a] - P[a, s])): a running
+    # maximum, O(d K) per band
+    f = np.full((n_bands + 1, d + 1), -np.inf)
+    f[0, 0] = 0.0
+    for band in range(1, n_bands + 1):
+        run = np.maximum.accumulate(f[band - 1, :, None] - P, axis=0)  # (d+1, K) max over a <= t
+        f[band, 1:] = (P[1:] + run[:-1]).max(axis=1)
+    nb = int(np.argmax(f[:, d]))  # the first (fewest bands) of the maxima
+    cuts, t = [], d
+    for band in range(nb, 0, -1):  # back through the bands: the size and the start of each
+        V = f[band - 1, :t, None] - P[:t]
+        size = int(np.argmax(P[t] + V.max(axis=0)))
+        t = int(np.argmax(V[:, size]))
+        cuts.append(t)
+    cuts = sorted(c for c in cuts if 0 < c < d)
+    # each edge to the middle of the girths over which it can slide without serving fewer people (the
+    # hand-over between two windows): a new person near an edge is then most likely served by either size
+    bounds, edges = [0, *cuts, d], []
+    for k in range(1, len(bounds) - 1):
+        a, c, b = bounds[k - 1], bounds[k], bounds[k + 1]
+        left, right = int(np.argmax(P[c] - P[a])), int(np.argmax(P[b] - P[c]))
+        t = np.arange(a + 1, b)
+        score = (P[t, left] - P[a, left]) + (P[b, right] - P[t, right])
+        ok = score == score.max()
+        lo = hi = c - a - 1  # the run of optimal cuts holding c
+        while lo > 0 and ok[lo - 1]:
+            lo -= 1
+        while hi < ok.size - 1 and ok[hi + 1]:
+            hi += 1
+        x = (u[t[lo] - 1] + u[t[hi]]) / 2.0
+        bounds[k] = int(np.searchsorted(u, x, side="left"))  # groups below x stay left
+        edges.append(x)
+    return np.array(edges)
+
+
+def tape_rule(stature_m, girth_m, served, *, n_stature: int = 1, n_girth: int = 6) -> TapeRule:
+    """The rule of the module docstring for people (n,) served by the chosen sizes ``served`` (n, K).
+
+    The girth edges are :func:`girth_band_edges`' (at most ``n_girth`` bands), the stature edges the
+    sample's quantiles (``n_stature`` bands); each cell takes the size serving most of its people,
+    and neighbouring girth bands with the same sizes are merged.
+    """
     h, g, served = np.asarray(stature_m, float), np.asarray(girth_m, float), np.asarray(served, bool)
     lo_g, hi_g = (v / 1000.0 for v in survey_range("lower_thigh_circumference_mm"))
     se = np.r_[HEIGHT_RANGE_M[0], np.quantile(h, np.arange(1, n_stature) / n_stature), HEIGHT_RANGE_M[1]]
-    ge = np.r_[lo_g, np.quantile(g, np.arange(1, n_girth) / n_girth), hi_g]
-    rule = TapeRule(se, ge, np.zeros((n_stature, n_girth), int))
+    inner = girth_band_edges(g, served, n_girth)
+    ge = np.r_[lo_g, inner[(inner > lo_g) & (inner < hi_g)], hi_g]
+    table = _cell_sizes(TapeRule(se, ge, np.zeros((n_stature, len(ge) - 1), int)), h, g, served)
+    keep = [0] + [b for b in range(1, table.shape[1]) if not np.array_equal(table[:, b], table[:, b - 1])]
+    ge = np.r_[ge[keep], ge[-1]]
+    return TapeRule(se, ge, table[:, keep])
+
+
+def _cell_sizes(rule: TapeRule, h, g, served) -> np.ndarray:
+    """(a, b) int, per cell of ``rule``'s bands the size serving most of its people."""
     i, j = rule.cell(h, g)
     share = served.mean(axis=0) if len(served) else np.zeros(served.shape[1])
-    table = np.full((n_stature, n_girth), int(np.argmax(share)))
-    for a in range(n_stature):
-        for b in range(n_girth):
+    table = np.empty(rule.table.shape, int)
+    for a in range(table.shape[0]):
+        for b in range(table.shape[1]):
             sel = (i == a) & (j == b)
             # served count in the cell plus one pseudo-person at the overall shares: a small cell
             # does not overturn the overall best size on a tie or one person
             table[a, b] = int(np.argmax(served[sel].sum(axis=0) + share))
-    return TapeRule(se, ge, table)
+    return table
 
 
 def cross_validate(served, stature_m, girth_m, k: int, *, folds: int = 5, seed: int = 0) -> dict:
@@ -313,7 +464,7 @@ def _check_build_args(max_sizes, target_assist, indices):
     return int(max_sizes), target, indices
 
 
-def size_prototypes(population, executor, *, n_stature: int = 3, n_girth: int = 3, slack_m: float = 0.0,
+def size_prototypes(population, executor, *, n_stature: int = 1, n_girth: int = 4, slack_m: float = 0.0,
                     progress=None, **opts) -> tuple:
     """Step 1 of the module docstring: size the prototype people (:func:`prototype_people`).
 
@@ -403,6 +554,8 @@ def choose_chart(population, indices, rows, checks, *, max_sizes: int, target_as
     h = np.array([population.people[i].stature_m for i in indices])
     g = np.array([population.people[i].tissue().measures_m["lower_thigh_circumference"] for i in indices])
     n = len(indices)
+    why = unserved_reasons(q[..., 0], q[..., 1], q[..., 2], margin_m=o["margin_m"],
+                           protrusion_max_m=o["protrusion_max_m"], target_assist=target)
     ks = list(range(1, 7))
     cov = {"k": ks, "in_sample": [], "cross_validated": [], "rule_in_sample": [], "rule_cross_validated": []}
     sets = {}
@@ -441,7 +594,9 @@ def choose_chart(population, indices, rows, checks, *, max_sizes: int, target_as
                      "payload_kg": o["payload_kg"]},
         "coverage": cov | {"chart": {"k": len(order), "best_in_sample": best_cnt / n, "best_cross_validated": cvk["best"],
                                      "rule_in_sample": float(served_S[np.arange(n), rule.assign(h, g)].mean()),
-                                     "rule_cross_validated": cvk["rule"]}},
+                                     "rule_cross_validated": cvk["rule"]},
+                           # the share of the sample no candidate serves, by the check that fails
+                           "unserved_by_every_candidate": {r: float(np.mean(why == r)) for r in UNSERVED_REASONS}},
         "sample": {"population": population.name, "population_sha256": population.digest, "n": n, "folds": folds,
                    "seed": seed, "candidates": len(rows), "candidates_sized": len(good),
                    "failed_candidates": [{"subject_id": r["subject_id"], "status": r["status"], "reason": r["reason"]}
@@ -451,8 +606,8 @@ def choose_chart(population, indices, rows, checks, *, max_sizes: int, target_as
     return ChartBuild(chart, designs, served, rows, np.c_[h, g])
 
 
-def build_chart(population, indices, executor, *, max_sizes: int, target_assist: float, n_stature: int = 3,
-                n_girth: int = 3, folds: int = 5, seed: int = 0, batch: int = 20, slack_m: float = 0.0, progress=None,
+def build_chart(population, indices, executor, *, max_sizes: int, target_assist: float, n_stature: int = 1,
+                n_girth: int = 4, folds: int = 5, seed: int = 0, batch: int = 20, slack_m: float = 0.0, progress=None,
                 **opts) -> ChartBuild:
     """Size the prototypes, check every candidate on the sample, choose the sizes and the rule
     (:func:`size_prototypes`, :func:`check_candidates`, :func:`choose_chart`).
