@@ -1,7 +1,8 @@
 """Size the candidate pool that notebook 10 chooses its size chart from (``notebooks/data/size_candidates.json``).
 
 The candidates are the prototypes of ``exodesign sizes`` (:func:`exodesign.population.sizes.size_prototypes`):
-3 statures x 1 lower-thigh girth per sex on the ANSUR II quantile grid, sized with the command's
+1 stature x 3 lower-thigh girths per sex (the median stature; girths at the centres of three
+equal-width bands of the sex's 1-99 % range, the other measures from the girth), sized with the command's
 defaults (1 start, the optimizer's iteration limit, 5 mm of slack inside the 10 mm margin and the
 50 mm protrusion limit). Sizing
 takes minutes, the notebook has 60 s: it loads these rows and checks them on its sample live.
@@ -20,7 +21,7 @@ from exodesign.population.sizes import size_prototypes
 from exodesign.population.survey import load_population
 
 OUT = Path(__file__).resolve().parent.parent / "notebooks" / "data" / "size_candidates.json"
-GRID = {"n_stature": 3, "n_girth": 1}
+GRID = {"n_stature": 1, "n_girth": 3}
 SLACK_M = 0.005
 
 if __name__ == "__main__":

@@ -13,17 +13,19 @@
 # A lab or a manufacturer does not fit one person: it makes K sizes. `exodesign sizes` chooses them
 # (`exodesign.population.sizes`, method in its docstring):
 #
-# 1. **candidates**: prototype people on the survey's stature x lower-thigh-girth quantile grid, each
-#    sized by the optimizer 5 mm inside the margin and the protrusion limit;
+# 1. **candidates**: prototype people per sex at lower-thigh girths spread over the survey's 1-99 % range
+#    (a chain serves a girth window of about 80 mm), with the mass and the other girths that go with
+#    that girth, each sized by the optimizer 5 mm inside the margin and the protrusion limit;
 # 2. **who is served**: a design serves a person when it clears their tissue by the 10 mm margin,
 #    stands at most 50 mm off the skin and delivers the target assistance (the checks of
 #    `exodesign check`, which pass within 0.5 mm of the margin and the limit: `serves_mask`);
 # 3. **choice**: for each K the K candidates that serve the most people;
-# 4. **the tape-measure rule**: stature bands x lower-thigh-circumference bands -> a size;
+# 4. **the tape-measure rule**: lower-thigh-circumference bands -> a size (the band edges placed where
+#    one size's window hands over to the next);
 # 5. **cross-validation**: the choice and the rule made without a fold of people, counted on it.
 #
 # Sizing a candidate takes IPOPT 5-15 s, more than this notebook's minute, so the six candidates
-# (3 statures x 1 girth per sex) were sized beforehand by `bench/make_size_candidates.py`, the same
+# (1 stature x 3 girths per sex) were sized beforehand by `bench/make_size_candidates.py`, the same
 # `size_prototypes` the command runs; everything after that (the checks on a seeded sample of the
 # ANSUR II survey, the choice, the rule, the cross-validation, the chart file and its API) runs here.
 # The sample is small (10 people) so that the checks fit the minute: the shares below are counts of
@@ -108,10 +110,11 @@ print(f"chart of at most 3 sizes: {ch['k']} sizes, best {round(ch['best_in_sampl
 
 # %% [markdown]
 # ## The tape-measure rule
-# Stature and lower-thigh circumference bands (quantiles of the sample; the outer edges are the
-# survey's range, and anyone beyond them takes the outer band's size). Each cell takes the size that
-# serves most of its people, with the overall shares as a tie-breaker; with one or two people per cell
-# the rule can end up giving fewer sizes than were chosen (the last line of the table says how many).
+# Lower-thigh circumference bands (one stature band: a chain serves every stature of its girth window),
+# their edges the best ones for the sample, found exactly by dynamic programming; the outer edges are the
+# survey's range, and anyone beyond them takes the outer band's size. Each band takes the size that
+# serves most of its people, with the overall shares as a tie-breaker; on a small sample the rule can
+# end up giving fewer sizes than were chosen (the last line of the table says how many).
 
 # %%
 rule = build.chart["rule"]

@@ -438,7 +438,7 @@ def check_size_chart(text: str):
 
     # the shipped candidates: each design re-evaluated on its prototype person (rebuilt from the row's
     # measures), the clearance by shapely (a second engine); sized inside the limits by the slack (the
-    # protrusion to 0.5 mm: the NLP's grid is 5 deg, the check's 1 deg)
+    # clearance and the protrusion to 0.5 mm, the dense check's tolerance: the NLP's grid is 5 deg, the check's 1 deg)
     cand = re.findall(rf"^candidate (\d+): (\S+) \([MF], stature \d+ mm, lower thigh \d+ mm\): peak force (\d+) N, "
                       rf"deliverable assistance {FLOAT} %$", text, flags=re.M)
     ok_rows = [r for r in pool["rows"] if r["status"] == "ok"]
@@ -451,7 +451,7 @@ def check_size_chart(text: str):
                                                          "calf_circumference_mm")})
         ev = evaluate(designs[int(j)], person, shapely=True)
         assert int(peak) == round(ev.peak_force_N) and float(pct) == pytest.approx(100 * ev.max_assist_fraction, abs=0.051)
-        assert ev.shapely_clearance_m >= o["margin_m"] + slack - 1e-6
+        assert ev.shapely_clearance_m >= o["margin_m"] + slack - 0.5e-3
         assert ev.max_protrusion_m <= o["protrusion_max_m"] - slack + 0.5e-3
     survey = list(csv.DictReader(ln for ln in (ROOT / "exodesign" / "data" / "ansur2_subjects.csv").read_text()
                                  .splitlines() if not ln.startswith("#")))
