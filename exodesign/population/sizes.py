@@ -573,7 +573,8 @@ def choose_chart(population, indices, rows, checks, *, max_sizes: int, target_as
     best_cnt = sets[int(max_sizes)][1]
     k_use = next(k for k in sorted(sets) if k <= max_sizes and sets[k][1] == best_cnt)
     S = list(sets[k_use][0])
-    order = sorted(S, key=lambda j: (good[j]["stature_mm"], good[j]["lower_thigh_circumference_mm"], good[j]["sex"]))
+    # named in the order of the girth windows they serve (the tape rule reads girth first)
+    order = sorted(S, key=lambda j: (good[j]["lower_thigh_circumference_mm"], good[j]["stature_mm"], good[j]["sex"]))
     names = [f"size-{i + 1}" for i in range(len(order))]
     served_S = served[:, order]
     rule = tape_rule(h, g, served_S)
