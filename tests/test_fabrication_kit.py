@@ -638,9 +638,9 @@ def test_bom_lists_the_shims_only_with_seats(reference_design):
 # ---------------------------------------------------------------------------- the halves of an element
 def test_element_halves_join_on_the_pins(paper_chain_kit):
     """Each element prints as two halves that make it up exactly (volumes add up, the split faces at z = 0 are the same
-    outline: flush), and each half lies on the pins of both its joints (coaxial, on chain.pins): the inner link's halves
-    run on them with the running clearance, the outer link's grip them (press fit); an end element's halves are also
-    held by the two bolts through them (calf mount at A, end cap at C). So neither half can turn against the other."""
+    outline: flush), and each half lies on its side's pins of both its joints (coaxial, on chain.pins): the inner link's
+    halves run on them with the running clearance, the outer link's grip them (press fit). The pins do not join the two
+    halves (a pin lies in one flange): the bolts do (test_every_element_s_halves_are_bolted_together)."""
     from exodesign.fabrication import pin_solids
     from exodesign.fabrication.chain import inner_link
 
@@ -674,3 +674,61 @@ def test_element_halves_join_on_the_pins(paper_chain_kit):
                 ring = [h + (r_bolt * math.sqrt(2.0) + 0.6) * np.array([math.cos(t), math.sin(t)])
                         for t in np.radians(np.arange(0.0, 360.0, 45.0))]
                 assert all(len(_hits_z(half, *p)) == 2 for p in ring)  # material round the bolt in each half
+
+
+def _through_holes(half, zs):
+    """(k, 2) centres [mm] of the holes (interior rings) found at every one of the z-sections ``zs`` of ``half``, with
+    the radius [mm] of the largest circle each admits at its narrowest section."""
+    found = None
+    for z in zs:
+        sec = shapely_section(half, z)
+        rings = [Polygon(r) for g in getattr(sec, "geoms", [sec]) for r in g.interiors]
+        here = [(np.array(p.centroid.coords[0]), shapely.ops.polylabel(p, 1e-3).distance(p.exterior)) for p in rings]
+        if found is None:
+            found = here
+        else:
+            found = [(c, min(r, r2)) for c, r in found for c2, r2 in here if np.linalg.norm(c - c2) < 0.2]
+    return found
+
+
+def test_every_element_s_halves_are_bolted_together(paper_chain_kit):
+    """The pins do not join an element's halves (a +z half sits on the +z pins only, a -z half on the -z pins), so each
+    element needs fasteners crossing z = 0: found on the meshes, at least two holes (not on a pin axis) that run along
+    z through the whole of both halves, at the same place in each, each wide enough for an M3 bolt (its largest
+    inscribed circle >= 1.55 mm radius) and enclosed by material at every section. Without them the +z halves slide
+    off the -z halves along z and turn against them, stepping the groove bottom under the tendon."""
+    import shapely.ops  # noqa: F401  (polylabel)
+
+    kit = paper_chain_kit
+    chain, geo = kit.chain, kit.chain.geometry
+    W2 = 0.5 * geo.block_width_m * 1e3
+    zs = np.linspace(0.2, W2 - 0.2, 9)
+    for i in range(geo.n_elements):
+        top = _through_holes(kit.parts[f"element_{i + 1}_zpos"][0], zs)
+        bot = _through_holes(kit.parts[f"element_{i + 1}_zneg"][0], -zs)
+        common = [c for c, r in top if r >= 1.55 and np.min(np.linalg.norm(chain.pins - c, axis=1)) > 1.0
+                  and any(np.linalg.norm(c - c2) < 0.2 and r2 >= 1.55 for c2, r2 in bot)]
+        assert len(common) >= 2, f"element {i + 1}: {len(common)} bolt holes through both halves"
+        assert np.linalg.norm(common[0] - common[1]) > 2 * 1.7 + geo.min_wall_m * 1e3
+
+
+def test_element_bolts_in_the_bom(paper_kit):
+    kit, rep, _, out = paper_kit
+    rows = {r["item"]: r for r in csv.DictReader(io.StringIO((out / "bom.csv").read_text()))}
+    n = kit.chain.geometry.n_elements
+    bolt = rows["socket-head bolt joining the halves of an element (2 per element, elements 2 .. N-1)"]
+    # through the element's width and a nylock nut (2.4 mm)
+    assert int(bolt["quantity"]) == 2 * (n - 2) and bolt["size_mm"].startswith("M3 x ")
+    assert int(bolt["size_mm"].split("x")[1]) >= kit.chain.geometry.block_width_m * 1e3 + 2.4
+    assert int(rows["nylock nut (element bolts)"]["quantity"]) == 2 * (n - 2)
+
+
+def test_element_bolts_must_clear_the_pins(paper_profile, monkeypatch):
+    """No valid geometry of the paper profile brings the bolts near the pins (the element-length check binds first),
+    so the check is exercised by moving the bolts to 2 % / 98 % of the element: 1.1 mm from the pin along the arc."""
+    import exodesign.fabrication.chain as chain_mod
+
+    monkeypatch.setattr(chain_mod, "_CLAMP_AT", (0.02, 0.98))
+    with pytest.raises(InputError, match=r"geometry.n_elements = 5: the bolts joining the halves of element 2 come "
+                                         r"within [0-9.]+ mm of its pins \(5.850 mm needed"):
+        chain_mod.build_chain(paper_profile, ChainGeometry())

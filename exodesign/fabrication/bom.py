@@ -36,7 +36,7 @@ def _stock(length, stock):
 def bill_of_materials(*, n_elements, pin_diameter_mm, pin_length_mm, clamp_width_mm, tendon_diameter_mm,
                       tendon_length_mm, housing_diameter_mm, ferrule_diameter_mm, ferrule_length_mm,
                       belt, strap_width_mm, calf_circumference_mm, thigh_circumference_mm, pad_mm,
-                      shim_range_mm=None, lock_band_mm=None, block_width_mm=None) -> list:
+                      shim_range_mm=None, lock_band_mm=None, block_width_mm=None, element_width_mm) -> list:
     """The kit's purchased parts and printed parts.
 
     Parameters
@@ -53,6 +53,8 @@ def bill_of_materials(*, n_elements, pin_diameter_mm, pin_length_mm, clamp_width
     pad_mm : float, foam thickness [mm]
     shim_range_mm : (2,) float or None, thickness range of the lock shims when the chain has shim seats [mm]
     lock_band_mm, block_width_mm : float, the shim's size (lock band height x element width) [mm]
+    element_width_mm : float, the chain's width over its side faces: the bolts joining the halves of each interior
+        element pass through it [mm]
 
     Returns
     -------
@@ -61,13 +63,15 @@ def bill_of_materials(*, n_elements, pin_diameter_mm, pin_length_mm, clamp_width
     bolt = _stock(clamp_width_mm + _NUT_MM + 1.0, BOLT_LENGTHS_MM)
     dowel = max((s for s in DOWEL_LENGTHS_MM if s <= pin_length_mm + 1e-9), default=DOWEL_LENGTHS_MM[0])
     n_pins = 2 * (n_elements - 1)
+    n_clamp = 2 * max(n_elements - 2, 0)  # two per interior element (chain.ChainSolids.clamp_holes)
+    clamp_bolt = _stock(element_width_mm + _NUT_MM + 1.0, BOLT_LENGTHS_MM)
     shims = [] if shim_range_mm is None else [
         BomItem("shim stock for the lock seats (one shim per joint, cut to size, glued into the seat of the element ahead)",
                 n_elements - 1, f"{lock_band_mm:.1f} x {block_width_mm:.1f}, {shim_range_mm[0]:.2f}-"
                 f"{shim_range_mm[1]:.2f} thick in 0.05 steps", "brass or steel shim sheet, +-0.005",
                 "lock_shim_m +- 2 x print error; pick per joint to fill the printed gap")]
     return shims + [
-        BomItem("chain element half (printed; the two halves of an element join on its pins)", 2 * n_elements,
+        BomItem("chain element half (printed; the two halves of an element are bolted together)", 2 * n_elements,
                 "element_1_zpos, element_1_zneg .. element_%d_zneg" % n_elements, "FDM, PETG/ABS",
                 "design profile, n_elements"),
         BomItem("hinge pin (printed, or the steel dowel below)", n_pins,
@@ -77,6 +81,9 @@ def bill_of_materials(*, n_elements, pin_diameter_mm, pin_length_mm, clamp_width
         BomItem("socket-head bolt (calf mount 2, end cap 2)", 4, f"M3 x {bolt}", "ISO 4762",
                 f"clamp width {clamp_width_mm:.1f} mm + nut"),
         BomItem("nylock nut", 4, "M3", "ISO 10511", "one per bolt"),
+        BomItem("socket-head bolt joining the halves of an element (2 per element, elements 2 .. N-1)", n_clamp,
+                f"M3 x {clamp_bolt}", "ISO 4762", f"element width {element_width_mm:.1f} mm + nut"),
+        BomItem("nylock nut (element bolts)", n_clamp, "M3", "ISO 10511", "one per element bolt"),
         BomItem("Bowden inner cable (tendon)", 1,
                 f"d {tendon_diameter_mm:.1f} x {math.ceil(tendon_length_mm / 10.0) * 10:.0f}",
                 "stainless 7x7",

@@ -38,10 +38,11 @@ on the tendon side, ``N = -n`` the inward one):
   into the inner links' sockets, lie on the bed; an inner link's halves print on the split face, so their hubs
   carry the middle rings from the bed up (both of its flanges have the 45 deg groove ceiling; an outer link's groove
   walls stay upright, its groove opens upwards on the bed). Printed whole, every
-  boss but the lowest would hang past its element's end over air. The halves join on the pins: each half of an
-  element lies on both of its joints' pins (the end elements on one pin and the two bolts of the calf mount or the
-  end cap), so they cannot turn against each other, and the outer links' knuckles hold the inner links' halves
-  together axially.
+  boss but the lowest would hang past its element's end over air. The pins do not join the halves: a +z half
+  sits only on the +z flange's pins, a -z half on the -z flange's, so the +z halves and the -z halves would be two
+  separate chains touching at z = 0. Two M3 bolts along z through the core of every interior element
+  (``ChainSolids.clamp_holes``, at 30 % and 70 % of its arc, mid-core like the mount holes) join its halves, along
+  z and in line; the end elements' halves are joined by the two bolts of the calf mount or of the end cap.
   In the groove slot the element ends
   are plain: the two groove segments meet at ``Q_j`` with only the edge
   rounding between them, so the groove bottom is continuous across the joint.
@@ -133,6 +134,11 @@ class _Layout:
     a_tan: np.ndarray      # (2,) tangent at A (towards C)
     mount_holes: np.ndarray  # (2, 2) axes of the mounting holes in the fitting at A [mm]
     cap_holes: np.ndarray    # (2, 2) axes of the end-cap holes near C [mm]
+    clamp_holes: np.ndarray = None  # (N, 2, 2) axes of the bolts joining each interior element's halves [mm]
+
+
+#: where along an interior element (fraction of its arc) the two clamp bolts joining its halves pass
+_CLAMP_AT = (0.3, 0.7)
 
 
 def _layout(profile: ChainProfile, geo: ChainGeometry) -> _Layout:
@@ -147,8 +153,16 @@ def _layout(profile: ChainProfile, geo: ChainGeometry) -> _Layout:
     mount = np.array([q[0] - k * f * tg[0] - 0.5 * core * n_out[0] for k in (0.25, 0.75)])
     qc, tc = curve_frame(profile, [s[-1] - 0.25 * f, s[-1] - 0.75 * f])
     cap = qc - 0.5 * core * np.stack([tc[:, 1], -tc[:, 0]], axis=-1)
+    # the halves of an interior element touch only at z = 0 and sit on different pins (the +z half on the +z flange's,
+    # the -z half on the -z flange's): nothing but two bolts through the core (mid-height, like the mount holes)
+    # keeps them together along z and in line, so the groove bottom has no step between them. The end elements are
+    # bolted through by the calf mount and the end cap. Rows 0 and N-1 are NaN (no clamp bolts)
+    clamp = np.full((n, 2, 2), np.nan)
+    for i in range(1, n - 1):
+        qk, tk = curve_frame(profile, [s[i] + f * (s[i + 1] - s[i]) for f in _CLAMP_AT])
+        clamp[i] = qk - 0.5 * core * np.stack([tk[:, 1], -tk[:, 0]], axis=-1)
     return _Layout(s * MM, q * MM, n_out, pins * MM, tuple(p * MM for p, _ in segs),
-                   tuple(nn for _, nn in segs), tg[0], mount * MM, cap * MM)
+                   tuple(nn for _, nn in segs), tg[0], mount * MM, cap * MM, clamp * MM)
 
 
 def _check_fit(profile: ChainProfile, geo: ChainGeometry, lay: _Layout) -> None:
@@ -177,6 +191,15 @@ def _check_fit(profile: ChainProfile, geo: ChainGeometry, lay: _Layout) -> None:
                 f"geometry.n_elements = {n}: element {i + 1} is shorter than its pin bosses ({have[i]:.3f} mm "
                 f"available, {need[i]:.3f} mm needed for bosses, sockets, flange relief and the {mw:.2f} mm wall); "
                 f"use fewer elements or a smaller pin")
+        # the clamp bolts of the interior elements clear the pin sockets by the minimum wall
+        r_b = 0.5 * geo.mount_hole_diameter_m * MM
+        for i in range(1, n - 1):
+            d = min(float(np.linalg.norm(h - p)) for h in lay.clamp_holes[i] for p in lay.pins[i - 1:i + 1])
+            if d < rho + g + r_b + mw:
+                raise InputError(
+                    f"geometry.n_elements = {n}: the bolts joining the halves of element {i + 1} come within "
+                    f"{d:.3f} mm of its pins ({rho + g + r_b + mw:.3f} mm needed for the socket, the bolt hole and the "
+                    f"{mw:.2f} mm wall between them); use fewer elements or a smaller pin")
         lock = locking_angles(profile, n)
         if np.any(np.abs(lock) > geo.free_fold_rad):
             j = int(np.argmax(np.abs(lock)))
@@ -484,6 +507,8 @@ def _element_solids(lay: _Layout, geo: ChainGeometry, extend: float = 0.0, merge
     bolt = cylinder(W + 2.0, 0.5 * geo.mount_hole_diameter_m * MM, _SEGS, center=True)
     mount = [bolt.translate((float(p[0]), float(p[1]), 0.0)) for p in lay.mount_holes]
     cap = [bolt.translate((float(p[0]), float(p[1]), 0.0)) for p in lay.cap_holes]
+    clamp = [[bolt.translate((float(p[0]), float(p[1]), 0.0)) for p in lay.clamp_holes[i]] if 0 < i < n - 1 else []
+             for i in range(n)]
     groups = [[i] for i in range(n)] if not merged else [list(range(n))]
     elements = []
     for grp in groups:
@@ -502,6 +527,7 @@ def _element_solids(lay: _Layout, geo: ChainGeometry, extend: float = 0.0, merge
         solid = Manifold.batch_boolean(slabs, OpType.Add)
         cut = sorted({j for i in grp for j in (i, i + 1) if 1 <= j <= n - 1})
         cut = [holes[j - 1] for j in cut] + (mount if 0 in grp else []) + (cap if n - 1 in grp else [])
+        cut += [b for i in grp for b in clamp[i]]
         for i in grp:
             # an inner link prints on its split face: both of its flanges hang over the groove, both get the 45 deg
             # ceiling. An outer link prints on its outer faces: its groove opens upwards, its walls stay upright
@@ -613,6 +639,8 @@ class ChainSolids:
     tangents : (N+1, 2) float, unit tangents (towards C) of eq. 1 at the joints
     mount_holes, cap_holes : (2, 2) float, axes (along z) of the mounting holes at A and the end-cap holes
         near C [mm]
+    clamp_holes : (N, 2, 2) float, axes (along z) of the two bolts through each interior element that join its
+        halves (diameter ``mount_hole_diameter_m``); rows 0 and N-1 are NaN (the mount and cap bolts join those) [mm]
     """
 
     elements: tuple
@@ -625,6 +653,7 @@ class ChainSolids:
     tangents: np.ndarray = None
     mount_holes: np.ndarray = None
     cap_holes: np.ndarray = None
+    clamp_holes: np.ndarray = None
 
     def press_element(self, j: int) -> int:
         """0-based index of the element holding joint ``j``'s pins in its outer knuckles (1-based ``j``): the outer
@@ -671,7 +700,7 @@ def build_chain(profile: ChainProfile, geometry: ChainGeometry | None = None) ->
     lock = _chord_turning(frames[:, 2])
     tang = np.stack([-lay.n_out[:, 1], lay.n_out[:, 0]], axis=-1)
     return ChainSolids(tuple(elements), assembly, frames, lay.pins.copy(), lay.q.copy(), lock, geo, tang,
-                       lay.mount_holes.copy(), lay.cap_holes.copy())
+                       lay.mount_holes.copy(), lay.cap_holes.copy(), lay.clamp_holes.copy())
 
 
 def to_frame(solid, frame):

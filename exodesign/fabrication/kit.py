@@ -730,7 +730,7 @@ def kit_bom(kit: Kit) -> list:
         housing_diameter_mm=g.housing_diameter_m * MM, ferrule_diameter_mm=g.ferrule_diameter_m * MM,
         ferrule_length_mm=g.ferrule_length_m * MM, belt=belt, strap_width_mm=g.strap_width_m * MM,
         calf_circumference_mm=m["calf_circumference"] * MM, thigh_circumference_mm=m["thigh_circumference"] * MM,
-        pad_mm=g.pad_m * MM, **({} if geo.lock_shim_m <= 0 else dict(
+        pad_mm=g.pad_m * MM, element_width_mm=geo.block_width_m * MM, **({} if geo.lock_shim_m <= 0 else dict(
             shim_range_mm=[max(geo.lock_shim_m * MM - 2 * e, 0.0), geo.lock_shim_m * MM + 2 * e],
             lock_band_mm=geo.lock_band_m * MM, block_width_mm=geo.block_width_m * MM)))
 
