@@ -76,3 +76,30 @@ def test_press_fit_allowance_does_not_hide_an_oversize_pin(paper_chain_kit, refe
     big = pin.translate((-p[0], -p[1], 0.0)).scale((1.1, 1.1, 1.0)).translate((p[0], p[1], 0.0))
     sw = interference_sweep(dict(parts, pin_1=(big, role)), *args, theta_deg=[145.0])
     assert not sw.ok and any({a, b} == {"element_1", "pin_1"} for _, a, b, _, _ in sw.interferences)
+
+
+def test_element_bolts_clear_the_kit_over_the_motion(paper_chain_kit, reference_design):
+    """The bolts joining the element halves (chain.clamp_holes) stand out of the side faces: an ISO 4762 M3 head
+    (d 5.5 x 3) on +z, an ISO 10511 nylock nut (6.0 across corners, 4 mm high with the thread end) on -z. With them riding
+    on their elements, nothing of the kit interferes over the knee's 0-145 deg (the sweep, 5 deg steps)."""
+    from exodesign.fabrication import interference_sweep, motion_parts
+    from exodesign.manifold_compat import cylinder
+
+    kit = paper_chain_kit
+    chain, geo = kit.chain, kit.chain.geometry
+    W2 = 0.5 * geo.block_width_m * 1e3
+    head = cylinder(3.0, 2.75, 32).translate((0.0, 0.0, W2))
+    nut = cylinder(4.0, 3.0, 6).translate((0.0, 0.0, -W2 - 4.0))
+    shank = cylinder(2 * W2, 1.5, 32).translate((0.0, 0.0, -W2))
+    bolt = head + nut + shank
+    parts = motion_parts(kit)
+    n_bolts = 0
+    for i in range(1, geo.n_elements - 1):
+        for k, p in enumerate(chain.clamp_holes[i]):
+            parts[f"bolt_{i + 1}_{k}"] = (bolt.translate((float(p[0]), float(p[1]), 0.0)), ("element", i))
+            n_bolts += 1
+            # the shank runs clear in its hole: the bolt does not overlap its own element
+            assert (parts[f"bolt_{i + 1}_{k}"][0] ^ chain.elements[i]).volume() < 1e-6
+    assert n_bolts == 2 * (geo.n_elements - 2)
+    sw = interference_sweep(parts, chain, reference_design.profile, reference_design.attachment)
+    assert sw.ok, sw.interferences[:3]

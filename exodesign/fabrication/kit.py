@@ -81,7 +81,7 @@ SHIM_TOL_MM = 0.005
 
 
 def motion_parts(kit: Kit) -> dict:
-    """The kit's parts as they move: each element whole (its two printed halves are joined on the pins), named
+    """The kit's parts as they move: each element whole (its two printed halves are bolted together), named
     ``element_<k>``, then the pins, mounts and end cap; name -> ``(manifold3d.Manifold, role)``, profile frame [mm]."""
     out = {f"element_{i + 1}": (el, ("element", i)) for i, el in enumerate(kit.chain.elements)}
     out.update({n: p for n, p in kit.parts.items() if not (isinstance(p[1], tuple) and p[1][0] == "element")})

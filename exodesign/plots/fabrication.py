@@ -60,7 +60,9 @@ def exploded_view(kit, report=None, meshes=None, *, spread_mm: float = 30.0, dpi
         _rings(ax, rings, _COLOURS.get(key, "0.5"))
         if key != "pin":
             c = np.vstack(rings).mean(axis=0)
-            ax.text(c[0], c[1], name, fontsize=7, ha="center", va="center")
+            # an element is printed as two files, element_<k>_zpos / _zneg: the label names both
+            label = f"{name}_zpos + _zneg" if key == "element" else name
+            ax.text(c[0], c[1], label, fontsize=7, ha="center", va="center")
     p = kit.design.profile.points(300) * 1e3
     ax.plot(p[:, 0], p[:, 1], "r-", lw=0.8, label="eq. 1 (groove bottom)")
     ax.set_aspect("equal")
@@ -81,8 +83,9 @@ def exploded_view(kit, report=None, meshes=None, *, spread_mm: float = 30.0, dpi
 def section_view(kit, report=None, meshes=None, *, dpi: int = 110) -> bytes:
     """Three sections of the locked kit: the profile plane z = 0, across element 2, and along joint 1's pin axis.
 
-    The cut across element 2 shows the groove, the flanges and the 45 deg groove ceiling on +z; the cut
-    along the pin axis shows the knuckles, the pins and the axial gaps.
+    The cut across element 2 shows the groove, the flanges, the split at z = 0 between its two printed halves and
+    (element 2 is an inner link) the 45 deg groove ceilings; the cut along the pin axis shows the knuckles, the pins
+    and the axial gaps. The z = 0 section shows the +z halves (the slice at a half's own face) and the bolt holes.
     """
     from ..fabrication.assembly import plane_section
 
