@@ -732,3 +732,14 @@ def test_element_bolts_must_clear_the_pins(paper_profile, monkeypatch):
     with pytest.raises(InputError, match=r"geometry.n_elements = 5: the bolts joining the halves of element 2 come "
                                          r"within [0-9.]+ mm of its pins \(5.850 mm needed"):
         chain_mod.build_chain(paper_profile, ChainGeometry())
+
+
+def test_report_says_how_the_halves_join(paper_kit):
+    """report.txt tells the assembler that the pins do not join the halves, and which bolts do (count from the BOM)."""
+    kit, rep, _, out = paper_kit
+    text = (out / "report.txt").read_text()
+    rows = {r["item"]: r for r in csv.DictReader(io.StringIO((out / "bom.csv").read_text()))}
+    n_bolts = int(rows["socket-head bolt joining the halves of an element (2 per element, elements 2 .. N-1)"]["quantity"])
+    assert "the pins do not join them" in text
+    assert f"of elements 2..4 together with their two M3 bolts each ({n_bolts} bolts, bom.csv)" in text
+    assert "print on the split face, not on their largest flat face" in text

@@ -193,6 +193,13 @@ def build_kit(design, *, geometry: ChainGeometry | None = None, print_profile: P
         for h, (half, d) in zip(HALF_SUFFIXES, split_element(el, inner_link(i))):
             parts[f"element_{i + 1}_{h}"] = (half, ("element", i))
             down[f"element_{i + 1}_{h}"] = d
+    n_el = geometry.n_elements
+    notes.append(f"assembly: every element prints as two halves, element_<k>_zpos and _zneg, split at the groove "
+                 f"mid-plane; a half sits only on its own side's pins, so the pins do not join them: bolt the halves "
+                 f"of elements 2..{n_el - 1} together with their two M3 bolts each ({2 * max(n_el - 2, 0)} bolts, bom.csv), "
+                 f"those of elements 1 and {n_el} with the calf mount's and the end cap's bolts. The inner links' "
+                 f"halves (even k) print on the split face, not on their largest flat face (the outer face): on that "
+                 f"one their middle rings would hang over the groove")
     for k, (j, side, pin) in enumerate(pin_solids(chain), start=1):
         parts[f"pin_{k}"] = (pin, ("pin", j))
         down[f"pin_{k}"] = (0.0, 0.0, -1.0)  # standing on its end
