@@ -81,7 +81,7 @@ SHIM_TOL_MM = 0.005
 
 
 def motion_parts(kit: Kit) -> dict:
-    """The kit's parts as they move: each element whole (its two printed halves are joined on the pins), named
+    """The kit's parts as they move: each element whole (its two printed halves are bolted together), named
     ``element_<k>``, then the pins, mounts and end cap; name -> ``(manifold3d.Manifold, role)``, profile frame [mm]."""
     out = {f"element_{i + 1}": (el, ("element", i)) for i, el in enumerate(kit.chain.elements)}
     out.update({n: p for n, p in kit.parts.items() if not (isinstance(p[1], tuple) and p[1][0] == "element")})
@@ -193,6 +193,13 @@ def build_kit(design, *, geometry: ChainGeometry | None = None, print_profile: P
         for h, (half, d) in zip(HALF_SUFFIXES, split_element(el, inner_link(i))):
             parts[f"element_{i + 1}_{h}"] = (half, ("element", i))
             down[f"element_{i + 1}_{h}"] = d
+    n_el = geometry.n_elements
+    notes.append(f"assembly: every element prints as two halves, element_<k>_zpos and _zneg, split at the groove "
+                 f"mid-plane; a half sits only on its own side's pins, so the pins do not join them: bolt the halves "
+                 f"of elements 2..{n_el - 1} together with their two M3 bolts each ({2 * max(n_el - 2, 0)} bolts, bom.csv), "
+                 f"those of elements 1 and {n_el} with the calf mount's and the end cap's bolts. The inner links' "
+                 f"halves (even k) print on the split face, not on their largest flat face (the outer face): on that "
+                 f"one their middle rings would hang over the groove")
     for k, (j, side, pin) in enumerate(pin_solids(chain), start=1):
         parts[f"pin_{k}"] = (pin, ("pin", j))
         down[f"pin_{k}"] = (0.0, 0.0, -1.0)  # standing on its end
@@ -730,7 +737,7 @@ def kit_bom(kit: Kit) -> list:
         housing_diameter_mm=g.housing_diameter_m * MM, ferrule_diameter_mm=g.ferrule_diameter_m * MM,
         ferrule_length_mm=g.ferrule_length_m * MM, belt=belt, strap_width_mm=g.strap_width_m * MM,
         calf_circumference_mm=m["calf_circumference"] * MM, thigh_circumference_mm=m["thigh_circumference"] * MM,
-        pad_mm=g.pad_m * MM, **({} if geo.lock_shim_m <= 0 else dict(
+        pad_mm=g.pad_m * MM, element_width_mm=geo.block_width_m * MM, **({} if geo.lock_shim_m <= 0 else dict(
             shim_range_mm=[max(geo.lock_shim_m * MM - 2 * e, 0.0), geo.lock_shim_m * MM + 2 * e],
             lock_band_mm=geo.lock_band_m * MM, block_width_mm=geo.block_width_m * MM)))
 
