@@ -42,9 +42,10 @@ def _one(design, n):
     t1 = time.perf_counter()
     rep, _, _ = check_kit(kit, sweep=False)
     t2 = time.perf_counter()
-    from exodesign.fabrication import interference_sweep
+    from exodesign.fabrication import interference_sweep, motion_parts
 
-    interference_sweep(kit.parts, kit.chain, design.profile, design.attachment)
+    # what check_kit sweeps: the elements whole (their printed halves are bolted together), not the halves
+    interference_sweep(motion_parts(kit), kit.chain, design.profile, design.attachment)
     t3 = time.perf_counter()
     with tempfile.TemporaryDirectory() as d:
         full = export_kit(design, d, geometry=geo, figures=KIT_FIGURES)
