@@ -33,3 +33,16 @@ def test_the_paper_pose_torque():
 def test_calibration_error_is_the_records(reference_design):
     stated = float(re.search(r"RMS\s+error of \*\*([\d.]+) mm\*\*", README).group(1))
     assert stated == pytest.approx(reference_design.notes["calibration"]["rms_error_m"] * 1e3, abs=5e-4)
+
+
+def test_the_bill_of_materials_is_the_paper_kits(paper_chain_kit):
+    """Every row of the README's BOM table is a row of ``kit_bom`` for the paper's design, and every row of it is
+    in the README (item, quantity and size as written)."""
+    from exodesign.fabrication import kit_bom
+
+    sec = README[README.index("**Bill of materials**"):]
+    rows = re.findall(r"^\| (.+?) \| (\d+) \| (.+?) \| .*\|$", sec[:sec.index("\n\n", sec.index("| item |"))],
+                      flags=re.M)
+    want = [(b.item, str(b.quantity), b.size) for b in kit_bom(paper_chain_kit)]
+    assert rows == want
+    assert any("M3" in size for _, _, size in rows) and any("element_1_zpos" in size for _, _, size in rows)
