@@ -186,17 +186,19 @@ def _cpu(children: bool = False) -> float:
     return t.children_user + t.children_system if children else t.user + t.system
 
 
-def _report_side(conn):
+def _report_side(conn, counters):
     """The spawned stand-in for ``fit``'s report helper: its report drawn once to warm up, then timed (that CPU time
-    [s] sent first), then the chain elements measured for the kit, as the helper does after its report."""
+    [s] sent first), then the chain elements measured for the kit (shared with it over the counters), as the helper
+    does after its report."""
     from exodesign.cli.fit import _measure_for_kit, _report_job
+    from exodesign.cli.workers import PeerEnd
 
     args = _fit_inputs()[1]
     _report_job(*args)
     c = _cpu()
     _report_job(*args)
     conn.send(_cpu() - c)
-    _measure_for_kit(conn)
+    _measure_for_kit(PeerEnd(conn, counters))
 
 
 def _peer_process():
@@ -205,12 +207,15 @@ def _peer_process():
     process has manifold3d's threads)."""
     import multiprocessing as mp
 
+    from exodesign.cli.workers import PeerEnd
+
     ctx = mp.get_context("spawn")
     ours, theirs = ctx.Pipe()
-    proc = ctx.Process(target=_report_side, args=(theirs,), daemon=True)
+    counters = ctx.Array("q", 2)  # the channel's shared task counters (fit makes them before it forks)
+    proc = ctx.Process(target=_report_side, args=(theirs, counters), daemon=True)
     proc.start()
     theirs.close()
-    return proc, ours, ours.recv()  # its imports and its report, outside the timing
+    return proc, PeerEnd(ours, counters), ours.recv()  # its imports and its report, outside the timing
 
 
 def bench_kit(repeat: int) -> None:
@@ -231,7 +236,8 @@ def bench_kit(repeat: int) -> None:
     rows = {k: [] for k in ("build", "checks (check_kit, no sweep)", "  of which the elements (arrays)",
                             "report (other process, first)",
                             "files (STL, 3MF, BOM, report)", "kit, one process", "kit, one process: wall now",
-                            "kit, with a helper: this process", "kit, with a helper: wall now")}
+                            "kit, with a helper: this process", "kit, with a helper: wall now",
+                            "  elements measured in this process")}
     with tempfile.TemporaryDirectory() as tmp:
         export.write_kit(design, Path(tmp) / "warm", quick=True)  # caches, as the helper has them after its imports
         for i in range(repeat):
@@ -261,7 +267,8 @@ def bench_kit(repeat: int) -> None:
                 export.write_kit(design, Path(tmp) / f"par{i}", quick=True, helper=helper)
                 rows["kit, with a helper: wall now"].append(time.perf_counter() - t)
                 rows["kit, with a helper: this process"].append(_cpu() - c)
-                assert where[0] == "report helper", where
+                assert sum(where) == len(names) and where[1] > 0, where  # the other process took some
+                rows["  elements measured in this process"].append(where[0])
             finally:
                 peer.close()
                 proc.join(10)
@@ -274,12 +281,15 @@ def bench_kit(repeat: int) -> None:
     own = med["checks (check_kit, no sweep)"] - el
     one = med["kit, one process"]
     draw = med["report (other process, first)"]
-    # the report helper measures the elements once it has drawn the report (begun with the kit's build) and has them
-    idle = build + max(own + files, max(draw - build, 0.0) + el)
-    print(f"  idle estimate of the kit helper's path: one process {one:.2f} s; with the chain elements elsewhere "
-          f"{idle:.2f} s (build {build:.2f}, then the longer of its own checks and files {own + files:.2f} and the "
-          f"elements {el:.2f}, begun once the report is drawn, {max(draw - build, 0.0):.2f} s after the build): "
-          f"{one / idle:.2f}x")
+    # the report helper takes elements from the front once it has drawn the report (begun with the kit's build);
+    # this process takes them from the back once its own checks and part files are done: they end together, unless
+    # one process's own share is the longer
+    late = max(draw - build, 0.0)
+    shared = max(own + files, (own + files + el + late) / 2.0)
+    idle = build + min(max(shared, late), own + files + el)
+    print(f"  idle estimate of the kit helper's path: one process {one:.2f} s; the elements shared with the other "
+          f"process {idle:.2f} s (build {build:.2f}; then its own checks and files {own + files:.2f} and the elements "
+          f"{el:.2f}, shared with the other process from {late:.2f} s after the build): {one / idle:.2f}x")
 
 
 def bench_optimum(n: int) -> None:

@@ -85,8 +85,11 @@ def test_parallel_fit_writes_what_a_serial_fit_writes(tmp_path, capsys, request)
     err = capsys.readouterr().err
     assert re.search(r"timings \[s\], parallel .*report [0-9.]+ \(helper imports [0-9.]+(; then waited [0-9.]+ for "
                      r"the kit's chain elements, measured [0-9.]+)?\); kit [0-9.]+", err), err
-    if len(os.sched_getaffinity(0)) >= 2:  # the report helper measured the chain elements for the kit helper
-        assert "chain elements measured in the report helper" in err, err
+    if len(os.sched_getaffinity(0)) >= 2:  # the two helpers shared the chain elements' checks
+        here, there = (int(v) for v in re.search(r"chain element parts measured: (\d+) here, (\d+) in the report "
+                                                   r"helper", err).groups())
+        n_parts = len(list((par / "cad" / "exo-175cm-M").glob("element_*.stl")))
+        assert here + there == n_parts and n_parts >= 6, (here, there, n_parts)
         assert re.search(r"report [0-9.]+ \(helper imports [0-9.]+; then waited [0-9.]+ for the kit's chain elements, "
                          r"measured [0-9.]+\)", err), err  # the report's own time apart from that
     assert _children(os.getpid()) == []  # both helpers are gone
@@ -507,7 +510,7 @@ def test_meshes_that_cannot_be_sent_raise_in_the_kit_helper_and_release_the_repo
     """posed_arrays fails in the sender thread: nothing is sent. The kit helper's wait() raises that error (it does
     not wait for an answer to a question never asked) and the report helper reads EOF at once."""
     (outcome, where), waited = _report_and_kit_helpers(_hand_over_unposable)
-    assert outcome == ("raised", "KeyError('element_1')") and where == "kit helper", outcome
+    assert outcome == ("raised", "KeyError('element_1')") and where == 0, outcome
     assert waited < 15, waited
 
 
@@ -534,8 +537,12 @@ def _hand_over_arrays(peer):
 
     pc.pose_part = lambda kit, name: (None, None)  # this helper's copy only: arrays without a solid
     pc._arrays = lambda posed: (np.zeros((3, 3)), np.zeros((1, 3), dtype=np.uint64))
+    wait = helper(kit, ["element_1"])
+    deadline = time.monotonic() + 30
+    while peer.counters[0] < 1 and time.monotonic() < deadline:  # let the report helper take the element
+        time.sleep(0.01)
     try:
-        return ("returned", helper(kit, ["element_1"])())
+        return ("returned", wait())
     except Exception as exc:  # noqa: BLE001 - what the caller of wait() sees
         return ("raised", type(exc).__name__, str(exc))
 
@@ -550,3 +557,31 @@ def test_an_error_that_does_not_pickle_reaches_the_kit_helper_as_its_text(monkey
     assert outcome[:2] == ("raised", "RuntimeError"), outcome
     assert re.fullmatch(r"report helper: ValueError: this exception does not pickle", outcome[2]), outcome
     assert waited < 15
+
+
+def _take_all(peer, back, offer):
+    """A helper's job: (offer ``offer`` tasks first, if not None), then take tasks from the front or the back until
+    none is left, 5 ms each; the indices it took."""
+    if offer is not None:
+        peer.offer(offer)
+        peer.send("offered")
+    else:
+        peer.recv()
+    took = []
+    while (k := peer.take(back=back)) is not None:
+        took.append(k)
+        time.sleep(0.005)
+    return took
+
+
+def test_two_helpers_share_the_tasks_from_both_ends_each_once():
+    """The channel's counters: one helper offers 200 tasks and takes from the back, the other from the front; every
+    task is taken once, both take some, each its own end's run of indices."""
+    ch = Channel()
+    with Worker("front", peer=ch.end(0)) as a, Worker("back", peer=ch.end(1)) as b:
+        ch.close()
+        b.submit(_take_all, PEER, True, 200)
+        a.submit(_take_all, PEER, False, None)
+        front, back = a.result(), b.result()
+    assert sorted(front + back) == list(range(200))
+    assert front and back and front == list(range(len(front))) and back == list(range(199, len(front) - 1, -1))

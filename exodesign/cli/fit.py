@@ -184,8 +184,9 @@ def _print_timings(parallel, total, fork, opt, record, out, report, kit, kit_whe
     parts = [f"fork {fork:.2f}", f"optimizer {opt:.2f}", f"record {record:.2f}",
              f"report {report['job_s'] - extra:.2f} (helper imports {report['prepare_s']:.2f}{elements})"]
     if kit is not None:
-        parts.append(f"kit {kit['job_s']:.2f} (helper imports {kit['prepare_s']:.2f}; chain elements measured in the "
-                     f"{kit_where})")
+        here, there = kit_where if kit_where is not None else ("?", "?")
+        parts.append(f"kit {kit['job_s']:.2f} (helper imports {kit['prepare_s']:.2f}; chain element parts measured: "
+                     f"{here} here, {there} in the report helper)")
     parts += [f"outputs {out:.2f}", f"total {total:.2f}"]
     print(f"timings [s], {mode}: " + "; ".join(parts), file=sys.stderr)
 
@@ -213,10 +214,16 @@ def _report_job(design, tissue, subject, postures, capacity, baseline, dpi, peer
 
 
 def _measure_for_kit(peer):
-    """The report helper's second task: the figures of the chain elements the kit helper sends over ``peer`` (their
-    print-pose meshes as arrays, :func:`~exodesign.fabrication.part_checks.check_posed_arrays`), sent back; an
-    exception goes back too (raised in the kit helper). Nothing comes (EOF) when the kit helper measured everything
-    itself or is gone: None; else dict(wait_s: until the meshes came, measure_s: until the figures were sent) [s]."""
+    """The report helper's second task: measure chain elements for the kit helper.
+
+    The kit helper sends the elements' print-pose meshes as arrays over ``peer`` and offers their indices
+    (:meth:`~exodesign.cli.workers.PeerEnd.offer`); this process takes them from the front, the kit helper from
+    the back once its own parts are done, so that whichever is free measures (:meth:`~.PeerEnd.take`), and sends
+    back the figures of those it took (:func:`~exodesign.fabrication.part_checks.check_posed_arrays`); an exception
+    goes back too (raised in the kit helper). Nothing comes (EOF) when the kit helper measured everything itself or
+    is gone: None. Else dict(wait_s: until the meshes came, measure_s: until the figures were sent [s], n: how many
+    it measured).
+    """
     from ..fabrication.part_checks import check_posed_arrays  # while the kit is being built
 
     t0 = time.perf_counter()
@@ -225,8 +232,11 @@ def _measure_for_kit(peer):
     except (EOFError, OSError):
         return None
     t1 = time.perf_counter()
+    names, got = list(arrays), {}
     try:
-        out = ("ok", check_posed_arrays(profile, arrays))
+        while (k := peer.take()) is not None:
+            got[names[k]] = check_posed_arrays(profile, {names[k]: arrays[names[k]]})[names[k]]
+        out = ("ok", got)
     except Exception as exc:  # noqa: BLE001 - every outcome goes back to the kit helper
         out = ("err", exc, "".join(traceback.format_exception(exc)))
     try:
@@ -239,24 +249,28 @@ def _measure_for_kit(peer):
                        out[-1] if out[0] == "err" else ""))
     except OSError:  # the kit helper is gone
         pass
-    return dict(wait_s=t1 - t0, measure_s=time.perf_counter() - t1)
+    return dict(wait_s=t1 - t0, measure_s=time.perf_counter() - t1, n=len(got))
 
 
 def _elements_elsewhere(peer):
-    """``check_kit``'s ``helper`` in the kit helper: hand the elements to the report helper over ``peer``.
+    """``check_kit``'s ``helper`` in the kit helper: share the chain elements with the report helper over ``peer``.
 
-    The meshes are sent from a thread (the report helper may still be drawing the report, and a pipe holds 64 kB),
-    so this process measures its own parts meanwhile. If the report helper is gone before it answers (killed, or its
-    report failed), the elements are measured here: the same figures, later. ``where`` records which happened.
-    If the meshes cannot be sent (:func:`~exodesign.fabrication.part_checks.posed_arrays` raised in the thread),
-    ``wait`` closes ``peer`` (the report helper reads EOF, it does not wait for them) and raises that error here.
+    The meshes are sent from a thread (the report helper may still be drawing the report, and a pipe holds 64 kB)
+    and the elements offered on the channel's counters; this process measures its own parts meanwhile, then takes
+    elements from the back while the report helper takes them from the front (:func:`_measure_for_kit`), and
+    collects the report helper's figures if it took any (it is at most one element behind). Every element is
+    measured on the same rebuilt mesh either way (:func:`~exodesign.fabrication.part_checks.check_part`), so the
+    figures are the same floats. If the report helper is gone before it answers (killed, or its report failed), the
+    elements it took are measured here. If the meshes could not be sent
+    (:func:`~exodesign.fabrication.part_checks.posed_arrays` raised in the thread) while the report helper waits
+    for an answer, ``wait`` closes ``peer`` and raises that error. ``where`` records ``[n measured here, n there]``.
     """
     import threading
 
-    where = ["kit helper"]
+    where = [0, 0]
 
     def helper(kit, names):
-        from ..fabrication.part_checks import check_parts, posed_arrays
+        from ..fabrication.part_checks import check_part, posed_arrays
 
         failed = []
 
@@ -266,24 +280,35 @@ def _elements_elsewhere(peer):
             except BaseException as exc:  # noqa: BLE001 - raised again by wait(), in this process's main thread
                 failed.append(exc)
 
+        peer.offer(len(names))
         sender = threading.Thread(target=send, name="exodesign-send-elements", daemon=True)
         sender.start()
 
         def wait():
-            sender.join()
-            if failed and not isinstance(failed[0], OSError):  # nothing was sent (OSError: the report helper is gone,
-                peer.close()  # recv() below reads EOF); the report helper reads EOF now instead of waiting for ever
-                raise failed[0]
-            try:
-                msg = peer.recv()
-            except (EOFError, OSError):
-                return check_parts(kit, names)
-            if msg[0] != "ok":
-                exc = msg[1]
-                exc.__cause__ = RemoteTraceback(msg[2])
-                raise exc
-            where[0] = "report helper"
-            return msg[1]
+            got = {}
+            while (k := peer.take(back=True)) is not None:  # the report helper takes from the front meanwhile
+                got[names[k]] = check_part(kit, names[k])
+            if len(got) < len(names):  # the report helper took the others: it has the meshes, it answers
+                sender.join()
+                if failed and not isinstance(failed[0], OSError):  # cannot happen once it took some; never hang
+                    peer.close()
+                    raise failed[0]
+                try:
+                    msg = peer.recv()
+                except (EOFError, OSError):
+                    msg = ("gone",)
+                if msg[0] == "err":
+                    exc = msg[1]
+                    exc.__cause__ = RemoteTraceback(msg[2])
+                    raise exc
+                if msg[0] == "ok":
+                    got.update(msg[1])
+                    where[1] = len(msg[1])
+            for name in names:  # what the report helper took and never reported (it is gone): here
+                if name not in got:
+                    got[name] = check_part(kit, name)
+            where[0] = len(names) - where[1]
+            return {name: got[name] for name in names}
 
         return wait
 
@@ -291,17 +316,18 @@ def _elements_elsewhere(peer):
 
 
 def _kit_job(design, folder, peer=None):
-    """Write the kit of ``design`` into the staging ``folder``; returns (number of files, the report's summary, where
-    the chain elements were measured).
+    """Write the kit of ``design`` into the staging ``folder``; returns (number of files, the report's summary, how
+    many chain element parts were measured here and how many in the report helper).
 
     ``peer`` (the kit helper's end of the channel to the report helper, or None): the elements are measured there
     (:func:`_elements_elsewhere`) while this process measures the rest and writes the part files.
     """
     from . import export
 
-    helper, where = (None, ["kit job"]) if peer is None else _elements_elsewhere(peer)
+    helper, where = (None, None) if peer is None else _elements_elsewhere(peer)
     rep = export.write_kit(design, folder, quick=True, helper=helper)  # no sweep, no figures: export makes them
-    return len(rep.files), rep.summary(), where[0]
+    n = sum(1 for name in rep.parts if name.startswith("element_"))
+    return len(rep.files), rep.summary(), ((n, 0) if where is None else tuple(where))
 
 
 def _cores() -> int:

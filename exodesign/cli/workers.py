@@ -37,7 +37,7 @@ import sys
 import time
 import traceback
 
-__all__ = ["Worker", "Channel", "PEER", "RemoteTraceback", "can_fork"]
+__all__ = ["Worker", "Channel", "PeerEnd", "PEER", "RemoteTraceback", "can_fork"]
 
 
 def can_fork() -> bool:
@@ -57,18 +57,71 @@ class _Peer:
         return "PEER"
 
 
-#: In a job's arguments: the helper's end of its :class:`Channel` (a ``multiprocessing`` connection), or None when it
+#: In a job's arguments: the helper's end of its :class:`Channel` (a :class:`PeerEnd`), or None when it
 #: has none or the job runs inline.
 PEER = _Peer()
 
 
+class PeerEnd:
+    """One helper's end of a :class:`Channel`: the pipe (``send``, ``recv``, ``poll``, ``close``, as a
+    ``multiprocessing`` connection) and the channel's shared task counters (:meth:`offer`, :meth:`take`).
+
+    The counters let two helpers share one list of tasks without doing one twice: one helper offers ``n`` tasks
+    (indices ``0 .. n-1``), each takes the next free index, one from the front and the other from the back, under a
+    lock in shared memory, until they meet. So whichever is free first does more, and a task is never done twice.
+    """
+
+    def __init__(self, conn, counters):
+        self._conn, self._counters = conn, counters
+
+    def send(self, obj) -> None:
+        self._conn.send(obj)
+
+    def recv(self):
+        return self._conn.recv()
+
+    def poll(self, timeout: float = 0.0) -> bool:
+        return self._conn.poll(timeout)
+
+    def close(self) -> None:
+        self._conn.close()
+
+    @property
+    def closed(self) -> bool:
+        return self._conn.closed
+
+    @property
+    def counters(self) -> tuple:
+        """``(next from the front, end)``: the tasks not taken yet are ``front .. end-1``."""
+        with self._counters.get_lock():
+            return self._counters[0], self._counters[1]
+
+    def offer(self, n: int) -> None:
+        """Offer tasks ``0 .. n-1`` (replacing whatever was offered before)."""
+        with self._counters.get_lock():
+            self._counters[0], self._counters[1] = 0, int(n)
+
+    def take(self, *, back: bool = False):
+        """The next free task's index (from the front, or with ``back`` from the back), or None when none is left."""
+        with self._counters.get_lock():
+            front, end = self._counters[0], self._counters[1]
+            if front >= end:
+                return None
+            if back:
+                self._counters[1] = end - 1
+                return end - 1
+            self._counters[0] = front + 1
+            return front
+
+
 class Channel:
-    """A duplex pipe between two helpers, made before both are forked (each inherits the parent's two ends).
+    """A duplex pipe and two shared task counters between two helpers, made before both are forked (each inherits
+    the parent's two ends and the counters' shared memory).
 
     ``Worker(..., peer=channel.end(0))`` and ``Worker(..., peer=channel.end(1))``: each helper keeps its end and
-    closes the other; the creator calls :meth:`close` once both are forked, so that an end reads EOF as soon as the
-    other helper is gone (ended, killed or never started). Without ``fork`` (or ``parallel=False``) there is no pipe:
-    :meth:`end` gives None and the jobs get None for :data:`PEER`.
+    closes the other; its job gets a :class:`PeerEnd` for :data:`PEER`. The creator calls :meth:`close` once both
+    are forked, so that an end reads EOF as soon as the other helper is gone (ended, killed or never started).
+    Without ``fork`` (or ``parallel=False``) there is no pipe: :meth:`end` gives None and the jobs get None.
 
     Parameters
     ----------
@@ -76,17 +129,19 @@ class Channel:
     """
 
     def __init__(self, parallel: bool = True):
-        self._ends = None
+        self._ends = self._counters = None
         if parallel and can_fork():
             import multiprocessing as mp
 
-            self._ends = mp.get_context("fork").Pipe(duplex=True)
+            ctx = mp.get_context("fork")
+            self._ends = ctx.Pipe(duplex=True)
+            self._counters = ctx.Array("q", 2)  # [next from the front, end (exclusive)]: nothing offered yet
 
     def end(self, k: int):
-        """``(keep, drop)`` for helper ``k`` (0 or 1), or None without a pipe."""
+        """``(keep, drop, counters)`` for helper ``k`` (0 or 1), or None without a pipe."""
         if self._ends is None:
             return None
-        return self._ends[k], self._ends[1 - k]
+        return self._ends[k], self._ends[1 - k], self._counters
 
     def close(self) -> None:
         """Close this process's copies of both ends (idempotent)."""
@@ -159,8 +214,9 @@ def _serve(conn, parent_end, prepare, parent_pid, peer=None) -> None:
     parent_end.close()  # so that recv() sees EOF when the parent goes
     keep = None
     if peer is not None:
-        keep, drop = peer
+        ours, drop, counters = peer
         drop.close()  # the other helper's end: our recv() sees EOF when that helper goes
+        keep = PeerEnd(ours, counters)
     if os.getppid() != parent_pid:  # the parent died before the death signal was armed
         os._exit(1)
     _set_idle(0, True)  # the imports take only CPU nobody else wants: never slow the optimizer down
