@@ -220,6 +220,21 @@ def test_chart_api_agrees_with_exodesign_check(chart_dir, tmp_path, capsys):
         rc = main(["check", str(chart_dir / f"{name}.json"), "--measures", str(f)])
         capsys.readouterr()
         assert chart.serves(p) == (rc == 0)
+    # and a leg far outside every size's window (the slimmest and the largest of the survey's range): the
+    # chart must say "not served" exactly where exodesign check fails, so the comparison can fail both ways
+    outcomes = []
+    for pdata in ({"sex": "F", "stature_mm": 1620, "lower_thigh_circumference_mm": 300, "thigh_circumference_mm": 450,
+                   "calf_circumference_mm": 290},
+                  {"sex": "M", "stature_mm": 1790, "lower_thigh_circumference_mm": 590, "thigh_circumference_mm": 860,
+                   "calf_circumference_mm": 510, "mass_kg": 140}):
+        p = person_from_measures(pdata)
+        f = tmp_path / "p.json"
+        f.write_text(json.dumps(pdata))
+        rc = main(["check", str(chart_dir / f"{chart.assign(p)}.json"), "--measures", str(f)])
+        capsys.readouterr()
+        assert rc in (0, 1) and chart.serves(p) == (rc == 0)
+        outcomes.append(rc)
+    assert 1 in outcomes  # at least one of the two is not served
     with pytest.raises(InputError, match=r"size = 'XL' is not one of"):
         chart.design("XL")
     rec = json.loads((chart_dir / "chart.json").read_text())
@@ -377,3 +392,55 @@ def test_prototypes_span_the_girths_with_their_measures(tmp_path):
         assert p.sex == "F" and p.measure("stature_mm") == hq
         for c, fn in lines.items():
             assert p.measure(c) == pytest.approx(fn(hq, gp), abs=0.051 if c == "mass_kg" else 0.51), c
+
+
+def test_girth_bands_edges_alone_are_optimal_for_one_size_one_person_and_spare_bands(rng):
+    """The edges by themselves (each band then takes its best size) reach the brute-force optimum, with no
+    empty band and no more bands than needed, also for one size, one person, all-unserved people and more
+    bands allowed than there are distinct girths."""
+    from exodesign.population.sizes import girth_band_edges
+
+    cases = [(1, 1, 3), (5, 1, 4), (6, 2, 5), (7, 3, 6), (4, 2, 1)]
+    for trial in range(30):
+        n, k, nb = cases[trial % len(cases)]
+        g = 0.30 + 0.01 * rng.integers(0, 3, n)  # at most 3 distinct girths, often fewer than nb
+        served = rng.random((n, k)) < (0.0 if trial % 7 == 3 else 0.5)
+        edges = girth_band_edges(g, served, nb)
+        band = np.searchsorted(edges, g, side="right")
+        got = sum(int(served[band == b].sum(axis=0).max()) for b in range(edges.size + 1) if (band == b).any())
+        best = _brute_band_rule(g, served, nb)
+        assert got == best
+        assert all((band == b).any() for b in range(edges.size + 1))  # no empty band
+        assert edges.size + 1 <= min(nb, np.unique(g).size)
+        # fewest bands: no rule with fewer bands reaches the optimum
+        assert edges.size == 0 or _brute_band_rule(g, served, edges.size) < best
+
+
+def test_prototype_grid_sizes_are_checked(pop_file):
+    from exodesign.checks import InputTypeError
+    from exodesign.population.sizes import prototype_people
+
+    pop = load_population(str(pop_file))
+    with pytest.raises(InputError, match=r"n_girth = 0 is outside the valid range \[1, 64\]"):
+        prototype_people(pop, 1, 0)
+    with pytest.raises(InputTypeError, match=r"n_girth must be an integer in \[1, 64\], got 2.5"):
+        prototype_people(pop, 1, 2.5)  # np.arange(2.5) would have made 3 girths
+    with pytest.raises(InputTypeError, match=r"n_stature must be an integer in \[1, 64\], got True"):
+        prototype_people(pop, True, 2)
+
+
+def test_chart_records_each_prototypes_tissue_measures(chart_dir, pop_file):
+    """chart.json names the person each size was sized for with the tissue model's inputs (not only the
+    Subject's stature and mass): rebuilt from them, the prototype is the one prototype_people made."""
+    from exodesign.population.sizes import prototype_people
+
+    rec = json.loads((chart_dir / "chart.json").read_text())
+    protos = {p.subject_id: p for p in prototype_people(load_population(str(pop_file)), 1, 1)}
+    assert rec["sizes"]
+    for size in rec["sizes"]:
+        got, want = size["prototype"], protos[size["prototype"]["subject_id"]]
+        assert got["height_m"] == pytest.approx(want.stature_m) and got["mass_kg"] == pytest.approx(want.mass_kg)
+        for c in ("lower_thigh_circumference_mm", "thigh_circumference_mm", "calf_circumference_mm",
+                  "knee_height_mid_patella_mm"):
+            assert got[c] == pytest.approx(want.measure(c), abs=1e-6), c
+    assert "knee height in mm" in rec["units"]["prototype"]

@@ -12,7 +12,11 @@ Method
    :func:`~exodesign.population.sizing_task.size_subject`, with
    ``slack_m`` of margin added and of protrusion taken off (the optimum sits on its
    limits, so a design sized exactly for its prototype fails everyone slimmer). The
-   pool does not depend on the evaluation sample, so cross-validation is honest.
+   pool is made from the whole population, not from the evaluation sample or its folds:
+   the held-out people of step 5 take part in the girth quantiles and the lines (leaving
+   out one fold of five of the survey moves a prototype girth by at most 6 mm, against a
+   chain's girth window of about 80 mm), so the cross-validated coverage is honest about the
+   choice of sizes and rule among the candidates, not about the candidates themselves.
 2. **Who is served.** A design serves a person when it clears the tissue by the margin,
    keeps within the protrusion limit (the checks of ``exodesign check``) and delivers the
    target assistance (:func:`~exodesign.population.sizing_task.check_matrix` for every
@@ -88,6 +92,10 @@ EXHAUSTIVE_LIMIT = 200_000
 #: line of the population), so that a prototype with a large girth is also heavy, with a large thigh
 #: and calf, as the people it stands for are.
 PROTOTYPE_CONDITIONED = ("mass_kg", "thigh_circumference_mm", "calf_circumference_mm", "knee_height_mid_patella_mm")
+#: The prototype's measures recorded in chart.json beside its Subject (the tissue model's inputs, so
+#: that the person each size was sized for can be rebuilt and re-sized) [mm].
+_PROTOTYPE_RECORD = ("lower_thigh_circumference_mm", "thigh_circumference_mm", "calf_circumference_mm",
+                     "knee_height_mid_patella_mm")
 #: The prototype girths span these quantiles of each sex's lower-thigh girth (1-99 %).
 PROTOTYPE_GIRTH_SPAN = (0.01, 0.99)
 
@@ -108,7 +116,26 @@ def prototype_girths_mm(girth_mm, n_girth: int) -> np.ndarray:
 def prototype_people(population, n_stature: int = 1, n_girth: int = 4) -> list:
     """Prototype persons per sex: statures at the ``(i + 1/2) / n_stature`` quantiles x lower-thigh
     girths from :func:`prototype_girths_mm`, the measures :data:`PROTOTYPE_CONDITIONED` from the
-    sex's least-squares line on stature and girth (the rest predicted from stature and sex)."""
+    sex's least-squares line on stature and girth (the rest predicted from stature and sex).
+
+    Parameters
+    ----------
+    population : Population, the people the quantiles and lines are taken from (every one of them,
+        whatever sample the chart is later evaluated on)
+    n_stature, n_girth : int, 1-64, statures and girths per sex
+
+    Returns
+    -------
+    list of Person, ``n_stature * n_girth`` per sex present, female first
+
+    Raises
+    ------
+    InputError, InputTypeError
+        For a grid size that is not an integer in 1-64 (naming ``n_stature`` or ``n_girth``).
+    """
+    from ..checks import check_int
+
+    n_stature, n_girth = check_int("n_stature", n_stature, 1, 64), check_int("n_girth", n_girth, 1, 64)
     out = []
     for sex in ("F", "M"):
         ppl = [p for p in population.people if p.sex == sex]
@@ -583,9 +610,9 @@ def choose_chart(population, indices, rows, checks, *, max_sizes: int, target_as
     chart = {
         "schema": CHART_SCHEMA,
         "units": {"stature_edges_m": "m", "lower_thigh_circumference_edges_m": "m", "criteria": "m; target_assist "
-                  "and coverage are fractions (1.0 = 100 %)", "prototype": "height_m in m, mass_kg in kg, lower_thigh_circumference_mm in mm"},
+                  "and coverage are fractions (1.0 = 100 %)", "prototype": "height_m in m, mass_kg in kg, the *_mm girths and knee height in mm"},
         "sizes": [{"name": nm, "design": f"{nm}.json", "prototype": good[j]["design"]["subject"] | {
-            "lower_thigh_circumference_mm": good[j]["lower_thigh_circumference_mm"], "subject_id": good[j]["subject_id"]},
+            c: good[j][c] for c in _PROTOTYPE_RECORD} | {"subject_id": good[j]["subject_id"]},
             "served_in_sample": float(served[:, j].mean())} for nm, j in zip(names, order)],
         "rule": {"stature_edges_m": rule.stature_edges_m.tolist(),
                  "lower_thigh_circumference_edges_m": rule.girth_edges_m.tolist(),
