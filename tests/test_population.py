@@ -444,3 +444,32 @@ def test_chart_records_each_prototypes_tissue_measures(chart_dir, pop_file):
                   "knee_height_mid_patella_mm"):
             assert got[c] == pytest.approx(want.measure(c), abs=1e-6), c
     assert "knee height in mm" in rec["units"]["prototype"]
+    assert rec["sample"]["prototype_lines"] == {"F": "ansur2", "M": "ansur2"}  # one person per sex
+
+
+def test_prototypes_of_a_sex_with_few_people_take_the_survey_lines(tmp_path):
+    """Three women: lines fitted through them are exact and extrapolate (the slimmest prototype came out
+    at 102 kg with a 748 mm thigh, the largest at 46 kg); with fewer than PROTOTYPE_LINE_MIN_PEOPLE of a
+    sex the survey's women give the measures, which grow with the girth as people's do."""
+    from exodesign.population.anthropometry import survey_table
+    from exodesign.population.sizes import prototype_line_source, prototype_people
+
+    f = tmp_path / "few.csv"
+    f.write_text(HEAD + "F,a1,1550,55.0,430,560,360,340\nF,a2,1720,75.0,470,640,430,380\nF,a3,1650,90.0,450,700,380,400\n")
+    pop = load_population(str(f))
+    assert prototype_line_source(pop) == {"F": "ansur2"}
+    protos = prototype_people(pop, 1, 4)
+    g = [p.measure("lower_thigh_circumference_mm") for p in protos]
+    assert g == sorted(g) and len(g) == 4
+    for c in ("mass_kg", "thigh_circumference_mm", "calf_circumference_mm"):
+        v = [p.measure(c) for p in protos]
+        assert np.all(np.diff(v) > 0), (c, v)
+    # the survey women's plane by the normal equations (not lstsq), at each prototype's stature and girth
+    sex, _, cols = survey_table()
+    w = sex == "F"
+    X = np.c_[np.ones(w.sum()), cols["stature_mm"][w], cols["lower_thigh_circumference_mm"][w]]
+    for c in ("mass_kg", "thigh_circumference_mm", "knee_height_mid_patella_mm"):
+        beta = np.linalg.solve(X.T @ X, X.T @ cols[c][w])
+        for p in protos:
+            want = beta @ (1.0, p.measure("stature_mm"), p.measure("lower_thigh_circumference_mm"))
+            assert p.measure(c) == pytest.approx(want, abs=0.051 if c == "mass_kg" else 0.51), c

@@ -8,7 +8,9 @@ Method
    about 80 mm wherever it sits: equal-share quantiles crowd the middle and leave the tails
    unserved), and mass, thigh and calf circumference and knee height from the sex's
    least-squares line on stature and girth (a prototype with a large girth is heavy, as
-   the people it stands for are). Each is sized by
+   the people it stands for are; a sex with fewer than :data:`PROTOTYPE_LINE_MIN_PEOPLE`
+   people takes the packaged ANSUR II survey's lines, recorded in chart.json
+   ``sample.prototype_lines``). Each is sized by
    :func:`~exodesign.population.sizing_task.size_subject`, with
    ``slack_m`` of margin added and of protrusion taken off (the optimum sits on its
    limits, so a design sized exactly for its prototype fails everyone slimmer). The
@@ -54,7 +56,7 @@ from ..checks import InputError
 from ..design import Design, load_design
 from ..human import HEIGHT_RANGE_M, Subject
 from ..tissue import knee_tissue
-from .anthropometry import Person, person_from_measures, survey_range
+from .anthropometry import Person, person_from_measures, survey_range, survey_table
 from .sizing_task import check_design, matrix_task, serves_mask, sizing_options, sweep_task
 
 __all__ = [
@@ -65,6 +67,8 @@ __all__ = [
     "ChartBuild",
     "PROTOTYPE_CONDITIONED",
     "PROTOTYPE_GIRTH_SPAN",
+    "PROTOTYPE_LINE_MIN_PEOPLE",
+    "prototype_line_source",
     "prototype_girths_mm",
     "prototype_people",
     "UNSERVED_REASONS",
@@ -96,6 +100,10 @@ PROTOTYPE_CONDITIONED = ("mass_kg", "thigh_circumference_mm", "calf_circumferenc
 #: that the person each size was sized for can be rebuilt and re-sized) [mm].
 _PROTOTYPE_RECORD = ("lower_thigh_circumference_mm", "thigh_circumference_mm", "calf_circumference_mm",
                      "knee_height_mid_patella_mm")
+#: Fewest people of a sex whose own least-squares lines give its prototypes' measures; below it the lines
+#: of the same sex in the packaged ANSUR II survey are used (a line with 3 coefficients through 3 people
+#: is exact and extrapolates wildly: a slim prototype of 102 kg beside a large one of 46 kg).
+PROTOTYPE_LINE_MIN_PEOPLE = 30
 #: The prototype girths span these quantiles of each sex's lower-thigh girth (1-99 %).
 PROTOTYPE_GIRTH_SPAN = (0.01, 0.99)
 
@@ -116,7 +124,8 @@ def prototype_girths_mm(girth_mm, n_girth: int) -> np.ndarray:
 def prototype_people(population, n_stature: int = 1, n_girth: int = 4) -> list:
     """Prototype persons per sex: statures at the ``(i + 1/2) / n_stature`` quantiles x lower-thigh
     girths from :func:`prototype_girths_mm`, the measures :data:`PROTOTYPE_CONDITIONED` from the
-    sex's least-squares line on stature and girth (the rest predicted from stature and sex).
+    sex's least-squares line on stature and girth (:func:`prototype_line_source`: the population's own,
+    or the survey's for a sex with few people; the rest predicted from stature and sex).
 
     Parameters
     ----------
@@ -143,9 +152,7 @@ def prototype_people(population, n_stature: int = 1, n_girth: int = 4) -> list:
             continue
         h = np.array([p.measure("stature_mm") for p in ppl])
         g = np.array([p.measure("lower_thigh_circumference_mm") for p in ppl])
-        X = np.c_[np.ones_like(h), h, g]
-        lines = {c: np.linalg.lstsq(X, np.array([p.measure(c) for p in ppl]), rcond=None)[0]
-                 for c in PROTOTYPE_CONDITIONED}
+        lines = _conditioned_lines(sex, ppl)
         for qh in (np.arange(n_stature) + 0.5) / n_stature:
             hq = round(float(np.quantile(h, qh)))
             for gq in (round(float(v)) for v in prototype_girths_mm(g, n_girth)):
@@ -153,6 +160,26 @@ def prototype_people(population, n_stature: int = 1, n_girth: int = 4) -> list:
                 out.append(person_from_measures({"sex": sex, "stature_mm": hq, "lower_thigh_circumference_mm": gq,
                                                  **m, "subject_id": f"prototype-{sex}-h{qh:.2f}-g{gq}mm"}))
     return out
+
+
+def prototype_line_source(population) -> dict:
+    """Per sex present, whose least-squares lines give the prototypes' measures: ``"population"`` (at least
+    :data:`PROTOTYPE_LINE_MIN_PEOPLE` people of the sex) or ``"ansur2"`` (the packaged survey's)."""
+    n = {s: sum(p.sex == s for p in population.people) for s in ("F", "M")}
+    return {s: "population" if k >= PROTOTYPE_LINE_MIN_PEOPLE else "ansur2" for s, k in n.items() if k}
+
+
+def _conditioned_lines(sex: str, people) -> dict:
+    """{measure: (3,) coefficients of 1, stature [mm], lower-thigh girth [mm]} for :data:`PROTOTYPE_CONDITIONED`,
+    fitted to ``people`` (of ``sex``), or to the survey's people of ``sex`` when they are too few."""
+    if len(people) >= PROTOTYPE_LINE_MIN_PEOPLE:
+        cols = {c: np.array([p.measure(c) for p in people])
+                for c in ("stature_mm", "lower_thigh_circumference_mm", *PROTOTYPE_CONDITIONED)}
+    else:
+        s, _, table = survey_table()
+        cols = {c: table[c][s == sex] for c in ("stature_mm", "lower_thigh_circumference_mm", *PROTOTYPE_CONDITIONED)}
+    X = np.c_[np.ones_like(cols["stature_mm"]), cols["stature_mm"], cols["lower_thigh_circumference_mm"]]
+    return {c: np.linalg.lstsq(X, cols[c], rcond=None)[0] for c in PROTOTYPE_CONDITIONED}
 
 
 #: Why nobody serves a person, in the order :func:`unserved_reasons` tests them.
@@ -627,6 +654,7 @@ def choose_chart(population, indices, rows, checks, *, max_sizes: int, target_as
                            "unserved_by_every_candidate": {r: float(np.mean(why == r)) for r in UNSERVED_REASONS}},
         "sample": {"population": population.name, "population_sha256": population.digest, "n": n, "folds": folds,
                    "seed": seed, "candidates": len(rows), "candidates_sized": len(good),
+                   "prototype_lines": prototype_line_source(population),
                    "failed_candidates": [{"subject_id": r["subject_id"], "status": r["status"], "reason": r["reason"]}
                                          for r in rows if r["status"] != "ok"]},
         "sizing": {k: v for k, v in o.items()} | {"prototype_slack_m": slack_m},
