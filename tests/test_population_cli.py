@@ -63,6 +63,8 @@ BAD = [
      r"--max-sizes = 0 is outside the valid range \[1, 12\]"),
     ("K = -1", ["sizes", "--max-sizes", "-1", "--out", "{ws}/s"], None,
      r"--max-sizes = -1 is outside the valid range \[1, 12\]"),
+    ("no prototype girths", ["sizes", "--max-sizes", "2", "--grid-girth", "0", "--out", "{ws}/s"], None,
+     r"--grid-girth = 0 is outside the valid range \[1, 6\]"),
     ("reversed range", ["sweep", "--stature-range", "1.9", "1.7", "--out", "{ws}/o"], None,
      r"--stature-range 1.9 1.7: the range is reversed or empty \(lo must be < hi\) \[m\]"),
     ("empty range", ["sizes", "--max-sizes", "2", "--stature-range", "1.7", "1.7", "--out", "{ws}/s"], None,
@@ -247,3 +249,19 @@ def test_sizes_of_one_person_is_bad_input(tmp_path):
     assert r.stderr.strip().splitlines()[-1] == ("exodesign: error: --sample: the selection has 1 person; a size chart's "
                                                  "cross-validation needs at least 2")
     assert not (tmp_path / "s").exists()
+
+
+def test_sizes_grid_defaults_are_the_librarys_and_in_the_help(capsys):
+    """`exodesign sizes --help` states the prototype grid's defaults and range, and they are those of
+    build_chart / prototype_people (a user running the library gets the chart the command makes)."""
+    from exodesign.population.sizes import build_chart, prototype_people, size_prototypes
+
+    with pytest.raises(SystemExit):
+        main(["sizes", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "prototype statures per sex, 1-6 (default 1" in text
+    assert "prototype lower-thigh girths per sex, 1-6, at the centres of equal-width bands" in text
+    assert "(default 4)" in text
+    for fn in (build_chart, prototype_people, size_prototypes):
+        p = inspect.signature(fn).parameters
+        assert (p["n_stature"].default, p["n_girth"].default) == (1, 4), fn.__name__

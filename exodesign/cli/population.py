@@ -262,10 +262,10 @@ def register(sub) -> None:
     z.add_argument("--max-sizes", type=int, required=True, help="largest number of sizes K (>= 1)")
     z.add_argument("--target-assist", type=float, default=15.0,
                    help="assistance a served person must get [%%] (default 15)")
-    z.add_argument("--grid-stature", type=int, default=1, help="prototype statures per sex (default 1: a chain "
+    z.add_argument("--grid-stature", type=int, default=1, help="prototype statures per sex, 1-6 (default 1: a chain "
                    "serves every stature of its girth window)")
-    z.add_argument("--grid-girth", type=int, default=4, help="prototype lower-thigh girths per sex, equal-width "
-                   "bands over the 1-99 %% range (default 4)")
+    z.add_argument("--grid-girth", type=int, default=4, help="prototype lower-thigh girths per sex, 1-6, at the centres "
+                   "of equal-width bands over the sex's 1-99 %% girth quantiles (default 4)")
     z.add_argument("--folds", type=int, default=5, help="cross-validation folds (default 5)")
     z.add_argument("--slack", type=float, default=5.0,
                    help="size the prototypes this much inside the margin and protrusion limits [mm] (default 5)")
