@@ -1,6 +1,6 @@
 """Who no size-chart candidate serves, and why: the failing check and where they sit in the survey.
 
-Run: python bench/bench_unserved.py [--sample 600] [--seed 0] [--workers 2] [--old-grid] [--png unserved.png]
+Run: python bench/bench_unserved.py [--sample 600] [--seed 0] [--workers 2] [--old-grid] [--png unserved.png [--force]]
 
 Sizes the prototypes of ``exodesign sizes`` (``--grid-stature``/``--grid-girth``, the command's
 defaults; ``--old-grid``: the grid before this study, 3 stature x 2 girth quantiles per sex with
@@ -18,10 +18,12 @@ candidate's window. The machine may be shared: the times are wall times.
 
 import argparse
 import time
+from pathlib import Path
 
 import numpy as np
 
 from exodesign.cli.population import optimizer_default
+from exodesign.design import atomic_write
 from exodesign.population.anthropometry import person_from_measures
 from exodesign.population.executor import open_executor
 from exodesign.population.sizes import (UNSERVED_REASONS, best_set, check_candidates, prototype_people,
@@ -66,7 +68,10 @@ def main():
     ap.add_argument("--target-assist", type=float, default=15.0, help="[%%]")
     ap.add_argument("--old-grid", action="store_true")
     ap.add_argument("--png")
+    ap.add_argument("--force", action="store_true", help="overwrite the --png file")
     a = ap.parse_args()
+    if a.png and Path(a.png).exists() and not a.force:  # before minutes of sizing, not after
+        raise SystemExit(f"{a.png} exists; pass --force to overwrite it")
     pop = load_population("ansur2")
     idx = sample_population(pop, sample=a.sample, seed=a.seed)
     t0 = time.perf_counter()
@@ -121,8 +126,8 @@ def main():
 
         windows = [np.percentile(g[served[:, j]], [0, 100]) if served[:, j].any() else (np.nan, np.nan)
                    for j in range(len(good))]
-        with open(a.png, "wb") as f:
-            f.write(unserved_png(g, X["bmi_kg_m2"], why, windows, [r["subject_id"] for r in good]))
+        atomic_write(a.png, unserved_png(g, X["bmi_kg_m2"], why, windows, [r["subject_id"] for r in good]),
+                     force=a.force)
         print(f"wrote {a.png}")
 
 

@@ -473,3 +473,13 @@ def test_prototypes_of_a_sex_with_few_people_take_the_survey_lines(tmp_path):
         for p in protos:
             want = beta @ (1.0, p.measure("stature_mm"), p.measure("lower_thigh_circumference_mm"))
             assert p.measure(c) == pytest.approx(want, abs=0.051 if c == "mass_kg" else 0.51), c
+
+
+def test_unserved_png_draws_every_reason_and_a_candidate_that_serves_nobody():
+    from exodesign.plots import unserved_png
+
+    g = np.array([340.0, 380.0, 420.0, 470.0, 520.0])
+    bmi = np.array([19.0, 23.0, 26.0, 31.0, 38.0])
+    why = np.array(["protrusion", "", "", "assist", "clearance"], dtype=object)
+    png = unserved_png(g, bmi, why, [(350.0, 430.0), (np.nan, np.nan)], ["size-1", "nobody"])
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
