@@ -585,3 +585,27 @@ def test_two_helpers_share_the_tasks_from_both_ends_each_once():
         front, back = a.result(), b.result()
     assert sorted(front + back) == list(range(200))
     assert front and back and front == list(range(len(front))) and back == list(range(199, len(front) - 1, -1))
+
+
+def _die_taking(peer, n):
+    """A helper's job: offer ``n`` tasks, tell the other helper, then be killed (SIGKILL) inside the counters' lock,
+    the way the OOM killer or a user's ``kill -9`` can catch a helper in :meth:`PeerEnd.take`."""
+    peer.offer(n)
+    peer.send("offered")
+    with peer._locked():
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+def test_a_helper_killed_holding_the_counters_lock_does_not_stall_the_other():
+    """The kit helper killed inside take() (while the report helper takes from the front, and the main process waits
+    for the report first): the lock is released with its holder, so the other helper takes every task and answers
+    within seconds; with a semaphore in shared memory it waited for ever, and ``fit`` with it."""
+    ch = Channel()
+    with Worker("front", peer=ch.end(0)) as a, Worker("dies", peer=ch.end(1)) as b:
+        ch.close()
+        b.submit(_die_taking, PEER, 7)
+        a.submit(_take_all, PEER, False, None)
+        assert a._conn.poll(30), "the other helper is stuck on the dead helper's lock"
+        assert a.result() == list(range(7))
+        with pytest.raises(RuntimeError, match=r"the dies process ended without a result \(exit code -9\)"):
+            b.result()

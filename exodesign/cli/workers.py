@@ -31,9 +31,11 @@ the kit helper: their meshes go over as arrays, since a process that has run a m
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sys
+import tempfile
 import time
 import traceback
 
@@ -68,11 +70,23 @@ class PeerEnd:
 
     The counters let two helpers share one list of tasks without doing one twice: one helper offers ``n`` tasks
     (indices ``0 .. n-1``), each takes the next free index, one from the front and the other from the back, under a
-    lock in shared memory, until they meet. So whichever is free first does more, and a task is never done twice.
+    lock, until they meet. So whichever is free first does more, and a task is never done twice. The lock is a
+    POSIX record lock (``fcntl.lockf``) on a file the channel opened, not a semaphore in shared memory: the kernel
+    releases it when its holder dies, so a helper killed inside :meth:`take` cannot leave the other waiting for ever.
     """
 
-    def __init__(self, conn, counters):
-        self._conn, self._counters = conn, counters
+    def __init__(self, conn, counters, lockfile):
+        self._conn, self._counters, self._lockfile = conn, counters, lockfile
+
+    @contextlib.contextmanager
+    def _locked(self):
+        import fcntl
+
+        fcntl.lockf(self._lockfile, fcntl.LOCK_EX)  # per process: released by the kernel if this one dies
+        try:
+            yield
+        finally:
+            fcntl.lockf(self._lockfile, fcntl.LOCK_UN)
 
     def send(self, obj) -> None:
         self._conn.send(obj)
@@ -93,17 +107,17 @@ class PeerEnd:
     @property
     def counters(self) -> tuple:
         """``(next from the front, end)``: the tasks not taken yet are ``front .. end-1``."""
-        with self._counters.get_lock():
+        with self._locked():
             return self._counters[0], self._counters[1]
 
     def offer(self, n: int) -> None:
         """Offer tasks ``0 .. n-1`` (replacing whatever was offered before)."""
-        with self._counters.get_lock():
+        with self._locked():
             self._counters[0], self._counters[1] = 0, int(n)
 
     def take(self, *, back: bool = False):
         """The next free task's index (from the front, or with ``back`` from the back), or None when none is left."""
-        with self._counters.get_lock():
+        with self._locked():
             front, end = self._counters[0], self._counters[1]
             if front >= end:
                 return None
@@ -129,25 +143,30 @@ class Channel:
     """
 
     def __init__(self, parallel: bool = True):
-        self._ends = self._counters = None
+        self._ends = self._counters = self._lockfile = None
         if parallel and can_fork():
             import multiprocessing as mp
 
             ctx = mp.get_context("fork")
             self._ends = ctx.Pipe(duplex=True)
-            self._counters = ctx.Array("q", 2)  # [next from the front, end (exclusive)]: nothing offered yet
+            # [next from the front, end (exclusive)]: nothing offered yet; guarded by a record lock on _lockfile
+            self._counters = ctx.RawArray("q", 2)  # (a shared-memory semaphore stays taken if its holder is killed)
+            self._lockfile = tempfile.TemporaryFile()
 
     def end(self, k: int):
-        """``(keep, drop, counters)`` for helper ``k`` (0 or 1), or None without a pipe."""
+        """``(keep, drop, counters, lock file)`` for helper ``k`` (0 or 1), or None without a pipe."""
         if self._ends is None:
             return None
-        return self._ends[k], self._ends[1 - k], self._counters
+        return self._ends[k], self._ends[1 - k], self._counters, self._lockfile
 
     def close(self) -> None:
-        """Close this process's copies of both ends (idempotent)."""
+        """Close this process's copies of both ends and of the lock file (idempotent)."""
         ends, self._ends = self._ends, None
         for c in ends or ():
             c.close()
+        lockfile, self._lockfile = self._lockfile, None
+        if lockfile is not None:
+            lockfile.close()
 
 
 class RemoteTraceback(Exception):
@@ -214,9 +233,9 @@ def _serve(conn, parent_end, prepare, parent_pid, peer=None) -> None:
     parent_end.close()  # so that recv() sees EOF when the parent goes
     keep = None
     if peer is not None:
-        ours, drop, counters = peer
+        ours, drop, counters, lockfile = peer
         drop.close()  # the other helper's end: our recv() sees EOF when that helper goes
-        keep = PeerEnd(ours, counters)
+        keep = PeerEnd(ours, counters, lockfile)
     if os.getppid() != parent_pid:  # the parent died before the death signal was armed
         os._exit(1)
     _set_idle(0, True)  # the imports take only CPU nobody else wants: never slow the optimizer down
