@@ -324,9 +324,6 @@ def test_skin_distance_along_ca_matches_numpy(rng):
 def test_tissue_polygons_are_the_outlines_built_one_primitive_at_a_time(height, sex):
     """The vectorised outlines (shapely's array functions, one call per step for all angles) against each outline
     built primitive by primitive: a buffered point or segment each, their union; the same geometry, byte for byte."""
-    from shapely.geometry import LineString, Point
-    from shapely.ops import unary_union
-
     from exodesign.tissue import tissue_polygons
 
     tissue = knee_tissue(height, sex)
@@ -334,14 +331,50 @@ def test_tissue_polygons_are_the_outlines_built_one_primitive_at_a_time(height, 
     polys = tissue_polygons(tissue, theta, quad_segs=16)
     assert polys.shape == theta.shape
     for th, poly in zip(theta, polys):
-        parts = []
-        for p in tissue.primitives:
-            a, b = (np.asarray(p.p0, dtype=float), np.asarray(p.p1, dtype=float))
-            if p.body == "thigh":  # the thigh's primitives turn with the knee about the origin (the knee axis)
-                c, s = np.cos(th), np.sin(th)
-                a, b = (np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]]) for v in (a, b))
-            g = Point(a) if np.all(a == b) else LineString([a, b])
-            parts.append(g.buffer(float(p.radius), quad_segs=16))
-        ref = unary_union(parts)
-        assert poly.equals(ref) and abs(poly.area - ref.area) < 1e-15, float(np.degrees(th))
+        ref = _outline_one_primitive_at_a_time(tissue, th, 16)
+        assert poly.wkb == ref.wkb, float(np.degrees(th))  # byte for byte
     assert tissue_polygon(tissue, float(theta[3]), quad_segs=16).wkb == polys[3].wkb
+
+
+def _outline_one_primitive_at_a_time(tissue, th, quad_segs):
+    """The tissue outline at ``th`` [rad] built with shapely's scalar API, a buffered point or segment per primitive
+    (the thigh's turned here, not by primitive_positions), and their union [m]."""
+    from shapely.geometry import LineString, Point
+    from shapely.ops import unary_union
+
+    parts = []
+    for p in tissue.primitives:
+        a, b = (np.asarray(p.p0, dtype=float), np.asarray(p.p1, dtype=float))
+        if p.body == "thigh":  # the thigh's primitives turn with the knee about the origin (the knee axis)
+            c, s = np.cos(th), np.sin(th)
+            a, b = (np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]]) for v in (a, b))
+        g = Point(a) if np.all(a == b) else LineString([a, b])
+        parts.append(g.buffer(float(p.radius), quad_segs=quad_segs))
+    return unary_union(parts)
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.004])
+def test_clearance_checks_shapely_figures_are_the_per_angle_distances(rng, offset):
+    """clearance_check's shapely_m (vectorised) against the distances measured one angle at a time to the outlines
+    built one primitive at a time: chains of one point, with repeated points and ordinary ones, a tendon of zero
+    length, and ``chain_offset_m`` taken off the chain's distance only; equal to the last bit."""
+    from shapely.geometry import LineString, Point
+
+    theta = np.radians(np.array([0.0, 20.0, 45.0, 90.0, 120.0, 145.0]))
+    n = theta.size
+    D = rng.uniform([0.05, 0.15], [0.12, 0.25], (n, 2))
+    E = rng.uniform([0.06, -0.15], [0.14, 0.05], (n, 2))
+    E[4] = D[4]  # a tendon of zero length
+    chain = rng.uniform([0.06, -0.2], [0.16, 0.1], (n, 5, 2))
+    chain[0] = chain[0, 0]  # one point, five times
+    chain[1, 1] = chain[1, 0]  # repeated points
+    chain[1, 3:] = chain[1, 2]
+    chain[2, 1:] = chain[2, 0] + [0.01, -0.02]  # two distinct points
+    rep = clearance_check(TISSUE, theta, D, E, chain, quad_segs=16, chain_offset_m=offset)
+    for i in range(n):
+        poly = _outline_one_primitive_at_a_time(TISSUE, theta[i], 16)
+        pts = [tuple(chain[i, 0])] + [tuple(q) for q, prev in zip(chain[i, 1:], chain[i, :-1]) if np.any(q != prev)]
+        line = Point(pts[0]) if len(pts) == 1 else LineString(pts)
+        ref = min(LineString([D[i], E[i]]).distance(poly), line.distance(poly) - offset)
+        assert rep.shapely_m[i] == ref, i
+    assert np.all(rep.shapely_m[[0, 1, 2]] != rep.shapely_m[[1, 2, 3]])  # the angles differ: not one value copied
