@@ -609,3 +609,47 @@ def test_a_helper_killed_holding_the_counters_lock_does_not_stall_the_other():
         assert a.result() == list(range(7))
         with pytest.raises(RuntimeError, match=r"the dies process ended without a result \(exit code -9\)"):
             b.result()
+
+
+def _slow_checks(print_profile, arrays):
+    time.sleep(0.5)
+    return {name: {"n": 1} for name in arrays}
+
+
+def _kit_job_failing_after_the_hand_over(peer):
+    """``fit``'s kit job whose kit fails (a pin's check raises) after ten chain elements were handed over."""
+    import types
+
+    import numpy as np
+
+    import exodesign.cli.export as export
+    import exodesign.fabrication.part_checks as pc
+    from exodesign.cli.fit import _kit_job
+
+    pc.pose_part = lambda kit, name: (None, None)  # this helper's copy only: arrays without a solid
+    pc._arrays = lambda posed: (np.zeros((3, 3)), np.zeros((1, 3), dtype=np.uint64))
+
+    def write_kit(design, folder, quick, helper):
+        names = [f"element_{k}" for k in range(1, 11)]
+        helper(types.SimpleNamespace(print_profile=None, parts=dict.fromkeys(names)), names)
+        deadline = time.monotonic() + 30
+        while peer.counters[0] < 1 and time.monotonic() < deadline:  # the report helper is on its first element
+            time.sleep(0.01)
+        raise ValueError("part pin_1: no manifold")
+
+    export.write_kit = write_kit
+    try:
+        return ("returned", _kit_job(None, "unused", peer))
+    except ValueError as exc:
+        return ("raised", str(exc))
+
+
+def test_a_failed_kit_withdraws_the_elements_the_report_helper_has_not_taken(monkeypatch):
+    """The kit fails after handing ten elements over (0.5 s each in the report helper): the report helper finishes
+    the one it is on and stops, instead of measuring all ten for nobody while the main process waits for it."""
+    import exodesign.fabrication.part_checks as pc
+
+    monkeypatch.setattr(pc, "check_posed_arrays", _slow_checks)  # before the fork: the report helper's copy
+    outcome, waited = _report_and_kit_helpers(_kit_job_failing_after_the_hand_over)
+    assert outcome == ("raised", "part pin_1: no manifold"), outcome
+    assert waited < 2.5, waited  # 5 s and more when it measured all ten

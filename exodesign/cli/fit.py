@@ -325,7 +325,12 @@ def _kit_job(design, folder, peer=None):
     from . import export
 
     helper, where = (None, None) if peer is None else _elements_elsewhere(peer)
-    rep = export.write_kit(design, folder, quick=True, helper=helper)  # no sweep, no figures: export makes them
+    try:
+        rep = export.write_kit(design, folder, quick=True, helper=helper)  # no sweep, no figures: export makes them
+    except BaseException:
+        if peer is not None:  # withdraw the elements nobody took: the report helper stops after the one it is on
+            peer.offer(0)  # (else it measured them all for nobody, and the main process waits for the report first)
+        raise
     n = sum(1 for name in rep.parts if name.startswith("element_"))
     return len(rep.files), rep.summary(), ((n, 0) if where is None else tuple(where))
 
