@@ -73,13 +73,25 @@ class PeerEnd:
     lock, until they meet. So whichever is free first does more, and a task is never done twice. The lock is a
     POSIX record lock (``fcntl.lockf``) on a file the channel opened, not a semaphore in shared memory: the kernel
     releases it when its holder dies, so a helper killed inside :meth:`take` cannot leave the other waiting for ever.
+
+    Parameters
+    ----------
+    conn : ``multiprocessing`` connection, this helper's end of the pipe
+    counters : (2,) shared int64 array (``multiprocessing`` ``RawArray`` or ``Array``)
+    lockfile : file or None, opened before the fork (:class:`Channel` does); None: the lock of ``counters`` (a
+        synchronized ``Array``, for a process that cannot inherit the file, e.g. a spawned one), which stays taken
+        if its holder is killed
     """
 
-    def __init__(self, conn, counters, lockfile):
+    def __init__(self, conn, counters, lockfile=None):
         self._conn, self._counters, self._lockfile = conn, counters, lockfile
 
     @contextlib.contextmanager
     def _locked(self):
+        if self._lockfile is None:
+            with self._counters.get_lock():
+                yield
+            return
         import fcntl
 
         fcntl.lockf(self._lockfile, fcntl.LOCK_EX)  # per process: released by the kernel if this one dies
