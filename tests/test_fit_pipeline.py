@@ -90,8 +90,9 @@ def test_parallel_fit_writes_what_a_serial_fit_writes(tmp_path, capsys, request)
                                                    r"helper", err).groups())
         n_parts = len(list((par / "cad" / "exo-175cm-M").glob("element_*.stl")))
         assert here + there == n_parts and n_parts >= 6, (here, there, n_parts)
-        assert re.search(r"report [0-9.]+ \(helper imports [0-9.]+; then waited [0-9.]+ for the kit's chain elements, "
-                         r"measured [0-9.]+\)", err), err  # the report's own time apart from that
+        if there:  # it got the meshes (with none taken, the kit helper may have ended before they were all sent)
+            assert re.search(r"report [0-9.]+ \(helper imports [0-9.]+; then waited [0-9.]+ for the kit's chain "
+                             r"elements, measured [0-9.]+\)", err), err  # the report's own time apart from that
     assert _children(os.getpid()) == []  # both helpers are gone
     assert main([*FIT, "--out", str(ser / "designs"), "--cad", str(ser / "cad"), "--serial", "--timings"]) == 0
     assert "timings [s], serial (one process)" in capsys.readouterr().err
