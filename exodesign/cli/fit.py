@@ -10,7 +10,7 @@ import traceback
 from pathlib import Path
 
 from ..checks import InfeasibleDesignError, InputError
-from .workers import PEER, Channel, RemoteTraceback, Worker, can_fork
+from .workers import PEER, Channel, Worker, can_fork, remote_error, send_outcome
 
 __all__ = ["register", "cmd_fit", "cmd_check"]
 
@@ -239,16 +239,7 @@ def _measure_for_kit(peer):
         out = ("ok", got)
     except Exception as exc:  # noqa: BLE001 - every outcome goes back to the kit helper
         out = ("err", exc, "".join(traceback.format_exception(exc)))
-    try:
-        try:
-            peer.send(out)
-        except OSError:
-            raise
-        except Exception as exc:  # noqa: BLE001 - unpicklable (whatever pickle raised; nothing was written): its text
-            peer.send(("err", RuntimeError(f"report helper: {type(exc).__name__}: {exc}"),
-                       out[-1] if out[0] == "err" else ""))
-    except OSError:  # the kit helper is gone
-        pass
+    send_outcome(peer, out, "report helper")  # nothing if the kit helper is gone
     return dict(wait_s=t1 - t0, measure_s=time.perf_counter() - t1, n=len(got))
 
 
@@ -298,9 +289,7 @@ def _elements_elsewhere(peer):
                 except (EOFError, OSError):
                     msg = ("gone",)
                 if msg[0] == "err":
-                    exc = msg[1]
-                    exc.__cause__ = RemoteTraceback(msg[2])
-                    raise exc
+                    raise remote_error(msg[1], msg[2])
                 if msg[0] == "ok":
                     got.update(msg[1])
                     where[1] = len(msg[1])

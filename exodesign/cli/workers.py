@@ -39,7 +39,7 @@ import tempfile
 import time
 import traceback
 
-__all__ = ["Worker", "Channel", "PeerEnd", "PEER", "RemoteTraceback", "can_fork"]
+__all__ = ["Worker", "Channel", "PeerEnd", "PEER", "RemoteTraceback", "remote_error", "send_outcome", "can_fork"]
 
 
 def can_fork() -> bool:
@@ -65,7 +65,7 @@ PEER = _Peer()
 
 
 class PeerEnd:
-    """One helper's end of a :class:`Channel`: the pipe (``send``, ``recv``, ``poll``, ``close``, as a
+    """One helper's end of a :class:`Channel`: the pipe (``send``, ``recv``, ``close``, as a
     ``multiprocessing`` connection) and the channel's shared task counters (:meth:`offer`, :meth:`take`).
 
     The counters let two helpers share one list of tasks without doing one twice: one helper offers ``n`` tasks
@@ -106,15 +106,8 @@ class PeerEnd:
     def recv(self):
         return self._conn.recv()
 
-    def poll(self, timeout: float = 0.0) -> bool:
-        return self._conn.poll(timeout)
-
     def close(self) -> None:
         self._conn.close()
-
-    @property
-    def closed(self) -> bool:
-        return self._conn.closed
 
     @property
     def counters(self) -> tuple:
@@ -186,6 +179,28 @@ class RemoteTraceback(Exception):
 
     def __str__(self):
         return self.args[0]
+
+
+def send_outcome(conn, out, who: str, *extra) -> None:
+    """Send a job's outcome over ``conn``: ``("ok", value)`` or ``("err", exception, traceback text)``, followed by
+    ``extra``. If it does not pickle (whatever pickle raised; nothing was written), its text goes instead, as a
+    RuntimeError naming ``who``; if the reader is gone (OSError), nothing."""
+    try:
+        try:
+            conn.send((*out, *extra))
+        except OSError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - an unpicklable result or exception: send its text
+            conn.send(("err", RuntimeError(f"{who}: {type(exc).__name__}: {exc}"),
+                       out[-1] if out[0] == "err" else "", *extra))
+    except OSError:
+        pass
+
+
+def remote_error(exc: BaseException, text: str) -> BaseException:
+    """``exc``, raised in another process, with that process's traceback ``text`` as its ``__cause__``."""
+    exc.__cause__ = RemoteTraceback(text)
+    return exc
 
 
 def _die_with_parent() -> None:
@@ -271,14 +286,7 @@ def _serve(conn, parent_end, prepare, parent_pid, peer=None) -> None:
     times = {"prepare_s": t_prep, "job_s": time.perf_counter() - t0}
     if keep is not None:  # the job is over: the other helper reads EOF now, not once the main process has read
         keep.close()  # our outcome (a send to it blocks while the main process waits for that other helper)
-    try:
-        try:
-            conn.send((*out, times))
-        except Exception as exc:  # noqa: BLE001 - an unpicklable result or exception: send its text
-            conn.send(("err", RuntimeError(f"helper process: {type(exc).__name__}: {exc}"),
-                       out[-1] if out[0] == "err" else "", times))
-    except OSError:
-        pass
+    send_outcome(conn, out, "helper process", times)
     os._exit(0)
 
 
@@ -367,9 +375,7 @@ class Worker:
         self.stop()
         if msg[0] == "ok":
             return msg[1]
-        exc = msg[1]
-        exc.__cause__ = RemoteTraceback(msg[2])
-        raise exc
+        raise remote_error(msg[1], msg[2])
 
     def stop(self, timeout: float = 2.0) -> None:
         """Terminate the helper if it runs and wait for it (idempotent)."""
