@@ -508,8 +508,10 @@ def _measure_timed(peer):
 
 
 def test_meshes_that_cannot_be_sent_raise_in_the_kit_helper_and_release_the_report_helper():
-    """posed_arrays fails in the sender thread: nothing is sent. The kit helper's wait() raises that error (it does
-    not wait for an answer to a question never asked) and the report helper reads EOF at once."""
+    """posed_arrays fails in the sender thread: nothing is sent, so the report helper takes nothing. The kit
+    helper's wait() measures the element itself and raises what that raises (here the same KeyError, from
+    check_part; it does not wait for an answer to a question never asked), and the report helper reads EOF at
+    once."""
     (outcome, where), waited = _report_and_kit_helpers(_hand_over_unposable)
     assert outcome == ("raised", "KeyError('element_1')") and where == 0, outcome
     assert waited < 15, waited

@@ -253,8 +253,9 @@ def _elements_elsewhere(peer):
     measured on the same rebuilt mesh either way (:func:`~exodesign.fabrication.part_checks.check_part`), so the
     figures are the same floats. If the report helper is gone before it answers (killed, or its report failed), the
     elements it took are measured here. If the meshes could not be sent
-    (:func:`~exodesign.fabrication.part_checks.posed_arrays` raised in the thread) while the report helper waits
-    for an answer, ``wait`` closes ``peer`` and raises that error. ``where`` records ``[n measured here, n there]``.
+    (:func:`~exodesign.fabrication.part_checks.posed_arrays` raised in the thread), the report helper never takes
+    one, this process measures them all (raising what the measuring raises) and the report helper reads EOF when
+    this job ends. ``where`` records ``[n measured here, n there]``.
     """
     import threading
 
@@ -263,13 +264,11 @@ def _elements_elsewhere(peer):
     def helper(kit, names):
         from ..fabrication.part_checks import check_part, posed_arrays
 
-        failed = []
-
         def send():
             try:
                 peer.send((kit.print_profile, posed_arrays(kit, names)))
-            except BaseException as exc:  # noqa: BLE001 - raised again by wait(), in this process's main thread
-                failed.append(exc)
+            except Exception:  # noqa: BLE001 - nothing reached the report helper, so it takes nothing: all here
+                pass
 
         peer.offer(len(names))
         sender = threading.Thread(target=send, name="exodesign-send-elements", daemon=True)
@@ -281,9 +280,6 @@ def _elements_elsewhere(peer):
                 got[names[k]] = check_part(kit, names[k])
             if len(got) < len(names):  # the report helper took the others: it has the meshes, it answers
                 sender.join()
-                if failed and not isinstance(failed[0], OSError):  # cannot happen once it took some; never hang
-                    peer.close()
-                    raise failed[0]
                 try:
                     msg = peer.recv()
                 except (EOFError, OSError):

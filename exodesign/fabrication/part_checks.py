@@ -17,7 +17,7 @@ import numpy as np
 
 from .printability import flat_faces, mesh_ok, overhang, print_pose, to_trimesh, wall_thickness
 
-__all__ = ["pose_part", "check_part", "check_parts", "part_figures", "posed_arrays", "check_posed_arrays"]
+__all__ = ["pose_part", "check_part", "part_figures", "posed_arrays", "check_posed_arrays"]
 
 _WEDGE_MM2 = 1.0  # surface below which a thin spot is a wedge's edge, not a wall [mm^2]
 
@@ -81,11 +81,6 @@ def check_part(kit, name: str, posed=None) -> dict:
     if posed is None:
         posed, _ = pose_part(kit, name)
     return check_posed_arrays(kit.print_profile, {name: _arrays(posed)})[name]
-
-
-def check_parts(kit, names) -> dict:
-    """:func:`check_part` of each of ``names``: name -> dict."""
-    return {name: check_part(kit, name) for name in names}
 
 
 def _arrays(posed):
